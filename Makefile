@@ -1,0 +1,38 @@
+# vcable_ros: `make run` and `make test` are the two set-up commands (README).
+# Every target that starts DDS keeps it on loopback.
+export ROS_AUTOMATIC_DISCOVERY_RANGE := LOCALHOST
+export PYTHONDONTWRITEBYTECODE := 1
+
+PYTHON ?= python3
+VENV := .venv
+BIN := $(VENV)/bin
+STAMP := $(VENV)/.installed
+
+.PHONY: venv run test bench bags plot clean help
+
+help:  ## list targets
+	@grep -E '^[a-z]+:.*## ' $(MAKEFILE_LIST) | sed -E 's/:.*## /\t/'
+
+$(STAMP): requirements.lock setup.py setup.cfg package.xml
+	@echo "[make] creating $(VENV) from requirements.lock"
+	$(PYTHON) -m venv $(VENV)
+	$(BIN)/pip install --quiet -r requirements.lock
+	$(BIN)/pip install --quiet --no-deps --no-build-isolation -e .
+	@touch $(STAMP)
+
+venv: $(STAMP)  ## create or reuse .venv
+
+run: $(STAMP)  ## run the node graph for one default cycle and print its summary
+	$(BIN)/vcable_bringup --ros-args --params-file config/vcable.yaml -p trajectory_node.cycles:=1
+
+test: $(STAMP)  ## run the test suite
+	$(BIN)/python -m pytest test
+
+bench: $(STAMP)  ## run the benchmarks, write docs/benchmarks.md
+	$(BIN)/python -m benchmarks
+
+bags: $(STAMP)  ## re-record the bags in bags/ from the running graph
+	$(BIN)/python -m bags.record_all
+
+clean:  ## remove the venv and build output
+	rm -rf $(VENV) build install log *.egg-info
