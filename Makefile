@@ -18,6 +18,9 @@ $(STAMP): requirements.lock setup.py setup.cfg package.xml
 	$(PYTHON) -m venv $(VENV)
 	$(BIN)/pip install --quiet -r requirements.lock
 	$(BIN)/pip install --quiet --no-deps --no-build-isolation -e .
+	@# setup.cfg puts console scripts in lib/vcable_ros, where `ros2 run` looks;
+	@# link them into bin so the plain names work in the venv too.
+	@for exe in $(VENV)/lib/vcable_ros/*; do ln -sf ../lib/vcable_ros/$${exe##*/} $(BIN)/; done
 	@touch $(STAMP)
 
 venv: $(STAMP)  ## create or reuse .venv

@@ -1,0 +1,42 @@
+# vcable_ros defaults: every value of the paper (Wu et al., Machines 2023, 11, 710)
+# and of interfaces.md.  ROS 2 params format; run a node with
+#   ros2 run vcable_ros ik_node --ros-args --params-file config/vcable.yaml
+/**:
+  ros__parameters:
+    # Geometry (paper 5.1, 5.4): trammel rods m, n; ellipse semi-axes m+n and n.
+    preset: paper_text            # paper_text | paper_eq20 | custom
+    m: 0.25
+    n: 0.25
+    center: [0.0, 0.0]
+    anchors: [-0.05, 0.0, 0.05, 0.0]        # used when preset is custom
+    attachments: [-0.5, 0.0, 0.5, 0.0]      # used when preset is custom
+    orientation: tangent          # tangent | rod
+    # Motion: one ellipse cycle in 20 s (paper 5.4).
+    start_phase: 0.0
+    rate_hz: 100.0
+
+trajectory_node:
+  ros__parameters:
+    period: 20.0
+    cycles: 1                     # 0 = until stopped
+    profile: smooth               # constant | smooth
+    ramp_time: 2.0
+    direction: 1
+
+ik_node:
+  ros__parameters:
+    length_min: 0.05
+    length_max: 1.5
+    speed_max: 0.5
+    accel_max: 1.0
+    input_timeout: 0.1            # ten phase periods at 100 Hz
+
+mobility_node:
+  ros__parameters:
+    expected_dof: 1
+
+winch_sim_node:
+  ros__parameters:
+    speed_max: 0.5
+    accel_max: 1.0
+    rate_hz: 100.0

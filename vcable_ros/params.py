@@ -1,0 +1,227 @@
+"""The parameters of interfaces.md, ROS-free: names, defaults, ranges, validation.
+
+Nodes declare their parameters from `SPECS` (the ROS adapter turns each spec
+into a descriptor) and validate a proposed change by building the objects the
+core needs from the merged values; the offline tools read the same values from
+a ROS 2 params file.  One place for each default: `config/vcable.yaml` is
+checked against `SPECS` by the tests.
+"""
+
+import math
+from dataclasses import dataclass
+
+import yaml
+
+from .kinematics import DEFAULT_PRESET, ORIENTATIONS, PRESETS, Geometry, GeometryError
+from .profiles import PROFILES, PhaseProfile, ProfileError
+
+CUSTOM_PRESET = 'custom'
+ROS_BUILTIN_PARAMETERS = ('use_sim_time',)
+
+
+@dataclass(frozen=True)
+class Spec:
+    default: object
+    description: str
+    range: tuple = None        # (min, max) for numbers
+    choices: tuple = None      # allowed strings or ints
+
+
+def _flat(points):
+    return [float(v) for p in points for v in p]
+
+
+GEOMETRY = {
+    'preset': Spec(DEFAULT_PRESET, 'anchors and attachments preset; "custom" uses the anchors '
+                   'and attachments parameters', choices=(*PRESETS, CUSTOM_PRESET)),
+    'm': Spec(0.25, 'trammel rod length from slider 1 to slider 2 (m)', (1e-3, 10.0)),
+    'n': Spec(0.25, 'trammel rod length from slider 2 to the platform centre (m)', (1e-3, 10.0)),
+    'center': Spec([0.0, 0.0], 'ellipse centre [x, y] in the base frame (m)'),
+    'anchors': Spec(_flat(PRESETS[DEFAULT_PRESET][0]),
+                    'cable anchors [x1, y1, x2, y2] in the base frame (m), used when preset is custom'),
+    'attachments': Spec(_flat(PRESETS[DEFAULT_PRESET][1]),
+                        'cable attachments [x1, y1, x2, y2] in the platform frame (m), used when '
+                        'preset is custom'),
+    'orientation': Spec('tangent', 'platform orientation model: tangent (V-type cable unit) or '
+                        'rod (rigid with the trammel rod)', choices=ORIENTATIONS),
+}
+MOTION = {
+    'period': Spec(20.0, 'seconds per ellipse cycle at cruise rate', (0.01, 3600.0)),
+    'cycles': Spec(1, 'cycles to run, then rest; 0 runs until stopped', (0, 1000000)),
+    'rate_hz': Spec(100.0, 'phase samples per second', (1.0, 10000.0)),
+    'profile': Spec('smooth', 'phase rate profile: constant, or smooth (ramps in and out)',
+                    choices=PROFILES),
+    'ramp_time': Spec(2.0, 'smooth profile: seconds to ramp the rate in and out', (1e-3, 3600.0)),
+    'start_phase': Spec(0.0, 'ellipse phase at the start (rad)', (-100.0, 100.0)),
+    'direction': Spec(1, 'direction of travel: 1 or -1', choices=(1, -1)),
+}
+LIMITS = {
+    'length_min': Spec(0.05, 'shortest cable length a winch may be sent (m)', (0.0, 100.0)),
+    'length_max': Spec(1.5, 'longest cable length a winch may be sent (m)', (0.0, 100.0)),
+    'speed_max': Spec(0.5, 'largest cable speed a winch may be sent (m/s)', (0.0, 100.0)),
+    'accel_max': Spec(1.0, 'largest cable acceleration a winch may be sent (m/s^2)', (0.0, 1000.0)),
+    'input_timeout': Spec(0.1, 'seconds without a valid phase, while moving, before the IK node '
+                          'holds (ten phase periods at 100 Hz)', (1e-3, 3600.0)),
+}
+MOBILITY = {
+    'expected_dof': Spec(1, 'DoF that check_mobility reports as success', (0, 6)),
+}
+WINCH = {
+    'winch': Spec(1, 'which winch this driver follows: 1 or 2', choices=(1, 2)),
+    'speed_max': Spec(0.5, 'the simulated winch speed limit (m/s)', (1e-6, 100.0)),
+    'accel_max': Spec(1.0, 'the simulated winch acceleration limit (m/s^2)', (1e-6, 1000.0)),
+    'rate_hz': Spec(100.0, 'state messages per second', (1.0, 10000.0)),
+}
+
+# The parameters each node declares.
+NODE_SPECS = {
+    'trajectory_node': MOTION,
+    'ik_node': {**GEOMETRY, **LIMITS},
+    'mobility_node': {**GEOMETRY, 'start_phase': MOTION['start_phase'], **MOBILITY},
+    'winch_sim_node': WINCH,
+}
+
+
+class ParameterError(ValueError):
+    """An invalid parameter value; the message names the parameter and says why."""
+
+
+def check_value(name, spec, value):
+    """Type, range and choices of one value; raises ParameterError with the reason."""
+    default = spec.default
+    if isinstance(default, list):
+        if not isinstance(value, (list, tuple)) or len(value) != len(default):
+            raise ParameterError(f'{name} must be a list of {len(default)} numbers, got {value!r}')
+        if not all(isinstance(v, (int, float)) and math.isfinite(v) for v in value):
+            raise ParameterError(f'{name} must hold finite numbers, got {value!r}')
+        return [float(v) for v in value]
+    if isinstance(default, str):
+        if not isinstance(value, str):
+            raise ParameterError(f'{name} must be a string, got {value!r}')
+    elif isinstance(default, int):
+        if isinstance(value, bool) or not isinstance(value, int):
+            raise ParameterError(f'{name} must be an integer, got {value!r}')
+    elif isinstance(default, float):
+        if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
+            raise ParameterError(f'{name} must be a finite number, got {value!r}')
+        value = float(value)
+    if spec.choices is not None and value not in spec.choices:
+        raise ParameterError(
+            f'{name} must be one of {", ".join(map(str, spec.choices))}, got {value!r}')
+    if spec.range is not None and not spec.range[0] <= value <= spec.range[1]:
+        raise ParameterError(f'{name} must be in [{spec.range[0]}, {spec.range[1]}], got {value!r}')
+    return value
+
+
+def geometry_from(values):
+    """The Geometry that parameter values describe."""
+    preset = values['preset']
+    try:
+        kwargs = dict(m=values['m'], n=values['n'], center=tuple(values['center']),
+                      orientation=values['orientation'])
+        if preset == CUSTOM_PRESET:
+            a, b = values['anchors'], values['attachments']
+            return Geometry(anchors=(a[0:2], a[2:4]), attachments=(b[0:2], b[2:4]), **kwargs)
+        return Geometry.from_preset(preset, **kwargs)
+    except GeometryError as error:
+        raise ParameterError(str(error)) from None
+
+
+def profile_from(values):
+    """The PhaseProfile that parameter values describe."""
+    try:
+        return PhaseProfile(**{k: values[k] for k in
+                               ('period', 'cycles', 'profile', 'ramp_time', 'start_phase',
+                                'direction')})
+    except ProfileError as error:
+        raise ParameterError(str(error)) from None
+
+
+@dataclass(frozen=True)
+class Limits:
+    """Winch limits: a setpoint outside them is never sent."""
+
+    length_min: float = LIMITS['length_min'].default
+    length_max: float = LIMITS['length_max'].default
+    speed_max: float = LIMITS['speed_max'].default
+    accel_max: float = LIMITS['accel_max'].default
+
+    def __post_init__(self):
+        if not self.length_min < self.length_max:
+            raise ParameterError(f'length_min ({self.length_min}) must be below length_max '
+                                 f'({self.length_max})')
+
+    def within(self, length, speed, accel):
+        """True where a setpoint is inside every limit; floats or arrays.
+
+        Written as inside-tests so that NaN, which fails every comparison, is outside.
+        """
+        return ((self.length_min <= length) & (length <= self.length_max)
+                & (abs(speed) <= self.speed_max) & (abs(accel) <= self.accel_max))
+
+    def violation(self, cable, length, speed, accel):
+        """Why one cable's setpoint is outside the limits (None when it is inside)."""
+        if not (math.isfinite(length) and math.isfinite(speed) and math.isfinite(accel)):
+            return f'cable_{cable}: non-finite setpoint ({length}, {speed}, {accel})'
+        if length < self.length_min:
+            return f'cable_{cable}: length {length:.6f} m below length_min {self.length_min} m'
+        if length > self.length_max:
+            return f'cable_{cable}: length {length:.6f} m above length_max {self.length_max} m'
+        if abs(speed) > self.speed_max:
+            return f'cable_{cable}: speed {speed:.6f} m/s beyond speed_max {self.speed_max} m/s'
+        if abs(accel) > self.accel_max:
+            return (f'cable_{cable}: acceleration {accel:.6f} m/s^2 beyond accel_max '
+                    f'{self.accel_max} m/s^2')
+        return None
+
+
+def limits_from(values):
+    return Limits(*(float(values[k]) for k in ('length_min', 'length_max', 'speed_max',
+                                                'accel_max')))
+
+
+def validate(node, values):
+    """Check a node's full set of values; raises ParameterError with the first reason."""
+    specs = NODE_SPECS[node]
+    checked = {name: check_value(name, specs[name], values[name]) for name in specs}
+    if node == 'trajectory_node':
+        profile_from(checked)
+    if node in ('ik_node', 'mobility_node'):
+        geometry_from(checked)
+    if node == 'ik_node':
+        limits_from(checked)
+    return checked
+
+
+def defaults(node):
+    return {name: spec.default for name, spec in NODE_SPECS[node].items()}
+
+
+def load_params_file(path, node):
+    """One node's values from a ROS 2 params file: defaults, then `/**`, then its own section.
+
+    Raises ParameterError for a missing or malformed file and for unknown or invalid values.
+    """
+    try:
+        with open(path, encoding='utf-8') as stream:
+            document = yaml.safe_load(stream) or {}
+    except OSError as error:
+        raise ParameterError(f'cannot read params file {path}: {error.strerror}') from None
+    except yaml.YAMLError as error:
+        raise ParameterError(f'params file {path} is not valid YAML: {error}') from None
+    if not isinstance(document, dict):
+        raise ParameterError(f'params file {path} must map node names to ros__parameters')
+    values = defaults(node)
+    for key in ('/**', node, f'/{node}', f'/vcable/{node}', f'vcable/{node}', '/vcable/**'):
+        section = document.get(key)
+        if section is None:
+            continue
+        if not isinstance(section, dict) or not isinstance(section.get('ros__parameters'), dict):
+            raise ParameterError(f'params file {path}: section {key!r} needs a ros__parameters map')
+        for name, value in section['ros__parameters'].items():
+            # A shared (/**) value only concerns the nodes that declare it.
+            if name in values:
+                values[name] = value
+            elif name not in ROS_BUILTIN_PARAMETERS and (key == node or key.endswith(f'/{node}')):
+                raise ParameterError(f'params file {path}: {node} has no parameter {name!r}')
+    return validate(node, values)
