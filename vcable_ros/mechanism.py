@@ -371,7 +371,7 @@ def _canonical(system, rtol=RANK_RTOL):
     """
     if len(system) == 0:
         return system, 0
-    u, primary, _ = np.linalg.svd(system[:, :3], full_matrices=False)
+    u, primary, _ = np.linalg.svd(system[:, :3])
     rotated = u.T @ system
     n_primary = int(np.count_nonzero(primary > rtol))
     pure = rotated[n_primary:]
@@ -402,6 +402,9 @@ def _axes(canonical, n_rotations, frame):
     for row in canonical[n_rotations:]:
         axes.append({'kind': 'T', 'direction': _rows([row[3:]])[0], 'point': None})
         counts['T'] += 1
+    if n_rotations > 1:
+        # Several rotations: the listed axes are one basis; their pitches are not unique.
+        counts = {'R': n_rotations, 'T': counts['T']}
     label = ''.join(f'{n}{k}' for k, n in counts.items() if n)
     return label or 'none', axes
 
