@@ -1,0 +1,174 @@
+"""Phase profiles: constant and smooth (issue 2)."""
+
+import itertools
+import math
+
+import numpy as np
+import pytest
+
+import reference_model as ref
+from fd import derivatives
+from vcable_ros.profiles import PROFILES, PhaseProfile, ProfileError
+
+SMOOTH_CASES = [
+    dict(period=20.0, cycles=1, ramp_time=2.0, start_phase=0.0, direction=1),
+    dict(period=20.0, cycles=3, ramp_time=5.0, start_phase=1.0, direction=-1),
+    dict(period=0.5, cycles=2, ramp_time=1.0, start_phase=-2.5, direction=1),     # ramp = 2 periods
+    dict(period=7.0, cycles=1, ramp_time=7.0, start_phase=4.0, direction=-1),     # ramps meet
+    dict(period=3.0, cycles=10, ramp_time=0.01, start_phase=0.3, direction=1),    # short ramp
+]
+
+
+def smooth(case):
+    return PhaseProfile(profile='smooth', **case)
+
+
+def pieces(p):
+    r, d = p.ramp_time, p.duration
+    return [(0.0, r), (r, d - r), (d - r, d)] if d - 2 * r > 0 else [(0.0, r), (r, d)]
+
+
+@pytest.mark.parametrize('case', SMOOTH_CASES)
+def test_smooth_duration_and_total_phase(case):
+    p = smooth(case)
+    assert p.duration == case['cycles'] * case['period'] + case['ramp_time']
+    start, end = p.at(0.0)[0], p.at(p.duration)[0]
+    assert start == case['start_phase']
+    # Exactly 2π·cycles: the end phase is computed from the start, not accumulated.
+    total = case['direction'] * 2 * math.pi * case['cycles']
+    assert end == case['start_phase'] + total
+    assert p.end_phase == case['start_phase'] + total
+    alpha, _, _ = p.batch(np.array([0.0, p.duration]))
+    assert alpha[1] - alpha[0] == pytest.approx(total, rel=0, abs=4 * np.spacing(abs(end) + 1))
+
+
+@pytest.mark.parametrize('case', SMOOTH_CASES)
+def test_smooth_starts_and_ends_at_rest(case):
+    p = smooth(case)
+    for t in (0.0, p.duration):
+        _, alpha_dot, alpha_ddot = p.at(t)
+        assert alpha_dot == 0.0 and alpha_ddot == 0.0
+    # ... and stays there outside the motion.
+    for t in (-5.0, -1e-9, p.duration + 1e-9, p.duration + 100.0):
+        alpha, alpha_dot, alpha_ddot = p.at(t)
+        assert alpha_dot == 0.0 and alpha_ddot == 0.0
+        assert alpha == (p.start_phase if t < 0 else p.end_phase)
+    # Cruise rate in between (when there is a cruise).
+    if p.duration > 2 * p.ramp_time:
+        mid = p.at(p.duration / 2)
+        assert mid[1] == pytest.approx(p.rate, rel=1e-15) and mid[2] == 0.0
+
+
+@pytest.mark.parametrize('case', SMOOTH_CASES)
+def test_smooth_is_continuous_across_ramp_ends(case):
+    """α, α̇, α̈ jump by no more than their slope times the step across each boundary."""
+    p = smooth(case)
+    peak_rate = abs(p.rate)
+    peak_accel = 1.875 * peak_rate / p.ramp_time          # max of s' is 30/16
+    peak_jerk = 5.78 * peak_rate / p.ramp_time ** 2       # max of s'' is 10/√3
+    delta = 1e-9 * p.ramp_time
+    for boundary in {0.0, p.ramp_time, p.duration - p.ramp_time, p.duration}:
+        before, after = p.at(boundary - delta), p.at(boundary + delta)
+        here = p.at(boundary)
+        assert abs(after[0] - before[0]) <= 2 * delta * peak_rate * 1.001 + 1e-14
+        assert abs(after[1] - before[1]) <= 2 * delta * peak_accel * 1.001 + 1e-15
+        assert abs(after[2] - before[2]) <= 2 * delta * peak_jerk * 1.001 + 1e-15
+        for side in (before, after):
+            assert abs(side[1] - here[1]) <= delta * peak_accel * 1.001 + 1e-15
+            assert abs(side[2] - here[2]) <= delta * peak_jerk * 1.001 + 1e-15
+
+
+@pytest.mark.parametrize('case', SMOOTH_CASES)
+def test_smooth_rate_and_acceleration_are_derivatives_of_phase(case):
+    p = smooth(case)
+    t = np.unique(np.concatenate([np.linspace(0.0, p.duration, 1201),
+                                  np.linspace(0.0, p.ramp_time, 201),
+                                  np.linspace(p.duration - p.ramp_time, p.duration, 201)]))
+    alpha, alpha_dot, alpha_ddot = p.batch(t)
+    h = min(p.ramp_time, p.period) / 400
+    d1, d2 = derivatives(lambda s: p.batch(s)[0], t, pieces(p), h)
+    peak_rate, peak_accel = np.max(np.abs(alpha_dot)), np.max(np.abs(alpha_ddot))
+    # Rounding of α (up to 2π·cycles) bounds what a difference can resolve: the one-sided
+    # 9-point stencils amplify it by Σ|w| ≈ 10 (first) and ≈ 300 (second difference).
+    noise = np.spacing(np.max(np.abs(alpha)))
+    assert np.max(np.abs(d1 - alpha_dot)) < 1e-9 * peak_rate + 10 * noise / h
+    assert np.max(np.abs(d2 - alpha_ddot)) < 1e-9 * peak_accel + 300 * noise / h ** 2
+    # α̈ is also the derivative of α̇ (no large offset to round: much tighter).
+    dd1, _ = derivatives(lambda s: p.batch(s)[1], t, pieces(p), h)
+    assert np.max(np.abs(dd1 - alpha_ddot)) < 1e-9 * peak_accel
+
+
+@pytest.mark.parametrize('case', SMOOTH_CASES)
+def test_smooth_matches_the_documented_formulas(case):
+    p = smooth(case)
+    t = np.linspace(-1.0, p.duration + 1.0, 3001)
+    inside = (t >= 0) & (t <= p.duration)
+    got = np.stack(p.batch(t))[:, inside]
+    expected = np.stack(ref.smooth_profile(t[inside], case['period'], case['ramp_time'],
+                                           case['cycles'], case['start_phase'],
+                                           case['direction']))
+    np.testing.assert_allclose(got, expected, rtol=0, atol=1e-12)
+
+
+def test_smooth_until_stopped_has_no_ramp_out():
+    p = PhaseProfile(profile='smooth', cycles=0, period=4.0, ramp_time=1.0)
+    assert p.duration == math.inf
+    alpha, alpha_dot, alpha_ddot = p.at(1000.0)
+    assert alpha_dot == pytest.approx(p.rate) and alpha_ddot == 0.0
+    assert alpha == pytest.approx(p.rate * (1000.0 - 0.5), rel=1e-14)
+
+
+@pytest.mark.parametrize('cycles, direction, start', [(1, 1, 0.0), (4, -1, 2.0), (2, 1, -1.0)])
+def test_constant_profile(cycles, direction, start):
+    p = PhaseProfile(profile='constant', period=20.0, cycles=cycles, direction=direction,
+                     start_phase=start)
+    assert p.duration == cycles * 20.0
+    t = np.linspace(0.0, p.duration, 801)
+    alpha, alpha_dot, alpha_ddot = p.batch(t)
+    assert np.all(alpha_dot == direction * 2 * math.pi / 20.0)
+    assert np.all(alpha_ddot == 0.0)
+    np.testing.assert_allclose(alpha, start + direction * 2 * math.pi / 20.0 * t, rtol=0,
+                               atol=1e-13)
+    assert alpha[-1] == pytest.approx(start + direction * 2 * math.pi * cycles, abs=1e-13)
+
+
+@pytest.mark.parametrize('profile', [
+    *(PhaseProfile(profile='smooth', **case) for case in SMOOTH_CASES),
+    PhaseProfile(profile='constant', period=3.0, cycles=2, direction=-1, start_phase=0.5),
+    PhaseProfile(profile='smooth', period=3.0, cycles=0, ramp_time=0.7),
+])
+def test_batch_equals_at(profile):
+    end = profile.duration if math.isfinite(profile.duration) else 30.0
+    t = np.concatenate([np.linspace(-1.0, end + 1.0, 777), [0.0, end, profile.ramp]])
+    batch = np.stack(profile.batch(t), -1)
+    single = np.array([profile.at(float(s)) for s in t])
+    assert np.array_equal(batch, single) or np.max(np.abs(batch - single)) <= 1e-15 * np.max(
+        np.abs(batch))
+    assert all(isinstance(v, float) for v in profile.at(0.5))
+    assert profile.batch(np.zeros((3, 4)))[0].shape == (3, 4)
+
+
+@pytest.mark.parametrize('kwargs, words', [
+    (dict(period=0.0), ('period', 'positive')),
+    (dict(period=-1.0), ('period',)),
+    (dict(period=float('nan')), ('period',)),
+    (dict(period=float('inf')), ('period',)),
+    (dict(cycles=-1), ('cycles',)),
+    (dict(cycles=1.5), ('cycles', 'whole')),
+    (dict(profile='bogus'), ('profile', 'bogus')),
+    (dict(direction=0), ('direction',)),
+    (dict(direction=2), ('direction',)),
+    (dict(start_phase=float('inf')), ('start_phase', 'finite')),
+    (dict(profile='smooth', ramp_time=0.0), ('ramp_time', 'positive')),
+    (dict(profile='smooth', ramp_time=float('nan')), ('ramp_time',)),
+    (dict(profile='smooth', period=1.0, cycles=2, ramp_time=2.5), ('ramp_time', 'overlap')),
+])
+def test_invalid_profiles_say_why(kwargs, words):
+    with pytest.raises(ProfileError) as info:
+        PhaseProfile(**kwargs)
+    assert all(w in str(info.value) for w in words), str(info.value)
+
+
+def test_constant_ignores_ramp_time():
+    assert PhaseProfile(profile='constant', ramp_time=0.0).duration == 20.0
+    assert set(PROFILES) == {'constant', 'smooth'}
