@@ -26,7 +26,7 @@ $(STAMP): requirements.lock setup.py setup.cfg package.xml
 venv: $(STAMP)  ## create or reuse .venv
 
 run: $(STAMP)  ## run the node graph for one default cycle and print its summary
-	$(BIN)/vcable_bringup --ros-args --params-file config/vcable.yaml -p trajectory_node.cycles:=1
+	$(BIN)/vcable_bringup --ros-args --params-file config/vcable.yaml
 
 test: $(STAMP)  ## run the test suite
 	$(BIN)/python -m pytest test

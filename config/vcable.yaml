@@ -22,6 +22,7 @@ trajectory_node:
     profile: smooth               # constant | smooth
     ramp_time: 2.0
     direction: 1
+    wait_for_subscribers: 1       # start when someone listens (0 = at once)
 
 ik_node:
   ros__parameters:
@@ -35,8 +36,18 @@ mobility_node:
   ros__parameters:
     expected_dof: 1
 
-winch_sim_node:
+# The simulated winch drivers, as vcable_bringup and the launch file name them;
+# run one alone with `-r __node:=winch_sim_2` to pick its section.
+winch_sim_1:
   ros__parameters:
+    winch: 1
+    speed_max: 0.5
+    accel_max: 1.0
+    rate_hz: 100.0
+
+winch_sim_2:
+  ros__parameters:
+    winch: 2
     speed_max: 0.5
     accel_max: 1.0
     rate_hz: 100.0

@@ -16,6 +16,7 @@ from .kinematics import DEFAULT_PRESET, ORIENTATIONS, PRESETS, Geometry, Geometr
 from .profiles import PROFILES, PhaseProfile, ProfileError
 
 CUSTOM_PRESET = 'custom'
+NAMESPACE = 'vcable'
 ROS_BUILTIN_PARAMETERS = ('use_sim_time',)
 
 
@@ -25,6 +26,7 @@ class Spec:
     description: str
     range: tuple = None        # (min, max) for numbers
     choices: tuple = None      # allowed strings or ints
+    read_only: bool = False    # fixed at start-up (e.g. it names the node's topics)
 
 
 def _flat(points):
@@ -54,6 +56,9 @@ MOTION = {
     'ramp_time': Spec(2.0, 'smooth profile: seconds to ramp the rate in and out', (1e-3, 3600.0)),
     'start_phase': Spec(0.0, 'ellipse phase at the start (rad)', (-100.0, 100.0)),
     'direction': Spec(1, 'direction of travel: 1 or -1', choices=(1, -1)),
+    'wait_for_subscribers': Spec(1, 'ellipse_phase subscribers to wait for before the motion '
+                                 'starts, so that none misses its beginning (0: start at once)',
+                                 (0, 1000)),
 }
 LIMITS = {
     'length_min': Spec(0.05, 'shortest cable length a winch may be sent (m)', (0.0, 100.0)),
@@ -67,7 +72,7 @@ MOBILITY = {
     'expected_dof': Spec(1, 'DoF that check_mobility reports as success', (0, 6)),
 }
 WINCH = {
-    'winch': Spec(1, 'which winch this driver follows: 1 or 2', choices=(1, 2)),
+    'winch': Spec(1, 'which winch this driver follows: 1 or 2', choices=(1, 2), read_only=True),
     'speed_max': Spec(0.5, 'the simulated winch speed limit (m/s)', (1e-6, 100.0)),
     'accel_max': Spec(1.0, 'the simulated winch acceleration limit (m/s^2)', (1e-6, 1000.0)),
     'rate_hz': Spec(100.0, 'state messages per second', (1.0, 10000.0)),
@@ -197,11 +202,13 @@ def defaults(node):
     return {name: spec.default for name, spec in NODE_SPECS[node].items()}
 
 
-def load_params_file(path, node):
-    """One node's values from a ROS 2 params file: defaults, then `/**`, then its own section.
+def load_params_file(path, node, name=None):
+    """The values of a node with schema `node`, named `name` (default: `node`), from a
+    ROS 2 params file: defaults, then `/**`, then the node's own section.
 
     Raises ParameterError for a missing or malformed file and for unknown or invalid values.
     """
+    name = name or node
     try:
         with open(path, encoding='utf-8') as stream:
             document = yaml.safe_load(stream) or {}
@@ -212,16 +219,17 @@ def load_params_file(path, node):
     if not isinstance(document, dict):
         raise ParameterError(f'params file {path} must map node names to ros__parameters')
     values = defaults(node)
-    for key in ('/**', node, f'/{node}', f'/vcable/{node}', f'vcable/{node}', '/vcable/**'):
+    own_sections = (name, f'/{name}', f'{NAMESPACE}/{name}', f'/{NAMESPACE}/{name}')
+    for key in ('/**', f'/{NAMESPACE}/**', *own_sections):
         section = document.get(key)
         if section is None:
             continue
         if not isinstance(section, dict) or not isinstance(section.get('ros__parameters'), dict):
             raise ParameterError(f'params file {path}: section {key!r} needs a ros__parameters map')
-        for name, value in section['ros__parameters'].items():
+        for parameter, value in section['ros__parameters'].items():
             # A shared (/**) value only concerns the nodes that declare it.
-            if name in values:
-                values[name] = value
-            elif name not in ROS_BUILTIN_PARAMETERS and (key == node or key.endswith(f'/{node}')):
-                raise ParameterError(f'params file {path}: {node} has no parameter {name!r}')
+            if parameter in values:
+                values[parameter] = value
+            elif key in own_sections and parameter not in ROS_BUILTIN_PARAMETERS:
+                raise ParameterError(f'params file {path}: {name} has no parameter {parameter!r}')
     return validate(node, values)

@@ -1,0 +1,153 @@
+"""vcable_bringup: the whole graph in one process, for where `ros2 launch` is not installed.
+
+Every message still crosses DDS.  With `cycles` > 0 it runs the motion, asks
+check_mobility, prints a summary and exits; with `cycles: 0` it runs until
+SIGINT/SIGTERM and prints the summary then.
+"""
+
+import argparse
+import json
+import sys
+import time
+
+import numpy as np
+import rclpy
+from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+from rclpy.utilities import remove_ros_args
+from sensor_msgs.msg import JointState
+from std_srvs.srv import Trigger
+from trajectory_msgs.msg import JointTrajectory
+
+from .common import CABLE_JOINTS, NAMESPACE, STREAM_QOS, USER_ERRORS
+from .ik import IkNode
+from .mobility import MobilityNode
+from .trajectory import TrajectoryNode
+from .winch_sim import WinchSimNode
+
+WINCH_NODE_NAMES = ('winch_sim_1', 'winch_sim_2')
+# After the last phase: how long the setpoints of the final phases may take to arrive (s).
+DRAIN_TIMEOUT = 5.0
+
+
+class Monitor(Node):
+    """Listens to what the graph sends, as a winch driver would."""
+
+    def __init__(self, **kwargs):
+        super().__init__('vcable_monitor', namespace=NAMESPACE, **kwargs)
+        self.setpoints = [[], []]     # per cable: (l, l̇, l̈)
+        self.last_state = [None, None]
+        for i in (0, 1):
+            self.create_subscription(JointTrajectory, f'winch_{i + 1}/setpoint',
+                                     lambda msg, i=i: self._on_setpoint(i, msg), STREAM_QOS)
+            self.create_subscription(JointState, f'winch_{i + 1}/state',
+                                     lambda msg, i=i: self._on_state(i, msg), STREAM_QOS)
+
+    def _on_setpoint(self, cable, msg):
+        point = msg.points[0]
+        self.setpoints[cable].append((point.positions[0], point.velocities[0],
+                                      point.accelerations[0]))
+
+    def _on_state(self, cable, msg):
+        self.last_state[cable] = msg.position[0]
+
+
+def build_parser():
+    return argparse.ArgumentParser(
+        prog='vcable_bringup',
+        description='Run trajectory_node, ik_node, mobility_node and two winch_sim_node (named '
+                    'winch_sim_1, winch_sim_2) in one process over DDS, then print a summary. '
+                    'ROS arguments follow --ros-args, e.g. '
+                    '`vcable_bringup --ros-args --params-file config/vcable.yaml '
+                    '-p trajectory_node.cycles:=1`.')
+
+
+def _spin_until(executor, condition, timeout):
+    deadline = time.monotonic() + timeout
+    while not condition() and time.monotonic() < deadline:
+        executor.spin_once(timeout_sec=0.05)
+    return condition()
+
+
+def _summary(trajectory, ik, monitor, mobility_report):
+    counts = ik.counts
+    refused = sum(counts[k] for k in ('shape', 'non_finite', 'stale_stamp', 'limit'))
+    lines = [f'vcable_bringup: {trajectory.published} phases published, {counts["phases"]} '
+             f'received, {counts["setpoints"]} setpoints sent, {refused} refused '
+             f'(limit {counts["limit"]}, non-finite {counts["non_finite"]}, shape '
+             f'{counts["shape"]}, stale stamp {counts["stale_stamp"]}), {counts["holds"]} holds',
+             f'{"cable":8} {"samples":>8} {"length min..max (m)":>22} {"peak |speed| (m/s)":>19} '
+             f'{"peak |accel| (m/s^2)":>21} {"winch state (m)":>16}']
+    for i, name in enumerate(CABLE_JOINTS):
+        data = np.array(monitor.setpoints[i]).reshape(-1, 3)
+        state = monitor.last_state[i]
+        if len(data):
+            lines.append(f'{name:8} {len(data):8d} {data[:, 0].min():10.6f}..{data[:, 0].max():<10.6f}'
+                         f' {np.abs(data[:, 1]).max():19.6f} {np.abs(data[:, 2]).max():21.6f}'
+                         f' {state if state is None else f"{state:16.6f}"}')
+        else:
+            lines.append(f'{name:8} {0:8d} (no setpoints received)')
+    if mobility_report is None:
+        lines.append('mobility: check_mobility did not answer')
+    else:
+        r = mobility_report
+        lines.append(f'mobility: {r["dof"]} DoF ({r["motion"]}) at phase {r["phase"]:.6f} rad; '
+                     f'G-K classic {r["gk_classic"]}, modified {r["gk_modified"]} '
+                     f'(lambda={r["common_constraints"]}, d={r["order"]}, n={r["bodies"]}, '
+                     f'g={r["joints"]}, sum f={r["joint_freedoms"]}, v={r["redundant_constraints"]},'
+                     f' zeta={r["local_dof"]})')
+    return '\n'.join(lines)
+
+
+def run(args=None):
+    build_parser().parse_args(remove_ros_args(args if args is not None else sys.argv)[1:])
+    rclpy.init(args=args)
+    executor = SingleThreadedExecutor()
+    nodes = []
+    try:
+        ik, mobility, monitor = IkNode(), MobilityNode(), Monitor()
+        winches = [WinchSimNode(node_name=name, parameter_overrides=[Parameter('winch', value=i)])
+                   for i, name in enumerate(WINCH_NODE_NAMES, start=1)]
+        nodes = [ik, mobility, monitor, *winches]
+        for node in nodes:
+            executor.add_node(node)
+        # Start the motion only when every setpoint has its listeners: no phase is lost.
+        if not _spin_until(executor, lambda: all(
+                p.get_subscription_count() >= 2 for p in ik.winch_publishers), 10.0):
+            ik.get_logger().error('winch setpoint subscribers did not appear within 10 s')
+            return 1
+        trajectory = TrajectoryNode(parameter_overrides=[Parameter('wait_for_subscribers',
+                                                                   value=2)])
+        nodes.append(trajectory)
+        executor.add_node(trajectory)
+        client = monitor.create_client(Trigger, 'check_mobility')
+        report = None
+        try:
+            _spin_until(executor, lambda: trajectory.done, float('inf'))
+            _spin_until(executor, lambda: all(
+                len(s) >= ik.counts['setpoints'] for s in monitor.setpoints) and
+                ik.counts['phases'] >= trajectory.published, DRAIN_TIMEOUT)
+        except (KeyboardInterrupt, ExternalShutdownException):
+            pass
+        if rclpy.ok() and client.wait_for_service(timeout_sec=5.0):
+            future = client.call_async(Trigger.Request())
+            _spin_until(executor, future.done, 5.0)
+            if future.done():
+                report = json.loads(future.result().message)
+        print(_summary(trajectory, ik, monitor, report), flush=True)
+        return 0
+    except USER_ERRORS as error:
+        print(f'vcable_bringup: error: {error}', file=sys.stderr)
+        return 2
+    except (KeyboardInterrupt, ExternalShutdownException):
+        return 0
+    finally:
+        executor.shutdown()
+        for node in nodes:
+            node.destroy_node()
+        rclpy.try_shutdown()
+
+
+def main(args=None):
+    sys.exit(run(args))

@@ -1,0 +1,166 @@
+"""What every node shares: QoS, parameters from the schema, messages, diagnostics, main()."""
+
+import math
+import sys
+
+import rclpy
+from builtin_interfaces.msg import Duration
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from rcl_interfaces.msg import (FloatingPointRange, IntegerRange, ParameterDescriptor,
+                                SetParametersResult)
+from rclpy.exceptions import InvalidParameterTypeException, InvalidParameterValueException
+from rclpy.executors import ExternalShutdownException
+from rclpy.node import Node
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
+
+from .. import params
+from ..params import NAMESPACE  # noqa: F401  (re-exported for the nodes)
+
+PHASE_JOINT = 'ellipse_phase'
+CABLE_JOINTS = ('cable_1', 'cable_2')
+CONFIG_TOPIC = 'vcable_config'
+
+# interfaces.md: reliable, keep-last, depth >= 10; 100 rides out a 0.1 s stall at 1 kHz.
+STREAM_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=100,
+                        reliability=ReliabilityPolicy.RELIABLE,
+                        durability=DurabilityPolicy.VOLATILE)
+# The run's configuration: the last value stays for late joiners (recorders).
+LATCHED_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1,
+                         reliability=ReliabilityPolicy.RELIABLE,
+                         durability=DurabilityPolicy.TRANSIENT_LOCAL)
+
+
+def _descriptor(name, spec):
+    descriptor = ParameterDescriptor(name=name, description=spec.description,
+                                     read_only=spec.read_only)
+    if spec.choices is not None:
+        descriptor.additional_constraints = 'one of: ' + ', '.join(map(str, spec.choices))
+    if spec.range is not None:
+        low, high = spec.range
+        if isinstance(spec.default, float):
+            descriptor.floating_point_range = [FloatingPointRange(from_value=float(low),
+                                                                  to_value=float(high))]
+        elif isinstance(spec.default, int):
+            descriptor.integer_range = [IntegerRange(from_value=int(low), to_value=int(high))]
+    return descriptor
+
+
+class SchemaParameters:
+    """Declares a node's parameters from params.NODE_SPECS and guards every change.
+
+    A proposed change is merged with the current values and validated as a
+    whole; an invalid one is refused with the reason and changes nothing.
+    `apply(values)` is called with the checked values at start and after each
+    accepted change.
+    """
+
+    def __init__(self, node, schema, apply):
+        self._node, self._schema, self._apply = node, schema, apply
+        specs = params.NODE_SPECS[schema]
+        for name, spec in specs.items():
+            node.declare_parameter(name, spec.default, _descriptor(name, spec))
+        self.values = params.validate(schema, {n: node.get_parameter(n).value for n in specs})
+        node.add_on_set_parameters_callback(self._check)
+        node.add_post_set_parameters_callback(self._changed)
+        apply(self.values)
+
+    def _proposed(self, parameters):
+        values = dict(self.values)
+        values.update({p.name: p.value for p in parameters if p.name in values})
+        return values
+
+    def _check(self, parameters):
+        try:
+            params.validate(self._schema, self._proposed(parameters))
+        except params.ParameterError as error:
+            self._node.get_logger().warning(f'parameter change refused: {error}')
+            return SetParametersResult(successful=False, reason=str(error))
+        return SetParametersResult(successful=True)
+
+    def _changed(self, parameters):
+        self.values = params.validate(self._schema, self._proposed(parameters))
+        self._apply(self.values)
+
+
+def stamp_ns(stamp):
+    return stamp.sec * 1_000_000_000 + stamp.nanosec
+
+
+def duration_msg(seconds):
+    nanoseconds = int(round(seconds * 1e9))
+    return Duration(sec=nanoseconds // 1_000_000_000, nanosec=nanoseconds % 1_000_000_000)
+
+
+def trajectory_msg(stamp, joint_names, positions, velocities, accelerations, from_start=None):
+    """A one-point JointTrajectory, the shape of every phase and setpoint message."""
+    msg = JointTrajectory()
+    msg.header.stamp = stamp
+    msg.joint_names = joint_names
+    point = JointTrajectoryPoint(positions=positions, velocities=velocities,
+                                 accelerations=accelerations)
+    if from_start is not None:
+        point.time_from_start = from_start
+    msg.points = [point]
+    return msg
+
+
+def phase_of(msg):
+    """(α, α̇, α̈) of a phase message, or raise ValueError saying what is wrong with it."""
+    if list(msg.joint_names) != [PHASE_JOINT]:
+        raise ValueError(f'joint_names must be [{PHASE_JOINT}], got {list(msg.joint_names)}')
+    if len(msg.points) != 1:
+        raise ValueError(f'expected one trajectory point, got {len(msg.points)}')
+    point = msg.points[0]
+    for field in ('positions', 'velocities', 'accelerations'):
+        if len(getattr(point, field)) != 1:
+            raise ValueError(f'{field} must hold one value, got {len(getattr(point, field))}')
+    return point.positions[0], point.velocities[0], point.accelerations[0]
+
+
+class VcableNode(Node):
+    """A node of this package: in the /vcable namespace by default, reporting on /diagnostics."""
+
+    NODE_NAME = None
+
+    def __init__(self, node_name=None, *, namespace=NAMESPACE, **kwargs):
+        super().__init__(node_name or self.NODE_NAME, namespace=namespace, **kwargs)
+        self._diagnostics_pub = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
+
+    def publish_diagnostics(self, name, level, message, values):
+        status = DiagnosticStatus(level=level, name=f'{self.get_name()}: {name}',
+                                  message=message, hardware_id='vcable_ros')
+        status.values = [KeyValue(key=k, value=_format(v)) for k, v in values.items()]
+        array = DiagnosticArray(status=[status])
+        array.header.stamp = self.get_clock().now().to_msg()
+        self._diagnostics_pub.publish(array)
+
+
+def _format(value):
+    if isinstance(value, float):
+        return f'{value:.6g}' if math.isfinite(value) else str(value)
+    return str(value)
+
+
+# A node cannot start with these; the message says why (no traceback for a user mistake).
+USER_ERRORS = (params.ParameterError, InvalidParameterTypeException,
+               InvalidParameterValueException)
+
+
+def main_for(node_class, args=None):
+    """Run one node until SIGINT/SIGTERM: exit 0, no traceback; 2 on bad parameters."""
+    rclpy.init(args=args)
+    node = None
+    try:
+        node = node_class()
+        rclpy.spin(node)
+    except USER_ERRORS as error:
+        print(f'{node_class.NODE_NAME}: error: {error}', file=sys.stderr)
+        return 2
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        if node is not None:
+            node.destroy_node()
+        rclpy.try_shutdown()
+    return 0

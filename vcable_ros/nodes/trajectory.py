@@ -1,0 +1,65 @@
+"""trajectory_node: publishes the ellipse phase (α, α̇, α̈) at rate_hz from the profile."""
+
+from diagnostic_msgs.msg import DiagnosticStatus
+from trajectory_msgs.msg import JointTrajectory
+
+from .. import params
+from .common import (PHASE_JOINT, STREAM_QOS, SchemaParameters, VcableNode, duration_msg,
+                     main_for, trajectory_msg)
+
+
+class TrajectoryNode(VcableNode):
+    NODE_NAME = 'trajectory_node'
+
+    def __init__(self, **kwargs):
+        super().__init__(**kwargs)
+        self._pub = self.create_publisher(JointTrajectory, 'ellipse_phase', STREAM_QOS)
+        self._timer = None
+        self.published = 0
+        self.done = False
+        self.parameters = SchemaParameters(self, self.NODE_NAME, self._configure)
+        self.create_timer(1.0, self._report)
+
+    def _configure(self, values):
+        """A new profile restarts the motion from its start phase."""
+        self._profile = params.profile_from(values)
+        self._wait_for = values['wait_for_subscribers']
+        self._start_ns = None
+        self.done = False
+        if self._timer is not None:
+            self.destroy_timer(self._timer)
+        self._timer = self.create_timer(1.0 / values['rate_hz'], self._tick)
+        p = self._profile
+        self.get_logger().info(
+            f'{p.profile} profile: {p.cycles or "endless"} cycle(s) of {p.period} s at '
+            f'{values["rate_hz"]} Hz' + (f', {p.duration:.3f} s in all' if p.cycles else ''))
+
+    def _tick(self):
+        now = self.get_clock().now()
+        if self._start_ns is None:
+            if self._pub.get_subscription_count() < self._wait_for:
+                return
+            self._start_ns = now.nanoseconds
+        t = (now.nanoseconds - self._start_ns) * 1e-9
+        alpha, alpha_dot, alpha_ddot = self._profile.at(t)
+        self._pub.publish(trajectory_msg(now.to_msg(), [PHASE_JOINT], [alpha], [alpha_dot],
+                                         [alpha_ddot], duration_msg(t)))
+        self.published += 1
+        if t > self._profile.duration:
+            # That sample was the rest after the last cycle: the motion is over.
+            self.destroy_timer(self._timer)
+            self._timer = None
+            self.done = True
+            self.get_logger().info(f'motion complete: {self.published} phases, at rest at '
+                                   f'{alpha:.6f} rad')
+
+    def _report(self):
+        state = ('done' if self.done else 'running' if self._start_ns is not None else
+                 f'waiting for {self._wait_for} subscriber(s)')
+        self.publish_diagnostics('phase', DiagnosticStatus.OK, state,
+                                 {'published': self.published, 'profile': self._profile.profile,
+                                  'period': self._profile.period, 'cycles': self._profile.cycles})
+
+
+def main(args=None):
+    return main_for(TrajectoryNode, args)
