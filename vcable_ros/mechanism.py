@@ -425,8 +425,11 @@ class _Frame:
         scale = float(np.max(np.linalg.norm(points - origin, axis=1)))
         return cls(origin, scale if scale > 0 else 1.0)
 
-    def physical(self, rows):
-        return screws.dimensional(rows, self.scale, self.origin)
+    def physical(self, rows, n_primary):
+        """Canonical rows in the ground frame and SI units, pure duals of unit length."""
+        rows = screws.dimensional(rows, self.scale, self.origin)
+        rows[n_primary:] /= np.linalg.norm(rows[n_primary:, 3:], axis=1, keepdims=True)
+        return rows
 
 
 def _worst(gaps):
@@ -474,7 +477,7 @@ def _limbs(mechanism, graph):
     return limbs
 
 
-def _constraint_method(mechanism, graph, twists, frame, rtol):
+def _constraint_method(mechanism, graph, twists, rtol):
     """The paper's §3: limb twist systems -> limb constraints -> union -> reciprocal.
 
     A limb with closed sub-loops is first reduced to its equivalent twist
@@ -534,12 +537,12 @@ def analyse(mechanism, rtol=RANK_RTOL):
                                                     rtol)
     wrenches = screws.reciprocal_system(platform_basis, rtol=rtol)
     twist_rows, n_rotations = _canonical(platform_basis, rtol)
-    wrench_rows, _ = _canonical(wrenches.basis, rtol)
+    wrench_rows, n_forces = _canonical(wrenches.basis, rtol)
     motion, axes = _axes(twist_rows, n_rotations, frame)
 
     limbs, union, method_twists, method_gaps = _constraint_method(
-        mechanism, graph, twists, frame, rtol)
-    method_rows, _ = _canonical(method_twists.basis, rtol)
+        mechanism, graph, twists, rtol)
+    method_rows, method_rotations = _canonical(method_twists.basis, rtol)
 
     decisions = {'all_twists': all_gap, 'loop_closure': closure.gap,
                  'observed_bodies': observed_gap, 'platform_twists': platform_gap,
@@ -571,8 +574,8 @@ def analyse(mechanism, rtol=RANK_RTOL):
         'joint_freedoms': f,
         'gk_classic': 6 * (n - g - 1) + f,
         'gk_modified': order * (n - g - 1) + f + redundant - local,
-        'platform_twists': _rows(frame.physical(twist_rows)),
-        'constraint_wrenches': _rows(frame.physical(wrench_rows)),
+        'platform_twists': _rows(frame.physical(twist_rows, n_rotations)),
+        'constraint_wrenches': _rows(frame.physical(wrench_rows, n_forces)),
         'motion': motion,
         'axes': axes,
         'singular_values': worst._asdict(),
@@ -588,7 +591,7 @@ def analyse(mechanism, rtol=RANK_RTOL):
             'limbs': limbs,
             'constraint_rank': len(union),
             'platform_dof': method_twists.rank,
-            'platform_twists': _rows(frame.physical(method_rows)),
+            'platform_twists': _rows(frame.physical(method_rows, method_rotations)),
             'agrees_with_loop_closure': _same_span(method_twists.basis, platform_basis, rtol),
         },
     }

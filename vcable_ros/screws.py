@@ -52,8 +52,9 @@ def pitch(screw):
     """s · s⁰ / s · s (zero for a line vector, infinite for a pure couple or translation)."""
     screw = np.asarray(screw, dtype=float)
     s, s0 = screw[..., :3], screw[..., 3:]
+    norm2 = np.sum(s * s, -1)
     with np.errstate(divide='ignore', invalid='ignore'):
-        return np.sum(s * s0, -1) / np.sum(s * s, -1)
+        return np.where(norm2 > 0, np.sum(s * s0, -1) / norm2, np.inf)
 
 
 def bracket(a, b):
