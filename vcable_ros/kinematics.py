@@ -205,31 +205,47 @@ class CableModel:
         _, _, dpx, dpy, _, _, _, _, dg, _ = self._pose(np.cos, np.sin, np.sqrt, alpha)
         return np.stack(np.broadcast_arrays(dpx, dpy, dg), -1)
 
-    def phase_from_lengths(self, lengths, grid=2048, iterations=8):
+    def phase_from_lengths(self, lengths, grid=2048, iterations=20, candidates=4):
         """The phase that best explains measured lengths (N, 2), and the residual.
 
         The residual is the distance in cable space (m) from the measurement to
         the nearest pose on the ellipse.  A coarse grid over one cycle finds the
-        basin, Newton steps on |l(α) − l_meas|² refine it; dl/dα and d²l/dα²
-        are the model's l̇ and l̈ at α̇ = 1, α̈ = 0.
+        basins: the `candidates` best local minima of the grid distance, since
+        the cable-space curve can pass closer to itself than the grid spacing
+        (the nearest grid point may lie on the wrong branch).  Newton steps on
+        |l(α) − l_meas|² refine each from half a grid step either side (a grid
+        point can sit exactly where dl/dα = 0, where Newton cannot move), and the
+        refined phase with the smallest residual wins.  dl/dα and d²l/dα² are
+        the model's l̇ and l̈ at α̇ = 1, α̈ = 0.
         """
         measured = np.atleast_2d(np.asarray(lengths, dtype=float))
-        if measured.shape[-1] != 2:
+        if measured.ndim != 2 or measured.shape[-1] != 2:
             raise ValueError(f'lengths must have shape (N, 2), got {measured.shape}')
-        phases = np.linspace(0.0, 2.0 * np.pi, grid, endpoint=False)
+        spacing = 2.0 * np.pi / grid
+        phases = np.arange(grid) * spacing
         table, _, _ = self.batch(phases, 0.0, 0.0)
-        # argmin of |l_grid − l_meas|² without an N × grid × 2 temporary.
+        # |l_grid − l_meas|² without an N × grid × 2 temporary.
         distance2 = (measured[:, None, 0] - table[None, :, 0]) ** 2
         distance2 += (measured[:, None, 1] - table[None, :, 1]) ** 2
-        alpha = phases[np.argmin(distance2, axis=1)]
+        local_min = ((distance2 <= np.roll(distance2, 1, axis=1))
+                     & (distance2 <= np.roll(distance2, -1, axis=1)))
+        k = min(candidates, grid)
+        best = np.argpartition(np.where(local_min, distance2, np.inf), k - 1, axis=1)[:, :k]
+        alpha = (phases[best][..., None] + np.array([-0.5, 0.5]) * spacing).reshape(-1)
+        target = np.repeat(measured, 2 * k, axis=0)
         for _ in range(iterations):
             length, d_length, dd_length = self.batch(alpha, 1.0, 0.0)
-            error = length - measured
+            error = length - target
             gradient = np.sum(error * d_length, -1)
-            curvature = np.sum(d_length * d_length + error * dd_length, -1)
+            gauss_newton = np.sum(d_length * d_length, -1)
+            curvature = gauss_newton + np.sum(error * dd_length, -1)
+            curvature = np.where(curvature > 0, curvature, gauss_newton)
             step = np.where(curvature > 0, gradient / np.where(curvature > 0, curvature, 1.0),
                             0.0)
-            alpha = alpha - np.clip(step, -np.pi / grid * 4, np.pi / grid * 4)
+            alpha = alpha - np.clip(step, -2.0 * spacing, 2.0 * spacing)
         length, _, _ = self.batch(alpha, 0.0, 0.0)
-        residual = np.linalg.norm(length - measured, axis=-1)
-        return np.mod(alpha, 2.0 * np.pi), residual
+        residual = np.linalg.norm(length - target, axis=-1).reshape(len(measured), 2 * k)
+        choice = np.argmin(residual, axis=1)
+        rows = np.arange(len(measured))
+        return (np.mod(alpha.reshape(len(measured), 2 * k)[rows, choice], 2.0 * np.pi),
+                residual[rows, choice])
