@@ -332,16 +332,33 @@ def _body_twists(closure, twists, body):
     return (closure.paths[body][:, None] * twists).T @ closure.null
 
 
-def _second_order_defect(closure, twists):
+def _orthonormal_joint_twists(raw, graph):
+    """Each joint's twists replaced by an orthonormal basis of their span, and the map back.
+
+    A change of joint-rate units or of an S joint's three axes then only mixes
+    a joint's columns orthogonally, so no singular value depends on them (nor
+    on the frame).  Returns (twists (F, 6), rates (F, F)) with q̇_raw = rates · q̇.
+    """
+    twists = np.empty_like(raw)
+    rates = np.zeros((len(raw), len(raw)))
+    for cols in graph.columns:
+        u, singular_values, vt = np.linalg.svd(raw[cols], full_matrices=False)
+        twists[cols] = vt
+        rates[np.ix_(cols, cols)] = u / singular_values
+    return twists, rates
+
+
+def _second_order_defect(closure, twists, rates):
     """Largest second-order closure residual over first-order motions (dimensionless).
 
     Around a loop, d/dt Σ s_k $_k q̇_k = Σ s_k $_k q̈_k + Σ_{i<k} s_i s_k q̇_i q̇_k [$_i, $_k]
-    (a joint screw moves with the body before it).  A first-order motion q̇
+    (a joint screw moves with the body before it), on the joints' own unit twists
+    (`rates` maps the closure's joint rates to theirs).  A first-order motion q̇
     extends to a finite one only if the bracket term lies in the range of the
     closure matrix; at a regular configuration that holds for every q̇.
     """
-    n_columns, m = closure.null.shape
-    if not closure.loops or m == 0:
+    null = rates @ closure.null
+    if not closure.loops or null.shape[1] == 0:
         return 0.0
     left, _, _ = screws.null_space(closure.matrix.T)
     if left.shape[1] == 0:
@@ -353,8 +370,8 @@ def _second_order_defect(closure, twists):
         signs = np.array([s for _, s in ordered], float)
         weight = np.triu(np.outer(signs, signs), 1)
         pairs = weight[:, :, None] * brackets[cols][:, cols]           # (p, p, 6)
-        rates = closure.null[cols]                                     # (p, m)
-        forms.append(np.einsum('ika,ip,kq->apq', pairs, rates, rates))
+        along = null[cols]                                             # (p, m)
+        forms.append(np.einsum('ika,ip,kq->apq', pairs, along, along))
     forms = np.concatenate(forms)                                      # (6L, m, m)
     projected = np.einsum('ar,apq->rpq', left, forms)
     return float(np.max(np.abs(projected + projected.transpose(0, 2, 1))) / 2)
@@ -513,8 +530,8 @@ def analyse(mechanism, rtol=RANK_RTOL):
     frame = _Frame.of(mechanism)
     physical = np.vstack([j.twists() for j in mechanism.joints])
     # Unit columns: the choice of rate units moves no rank, and keeps the SVD balanced.
-    twists = screws.dimensionless(physical, frame.scale, frame.origin)
-    twists /= np.linalg.norm(twists, axis=1, keepdims=True)
+    raw = screws.dimensionless(physical, frame.scale, frame.origin)
+    twists, rates = _orthonormal_joint_twists(raw, graph)
 
     n, g, f = len(graph.bodies), len(mechanism.joints), len(twists)
     loops = g - n + 1
@@ -548,7 +565,7 @@ def analyse(mechanism, rtol=RANK_RTOL):
                  'observed_bodies': observed_gap, 'platform_twists': platform_gap,
                  'constraint_wrenches': wrenches.gap}
     worst = _worst([*decisions.values(), *method_gaps])
-    defect = _second_order_defect(closure, twists)
+    defect = _second_order_defect(closure, raw, rates)
     warnings = []
     if worst.smallest_kept is not None and worst.smallest_kept < NEAR_SINGULAR_RTOL:
         warnings.append(f'near-singular: a kept singular value is only {worst.smallest_kept:.3g} '
