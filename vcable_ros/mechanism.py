@@ -11,6 +11,7 @@ method over the limbs (§3).  Nothing here imports rclpy.
 import math
 from collections import deque
 from dataclasses import dataclass
+from functools import cached_property
 from pathlib import Path
 
 import numpy as np
@@ -65,6 +66,7 @@ class Joint:
     def freedoms(self):
         return JOINT_FREEDOMS[self.type]
 
+    @cached_property
     def twists(self):
         """(f, 6) unit twists of `child` relative to `parent`, ground frame."""
         return screws.joint_twists(self.type, self.point, self.axes, self.pitch)
@@ -341,10 +343,15 @@ def _orthonormal_joint_twists(raw, graph):
     """
     twists = np.empty_like(raw)
     rates = np.zeros((len(raw), len(raw)))
+    by_freedoms = {}
     for cols in graph.columns:
+        by_freedoms.setdefault(len(cols), []).append(cols)
+    for group in by_freedoms.values():
+        cols = np.array(group)                                   # (joints, f)
         u, singular_values, vt = np.linalg.svd(raw[cols], full_matrices=False)
         twists[cols] = vt
-        rates[np.ix_(cols, cols)] = u / singular_values
+        rows, columns = cols[:, :, None], cols[:, None, :]
+        rates[rows, columns] = u / singular_values[:, None, :]
     return twists, rates
 
 
@@ -528,7 +535,7 @@ def analyse(mechanism, rtol=RANK_RTOL):
     """The mobility report (mechanisms.md) of a `Mechanism`, a JSON-serialisable dict."""
     graph = _Graph.of(mechanism)
     frame = _Frame.of(mechanism)
-    physical = np.vstack([j.twists() for j in mechanism.joints])
+    physical = np.vstack([j.twists for j in mechanism.joints])
     # Unit columns: the choice of rate units moves no rank, and keeps the SVD balanced.
     raw = screws.dimensionless(physical, frame.scale, frame.origin)
     twists, rates = _orthonormal_joint_twists(raw, graph)

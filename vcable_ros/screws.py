@@ -37,6 +37,14 @@ class ScrewSystem(NamedTuple):
         return len(self.basis)
 
 
+def cross(a, b):
+    """a × b over the last axis (np.cross's axis handling costs more than the product)."""
+    a, b = np.asarray(a, dtype=float), np.asarray(b, dtype=float)
+    a0, a1, a2 = a[..., 0], a[..., 1], a[..., 2]
+    b0, b1, b2 = b[..., 0], b[..., 1], b[..., 2]
+    return np.stack((a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0), -1)
+
+
 def unit(vector):
     vector = np.asarray(vector, dtype=float)
     return vector / np.linalg.norm(vector)
@@ -61,14 +69,14 @@ def bracket(a, b):
     """Lie bracket of twists, [a, b] = (ω_a × ω_b; ω_a × v_b − ω_b × v_a), broadcast."""
     a, b = np.asarray(a, dtype=float), np.asarray(b, dtype=float)
     wa, va, wb, vb = a[..., :3], a[..., 3:], b[..., :3], b[..., 3:]
-    return np.concatenate((np.cross(wa, wb), np.cross(wa, vb) - np.cross(wb, va)), -1)
+    return np.concatenate((cross(wa, wb), cross(wa, vb) - cross(wb, va)), -1)
 
 
 def rigid_transform(screws, rotation, translation):
     """The same screws seen after moving the whole mechanism by x -> R x + t."""
     screws = np.asarray(screws, dtype=float)
     s = screws[..., :3] @ np.asarray(rotation).T
-    s0 = screws[..., 3:] @ np.asarray(rotation).T + np.cross(translation, s)
+    s0 = screws[..., 3:] @ np.asarray(rotation).T + cross(translation, s)
     return np.concatenate((s, s0), -1)
 
 
@@ -76,14 +84,14 @@ def dimensionless(screws, length_scale=1.0, origin=np.zeros(3)):
     """(s; (s⁰ − o × s) / L): moments about o in units of L."""
     screws = np.asarray(screws, dtype=float)
     s = screws[..., :3]
-    return np.concatenate((s, (screws[..., 3:] - np.cross(origin, s)) / length_scale), -1)
+    return np.concatenate((s, (screws[..., 3:] - cross(origin, s)) / length_scale), -1)
 
 
 def dimensional(screws, length_scale=1.0, origin=np.zeros(3)):
     """Inverse of `dimensionless`."""
     screws = np.asarray(screws, dtype=float)
     s = screws[..., :3]
-    return np.concatenate((s, screws[..., 3:] * length_scale + np.cross(origin, s)), -1)
+    return np.concatenate((s, screws[..., 3:] * length_scale + cross(origin, s)), -1)
 
 
 def rank_gap(singular_values, rtol=RANK_RTOL):
@@ -139,7 +147,7 @@ def reciprocal_system(screws, length_scale=1.0, origin=np.zeros(3), rtol=RANK_RT
 
 def revolute(point, axis):
     u = unit(axis)
-    return np.concatenate((u, np.cross(point, u)))[None]
+    return np.concatenate((u, cross(point, u)))[None]
 
 
 def prismatic(axis):
@@ -148,7 +156,7 @@ def prismatic(axis):
 
 def helical(point, axis, pitch_m_per_rad):
     u = unit(axis)
-    return np.concatenate((u, np.cross(point, u) + pitch_m_per_rad * u))[None]
+    return np.concatenate((u, cross(point, u) + pitch_m_per_rad * u))[None]
 
 
 def cylindrical(point, axis):
