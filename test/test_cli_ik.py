@@ -1,0 +1,129 @@
+"""vcable_ik, the installed console script, against an independent implementation
+of model.md (test/reference_model.py shares no code with vcable_ros)."""
+
+import io
+import math
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import reference_model as ref
+
+HEADER = 't,phase,l1,l2,l1_dot,l2_dot,l1_ddot,l2_ddot'
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def script():
+    for folder in (Path(sys.executable).parent, ROOT / '.venv' / 'bin'):
+        if (folder / 'vcable_ik').exists():
+            return str(folder / 'vcable_ik')
+    pytest.fail('the vcable_ik console script is not installed next to the interpreter')
+
+
+def run(*args):
+    return subprocess.run([script(), *args], capture_output=True, text=True, timeout=60,
+                          cwd=ROOT)
+
+
+def expected_table(preset, orientation, profile, samples, period=20.0, ramp=2.0):
+    """model.md, straight: one cycle (plus the ramp for smooth), N evenly spaced rows."""
+    if profile == 'constant':
+        t = np.linspace(0.0, period, samples)
+        rate = 2 * math.pi / period
+        alpha, alpha_dot, alpha_ddot = rate * t, np.full_like(t, rate), np.zeros_like(t)
+    else:
+        t = np.linspace(0.0, period + ramp, samples)
+        alpha, alpha_dot, alpha_ddot = ref.smooth_profile(t, period, ramp)
+    lengths, speeds, accels = ref.cables(alpha, alpha_dot, alpha_ddot,
+                                         orientation=orientation, **ref.PRESET_POINTS[preset])
+    return np.column_stack((t, alpha, lengths, speeds, accels))
+
+
+def parse(stdout):
+    lines = stdout.splitlines()
+    assert lines[0] == HEADER
+    return np.loadtxt(io.StringIO('\n'.join(lines[1:])), delimiter=',', ndmin=2)
+
+
+@pytest.mark.parametrize('profile', ['constant', 'smooth'])
+@pytest.mark.parametrize('orientation', ['tangent', 'rod'])
+@pytest.mark.parametrize('preset', ['paper_text', 'paper_eq20'])
+def test_agrees_with_an_independent_implementation(preset, orientation, profile):
+    result = run('--samples', '2001', '--preset', preset, '--orientation', orientation,
+                 '--profile', profile)
+    assert result.returncode == 0, result.stderr
+    assert result.stderr == ''
+    table = parse(result.stdout)
+    assert table.shape == (2001, 8)
+    expected = expected_table(preset, orientation, profile, 2001)
+    error = np.max(np.abs(table - expected), axis=0)
+    assert np.all(error < 1e-9), dict(zip(HEADER.split(','), error))
+
+
+def test_defaults_and_params_file_give_the_same_table():
+    """No options = the defaults = config/vcable.yaml: the smooth profile, paper_text, tangent."""
+    plain = run('--samples', '101')
+    from_file = run('--samples', '101', '--params-file', 'config/vcable.yaml')
+    assert plain.returncode == from_file.returncode == 0
+    assert plain.stdout == from_file.stdout
+    np.testing.assert_allclose(parse(plain.stdout),
+                               expected_table('paper_text', 'tangent', 'smooth', 101),
+                               rtol=0, atol=1e-9)
+
+
+def test_period_option():
+    result = run('--samples', '11', '--period', '5', '--profile', 'constant')
+    assert result.returncode == 0, result.stderr
+    np.testing.assert_allclose(parse(result.stdout),
+                               expected_table('paper_text', 'tangent', 'constant', 11, 5.0),
+                               rtol=0, atol=1e-9)
+
+
+def test_endpoints_and_row_count():
+    table = parse(run('--samples', '2', '--profile', 'constant').stdout)
+    assert table.shape == (2, 8)
+    assert table[0, 0] == 0.0 and table[-1, 0] == 20.0
+    assert table[-1, 1] == pytest.approx(2 * math.pi, abs=1e-15)
+    np.testing.assert_allclose(table[0, 2:4], table[-1, 2:4], atol=1e-15)   # closed cycle
+
+
+def test_help():
+    result = run('--help')
+    assert result.returncode == 0
+    assert 'usage: vcable_ik' in result.stdout
+    for option in ('--params-file', '--preset', '--orientation', '--period', '--samples',
+                   '--profile'):
+        assert option in result.stdout
+
+
+@pytest.mark.parametrize('args, words', [
+    (('--samples', '1'), ('--samples',)),
+    (('--samples', 'many'), ('--samples',)),
+    (('--period', '-1'), ('period',)),
+    (('--period', '0'), ('period',)),
+    (('--preset', 'bogus'), ('--preset', 'bogus')),
+    (('--orientation', 'sideways'), ('--orientation',)),
+    (('--profile', 'jerky'), ('--profile',)),
+    (('--params-file', 'missing.yaml'), ('missing.yaml',)),
+    (('--bogus',), ('--bogus',)),
+])
+def test_bad_options_exit_2_with_one_error_line(args, words):
+    result = run(*args)
+    assert result.returncode == 2
+    assert result.stdout == ''
+    assert 'Traceback' not in result.stderr
+    errors = [line for line in result.stderr.splitlines() if line.startswith('vcable_ik: error:')]
+    assert len(errors) == 1, result.stderr
+    assert all(w in errors[0] for w in words), errors[0]
+
+
+def test_bad_params_file_exits_2(tmp_path):
+    bad = tmp_path / 'bad.yaml'
+    bad.write_text('ik_node:\n  ros__parameters:\n    m: -1.0\n', encoding='utf-8')
+    result = run('--params-file', str(bad))
+    assert result.returncode == 2 and 'Traceback' not in result.stderr
+    errors = [line for line in result.stderr.splitlines() if line.startswith('vcable_ik: error:')]
+    assert len(errors) == 1 and ' m ' in errors[0] + ' ', result.stderr
