@@ -127,3 +127,14 @@ def test_bad_params_file_exits_2(tmp_path):
     assert result.returncode == 2 and 'Traceback' not in result.stderr
     errors = [line for line in result.stderr.splitlines() if line.startswith('vcable_ik: error:')]
     assert len(errors) == 1 and ' m ' in errors[0] + ' ', result.stderr
+
+
+def test_a_reader_that_stops_early_is_not_an_error():
+    """`vcable_ik | head -2`: no traceback when the pipe closes."""
+    proc = subprocess.Popen([script(), '--samples', '200001'], stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, cwd=ROOT)
+    assert proc.stdout.readline().decode().strip() == HEADER
+    proc.stdout.close()
+    stderr = proc.stderr.read().decode()
+    assert proc.wait(timeout=60) == 0
+    assert 'Traceback' not in stderr and 'BrokenPipe' not in stderr, stderr

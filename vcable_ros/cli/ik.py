@@ -1,6 +1,7 @@
 """vcable_ik: setpoints of both cables over one cycle, as CSV on standard output."""
 
 import argparse
+import os
 import sys
 
 import numpy as np
@@ -61,8 +62,13 @@ def main(argv=None):
         parser.error(str(error))
     table = np.column_stack((t, alpha, lengths, speeds, accels))
     out = sys.stdout
-    out.write(HEADER + '\n')
-    np.savetxt(out, table, delimiter=',', fmt='%.17g')
+    try:
+        out.write(HEADER + '\n')
+        np.savetxt(out, table, delimiter=',', fmt='%.17g')
+        out.flush()
+    except BrokenPipeError:
+        # The reader left early (`vcable_ik | head`): not an error, and no traceback at exit.
+        os.dup2(os.open(os.devnull, os.O_WRONLY), out.fileno())
     return 0
 
 
