@@ -78,6 +78,11 @@ def test_rank_decision_reports_the_singular_value_gap():
     assert screws.span(nearly, rtol=1e-5).gap.largest_dropped < 1e-6
 
 
+def test_a_matrix_of_round_off_has_rank_zero_against_its_reference():
+    rank, gap = screws.rank_gap([3e-17, 1e-18], reference=1.0)
+    assert rank == 0 and gap.smallest_kept is None and gap.largest_dropped == pytest.approx(3e-17)
+
+
 def test_rigid_transform_keeps_reciprocity_and_pitch():
     rng = np.random.default_rng(3)
     rotation, _ = np.linalg.qr(rng.normal(size=(3, 3)))

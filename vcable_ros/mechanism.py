@@ -29,6 +29,9 @@ SECOND_ORDER_TOL = 1e-6
 # A dropped singular value above this is not round-off: the input closes its
 # loops only approximately, and the rank depends on the tolerance.
 ROUND_OFF_RTOL = 1e-11
+# Body twists over an orthonormal null space of unit joint twists are O(1): their
+# ranks are measured against 1, so a body that does not move gets rank 0.
+UNIT = 1.0
 
 TOP_KEYS = ('name', 'ground', 'platform', 'joints')
 COMMON_KEYS = ('type', 'from', 'to', 'name')
@@ -511,7 +514,8 @@ def _constraint_method(mechanism, graph, twists, rtol):
     limbs, constraints, gaps = [], [], []
     for group, joints in _limbs(mechanism, graph):
         closure = _closure(graph, twists, joints, rtol)
-        limb_twists, twist_gap = screws.row_space(_body_twists(closure, twists, platform).T, rtol)
+        limb_twists, twist_gap = screws.row_space(_body_twists(closure, twists, platform).T, rtol,
+                                                  UNIT)
         limb_wrenches = screws.reciprocal_system(limb_twists, rtol=rtol)
         constraints.append(limb_wrenches.basis)
         gaps += [closure.gap, twist_gap, limb_wrenches.gap]
@@ -552,13 +556,13 @@ def analyse(mechanism, rtol=RANK_RTOL):
     degree = np.bincount(np.ravel(graph.ends), minlength=n)
     observed = sorted({0, platform} | set(np.flatnonzero(degree >= 3).tolist()))
     observed_twists = np.vstack([_body_twists(closure, twists, b) for b in observed])
-    _, observed_rank, observed_gap = screws.null_space(observed_twists, rtol)
+    _, observed_rank, observed_gap = screws.null_space(observed_twists, rtol, UNIT)
     local = mobility_space - observed_rank
     redundant = order * loops - closure.rank
     dof = mobility_space - local
 
     platform_basis, platform_gap = screws.row_space(_body_twists(closure, twists, platform).T,
-                                                    rtol)
+                                                    rtol, UNIT)
     wrenches = screws.reciprocal_system(platform_basis, rtol=rtol)
     twist_rows, n_rotations = _canonical(platform_basis, rtol)
     wrench_rows, n_forces = _canonical(wrenches.basis, rtol)

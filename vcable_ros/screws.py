@@ -94,34 +94,39 @@ def dimensional(screws, length_scale=1.0, origin=np.zeros(3)):
     return np.concatenate((s, screws[..., 3:] * length_scale + cross(origin, s)), -1)
 
 
-def rank_gap(singular_values, rtol=RANK_RTOL):
-    """(rank, Gap) of a matrix from its singular values (descending)."""
+def rank_gap(singular_values, rtol=RANK_RTOL, reference=0.0):
+    """(rank, Gap) of a matrix from its singular values (descending).
+
+    Values are relative to the largest, or to `reference` if that is larger: a
+    matrix that should be O(reference) but is all round-off then has rank 0.
+    """
     singular_values = np.asarray(singular_values, dtype=float)
-    if singular_values.size == 0 or singular_values[0] == 0.0:
-        return 0, Gap(None, float(singular_values[0]) if singular_values.size else None)
-    relative = singular_values / singular_values[0]
+    scale = max(singular_values[0], reference) if singular_values.size else reference
+    if singular_values.size == 0 or scale == 0.0:
+        return 0, Gap(None, 0.0 if singular_values.size else None)
+    relative = singular_values / scale
     rank = int(np.count_nonzero(relative > rtol))
-    return rank, Gap(float(relative[rank - 1]),
+    return rank, Gap(float(relative[rank - 1]) if rank else None,
                      float(relative[rank]) if rank < relative.size else None)
 
 
-def null_space(matrix, rtol=RANK_RTOL):
+def null_space(matrix, rtol=RANK_RTOL, reference=0.0):
     """(basis (cols, k) of the null space, rank, Gap) of a (rows, cols) matrix by SVD."""
     matrix = np.asarray(matrix, dtype=float)
     if matrix.size == 0:
         return np.eye(matrix.shape[1]), 0, Gap()
     _, singular_values, vt = np.linalg.svd(matrix)
-    rank, gap = rank_gap(singular_values, rtol)
+    rank, gap = rank_gap(singular_values, rtol, reference)
     return vt[rank:].T, rank, gap
 
 
-def row_space(matrix, rtol=RANK_RTOL):
+def row_space(matrix, rtol=RANK_RTOL, reference=0.0):
     """(orthonormal basis rows of the row space, Gap)."""
     matrix = np.asarray(matrix, dtype=float)
     if matrix.size == 0:
         return np.zeros((0, matrix.shape[1])), Gap()
     _, singular_values, vt = np.linalg.svd(matrix, full_matrices=False)
-    rank, gap = rank_gap(singular_values, rtol)
+    rank, gap = rank_gap(singular_values, rtol, reference)
     return vt[:rank], gap
 
 
