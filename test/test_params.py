@@ -27,10 +27,10 @@ def document():
 
 
 def own_section(document, name):
-    for key in (name, f'/{name}', f'{params.NAMESPACE}/{name}', f'/{params.NAMESPACE}/{name}'):
-        if key in document:
-            return document[key]['ros__parameters']
-    return None
+    """The section addressed to node `name` (`name`, `/name`, `/**/name`, `/vcable/name`...)."""
+    keys = [key for key in document if key == name or key.endswith('/' + name)]
+    assert len(keys) <= 1, f'{name} has several sections: {keys}'
+    return document[keys[0]]['ros__parameters'] if keys else None
 
 
 def test_every_schema_is_covered():
