@@ -15,7 +15,7 @@
     start_phase: 0.0
     rate_hz: 100.0
 
-trajectory_node:
+/**/trajectory_node:
   ros__parameters:
     period: 20.0
     cycles: 1                     # 0 = until stopped
@@ -24,7 +24,7 @@ trajectory_node:
     direction: 1
     wait_for_subscribers: 1       # start when someone listens (0 = at once)
 
-ik_node:
+/**/ik_node:
   ros__parameters:
     length_min: 0.05
     length_max: 1.5
@@ -32,20 +32,20 @@ ik_node:
     accel_max: 1.0
     input_timeout: 0.1            # ten phase periods at 100 Hz
 
-mobility_node:
+/**/mobility_node:
   ros__parameters:
     expected_dof: 1
 
 # The simulated winch drivers, as vcable_bringup and the launch file name them;
 # run one alone with `-r __node:=winch_sim_2` to pick its section.
-winch_sim_1:
+/**/winch_sim_1:
   ros__parameters:
     winch: 1
     speed_max: 0.5
     accel_max: 1.0
     rate_hz: 100.0
 
-winch_sim_2:
+/**/winch_sim_2:
   ros__parameters:
     winch: 2
     speed_max: 0.5

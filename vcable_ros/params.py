@@ -219,7 +219,7 @@ def load_params_file(path, node, name=None):
     if not isinstance(document, dict):
         raise ParameterError(f'params file {path} must map node names to ros__parameters')
     values = defaults(node)
-    own_sections = (name, f'/{name}', f'{NAMESPACE}/{name}', f'/{NAMESPACE}/{name}')
+    own_sections = (name, f'/{name}', f'/**/{name}', f'{NAMESPACE}/{name}', f'/{NAMESPACE}/{name}')
     for key in ('/**', f'/{NAMESPACE}/**', *own_sections):
         section = document.get(key)
         if section is None:

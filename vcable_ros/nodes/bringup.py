@@ -12,7 +12,7 @@ import time
 
 import numpy as np
 import rclpy
-from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.utilities import remove_ros_args
@@ -20,15 +20,17 @@ from sensor_msgs.msg import JointState
 from std_srvs.srv import Trigger
 from trajectory_msgs.msg import JointTrajectory
 
-from .common import CABLE_JOINTS, NAMESPACE, STREAM_QOS, USER_ERRORS
+from .common import CABLE_JOINTS, NAMESPACE, STREAM_QOS, USER_ERRORS, is_shutdown_error
 from .ik import IkNode
 from .mobility import MobilityNode
 from .trajectory import TrajectoryNode
 from .winch_sim import WinchSimNode
 
 WINCH_NODE_NAMES = ('winch_sim_1', 'winch_sim_2')
-# After the last phase: how long the setpoints of the final phases may take to arrive (s).
+# After the last phase: how long the last setpoints may take to arrive, and the winches to
+# settle on them (s).
 DRAIN_TIMEOUT = 5.0
+SETTLED = 1e-6   # m
 
 
 class Monitor(Node):
@@ -51,6 +53,11 @@ class Monitor(Node):
 
     def _on_state(self, cable, msg):
         self.last_state[cable] = msg.position[0]
+
+    def settled(self, tolerance):
+        """Both winches report the length of their last setpoint."""
+        return all(state is not None and setpoints and abs(state - setpoints[-1][0]) < tolerance
+                   for state, setpoints in zip(self.last_state, self.setpoints))
 
 
 def build_parser():
@@ -117,8 +124,11 @@ def run(args=None):
                 p.get_subscription_count() >= 2 for p in ik.winch_publishers), 10.0):
             ik.get_logger().error('winch setpoint subscribers did not appear within 10 s')
             return 1
-        trajectory = TrajectoryNode(parameter_overrides=[Parameter('wait_for_subscribers',
-                                                                   value=2)])
+        trajectory = TrajectoryNode()
+        # At least ik_node and mobility_node must hear the first phase.
+        in_process = 2
+        if trajectory.get_parameter('wait_for_subscribers').value < in_process:
+            trajectory.set_parameters([Parameter('wait_for_subscribers', value=in_process)])
         nodes.append(trajectory)
         executor.add_node(trajectory)
         client = monitor.create_client(Trigger, 'check_mobility')
@@ -128,8 +138,10 @@ def run(args=None):
             _spin_until(executor, lambda: all(
                 len(s) >= ik.counts['setpoints'] for s in monitor.setpoints) and
                 ik.counts['phases'] >= trajectory.published, DRAIN_TIMEOUT)
-        except (KeyboardInterrupt, ExternalShutdownException):
-            pass
+            _spin_until(executor, lambda: monitor.settled(SETTLED), DRAIN_TIMEOUT)
+        except BaseException as error:
+            if not is_shutdown_error(error):
+                raise
         if rclpy.ok() and client.wait_for_service(timeout_sec=5.0):
             future = client.call_async(Trigger.Request())
             _spin_until(executor, future.done, 5.0)
@@ -140,7 +152,9 @@ def run(args=None):
     except USER_ERRORS as error:
         print(f'vcable_bringup: error: {error}', file=sys.stderr)
         return 2
-    except (KeyboardInterrupt, ExternalShutdownException):
+    except BaseException as error:
+        if not is_shutdown_error(error):
+            raise
         return 0
     finally:
         executor.shutdown()

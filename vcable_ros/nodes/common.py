@@ -147,6 +147,11 @@ USER_ERRORS = (params.ParameterError, InvalidParameterTypeException,
                InvalidParameterValueException)
 
 
+def is_shutdown_error(error):
+    """SIGINT/SIGTERM, or what rcl raises in a callback racing the shutdown they start."""
+    return isinstance(error, (KeyboardInterrupt, ExternalShutdownException)) or not rclpy.ok()
+
+
 def main_for(node_class, args=None):
     """Run one node until SIGINT/SIGTERM: exit 0, no traceback; 2 on bad parameters."""
     rclpy.init(args=args)
@@ -157,8 +162,9 @@ def main_for(node_class, args=None):
     except USER_ERRORS as error:
         print(f'{node_class.NODE_NAME}: error: {error}', file=sys.stderr)
         return 2
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
+    except BaseException as error:
+        if not is_shutdown_error(error):
+            raise
     finally:
         if node is not None:
             node.destroy_node()

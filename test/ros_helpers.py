@@ -1,0 +1,151 @@
+"""DDS test helpers: a private Context per test, a probe node, condition waits, node processes.
+
+Every wait is on a condition with a timeout, never a fixed sleep.
+"""
+
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import rclpy
+import yaml
+from builtin_interfaces.msg import Time
+from diagnostic_msgs.msg import DiagnosticArray
+from rclpy.context import Context
+from rclpy.executors import SingleThreadedExecutor
+from rclpy.node import Node
+from sensor_msgs.msg import JointState
+from trajectory_msgs.msg import JointTrajectory
+
+from vcable_ros.nodes.common import (PHASE_JOINT, STREAM_QOS, duration_msg, stamp_ns,
+                                     trajectory_msg)
+
+ROOT = Path(__file__).resolve().parents[1]
+BIN = Path(sys.executable).parent
+SETPOINT_TOPICS = ('winch_1/setpoint', 'winch_2/setpoint', 'cable_setpoints')
+
+
+class RosSession:
+    """One rclpy Context with an executor: nodes added here share nothing with other tests."""
+
+    def __init__(self):
+        self.context = Context()
+        rclpy.init(context=self.context)
+        self.executor = SingleThreadedExecutor(context=self.context)
+        self.nodes = []
+
+    def add(self, node):
+        self.nodes.append(node)
+        self.executor.add_node(node)
+        return node
+
+    def spin_until(self, condition, timeout=10.0, what='condition'):
+        deadline = time.monotonic() + timeout
+        while not condition():
+            if time.monotonic() > deadline:
+                raise AssertionError(f'timed out after {timeout} s waiting for {what}')
+            self.executor.spin_once(timeout_sec=0.02)
+
+    def close(self):
+        self.executor.shutdown()
+        for node in self.nodes:
+            node.destroy_node()
+        rclpy.try_shutdown(context=self.context)
+
+
+class Probe(Node):
+    """Publishes phases and records everything the graph sends back."""
+
+    def __init__(self, context, namespace='vcable'):
+        super().__init__('test_probe', namespace=namespace, context=context)
+        self.phase_pub = self.create_publisher(JointTrajectory, 'ellipse_phase', STREAM_QOS)
+        self.phases = []
+        self.setpoints = {topic: [] for topic in SETPOINT_TOPICS}
+        self.states = {1: [], 2: []}
+        self.diagnostics = []
+        self.create_subscription(JointTrajectory, 'ellipse_phase', self.phases.append, STREAM_QOS)
+        for topic in SETPOINT_TOPICS:
+            self.create_subscription(JointTrajectory, topic, self.setpoints[topic].append,
+                                     STREAM_QOS)
+        for i in (1, 2):
+            self.create_subscription(JointState, f'winch_{i}/state', self.states[i].append,
+                                     STREAM_QOS)
+        self.create_subscription(DiagnosticArray, '/diagnostics', self.diagnostics.append, 50)
+        self._stamp = 1_000_000_000
+
+    def next_stamp(self):
+        """Strictly increasing stamps, 10 ms apart, independent of the wall clock."""
+        self._stamp += 10_000_000
+        return self._stamp
+
+    def publish_phase(self, alpha, alpha_dot=0.0, alpha_ddot=0.0, stamp=None, msg=None):
+        """Publish a phase (or a ready-made message); returns its stamp in ns."""
+        if msg is None:
+            ns = self.next_stamp() if stamp is None else stamp
+            msg = trajectory_msg(stamp_msg(ns), [PHASE_JOINT], [alpha], [alpha_dot],
+                                 [alpha_ddot], duration_msg(0.0))
+        self.phase_pub.publish(msg)
+        return stamp_ns(msg.header.stamp)
+
+    def matched(self, count=1):
+        """True when the IK node's setpoint publishers and phase subscriber see us."""
+        return (self.phase_pub.get_subscription_count() >= count and all(
+            self.count_publishers(f'{self.get_namespace()}/{t}') >= 1 for t in SETPOINT_TOPICS))
+
+    def latest_diagnostic(self, node_name):
+        for array in reversed(self.diagnostics):
+            for status in array.status:
+                if status.name.startswith(f'{node_name}:'):
+                    return {kv.key: kv.value for kv in status.values}
+        return None
+
+
+def stamp_msg(ns):
+    return Time(sec=ns // 1_000_000_000, nanosec=ns % 1_000_000_000)
+
+
+def setpoint_values(msg):
+    """[positions..., velocities..., accelerations...] of a one-point trajectory."""
+    point = msg.points[0]
+    return [*point.positions, *point.velocities, *point.accelerations]
+
+
+def write_params(path, sections):
+    """A params file: `path` if it exists, else config/vcable.yaml, with per-node overrides."""
+    source = path if path.exists() else ROOT / 'config' / 'vcable.yaml'
+    document = yaml.safe_load(source.read_text())
+    for node, values in sections.items():
+        section = document.setdefault(f'/**/{node}', {'ros__parameters': {}})
+        section['ros__parameters'].update(values)
+    path.write_text(yaml.safe_dump(document))
+    return path
+
+
+class NodeProcess:
+    """A console script of the package run as its own process, as deployed."""
+
+    def __init__(self, executable, *ros_args, log_dir):
+        self.name = executable
+        self.stderr_path = Path(log_dir) / f'{executable}-{time.monotonic_ns()}.log'
+        self._stderr = open(self.stderr_path, 'w')
+        self.process = subprocess.Popen(
+            [str(BIN / executable), '--ros-args', *ros_args], stdout=subprocess.PIPE,
+            stderr=self._stderr, text=True, env=dict(os.environ))
+
+    def log(self):
+        return self.stderr_path.read_text()
+
+    def stop(self, sig=signal.SIGINT, timeout=10.0):
+        """Send `sig`, wait for the exit; returns (exit code, stdout, stderr)."""
+        if self.process.poll() is None:
+            self.process.send_signal(sig)
+        try:
+            out, _ = self.process.communicate(timeout=timeout)
+        except subprocess.TimeoutExpired:
+            self.process.kill()
+            out, _ = self.process.communicate()
+        self._stderr.close()
+        return self.process.returncode, out, self.log()

@@ -1,0 +1,192 @@
+"""The node graph over real DDS (localhost), as deployed and through vcable_bringup.
+
+A shortened cycle (2 s period at 200 Hz) with limits raised to let it through:
+every phase yields exactly one setpoint per topic, equal to the core model at
+that phase, with the phase's stamp; the simulated winches follow.
+"""
+
+import json
+import math
+import re
+import signal
+
+import numpy as np
+import pytest
+from std_srvs.srv import Trigger
+
+from ros_helpers import (SETPOINT_TOPICS, NodeProcess, Probe, RosSession, setpoint_values,
+                         write_params)
+from vcable_ros.kinematics import CableModel, Geometry
+from vcable_ros.nodes.common import stamp_ns
+from vcable_ros.profiles import PhaseProfile
+
+FAST = {'period': 2.0, 'rate_hz': 200.0, 'ramp_time': 0.5}
+# A 2 s cycle moves the cables ten times faster than the paper's 20 s.
+FAST_LIMITS = {'speed_max': 5.0, 'accel_max': 50.0}
+FAST_WINCHES = {'speed_max': 5.0, 'accel_max': 500.0, 'rate_hz': 200.0}
+
+
+@pytest.fixture
+def fast_params(tmp_path):
+    return write_params(tmp_path / 'fast.yaml', {
+        'trajectory_node': {**FAST, 'wait_for_subscribers': 2},
+        'ik_node': FAST_LIMITS,
+        'winch_sim_1': FAST_WINCHES, 'winch_sim_2': FAST_WINCHES})
+
+
+@pytest.fixture
+def session():
+    ros = RosSession()
+    yield ros
+    ros.close()
+
+
+def motion_finished(probe, profile):
+    """The trajectory has sent its final sample: the rest after the last cycle."""
+    return bool(probe.phases) and probe.phases[-1].points[0].time_from_start.sec + \
+        probe.phases[-1].points[0].time_from_start.nanosec * 1e-9 > profile.duration
+
+
+def check_cycle(session, probe, profile):
+    session.spin_until(lambda: motion_finished(probe, profile), timeout=30.0,
+                       what='the end of the motion')
+    session.spin_until(lambda: all(len(probe.setpoints[t]) >= len(probe.phases)
+                                   for t in SETPOINT_TOPICS), timeout=10.0,
+                       what='a setpoint for every phase')
+    phases = probe.phases
+    assert len(phases) >= profile.duration * FAST['rate_hz'] * 0.9
+    alpha, alpha_dot, alpha_ddot = (np.array([getattr(m.points[0], f)[0] for m in phases])
+                                    for f in ('positions', 'velocities', 'accelerations'))
+    # The phases follow the profile at their own time_from_start.
+    t = np.array([m.points[0].time_from_start.sec + m.points[0].time_from_start.nanosec * 1e-9
+                  for m in phases])
+    np.testing.assert_allclose(np.column_stack(profile.batch(t)),
+                               np.column_stack((alpha, alpha_dot, alpha_ddot)), atol=1e-9)
+    assert alpha_dot.max() == pytest.approx(2 * math.pi / FAST['period'])
+    model = CableModel(Geometry())
+    stamps = [stamp_ns(m.header.stamp) for m in phases]
+    expected = np.column_stack(model.batch(alpha, alpha_dot, alpha_ddot))   # l1 l2 v1 v2 a1 a2
+    for topic in SETPOINT_TOPICS:
+        received = probe.setpoints[topic]
+        assert len(received) == len(phases), f'{topic}: one setpoint per phase'
+        assert [stamp_ns(m.header.stamp) for m in received] == stamps, topic
+    both = np.array([setpoint_values(m) for m in probe.setpoints['cable_setpoints']])
+    np.testing.assert_allclose(both, expected, rtol=0, atol=1e-12)
+    for cable in (0, 1):
+        single = np.array([setpoint_values(m) for m in probe.setpoints[SETPOINT_TOPICS[cable]]])
+        np.testing.assert_allclose(single, expected[:, cable::2], rtol=0, atol=1e-12)
+    return expected
+
+
+def check_winches_follow(session, probe, expected):
+    final = expected[-1, 0:2]
+    session.spin_until(lambda: all(probe.states[i] and abs(
+        probe.states[i][-1].position[0] - final[i - 1]) < 1e-6 for i in (1, 2)),
+        timeout=10.0, what='the winches to settle on the last setpoint')
+    for i in (1, 2):
+        positions = np.array([s.position[0] for s in probe.states[i]])
+        # Tracking within a few mm over the whole (fast) cycle.
+        assert np.all(positions >= expected[:, i - 1].min() - 5e-3)
+        assert np.all(positions <= expected[:, i - 1].max() + 5e-3)
+        assert all(list(s.name) == [f'cable_{i}'] for s in probe.states[i])
+
+
+def test_full_cycle_with_nodes_in_separate_processes(session, fast_params, tmp_path):
+    probe = session.add(Probe(session.context))
+    args = ('--params-file', str(fast_params))
+    processes = [NodeProcess('ik_node', *args, log_dir=tmp_path),
+                 NodeProcess('winch_sim_node', *args, '-r', '__node:=winch_sim_1',
+                             log_dir=tmp_path),
+                 NodeProcess('winch_sim_node', *args, '-r', '__node:=winch_sim_2',
+                             log_dir=tmp_path)]
+    try:
+        session.spin_until(lambda: probe.matched() and all(
+            probe.count_subscribers(f'/vcable/winch_{i}/setpoint') >= 2 for i in (1, 2)),
+            timeout=20.0, what='ik_node and both winches')
+        processes.append(NodeProcess('trajectory_node', *args, log_dir=tmp_path))
+        profile = PhaseProfile(period=FAST['period'], ramp_time=FAST['ramp_time'])
+        expected = check_cycle(session, probe, profile)
+        check_winches_follow(session, probe, expected)
+    finally:
+        results = [p.stop(signal.SIGINT) for p in processes]
+    for process, (code, _, log) in zip(processes, results):
+        assert code == 0, f'{process.name}: {log}'
+        assert 'Traceback' not in log
+
+
+def test_full_cycle_in_one_process_through_bringup(session, fast_params, tmp_path):
+    probe = session.add(Probe(session.context))
+    # The motion waits for ik_node, mobility_node and this probe.
+    params = write_params(fast_params, {'trajectory_node': {'wait_for_subscribers': 3}})
+    bringup = NodeProcess('vcable_bringup', '--params-file', str(params), log_dir=tmp_path)
+    profile = PhaseProfile(period=FAST['period'], ramp_time=FAST['ramp_time'])
+    expected = check_cycle(session, probe, profile)
+    check_winches_follow(session, probe, expected)
+    code = bringup.process.wait(timeout=30)
+    out = bringup.process.stdout.read()
+    code, _, log = bringup.stop()
+    assert code == 0, log
+    assert 'Traceback' not in log
+    n = len(probe.phases)
+    assert f'{n} phases published, {n} received, {n} setpoints sent, 0 refused' in out
+    peaks = dict(re.findall(r'^(cable_\d)\s+\d+\s+[\d.]+\.\.[\d.]+\s+([\d.]+)', out, re.M))
+    for cable in (0, 1):
+        assert float(peaks[f'cable_{cable + 1}']) == pytest.approx(
+            np.abs(expected[:, 2 + cable]).max(), abs=1e-6)
+    assert re.search(r'mobility: 1 DoF \(1R\)', out), out
+
+
+def test_check_mobility_service_over_dds(session, tmp_path):
+    probe = session.add(Probe(session.context))
+    mobility = NodeProcess('mobility_node', log_dir=tmp_path)
+    try:
+        client = probe.create_client(Trigger, 'check_mobility')
+        session.spin_until(lambda: client.service_is_ready(), timeout=20.0,
+                           what='check_mobility')
+        phase = 1.1
+        probe.publish_phase(phase, 0.3)
+        # The service analyses at the latest phase: ask until it has seen ours.
+        def ask():
+            future = client.call_async(Trigger.Request())
+            session.spin_until(future.done, timeout=10.0, what='check_mobility answer')
+            return future.result()
+        result = ask()
+        session.spin_until(lambda: json.loads(ask().message)['phase'] == phase, timeout=10.0,
+                           what='the service to follow ellipse_phase')
+        result = ask()
+    finally:
+        code, _, log = mobility.stop()
+    assert code == 0 and 'Traceback' not in log
+    assert result.success
+    report = json.loads(result.message)
+    assert report['dof'] == 1 and report['motion'] == '1R'
+    assert (report['bodies'], report['joints'], report['joint_freedoms']) == (8, 10, 10)
+    assert report['common_constraints'] == 3 and report['gk_modified'] == 1
+    # The rotation axis is the plane normal through the rod's instantaneous centre.
+    (axis,) = report['axes']
+    assert np.allclose(np.abs(axis['direction']), [0, 0, 1])
+    m = Geometry().m
+    assert axis['point'][:2] == pytest.approx([m * math.cos(phase), m * math.sin(phase)],
+                                              abs=1e-9)
+
+
+@pytest.mark.parametrize('executable', ['trajectory_node', 'ik_node', 'mobility_node',
+                                        'winch_sim_node', 'vcable_bringup'])
+@pytest.mark.parametrize('sig', [signal.SIGINT, signal.SIGTERM], ids=['SIGINT', 'SIGTERM'])
+def test_clean_shutdown(session, tmp_path, executable, sig):
+    probe = session.add(Probe(session.context))
+    params = write_params(tmp_path / 'endless.yaml', {'trajectory_node': {'cycles': 0}})
+    topic = '/vcable/' + {'trajectory_node': 'ellipse_phase', 'ik_node': 'cable_setpoints',
+                          'mobility_node': 'ellipse_phase', 'winch_sim_node': 'winch_1/setpoint',
+                          'vcable_bringup': 'cable_setpoints'}[executable]
+
+    def endpoints():
+        return probe.count_publishers(topic) + probe.count_subscribers(topic)
+    own = endpoints()
+    process = NodeProcess(executable, '--params-file', str(params), log_dir=tmp_path)
+    # Up and in the graph: its publisher or subscription is visible.
+    session.spin_until(lambda: endpoints() > own, timeout=20.0,
+                       what=f'{executable} to join the graph')
+    code, _, log = process.stop(sig)
+    assert code == 0, log
+    assert 'Traceback' not in log
