@@ -1,0 +1,29 @@
+# bags/paper_eq20: preset paper_eq20 (anchors ±0.5 m, attachments ±0.05 m) with the default
+# limits, which refuse the phases that bring a cable within length_min of its anchor;
+# the motion waits for two subscribers of ellipse_phase (ik_node and vcable_record).
+# Node sections carry the namespace: rcl matches them against /vcable/<node>.
+/**:
+  ros__parameters:
+    preset: paper_eq20
+    orientation: tangent
+    rate_hz: 100.0
+/vcable/trajectory_node:
+  ros__parameters:
+    period: 20.0
+    cycles: 1
+    profile: smooth
+    ramp_time: 2.0
+    wait_for_subscribers: 2
+/vcable/ik_node:
+  ros__parameters:
+    length_min: 0.05
+    length_max: 1.5
+    speed_max: 0.5
+    accel_max: 1.0
+    input_timeout: 0.1
+/vcable/winch_sim_1:
+  ros__parameters:
+    winch: 1
+/vcable/winch_sim_2:
+  ros__parameters:
+    winch: 2

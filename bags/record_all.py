@@ -1,0 +1,140 @@
+"""Re-record the bags of bags/ from the real running graph: `make bags`, or
+`python -m bags.record_all [NAME ...]` from the repository root.
+
+For each bag: vcable_record starts first, then ik_node and the two winch_sim_node,
+each its own process with the bag's params file.  A probe node waits until the
+graph shows every recorder subscription and the node connections, then
+trajectory_node starts (it waits for its two ellipse_phase subscribers, ik_node
+and the recorder, so the bag holds every phase).  After the motion (or, for
+watchdog_fault, after trajectory_node is killed mid-cycle and the hold is out)
+the recorder stops with SIGINT and closes the bag, then the nodes stop.
+"""
+
+import os
+import shutil
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+HERE = Path(__file__).resolve().parent
+BIN = Path(sys.executable).parent
+FAULT_AFTER = 8.0      # s after trajectory_node starts, it is SIGKILLed (watchdog_fault)
+AFTER_FAULT = 1.0      # s of recording after the kill: the hold comes 0.1..0.125 s in
+
+BAGS = {
+    # name: (params file, kill trajectory_node mid-cycle)
+    'default': ('default.yaml', False),
+    'paper_eq20': ('paper_eq20.yaml', False),
+    'watchdog_fault': ('watchdog_fault.yaml', True),
+}
+
+
+def _env():
+    env = dict(os.environ)
+    env['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
+    env.setdefault('ROS_DOMAIN_ID', '57')
+    env['PYTHONUNBUFFERED'] = '1'
+    return env
+
+
+def _start(args, log):
+    return subprocess.Popen(args, env=_env(), stdout=log, stderr=subprocess.STDOUT)
+
+
+def _stop(process, sig=signal.SIGINT, timeout=15.0):
+    if process.poll() is None:
+        process.send_signal(sig)
+    try:
+        return process.wait(timeout)
+    except subprocess.TimeoutExpired:
+        process.kill()
+        return process.wait()
+
+
+def _wait_for_graph(timeout=20.0):
+    """Until the recorder subscribes to every contract topic and ik_node is connected."""
+    import rclpy
+    from rclpy.node import Node
+
+    from vcable_ros.bag.topics import CONTRACT, resolve
+
+    context = rclpy.context.Context()
+    rclpy.init(context=context)
+    node = Node('record_all_probe', context=context)
+    try:
+        deadline = time.monotonic() + timeout
+        while time.monotonic() < deadline:
+            def subscribers(topic):
+                return {i.node_name for i in node.get_subscriptions_info_by_topic(resolve(topic))}
+
+            def publishers(topic):
+                return {i.node_name for i in node.get_publishers_info_by_topic(resolve(topic))}
+
+            recorder = all('vcable_recorder' in subscribers(t) for t in CONTRACT)
+            ik = 'ik_node' in subscribers('ellipse_phase') and all(
+                'ik_node' in publishers(t) for t in ('winch_1/setpoint', 'winch_2/setpoint',
+                                                     'cable_setpoints', 'vcable_config'))
+            winches = all(f'winch_sim_{i}' in subscribers(f'winch_{i}/setpoint') and
+                          f'winch_sim_{i}' in publishers(f'winch_{i}/state') for i in (1, 2))
+            if recorder and ik and winches:
+                # Endpoint discovery is done in the probe; give the others a moment to match.
+                time.sleep(1.0)
+                return True
+            time.sleep(0.1)
+        print(f'graph not ready: recorder {recorder}, ik_node {ik}, winches {winches}',
+              file=sys.stderr)
+        return False
+    finally:
+        node.destroy_node()
+        rclpy.shutdown(context=context)
+
+
+def record(name):
+    from vcable_ros import params
+
+    params_file, fault = BAGS[name]
+    params_path = HERE / params_file
+    motion = params.profile_from(params.load_params_file(params_path, 'trajectory_node'))
+    output = HERE / name
+    if output.exists():
+        shutil.rmtree(output)
+    log_path = HERE / f'.{name}.log'
+    ros = ['--ros-args', '--params-file', str(params_path)]
+    with open(log_path, 'w', encoding='utf-8') as log:
+        recorder = _start([str(BIN / 'vcable_record'), '-o', str(output), '--quiet'], log)
+        nodes = [_start([str(BIN / 'ik_node'), *ros], log),
+                 *(_start([str(BIN / 'winch_sim_node'), *ros, '-r', f'__node:=winch_sim_{i}'],
+                          log) for i in (1, 2))]
+        trajectory = None
+        try:
+            if not _wait_for_graph():
+                raise RuntimeError(f'{name}: the graph did not come up; see {log_path}')
+            trajectory = _start([str(BIN / 'trajectory_node'), *ros], log)
+            if fault:
+                time.sleep(FAULT_AFTER)
+                trajectory.kill()
+                trajectory.wait()
+                time.sleep(AFTER_FAULT)
+            else:
+                time.sleep(motion.duration + 2.0)
+                _stop(trajectory)
+                time.sleep(0.5)
+        finally:
+            recorder_rc = _stop(recorder)
+            for process in ([trajectory] if trajectory else []) + nodes:
+                _stop(process)
+    if recorder_rc != 0:
+        raise RuntimeError(f'{name}: vcable_record exited with {recorder_rc}; see {log_path}')
+    size = sum(f.stat().st_size for f in output.iterdir())
+    print(f'{name}: {output.relative_to(HERE.parent)} ({size / 1e6:.2f} MB); log {log_path.name}')
+
+
+def main(names=None):
+    for name in names or list(BAGS):
+        record(name)
+
+
+if __name__ == '__main__':
+    main(sys.argv[1:])

@@ -1,0 +1,386 @@
+"""Read a rosbag2 bag of the vcable topics into numpy arrays (no rclpy).
+
+One module for the validator, the plot and the tests.  `read_bag(path)` streams
+the bag once (rosbags' rosbag2 reader: metadata v1..v9, mcap or sqlite3, one
+file or several splits, written here or by `ros2 bag record`) and keeps only the
+arrays: per JointTrajectory topic the stamps, receive times, positions,
+velocities and accelerations; per JointState topic stamps, positions and
+velocities; the last `vcable_config` message.
+
+JointTrajectory messages are decoded by hand (`decode_trajectory`, a few struct
+reads on the CDR bytes; ~2.4x faster than rosbags' deserialize_cdr, see
+`benchmark()`); the first message of each topic is cross-checked against the
+rosbags typestore, and a topic whose bytes do not decode the same falls back to it.
+Anything wrong with the bag raises `BagError` with one line that says what.
+"""
+
+import json
+import math
+import struct
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from .topics import CONFIG, JOINT_STATE, JOINT_TRAJECTORY, NAMESPACE, PHASE, STRING, relative
+
+BATCH = 4096        # messages decoded into arrays at a time, per topic
+
+
+class BagError(Exception):
+    """A missing, unreadable, truncated or corrupt bag, or one without the needed topics."""
+
+
+_typestore = None
+
+
+def typestore():
+    global _typestore
+    if _typestore is None:
+        from rosbags.typesys import Stores, get_typestore
+        _typestore = get_typestore(Stores.ROS2_JAZZY)
+    return _typestore
+
+
+# -- JointTrajectory by hand ---------------------------------------------------------
+
+_U32 = struct.Struct('<I')
+_I32U32 = struct.Struct('<iI')
+
+
+def decode_trajectory(data):
+    """(stamp_ns, joint_names, points) of a little-endian CDR JointTrajectory, where
+    points is a list of (positions, velocities, accelerations, effort, from_start_ns)."""
+    buf = memoryview(data)
+    if len(buf) < 4 or buf[1] != 1:
+        raise ValueError('not little-endian CDR')
+    base = 4          # XCDR1 aligns relative to the end of the encapsulation header
+    sec, nanosec = _I32U32.unpack_from(buf, base)
+    pos = base + 8
+
+    def u32(pos):
+        pos += -(pos - base) % 4
+        return _U32.unpack_from(buf, pos)[0], pos + 4
+
+    def string(pos):
+        size, pos = u32(pos)
+        return bytes(buf[pos:pos + size - 1]).decode(), pos + size
+
+    _frame, pos = string(pos)
+    count, pos = u32(pos)
+    names = []
+    for _ in range(count):
+        name, pos = string(pos)
+        names.append(name)
+    npoints, pos = u32(pos)
+    points = []
+    for _ in range(npoints):
+        arrays = []
+        for _field in range(4):
+            size, pos = u32(pos)
+            if size:
+                pos += -(pos - base) % 8
+                arrays.append(struct.unpack_from(f'<{size}d', buf, pos))
+                pos += 8 * size
+            else:
+                arrays.append(())
+        pos += -(pos - base) % 4
+        fsec, fnsec = _I32U32.unpack_from(buf, pos)
+        pos += 8
+        points.append((*arrays, fsec * 1_000_000_000 + fnsec))
+    if pos > len(buf):
+        raise ValueError('message shorter than its fields')
+    return sec * 1_000_000_000 + nanosec, names, points
+
+
+def _decode_trajectory_rosbags(data):
+    msg = typestore().deserialize_cdr(bytes(data), JOINT_TRAJECTORY)
+    stamp = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
+    points = [(tuple(p.positions), tuple(p.velocities), tuple(p.accelerations),
+               tuple(p.effort), p.time_from_start.sec * 1_000_000_000 + p.time_from_start.nanosec)
+              for p in msg.points]
+    return stamp, list(msg.joint_names), points
+
+
+def _decode_state(data):
+    msg = typestore().deserialize_cdr(bytes(data), JOINT_STATE)
+    stamp = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
+    return stamp, list(msg.name), np.asarray(msg.position, float), np.asarray(msg.velocity, float)
+
+
+# -- arrays --------------------------------------------------------------------------
+
+@dataclass
+class Trajectories:
+    """One JointTrajectory topic.  Row i is the i-th message as recorded.
+
+    `well_formed[i]`: one point, joint names as in `names` (those of the first
+    message), positions, velocities and accelerations of len(names) each; other
+    rows hold NaN.
+    """
+
+    topic: str
+    names: tuple = ()
+    recv_ns: np.ndarray = None
+    stamp_ns: np.ndarray = None
+    from_start_ns: np.ndarray = None
+    positions: np.ndarray = None
+    velocities: np.ndarray = None
+    accelerations: np.ndarray = None
+    well_formed: np.ndarray = None
+    problems: dict = field(default_factory=dict)   # row -> what is wrong with it
+
+    def __len__(self):
+        return 0 if self.stamp_ns is None else len(self.stamp_ns)
+
+
+@dataclass
+class States:
+    """One JointState topic: measured positions and velocities (NaN where absent)."""
+
+    topic: str
+    names: tuple = ()
+    recv_ns: np.ndarray = None
+    stamp_ns: np.ndarray = None
+    positions: np.ndarray = None
+    velocities: np.ndarray = None
+
+    def __len__(self):
+        return 0 if self.stamp_ns is None else len(self.stamp_ns)
+
+
+@dataclass
+class Bag:
+    path: Path
+    storage: str
+    namespace: str
+    counts: dict                       # recorded topic -> messages read
+    trajectories: dict                 # contract name -> Trajectories
+    states: dict                       # contract name -> States
+    config: dict = None                # the last vcable_config message, parsed
+    start_ns: int = 0
+    end_ns: int = 0
+
+
+class _Collector:
+    """Decodes one topic's messages BATCH at a time and appends the arrays."""
+
+    def __init__(self, topic, kind):
+        self.topic, self.kind = topic, kind
+        self.pending = []              # (recv_ns, bytes)
+        self.parts = []
+        self.names = None
+        self.decode = decode_trajectory
+        self.checked = False
+        self.problems = {}
+        self.count = 0
+
+    def add(self, recv_ns, data):
+        self.pending.append((recv_ns, data))
+        if len(self.pending) >= BATCH:
+            self.flush()
+
+    def flush(self):
+        if not self.pending:
+            return
+        if self.kind == JOINT_TRAJECTORY:
+            self.parts.append(self._trajectories())
+        else:
+            self.parts.append(self._states())
+        self.count += len(self.pending)
+        self.pending = []
+
+    def _check_fast_decoder(self, data):
+        try:
+            fast = decode_trajectory(data)
+        except (ValueError, struct.error):
+            fast = None
+        slow = _decode_trajectory_rosbags(data)
+        if fast != slow:
+            self.decode = _decode_trajectory_rosbags
+        self.checked = True
+
+    def _trajectories(self):
+        n = len(self.pending)
+        recv = np.empty(n, np.int64)
+        stamp = np.empty(n, np.int64)
+        from_start = np.full(n, -1, np.int64)
+        rows, ok = [], np.zeros(n, bool)
+        for i, (recv_ns, data) in enumerate(self.pending):
+            if not self.checked:
+                self._check_fast_decoder(data)
+            recv[i] = recv_ns
+            try:
+                stamp[i], names, points = self.decode(data)
+            except Exception as error:  # a corrupt message is a problem of that row
+                raise BagError(f'{self.topic}: message {self.count + i} does not decode as '
+                               f'{JOINT_TRAJECTORY}: {error}') from None
+            if self.names is None:
+                self.names = tuple(names)
+            k = len(self.names)
+            row = None
+            if tuple(names) != self.names:
+                self.problems[self.count + i] = f'joint_names {names}'
+            elif len(points) != 1:
+                self.problems[self.count + i] = f'{len(points)} trajectory points'
+            else:
+                p, v, a, _e, t = points[0]
+                if len(p) == len(v) == len(a) == k:
+                    row = (*p, *v, *a)
+                    from_start[i] = t
+                else:
+                    self.problems[self.count + i] = (f'{len(p)} positions, {len(v)} velocities, '
+                                                     f'{len(a)} accelerations for {k} joints')
+            ok[i] = row is not None
+            rows.append(row if row is not None else (math.nan,) * (3 * k))
+        k = len(self.names)
+        values = np.array(rows, float).reshape(n, 3 * k)
+        return recv, stamp, from_start, values, ok
+
+    def _states(self):
+        n = len(self.pending)
+        recv = np.empty(n, np.int64)
+        stamp = np.empty(n, np.int64)
+        rows = []
+        for i, (recv_ns, data) in enumerate(self.pending):
+            recv[i] = recv_ns
+            try:
+                stamp[i], names, position, velocity = _decode_state(data)
+            except Exception as error:
+                raise BagError(f'{self.topic}: message {self.count + i} does not decode as '
+                               f'{JOINT_STATE}: {error}') from None
+            if self.names is None:
+                self.names = tuple(names)
+            k = len(self.names)
+            p = position if len(position) == k else np.full(k, np.nan)
+            v = velocity if len(velocity) == k else np.full(k, np.nan)
+            rows.append(np.concatenate((p, v)))
+        values = np.array(rows, float).reshape(n, -1)
+        return recv, stamp, values
+
+    def result(self, name):
+        self.flush()
+        names = self.names or ()
+        k = len(names)
+        if self.kind == JOINT_TRAJECTORY:
+            parts = self.parts or [(np.empty(0, np.int64),) * 3 + (np.empty((0, 3 * k)),
+                                                                    np.empty(0, bool))]
+            recv, stamp, from_start, values, ok = (np.concatenate(x) for x in zip(*parts))
+            return Trajectories(self.topic, names, recv, stamp, from_start, values[:, :k],
+                                values[:, k:2 * k], values[:, 2 * k:], ok, self.problems)
+        parts = self.parts or [(np.empty(0, np.int64),) * 2 + (np.empty((0, 2 * k)),)]
+        recv, stamp, values = (np.concatenate(x) for x in zip(*parts))
+        return States(self.topic, names, recv, stamp, values[:, :k], values[:, k:2 * k])
+
+
+def _bag_dir(path):
+    path = Path(path)
+    if not path.exists():
+        raise BagError(f'{path}: no such bag')
+    if path.is_file():
+        if path.name == 'metadata.yaml' or path.suffix in ('.mcap', '.db3'):
+            path = path.parent
+        else:
+            raise BagError(f'{path}: not a bag (give the bag directory)')
+    if not (path / 'metadata.yaml').is_file():
+        storage = sorted(p.name for p in path.iterdir() if p.suffix in ('.mcap', '.db3'))
+        hint = (f'; it holds {", ".join(storage)}: rebuild the metadata with '
+                f'`ros2 bag reindex {path}`' if storage else '')
+        raise BagError(f'{path}: not a bag: no metadata.yaml{hint}')
+    return path
+
+
+def find_namespace(topics, namespace=None):
+    """The namespace of the recorded contract topics ('vcable' for '/vcable/ellipse_phase')."""
+    if namespace is not None:
+        return namespace.strip('/')
+    for topic in topics:
+        if topic.endswith('/' + PHASE):
+            return topic[:-len(PHASE) - 1].strip('/')
+    return NAMESPACE
+
+
+def read_bag(path, namespace=None, topics=None):
+    """The Bag at `path`; `topics` limits it to these contract names."""
+    from rosbags.rosbag2 import Reader
+
+    path = _bag_dir(path)
+    try:
+        reader = Reader(path)
+        reader.open()
+    except Exception as error:
+        raise BagError(f'{path}: cannot open bag: {_one_line(error)}') from None
+    try:
+        ns = find_namespace([c.topic for c in reader.connections], namespace)
+        collectors, config, counts = {}, None, {}
+        wanted = []
+        for connection in reader.connections:
+            name = relative(connection.topic, ns)
+            counts.setdefault(connection.topic, 0)
+            if topics is not None and name not in topics:
+                continue
+            if connection.msgtype in (JOINT_TRAJECTORY, JOINT_STATE):
+                collectors.setdefault(connection.topic, _Collector(connection.topic,
+                                                                   connection.msgtype))
+                wanted.append(connection)
+            elif name == CONFIG and connection.msgtype == STRING:
+                wanted.append(connection)
+        start, end = None, None
+        for connection, timestamp, data in reader.messages(connections=wanted):
+            counts[connection.topic] += 1
+            start = timestamp if start is None else min(start, timestamp)
+            end = timestamp if end is None else max(end, timestamp)
+            collector = collectors.get(connection.topic)
+            if collector is not None:
+                collector.add(timestamp, data)
+            else:
+                text = typestore().deserialize_cdr(bytes(data), STRING).data
+                try:
+                    config = json.loads(text)
+                except ValueError:
+                    raise BagError(f'{connection.topic}: the configuration is not JSON') from None
+    except BagError:
+        raise
+    except Exception as error:
+        raise BagError(f'{path}: corrupt or truncated bag: {_one_line(error)}') from None
+    finally:
+        try:
+            reader.close()
+        except Exception:
+            pass
+    trajectories, states = {}, {}
+    for topic, collector in collectors.items():
+        name = relative(topic, ns)
+        result = collector.result(name)
+        (trajectories if collector.kind == JOINT_TRAJECTORY else states)[name] = result
+    storage = getattr(getattr(reader, 'metadata', None), 'get', lambda *_: None)(
+        'storage_identifier') or ('mcap' if any(path.glob('*.mcap')) else 'sqlite3')
+    return Bag(path=path, storage=storage, namespace=ns, counts=counts,
+               trajectories=trajectories, states=states, config=config,
+               start_ns=start or 0, end_ns=end or 0)
+
+
+def _one_line(error):
+    text = str(error).strip().splitlines()
+    return f'{type(error).__name__}: {text[0] if text else ""}'.rstrip(': ')
+
+
+def benchmark(path, repeat=3):
+    """Messages/s of the hand decoder and of rosbags' deserialize_cdr on a bag's phases."""
+    import time
+
+    from rosbags.rosbag2 import Reader
+
+    with Reader(_bag_dir(path)) as reader:
+        data = [bytes(d) for c, _, d in reader.messages()
+                if c.msgtype == JOINT_TRAJECTORY]
+    out = {}
+    for label, decode in (('hand', decode_trajectory), ('rosbags', _decode_trajectory_rosbags)):
+        best = math.inf
+        for _ in range(repeat):
+            t0 = time.perf_counter()
+            for d in data:
+                decode(d)
+            best = min(best, time.perf_counter() - t0)
+        out[label] = len(data) / best
+    return out
