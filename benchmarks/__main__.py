@@ -1,0 +1,112 @@
+"""python -m benchmarks [--quick] [--out docs/benchmarks.md] [--domain N]"""
+
+import argparse
+import os
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parent.parent
+DEFAULT_DOMAIN = 73
+
+
+def plan(quick):
+    if quick:
+        return dict(runs=5, sizes=[10**3, 10**4], loop_n=2000, min_time=0.01, ticks=5000,
+                    latency={100: 0.3, 1000: 0.3}, ladder=[1000, 2000], ladder_seconds=0.5,
+                    mobility_calls=5, engine_calls=2, graph_seconds=1.5,
+                    bags={'1 min': 6.0, '10 min': 12.0}, bag_runs=1, read_runs=1)
+    return dict(runs=5, sizes=[10**3, 10**4, 10**5, 10**6, 10**7], loop_n=20000, min_time=0.3,
+                ticks=200000, latency={100: 2.0, 1000: 3.0},
+                ladder=[1000, 2000, 2500, 3000, 4000, 5000], ladder_seconds=10.0,
+                mobility_calls=25, engine_calls=20, graph_seconds=5.0,
+                bags={'1 min': 60.0, '10 min': 600.0}, bag_runs=5, read_runs=3)
+
+
+def main(argv=None):
+    parser = argparse.ArgumentParser(prog='python -m benchmarks', description=__doc__)
+    parser.add_argument('--quick', action='store_true', help='tiny sizes (a smoke run, < 20 s)')
+    parser.add_argument('--out', default=None,
+                        help='report path (default docs/benchmarks.md; --quick: none)')
+    parser.add_argument('--domain', type=int,
+                        default=int(os.environ.get('BENCH_ROS_DOMAIN_ID', DEFAULT_DOMAIN)),
+                        help=f'private ROS_DOMAIN_ID for every DDS process (default '
+                             f'{DEFAULT_DOMAIN}, or $BENCH_ROS_DOMAIN_ID)')
+    args = parser.parse_args(argv)
+    # Before rclpy is imported anywhere: loopback only, a private domain.
+    os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
+    os.environ['ROS_DOMAIN_ID'] = str(args.domain)
+
+    from . import bagbench, core, mobility, pipeline, report
+
+    p = plan(args.quick)
+    started = time.perf_counter()
+    results = {'plan': p, 'quick': args.quick, 'machine': report.machine(),
+               'load_before': os.getloadavg()}
+
+    def log(text):
+        print(f'[bench {time.perf_counter() - started:6.1f} s] {text}', file=sys.stderr,
+              flush=True)
+
+    log('1. batch IK')
+    results['batch'] = core.bench_batch(p['sizes'], p['runs'], p['loop_n'], p['min_time'])
+    log('2. per-sample tick')
+    results['tick'] = core.bench_tick(p['runs'], p['ticks'])
+    log('4. mobility engine')
+    results['engine'] = mobility.bench_engine(p['runs'], p['engine_calls'])
+    env = pipeline.bench_env(args.domain)
+    log(f'3/4/6. DDS pipeline (domain {args.domain})')
+    results['pipeline'] = pipeline.bench_pipeline(
+        env, p['runs'], p['latency'], p['ladder'], p['ladder_seconds'], p['mobility_calls'],
+        p['graph_seconds'], log)
+    log('5. bag validation')
+    results['bag'] = bag_section(bagbench, p, env, log)
+    results['load_after'] = os.getloadavg()
+    results['elapsed_s'] = time.perf_counter() - started
+    line = report.bench_line(results)
+    if not args.quick or args.out:
+        out = Path(args.out) if args.out else ROOT / 'docs' / 'benchmarks.md'
+        out.parent.mkdir(parents=True, exist_ok=True)
+        out.write_text(report.markdown(results, line), encoding='utf-8')
+        log(f'wrote {out}')
+    print(line, flush=True)
+    return 0
+
+
+def bag_section(bagbench, p, env, log):
+    from .stats import Runs
+
+    out = {'bags': {}, 'validator': bagbench.validator_available()}
+    with tempfile.TemporaryDirectory(prefix='vcable_bench_') as tmp:
+        for label, seconds in p['bags'].items():
+            path = Path(tmp) / label.replace(' ', '')
+            start = time.perf_counter()
+            count = bagbench.write_bag(path, seconds)
+            entry = {'seconds_of_run': seconds, 'messages': count,
+                     'write_s': time.perf_counter() - start,
+                     'bytes': sum(f.stat().st_size for f in path.rglob('*') if f.is_file())}
+            log(f'bag {label}: {count} messages written in {entry["write_s"]:.1f} s')
+            first = label == next(iter(p['bags']))
+            if first:
+                reads = [bagbench.run_measure(path, 'read', env) for _ in range(p['read_runs'])]
+                entry['read'] = reads
+                entry['read_rate'] = Runs(r['messages'] / r['seconds'] for r in reads
+                                          if 'error' not in r)
+            if out['validator'][0]:
+                runs = [bagbench.run_measure(path, 'validate', env)
+                        for _ in range(p['bag_runs'] if first else 1)]
+                entry['validate'] = runs
+                good = [r for r in runs if 'error' not in r]
+                entry['validate_rate'] = Runs(count / r['seconds'] for r in good)
+                entry['validate_maxrss'] = Runs(r['maxrss_kib'] for r in good)
+                if good:
+                    log(f'bag {label}: validated at {entry["validate_rate"].median:.0f} msg/s')
+                else:
+                    log(f'bag {label}: validator failed: {runs[0].get("error")}')
+            out['bags'][label] = entry
+    return out
+
+
+if __name__ == '__main__':
+    sys.exit(main())

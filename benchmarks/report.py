@@ -1,0 +1,295 @@
+"""docs/benchmarks.md and the closing `bench:` line."""
+
+import math
+import os
+import platform
+import subprocess
+from importlib import metadata
+
+TARGETS = {
+    'batch_msps': 10.0, 'loop_ratio': 100.0, 'tick_us': 3.0, 'relay_ratio_p50': 1.3,
+    'p99_us': 1000.0, 'loss_1khz': 0, 'max_rate_share': 0.8, 'engine_ms': 5.0,
+    'rtt_ms': 20.0, 'validate_kmsgs': 50.0, 'rss_growth': 1.25,
+}
+
+
+def machine():
+    cpu = 'unknown'
+    try:
+        with open('/proc/cpuinfo', encoding='ascii', errors='replace') as info:
+            cpu = next(line.split(':', 1)[1].strip() for line in info if line.startswith('model name'))
+    except (OSError, StopIteration):
+        pass
+    versions = {}
+    for name in ('numpy', 'rclpy', 'rosbags', 'ros-fastrtps', 'ros-rmw-fastrtps-cpp'):
+        try:
+            versions[name] = metadata.version(name)
+        except metadata.PackageNotFoundError:
+            pass
+    try:
+        commit = subprocess.run(['git', 'rev-parse', '--short', 'HEAD'], capture_output=True,
+                                text=True, timeout=5, cwd=os.path.dirname(__file__)).stdout.strip()
+    except (OSError, subprocess.SubprocessError):
+        commit = ''
+    mem_kib = 0
+    try:
+        with open('/proc/meminfo', encoding='ascii') as info:
+            mem_kib = int(next(line.split()[1] for line in info if line.startswith('MemTotal')))
+    except (OSError, StopIteration):
+        pass
+    return {'cpu': cpu, 'cores': len(os.sched_getaffinity(0)), 'mem_gib': mem_kib / 2**20,
+            'python': platform.python_version(), 'kernel': platform.release(),
+            'versions': versions, 'commit': commit,
+            'rmw': os.environ.get('RMW_IMPLEMENTATION', 'default (rmw_fastrtps_cpp)'),
+            'openblas_coretype': os.environ.get('OPENBLAS_CORETYPE', '(unset)')}
+
+
+def _reference_row(results):
+    rows = results['batch']['rows']
+    at = [r for r in rows if r['n'] <= 10**5]
+    return (at or rows)[-1]
+
+
+def figures(results):
+    """The numbers of the bench line, and a few more for the verdicts."""
+    batch = _reference_row(results)
+    pipe = results['pipeline']
+    lat = pipe['latency'].get(1000, {})
+    ladder = pipe['ladder']
+
+    def max_rate(kind):
+        ok = [s['rate_hz'] for s in ladder[kind] if s['zero_loss']]
+        return max(ok) if ok else 0
+
+    first = [s for s in ladder['ik'] if s['rate_hz'] == 1000]
+    engine = max(v['engine_ms'].median for v in results['engine'].values())
+    bags = results['bag']['bags']
+    longest = list(bags.values())[-1] if bags else {}
+    rate = longest.get('validate_rate')
+    rss = [b['validate_maxrss'].median for b in bags.values()
+           if b.get('validate_maxrss') is not None and len(b['validate_maxrss'])]
+    return {
+        'batch_msps': batch['rate'].median / 1e6,
+        'batch_n': batch['n'],
+        'loop_ratio': batch['rate'].median / results['batch']['loop_rate'].median,
+        'tick_us': results['tick']['tick_us'].median,
+        'relay_ratio_p50': (lat['ik']['p50'].median / lat['relay']['p50'].median) if lat else math.nan,
+        'p99_us': lat['ik']['p99'].median if lat else math.nan,
+        'relay_p99_us': lat['relay']['p99'].median if lat else math.nan,
+        'loss_1khz': first[0]['lost'] if first else -1,
+        'max_rate_hz': max_rate('ik'),
+        'relay_max_rate_hz': max_rate('relay'),
+        'mobility_ms': engine,
+        'rtt_ms': pipe['mobility_rtt_ms'].median,
+        'validate_kmsgs': rate.median / 1e3 if rate is not None and len(rate) else math.nan,
+        'rss_growth': (rss[-1] / rss[0]) if len(rss) >= 2 else math.nan,
+    }
+
+
+def bench_line(results):
+    f = figures(results)
+    return (f'bench: batch_msps={f["batch_msps"]:.2f} loop_ratio={f["loop_ratio"]:.1f} '
+            f'tick_us={f["tick_us"]:.2f} relay_ratio_p50={f["relay_ratio_p50"]:.2f} '
+            f'p99_us={f["p99_us"]:.0f} loss_1khz={f["loss_1khz"]} '
+            f'max_rate_hz={f["max_rate_hz"]:.0f} mobility_ms={f["mobility_ms"]:.2f} '
+            f'validate_kmsgs={f["validate_kmsgs"]:.1f}')
+
+
+def _met(ok):
+    return 'met' if ok else '**missed**'
+
+
+def markdown(results, line):
+    f = figures(results)
+    m = results['machine']
+    p = results['plan']
+    out = []
+    w = out.append
+    w('# Benchmarks (issue 6)\n')
+    w('Written by `make bench` (`python -m benchmarks`); do not edit by hand, re-run it. '
+      'Benchmarks are not tests: nothing here is asserted in `make test`.\n')
+    w('```\n' + line + '\n```\n')
+    w('## Machine and versions\n')
+    w(f'- CPU: {m["cpu"]}, {m["cores"]} cores usable, {m["mem_gib"]:.1f} GiB; kernel '
+      f'{m["kernel"]}; Python {m["python"]}')
+    w('- ' + ', '.join(f'{k} {v}' for k, v in m['versions'].items()) + f'; RMW {m["rmw"]}; '
+      f'OPENBLAS_CORETYPE {m["openblas_coretype"]}; commit {m["commit"]}')
+    w(f'- Load average (1/5/15 min) before: {_load(results["load_before"])}, after: '
+      f'{_load(results["load_after"])}. Other work on the machine shares its 2 cores: a '
+      'load above ~0.5 before the run means the DDS figures below were taken on a busy machine.')
+    w(f'- Whole run: {results["elapsed_s"]:.0f} s.\n')
+    w('## Method\n')
+    w(f'Each figure is the median of {p["runs"]} runs with the min–max in brackets and the '
+      'number of runs after ×, unless a row says otherwise. A run of a throughput figure '
+      f'repeats the call for at least {p["min_time"]} s. Every DDS process runs with '
+      '`ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST` and a private `ROS_DOMAIN_ID`.\n')
+
+    w('## Summary: targets\n')
+    w('| figure | measured | target | verdict |')
+    w('|---|---|---|---|')
+    rows = [
+        (f'batch IK at N = {f["batch_n"]:g}', f'{f["batch_msps"]:.2f} M samples/s', '≥ 10 M/s',
+         f['batch_msps'] >= 10),
+        ('batch vs per-sample loop', f'{f["loop_ratio"]:.1f}×', '≥ 100×', f['loop_ratio'] >= 100),
+        ('one tick (sample + limit check)', f'{f["tick_us"]:.2f} µs', '≤ 3 µs', f['tick_us'] <= 3),
+        ('IK p50 / relay p50 at 1 kHz', f'{f["relay_ratio_p50"]:.2f}', '≤ 1.3',
+         f['relay_ratio_p50'] <= 1.3),
+        ('IK p99 at 1 kHz', f'{f["p99_us"]:.0f} µs (relay {f["relay_p99_us"]:.0f} µs)', '< 1000 µs',
+         f['p99_us'] < 1000),
+        ('IK lost at 1 kHz over the ladder run', f'{f["loss_1khz"]}', '0', f['loss_1khz'] == 0),
+        ('IK highest zero-loss rate', f'{f["max_rate_hz"]:.0f} Hz (relay '
+         f'{f["relay_max_rate_hz"]:.0f} Hz)', '≥ 80 % of the relay\'s',
+         f['max_rate_hz'] >= 0.8 * f['relay_max_rate_hz']),
+        ('mobility engine (slower of hybrid, 6-UPS)', f'{f["mobility_ms"]:.2f} ms', '< 5 ms',
+         f['mobility_ms'] < 5),
+        ('check_mobility round trip', f'{f["rtt_ms"]:.2f} ms', '< 20 ms', f['rtt_ms'] < 20),
+        ('bag validation, 10-minute bag', f'{f["validate_kmsgs"]:.1f} k msg/s', '≥ 50 k msg/s',
+         f['validate_kmsgs'] >= 50),
+        ('validator maxrss, 10-min / 1-min bag', f'{f["rss_growth"]:.2f}', 'flat (≤ 1.25)',
+         f['rss_growth'] <= 1.25),
+    ]
+    for name, value, target, ok in rows:
+        w(f'| {name} | {value} | {target} | {_met(ok)} |')
+    w('')
+    out.extend(_section_batch(results))
+    out.extend(_section_tick(results))
+    out.extend(_section_pipeline(results))
+    out.extend(_section_mobility(results))
+    out.extend(_section_bag(results))
+    out.extend(_section_memory(results))
+    notes = results.get('notes')
+    if notes:
+        w('## Findings and changes\n')
+        w(notes)
+    return '\n'.join(out) + '\n'
+
+
+def _load(load):
+    return '/'.join(f'{v:.2f}' for v in load)
+
+
+def _section_batch(results):
+    b = results['batch']
+    out = ['## 1. Batch IK\n',
+           '`CableModel.batch(α, α̇, α̈)`: l, l̇, l̈ of both cables for N samples (uniform random '
+           'phases, rates up to the cruise rate). Baseline: a plain Python loop calling '
+           f'`CableModel.sample` once per sample on floats ({b["loop_n"]} samples per call), '
+           'the same formulas on `math`. *Peak/sample* is tracemalloc\'s peak during one call '
+           'divided by N; the outputs are 48 B/sample (3 arrays N×2 float64), so what is above '
+           'that is temporaries. Linear in N means the bytes per sample stay put as N grows.\n',
+           '| N | samples/s | peak B/sample | of which outputs |', '|---|---|---|---|']
+    for r in b['rows']:
+        out.append(f'| {r["n"]:.0e} | {r["rate"].fmt(".3g")} | {r["peak_per_sample"]:.1f} | '
+                   f'{r["output_per_sample"]:.0f} |')
+    out.append(f'| loop | {b["loop_rate"].fmt(".3g")} | | |')
+    out.append(f'\nLargest difference batch vs loop over 1000 samples: {b["agree"]:.1e} '
+               '(same numbers).\n')
+    return out
+
+
+def _section_tick(results):
+    t = results['tick']
+    return ['## 2. Per-sample tick\n',
+            'What `ik_node` computes for one phase: `CableModel.sample(α, α̇, α̈)` for both '
+            'cables, then `Limits.within` on each cable, timed over '
+            f'{t["ticks"]} ticks in a Python loop and divided by the count (the loop\'s own '
+            'cost included).\n',
+            '| path | µs per tick |', '|---|---|',
+            f'| sample + limit check (the tick) | {t["tick_us"].fmt(".3g")} |',
+            f'| sample alone | {t["sample_us"].fmt(".3g")} |',
+            f'| the empty loop (indexing the inputs) | {t["loop_us"].fmt(".3g")} |', '']
+
+
+def _section_pipeline(results):
+    pipe = results['pipeline']
+    out = ['## 3. Node pipeline over DDS\n',
+           'Two processes: this one publishes `ellipse_phase` (a thread on a fixed schedule, '
+           'wall-clock stamp taken just before `publish()`) and receives `winch_1/setpoint` '
+           '(SingleThreadedExecutor thread, wall clock at the callback\'s entry); the node under '
+           'test runs in its own process and echoes the stamp. Latency = receipt − stamp on one '
+           'clock: one hop each way through DDS plus both executors. The real `ik_node` and '
+           '`benchmarks/relay.py` (same message types, QoS, executor and spin; it copies the '
+           'phase into the three setpoint messages without computing) run side by side in '
+           'their own namespaces, runs alternating.\n',
+           '| rate | node | p50 µs | p99 µs | max µs | lost |', '|---|---|---|---|---|---|']
+    for rate, per in pipe['latency'].items():
+        for kind in ('ik', 'relay'):
+            r = per[kind]
+            out.append(f'| {rate} Hz ({per[kind]["seconds"]} s runs) | {kind} | '
+                       f'{r["p50"].fmt(".0f")} | {r["p99"].fmt(".0f")} | {r["max"].fmt(".0f")} | '
+                       f'{r["lost"].fmt(".0f")} |')
+    out += ['', f'Zero-loss ladder: one run of {results["plan"]["ladder_seconds"]} s per rate, '
+            'rates rising until a node loses a message or the publisher cannot hold the rate '
+            '(achieved < 97 % of it).\n',
+            '| rate Hz | node | sent | lost | achieved Hz | p50 µs | p99 µs | zero loss |',
+            '|---|---|---|---|---|---|---|---|']
+    for kind in ('ik', 'relay'):
+        for s in pipe['ladder'][kind]:
+            out.append(f'| {s["rate_hz"]} | {kind} | {s["sent"]} | {s["lost"]} | '
+                       f'{s["achieved_hz"]:.0f} | {s["p50"]:.0f} | {s["p99"]:.0f} | '
+                       f'{"yes" if s["zero_loss"] else "no"} |')
+    out.append('')
+    return out
+
+
+def _section_mobility(results):
+    out = ['## 4. Mobility\n',
+           '`analyse()` on a loaded mechanism (the engine), and loading it (`load_mechanism`: '
+           'YAML file or the dict `paper_mechanisms.hybrid` builds); `check_mobility` round trip '
+           'from a client in this process to `mobility_node` in its own process (build + load + '
+           'analyse + JSON + DDS both ways), one call at a time.\n',
+           '| mechanism | DoF | engine ms | load ms |', '|---|---|---|---|']
+    for name, r in results['engine'].items():
+        out.append(f'| {name} | {r["dof"]} ({r["motion"]}) | {r["engine_ms"].fmt(".3g")} | '
+                   f'{r["load_ms"].fmt(".3g")} |')
+    pipe = results['pipeline']
+    out += ['', f'check_mobility round trip: {pipe["mobility_rtt_ms"].fmt(".3g", "ms")} '
+            f'(each value one call), success {pipe["mobility_success"]}.\n']
+    return out
+
+
+def _section_bag(results):
+    bag = results['bag']
+    out = ['## 5. Bag validation\n',
+           'Bags of a 1 kHz run written for the benchmark in a temporary directory '
+           '(`benchmarks/bagbench.py`: rosbags writer, MCAP with zstd chunks as `vcable_record` '
+           'writes, the smooth profile and `CableModel.batch` setpoints, plus the latched '
+           '`vcable_config`). Each validation runs in a fresh subprocess that reports its own '
+           'maxrss; msg/s counts every message in the bag. *Read floor*: rosbags '
+           '`AnyReader` reading and deserialising every message and doing nothing else, the '
+           'fastest any validator built on per-message deserialisation can be.\n']
+    available, why = bag['validator']
+    if not available:
+        out.append(f'The validator (`vcable_ros.bag.validate`) is not there yet ({why}): '
+                   'only the read floor is measured.\n')
+    out += ['| bag | messages | MB | write s | validate msg/s | validate maxrss MiB | '
+            'read floor msg/s |', '|---|---|---|---|---|---|---|']
+    for label, b in bag['bags'].items():
+        rate = b.get('validate_rate')
+        rss = b.get('validate_maxrss')
+        read = b.get('read_rate')
+        errors = [r['error'] for r in b.get('validate', []) if 'error' in r]
+        out.append(f'| {label} | {b["messages"]} | {b["bytes"] / 1e6:.1f} | {b["write_s"]:.1f} | '
+                   f'{rate.fmt(".3g") if rate is not None and len(rate) else ("error: " + errors[0] if errors else "n/a")} | '
+                   f'{(rss.median / 1024):.0f} | ' if rss is not None and len(rss) else
+                   f'| {label} | {b["messages"]} | {b["bytes"] / 1e6:.1f} | {b["write_s"]:.1f} | '
+                   f'{("error: " + errors[0]) if errors else "n/a"} | n/a | ')
+        out[-1] += (f'{read.fmt(".3g")} |' if read is not None and len(read) else '— |')
+    out.append('')
+    return out
+
+
+def _section_memory(results):
+    mem = results['pipeline']['memory_kib']
+    out = ['## 6. Peak memory of each node process\n',
+           'VmHWM (the peak resident set, what getrusage\'s maxrss reports at exit) of each node '
+           'process read just before it is stopped: `ik_node` and the relay after the whole '
+           'pipeline section, `mobility_node` after its round trips, and a three-process graph '
+           f'(trajectory_node at 1 kHz → ik_node → winch_sim_node) after '
+           f'{results["plan"]["graph_seconds"]} s. Exit codes after SIGINT: '
+           + ', '.join(f'{k} {v}' for k, v in results['pipeline']['exit'].items()) + '.\n',
+           '| process | peak RSS MiB |', '|---|---|']
+    for name, kib in mem.items():
+        out.append(f'| {name} | {kib / 1024:.1f} |' if kib else f'| {name} | n/a |')
+    out.append('')
+    return out
