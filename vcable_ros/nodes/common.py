@@ -1,5 +1,6 @@
 """What every node shares: QoS, parameters from the schema, messages, diagnostics, main()."""
 
+import argparse
 import math
 import sys
 
@@ -11,6 +12,7 @@ from rcl_interfaces.msg import (FloatingPointRange, IntegerRange, ParameterDescr
 from rclpy.exceptions import InvalidParameterTypeException, InvalidParameterValueException
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
+from rclpy.utilities import remove_ros_args
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 
@@ -152,8 +154,27 @@ def is_shutdown_error(error):
     return isinstance(error, (KeyboardInterrupt, ExternalShutdownException)) or not rclpy.ok()
 
 
+def node_help(prog, description, schema):
+    """`--help` of a node: what it does and every parameter with its default and range."""
+    lines = []
+    for name, spec in params.NODE_SPECS[schema].items():
+        allowed = (' | '.join(map(str, spec.choices)) if spec.choices else
+                   f'{spec.range[0]} .. {spec.range[1]}' if spec.range else '')
+        lines.append(f'  {name} (default {spec.default}{"; " + allowed if allowed else ""}): '
+                     f'{spec.description}')
+    return argparse.ArgumentParser(
+        prog=prog, description=description, formatter_class=argparse.RawDescriptionHelpFormatter,
+        epilog='ROS arguments follow --ros-args, e.g. --ros-args --params-file '
+               'config/vcable.yaml -p name:=value -r __ns:=/vcable\n\nparameters:\n' +
+               '\n'.join(lines))
+
+
 def main_for(node_class, args=None):
     """Run one node until SIGINT/SIGTERM: exit 0, no traceback; 2 on bad parameters."""
+    argv = sys.argv if args is None else args
+    name = node_class.NODE_NAME
+    node_help(name, sys.modules[node_class.__module__].__doc__, name).parse_args(
+        remove_ros_args(argv)[1:])
     rclpy.init(args=args)
     node = None
     try:
