@@ -1,0 +1,108 @@
+"""vcable_plot BAG -o FILE.png: a recorded run in the paper's Fig. 10 layout.
+
+Three rows (cable length, velocity, acceleration) against time, both cables;
+the recorded setpoints (solid) over the model recomputed from the recorded
+phases with the bag's configuration (dashed); the measured winch lengths where
+recorded; outside the winch limits shaded.  Phases the configuration refuses
+show as gaps in the recorded curves.
+"""
+
+import argparse
+import sys
+
+import numpy as np
+
+from .reader import BagError, read_bag
+from .topics import PHASE
+from .validate import UsageError, load_config
+
+COLORS = ('tab:blue', 'tab:red')
+
+
+def plot(bag, config, output, title=None):
+    import matplotlib
+    matplotlib.use('Agg')
+    import matplotlib.pyplot as plt
+
+    phases = bag.trajectories.get(PHASE)
+    setpoints = bag.trajectories.get('cable_setpoints')
+    if phases is None or not len(phases):
+        raise BagError(f'{bag.path}: no {PHASE} messages to plot')
+    t0 = phases.stamp_ns[phases.well_formed].min() if phases.well_formed.any() else 0
+    ok = phases.well_formed
+    model = config.model.batch(phases.positions[ok, 0], phases.velocities[ok, 0],
+                               phases.accelerations[ok, 0])
+    t_model = (phases.stamp_ns[ok] - t0) * 1e-9
+    limits = config.limits
+    bands = (('length (m)', limits.length_min, limits.length_max),
+             ('velocity (m/s)', -limits.speed_max, limits.speed_max),
+             ('acceleration (m/s$^2$)', -limits.accel_max, limits.accel_max))
+    fig, axes = plt.subplots(3, 1, sharex=True, figsize=(8, 9), constrained_layout=True)
+    for row, (ax, (label, low, high)) in enumerate(zip(axes, bands)):
+        for c in (0, 1):
+            ax.plot(t_model, model[row][:, c], '--', color=COLORS[c], lw=1.0, alpha=0.8,
+                    label=f'cable {c + 1} model')
+            if setpoints is not None and len(setpoints):
+                sp_ok = setpoints.well_formed
+                t = (setpoints.stamp_ns[sp_ok] - t0) * 1e-9
+                values = (setpoints.positions, setpoints.velocities,
+                          setpoints.accelerations)[row][sp_ok, c].copy()
+                # A gap of refused phases stays a gap.
+                gaps = np.flatnonzero(np.diff(t) > 0.05) + 1
+                ax.plot(np.insert(t, gaps, np.nan), np.insert(values, gaps, np.nan), '-',
+                        color=COLORS[c], lw=1.8, alpha=0.6, label=f'cable {c + 1} recorded')
+            state = bag.states.get(f'winch_{c + 1}/state')
+            if row < 2 and state is not None and len(state):
+                measured = (state.positions, state.velocities)[row][:, 0]
+                ax.plot((state.stamp_ns - t0) * 1e-9, measured, ':', color=COLORS[c], lw=1.0,
+                        label=f'winch {c + 1} measured')
+        lo, hi = ax.get_ylim()
+        span = max(hi, high) - min(lo, low)
+        top, bottom = max(hi, high) + 0.05 * span, min(lo, low) - 0.05 * span
+        ax.axhspan(high, top, color='0.6', alpha=0.3, lw=0)
+        ax.axhspan(bottom, low, color='0.6', alpha=0.3, lw=0, label='outside winch limits')
+        ax.set_ylim(bottom, top)
+        ax.set_ylabel(label)
+        ax.grid(True, alpha=0.3)
+    axes[0].legend(loc='upper right', fontsize=7, ncol=2)
+    axes[-1].set_xlabel('time (s)')
+    fig.suptitle(title or f'{bag.path.name}: cable setpoints, recorded vs model '
+                          f'({config.values.get("preset", "?")}, {config.geometry.orientation})')
+    fig.savefig(output, dpi=110)
+    plt.close(fig)
+
+
+def build_parser():
+    parser = argparse.ArgumentParser(
+        prog='vcable_plot',
+        description='Draw a recorded run as a PNG in the layout of the paper\'s Fig. 10: '
+                    'length, velocity and acceleration of both cables, recorded against the '
+                    'model, winch limits shaded.')
+    parser.add_argument('bag', help='bag directory')
+    parser.add_argument('-o', '--output', required=True, help='PNG file to write')
+    parser.add_argument('--params-file', help='the run\'s params file instead of the bag\'s '
+                        'vcable_config')
+    parser.add_argument('--namespace', help='namespace of the topics (default: from the bag)')
+    parser.add_argument('--title', help='figure title')
+    return parser
+
+
+def run(argv=None):
+    args = build_parser().parse_args(argv)
+    try:
+        bag = read_bag(args.bag, namespace=args.namespace)
+        config = load_config(bag, args.params_file)
+        plot(bag, config, args.output, args.title)
+    except (BagError, UsageError) as error:
+        print(f'vcable_plot: error: {error}', file=sys.stderr)
+        return 2
+    except OSError as error:
+        print(f'vcable_plot: error: cannot write {args.output}: {error.strerror}',
+              file=sys.stderr)
+        return 2
+    print(f'vcable_plot: wrote {args.output}')
+    return 0
+
+
+def main(argv=None):
+    sys.exit(run(argv))
