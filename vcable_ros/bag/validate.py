@@ -374,7 +374,8 @@ def _check_tracking(report, topic, bag, cable, state_tolerance):
                     f'(|error| {error[j]:.4f} > {state_tolerance} m)')
 
 
-def print_report(report, summary, bag, config, elapsed, out=sys.stdout):
+def print_report(report, summary, bag, config, elapsed, out=None):
+    out = out or sys.stdout
     messages = sum(bag.counts.values())
     print(f'bag {bag.path} ({bag.storage}, namespace /{bag.namespace}): {messages} messages, '
           f'read and checked in {elapsed:.2f} s ({messages / max(elapsed, 1e-9):,.0f} msg/s)',

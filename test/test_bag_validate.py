@@ -1,0 +1,206 @@
+"""vcable_validate on the bags of bags/, on doctored copies of them, and on broken bags."""
+
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+from rosbags.rosbag2 import Reader, StoragePlugin, Writer
+
+from vcable_ros.bag import reader, validate
+from vcable_ros.bag.reader import typestore
+
+ROOT = Path(__file__).resolve().parents[1]
+BAGS = sorted(p for p in (ROOT / 'bags').iterdir() if (p / 'metadata.yaml').is_file())
+BIN = Path(sys.executable).parent
+
+
+def run_validate(*args, capsys):
+    code = validate.run([str(a) for a in args])
+    out = capsys.readouterr()
+    return code, out.out, out.err
+
+
+def rewrite(src, dst, edit=None, storage=StoragePlugin.MCAP, keep=None):
+    """Copy a bag message by message; `edit(topic, index, msg)` may change a deserialised
+    message in place or return False to drop it."""
+    counts = {}
+    with Reader(src) as bag, Writer(dst, version=9, storage_plugin=storage) as out:
+        conns = {}
+        for c in bag.connections:
+            if keep is None or c.topic in keep:
+                conns[c.id] = out.add_connection(c.topic, c.msgtype, typestore=typestore(),
+                                                 offered_qos_profiles=c.ext.offered_qos_profiles)
+        for c, timestamp, data in bag.messages():
+            if c.id not in conns:
+                continue
+            index = counts.get(c.topic, 0)
+            counts[c.topic] = index + 1
+            if edit is not None:
+                msg = typestore().deserialize_cdr(bytes(data), c.msgtype)
+                result = edit(c.topic.split('/vcable/')[-1], index, msg)
+                if result is False:
+                    continue
+                data = typestore().serialize_cdr(msg, c.msgtype)
+            out.write(conns[c.id], timestamp, data)
+    return dst
+
+
+@pytest.mark.parametrize('bag', BAGS, ids=[b.name for b in BAGS])
+def test_recorded_bags_validate(bag, capsys):
+    code, out, err = run_validate(bag, capsys=capsys)
+    assert code == 0, out + err
+    assert 'OK: 0 violation(s)' in out
+
+
+def test_bags_are_what_they_claim():
+    summaries = {}
+    for bag in BAGS:
+        b = reader.read_bag(bag)
+        _, summary = validate.validate(b, validate.load_config(b))
+        summaries[bag.name] = summary
+    assert summaries['default']['refused'] == 0 and summaries['default']['phases'] > 2000
+    assert summaries['paper_eq20']['refused'] > 0
+    assert summaries['watchdog_fault']['holds expected'] == 1
+
+
+def test_sqlite3_copy_validates(tmp_path, capsys):
+    copy = rewrite(ROOT / 'bags' / 'default', tmp_path / 'sqlite', storage=StoragePlugin.SQLITE3)
+    assert any(copy.glob('*.db3'))
+    code, out, err = run_validate(copy, capsys=capsys)
+    assert code == 0, out + err
+
+
+def _middle(bag, topic):
+    return len(reader.read_bag(bag).trajectories[topic]) // 2
+
+
+@pytest.mark.parametrize('bag', BAGS, ids=[b.name for b in BAGS])
+def test_doctored_copies_fail_with_the_right_message(bag, tmp_path, capsys):
+    k = _middle(bag, 'winch_1/setpoint')
+    # Pick setpoints of accepted phases (not a hold): the middle of the run is moving.
+
+    def nudge(topic, index, msg):
+        if topic == 'winch_1/setpoint' and index == k:
+            positions = msg.points[0].positions.copy()
+            positions[0] += 1e-6
+            msg.points[0].positions = positions
+
+    code, out, _ = run_validate(rewrite(bag, tmp_path / 'nudged', nudge), capsys=capsys)
+    assert code == 1
+    assert f'values: winch_1/setpoint[{k}]' in out and 'position' in out
+
+    def drop(topic, index, msg):
+        return not (topic == 'winch_2/setpoint' and index == k)
+
+    code, out, _ = run_validate(rewrite(bag, tmp_path / 'dropped', drop), capsys=capsys)
+    assert code == 1
+    assert 'one_per_phase: winch_2/setpoint: no setpoint for accepted phase' in out
+
+    sp = reader.read_bag(bag).trajectories['cable_setpoints'].stamp_ns
+    swapped = {k: int(sp[k + 1]), k + 1: int(sp[k])}
+
+    def swap(topic, index, msg):
+        if topic == 'cable_setpoints' and index in swapped:
+            msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(swapped[index],
+                                                                    1_000_000_000)
+
+    code, out, _ = run_validate(rewrite(bag, tmp_path / 'swapped', swap), capsys=capsys)
+    assert code == 1
+    assert 'stamps: cable_setpoints' in out
+
+
+def test_missing_hold_and_refusal_broken(tmp_path, capsys):
+    fault = ROOT / 'bags' / 'watchdog_fault'
+    b = reader.read_bag(fault)
+    holds = [i for i, v in enumerate(b.trajectories['winch_1/setpoint'].velocities[:, 0])
+             if v == 0.0 and i > 10]
+    last = holds[-1]
+    code, out, _ = run_validate(rewrite(fault, tmp_path / 'nohold', lambda t, i, m: not (
+        t == 'winch_1/setpoint' and i == last)), capsys=capsys)
+    assert code == 1 and 'holds: winch_1/setpoint: no hold after phase' in out
+
+    eq20 = ROOT / 'bags' / 'paper_eq20'
+    b = reader.read_bag(eq20)
+    config = validate.load_config(b)
+    accepted, reasons, _, _ = validate.replay_ik(b.trajectories['ellipse_phase'], config)
+    refused = sorted(reasons)[len(reasons) // 2]
+    stamp = b.trajectories['ellipse_phase'].stamp_ns[refused]
+    k = _middle(eq20, 'winch_1/setpoint')
+
+    def restamp(topic, index, msg):
+        if topic == 'winch_1/setpoint' and index == k:
+            msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(int(stamp), 1_000_000_000)
+
+    code, out, _ = run_validate(rewrite(eq20, tmp_path / 'refused', restamp), capsys=capsys)
+    assert code == 1 and f'refusals: winch_1/setpoint[{k}]' in out and 'limit' in out
+
+
+def _storage_file(bag):
+    return next(p for p in bag.iterdir() if p.suffix in ('.mcap', '.db3'))
+
+
+def _cli(*args):
+    """The console script as a user runs it: one line on stderr, no traceback."""
+    result = subprocess.run([str(BIN / 'vcable_validate'), *map(str, args)],
+                            capture_output=True, text=True, timeout=60)
+    return result.returncode, result.stdout, result.stderr
+
+
+@pytest.mark.parametrize('damage', ['corrupt', 'truncated', 'no_metadata', 'missing',
+                                    'not_a_bag', 'missing_topics'])
+def test_broken_bags_exit_2_with_one_line(damage, tmp_path):
+    bag = tmp_path / 'bag'
+    if damage == 'missing_topics':
+        rewrite(ROOT / 'bags' / 'default', bag,
+                keep=('/vcable/winch_1/state', '/vcable/vcable_config'))
+    elif damage == 'missing':
+        bag = tmp_path / 'nowhere'
+    elif damage == 'not_a_bag':
+        bag.mkdir()
+        (bag / 'notes.txt').write_text('hello')
+    else:
+        shutil.copytree(ROOT / 'bags' / 'default', bag)
+        data = _storage_file(bag)
+        raw = bytearray(data.read_bytes())
+        if damage == 'corrupt':
+            # Garbage over the middle half: chunks, indexes and all.
+            quarter = len(raw) // 4
+            raw[quarter:3 * quarter] = bytes(range(256)) * (2 * quarter // 256) + bytes(
+                2 * quarter % 256)
+            data.write_bytes(bytes(raw))
+        elif damage == 'truncated':
+            data.write_bytes(bytes(raw[:len(raw) // 2]))
+        else:
+            (bag / 'metadata.yaml').unlink()
+    code, out, err = _cli(bag)
+    assert code == 2, out + err
+    assert 'Traceback' not in err and err.count('\n') == 1, err
+    assert err.startswith('vcable_validate: error: ')
+    if damage == 'missing_topics':
+        assert 'lacks the topics' in err and 'ellipse_phase' in err
+
+
+def test_usage_errors_exit_2(tmp_path):
+    assert _cli()[0] == 2
+    code, _, err = _cli(ROOT / 'bags' / 'default', '--params-file', tmp_path / 'none.yaml')
+    assert code == 2 and 'Traceback' not in err and err.count('\n') == 1
+
+
+def test_params_file_instead_of_recorded_config(capsys):
+    code, out, err = run_validate(ROOT / 'bags' / 'paper_eq20', '--params-file',
+                                  ROOT / 'bags' / 'paper_eq20.yaml', capsys=capsys)
+    assert code == 0, out + err
+    # The wrong configuration is caught: the default geometry explains none of the setpoints.
+    code, out, _ = run_validate(ROOT / 'bags' / 'paper_eq20', '--params-file',
+                                ROOT / 'bags' / 'default.yaml', capsys=capsys)
+    assert code == 1
+
+
+def test_plot_writes_png(tmp_path):
+    from vcable_ros.bag import plot
+    out = tmp_path / 'fig.png'
+    assert plot.run([str(ROOT / 'bags' / 'paper_eq20'), '-o', str(out)]) == 0
+    assert out.read_bytes()[:8] == b'\x89PNG\r\n\x1a\n'
+    assert plot.run([str(tmp_path / 'nowhere'), '-o', str(out)]) == 2
