@@ -19,7 +19,7 @@ def plan(quick):
                     bags={'1 min': 6.0, '10 min': 12.0}, bag_runs=1, read_runs=1)
     return dict(runs=5, sizes=[10**3, 10**4, 10**5, 10**6, 10**7], loop_n=20000, min_time=0.3,
                 ticks=200000, latency={100: 2.0, 1000: 3.0},
-                ladder=[1000, 2000, 2500, 3000, 4000, 5000], ladder_seconds=10.0,
+                ladder=[1000, 1250, 1500, 1750, 2000, 2500, 3000, 4000], ladder_seconds=10.0,
                 mobility_calls=25, engine_calls=20, graph_seconds=5.0,
                 bags={'1 min': 60.0, '10 min': 600.0}, bag_runs=5, read_runs=3)
 
@@ -64,6 +64,7 @@ def main(argv=None):
     results['bag'] = bag_section(bagbench, p, env, log)
     results['load_after'] = os.getloadavg()
     results['elapsed_s'] = time.perf_counter() - started
+    results['notes'] = report.NOTES
     line = report.bench_line(results)
     if not args.quick or args.out:
         out = Path(args.out) if args.out else ROOT / 'docs' / 'benchmarks.md'

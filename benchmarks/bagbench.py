@@ -163,11 +163,14 @@ def write_bag(path, seconds, rate_hz=1000.0, block=60_000):
 
 
 def _validate(path):
-    """Run the package's validator on a bag; (messages it accounts for, its verdict)."""
-    from vcable_ros.bag import validate
-    result = validate.validate_bag(path) if hasattr(validate, 'validate_bag') else \
-        validate.validate(path)
-    return result
+    """What `vcable_validate BAG` does, without printing: read the bag (vcable_ros.bag.reader),
+    take the run's configuration from its vcable_config, recompute and check everything."""
+    from vcable_ros.bag.reader import read_bag
+    from vcable_ros.bag.validate import load_config, validate
+    bag = read_bag(path)
+    report, summary = validate(bag, load_config(bag))
+    return {'ok': report.violations == 0, 'violations': report.violations,
+            'summary': {k: v for k, v in summary.items() if isinstance(v, (int, float, str))}}
 
 
 def _read_only(path):
@@ -187,33 +190,13 @@ def measure(path, mode):
     start = time.perf_counter()
     if mode == 'validate':
         result = _validate(path)
-        messages = _messages_of(result)
-        verdict = _verdict_of(result)
+        messages = None
+        verdict = result
     else:
         messages, verdict = _read_only(path)
     seconds = time.perf_counter() - start
     return {'seconds': seconds, 'messages': messages, 'verdict': verdict,
             'maxrss_kib': resource.getrusage(resource.RUSAGE_SELF).ru_maxrss}
-
-
-def _messages_of(result):
-    for key in ('messages', 'message_count', 'count', 'checked'):
-        value = getattr(result, key, None)
-        if value is None and isinstance(result, dict):
-            value = result.get(key)
-        if isinstance(value, int):
-            return value
-    return None
-
-
-def _verdict_of(result):
-    for key in ('ok', 'passed', 'valid', 'success'):
-        value = getattr(result, key, None)
-        if value is None and isinstance(result, dict):
-            value = result.get(key)
-        if isinstance(value, bool):
-            return value
-    return None
 
 
 def run_measure(path, mode, env, timeout=600):
@@ -227,7 +210,8 @@ def run_measure(path, mode, env, timeout=600):
 
 def validator_available():
     try:
-        from vcable_ros.bag import validate  # noqa: F401
+        from vcable_ros.bag.reader import read_bag  # noqa: F401
+        from vcable_ros.bag.validate import load_config, validate  # noqa: F401
     except ImportError as error:
         return False, str(error)
     return True, ''

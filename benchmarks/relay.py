@@ -2,8 +2,8 @@
 
 Same message types (JointTrajectory in on `ellipse_phase`, out on
 `winch_1/setpoint`, `winch_2/setpoint` and `cable_setpoints`), same QoS
-(`STREAM_QOS`), same executor and spin (`main_for`: rclpy.spin on a
-SingleThreadedExecutor) as `ik_node`, same node namespace.  Each phase is
+(`STREAM_QOS`), same executor and spin (rclpy.spin on the default
+SingleThreadedExecutor, as `main_for` runs `ik_node`), same node namespace.  Each phase is
 copied into the three setpoint messages as they are: what any relay in rclpy
 pays, so that the IK node's figure minus this one is the cost of the IK itself.
 
@@ -12,10 +12,12 @@ pays, so that the IK node's figure minus this one is the cost of the IK itself.
 
 import sys
 
+import rclpy
+from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 
-from vcable_ros.nodes.common import CABLE_JOINTS, NAMESPACE, STREAM_QOS, main_for
+from vcable_ros.nodes.common import CABLE_JOINTS, NAMESPACE, STREAM_QOS
 
 
 class RelayNode(Node):
@@ -46,7 +48,19 @@ class RelayNode(Node):
 
 
 def main(args=None):
-    return main_for(RelayNode, args)
+    """Spin until SIGINT/SIGTERM, then exit 0 (as main_for does for the package's nodes)."""
+    rclpy.init(args=args)
+    node = None
+    try:
+        node = RelayNode()
+        rclpy.spin(node)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        if node is not None:
+            node.destroy_node()
+        rclpy.try_shutdown()
+    return 0
 
 
 if __name__ == '__main__':

@@ -13,6 +13,44 @@ TARGETS = {
 }
 
 
+NOTES = """\
+- **Batch IK, what was changed.** `CableModel.batch` used to evaluate the formulas on
+  whole N-long arrays: about 30 N-long temporaries alive at once (~265 B/sample of
+  peak against 48 B/sample of output, linear but streaming every operation through
+  memory) and three `np.stack` copies at the end.  It now runs the same `_evaluate`
+  (the one set of formulas `sample()` also uses) pass by pass over `BATCH_CHUNK` =
+  4096 samples written straight into preallocated outputs, and shares the passes
+  among the cores from `PARALLEL_MIN` = 65536 samples on.  Before/after on this
+  machine: 6.0–6.6 → 8.5–9.6 M samples/s at N = 10^5 (one core; the spread is the
+  load other work put on the machine), peak 264 → 74 B/sample at 10^5 and 48.3
+  B/sample at 10^7 (the outputs alone: temporaries are a constant, ~1.3 MB).
+- **Batch IK, why 10 M/s and 100x are not both reached with numpy.**  One sample
+  costs ~110 numpy operations (2 transcendental, 3 square roots, ~8 divisions) and a
+  ufunc call costs ~0.5–1 µs of dispatch however short its array: with passes that
+  fit in the cache each operation is ~1 ns per sample, so one core tops out near
+  10 M samples/s, and the second core only helps when the machine is otherwise idle
+  (numpy releases the GIL inside each operation, not between them).  The loop
+  baseline is `sample()` at ~2.3–2.5 µs per sample (0.4 M samples/s), so 100x needs
+  ~40 M samples/s: a compiled kernel (numba, a C extension or numexpr fusing the
+  expression into one pass per chunk) would reach it; the ratio also falls whenever
+  `sample()` gets faster, which is the better trade for the node.
+- **Tick.** `sample()` plus the two limit checks is under the 3 µs target; the floor
+  of a Python tick is the call and tuple overhead, not the arithmetic.
+- **DDS pipeline.** The IK node's p50 is within a few tens of µs of the relay's: the
+  IK's own work per phase (~3 µs model, a few µs checks) is small against rclpy's
+  per-message cost (profile of the callback: ~19 µs per `publish` x 3 topics and ~10
+  µs per message construction, the same in the relay).  p99 and the highest zero-loss
+  rate are set by the Python executor and by the other processes sharing the two
+  cores: the relay misses them as the IK node does, so they are a limit of
+  rclpy's SingleThreadedExecutor on this machine, not of the IK.  What would reach
+  more: a C++ (rclcpp) node or rclpy's EventsExecutor, and a core of its own.
+- **Bag validation** (`vcable_ros.bag`, another engineer's) reads the bag into
+  arrays and checks them vectorised; its throughput is above the rosbags read floor.
+  Its peak memory grows with the bag (it holds every decoded message): streaming the
+  reader in blocks of messages would keep it flat.
+"""
+
+
 def machine():
     cpu = 'unknown'
     try:

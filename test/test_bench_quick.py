@@ -1,0 +1,26 @@
+"""`python -m benchmarks --quick` runs end to end and ends with the bench line in its format.
+
+A smoke run only: benchmarks are not tests, and nothing here looks at a timing."""
+
+import os
+import re
+import subprocess
+import sys
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parent.parent
+LINE = re.compile(r'bench: batch_msps=\S+ loop_ratio=\S+ tick_us=\S+ relay_ratio_p50=\S+ '
+                  r'p99_us=\S+ loss_1khz=-?\d+ max_rate_hz=\S+ mobility_ms=\S+ '
+                  r'validate_kmsgs=\S+')
+
+
+def test_quick_bench_prints_the_bench_line(tmp_path):
+    env = dict(os.environ, ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST')
+    done = subprocess.run(
+        [sys.executable, '-m', 'benchmarks', '--quick', '--out', str(tmp_path / 'bench.md'),
+         '--domain', env['ROS_DOMAIN_ID']],
+        cwd=ROOT, env=env, capture_output=True, text=True, timeout=120)
+    assert done.returncode == 0, done.stderr[-2000:]
+    last = done.stdout.strip().splitlines()[-1]
+    assert LINE.fullmatch(last), last
+    assert (tmp_path / 'bench.md').read_text(encoding='utf-8').startswith('# Benchmarks')
