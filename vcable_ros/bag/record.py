@@ -57,7 +57,9 @@ def build_parser():
                              'file)')
     parser.add_argument('--duration', type=float, default=None,
                         help='stop after this many seconds (default: until SIGINT/SIGTERM)')
-    parser.add_argument('--quiet', action='store_true', help='no progress on stderr')
+    parser.add_argument('--quiet', action='store_true',
+                        help='no start line on stderr (the "matched N publisher(s) on TOPIC" '
+                             'lines stay)')
     return parser
 
 
@@ -256,6 +258,7 @@ class SplitBag:
 
 def run(argv=None):
     import rclpy
+    from rclpy.event_handler import SubscriptionEventCallbacks
     from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
     from rclpy.node import Node
     from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
@@ -326,7 +329,14 @@ def run(argv=None):
             bag.write(topic, time.time_ns(), data)
             received[0] += 1
 
-        node.create_subscription(_message_class(msgtype), topic, callback, qos, raw=True)
+        def matched(status, topic=topic):
+            # One line per change of the publishers this subscription receives from:
+            # a message sent after this line reaches the bag.
+            print(f'vcable_record: matched {status.current_count} publisher(s) on {topic}',
+                  file=sys.stderr, flush=True)
+
+        node.create_subscription(_message_class(msgtype), topic, callback, qos, raw=True,
+                                 event_callbacks=SubscriptionEventCallbacks(matched=matched))
         subscribed[topic] = msgtype
 
     def discover():
