@@ -154,7 +154,7 @@ class Bag:
     path: Path
     storage: str
     namespace: str
-    counts: dict                       # recorded topic -> messages read
+    counts: dict                       # recorded topic -> messages in the bag
     trajectories: dict                 # contract name -> Trajectories
     states: dict                       # contract name -> States
     config: dict = None                # the last vcable_config message, parsed
@@ -316,7 +316,7 @@ def read_bag(path, namespace=None, topics=None):
         wanted = []
         for connection in reader.connections:
             name = relative(connection.topic, ns)
-            counts.setdefault(connection.topic, 0)
+            counts[connection.topic] = counts.get(connection.topic, 0) + connection.msgcount
             if topics is not None and name not in topics:
                 continue
             if connection.msgtype in (JOINT_TRAJECTORY, JOINT_STATE):
@@ -327,7 +327,6 @@ def read_bag(path, namespace=None, topics=None):
                 wanted.append(connection)
         start, end = None, None
         for connection, timestamp, data in reader.messages(connections=wanted):
-            counts[connection.topic] += 1
             start = timestamp if start is None else min(start, timestamp)
             end = timestamp if end is None else max(end, timestamp)
             collector = collectors.get(connection.topic)

@@ -156,7 +156,9 @@ def replay_ik(phases, config):
 def expected_holds(phases, accepted, moving, config, end_ns, slack):
     """Per accepted phase k after which the input stopped: (k, earliest, latest, required)."""
     index = np.flatnonzero(accepted)
-    recv = phases.recv_ns
+    # Phase stamps (the trajectory node's clock when it sent them) stand for the IK node's
+    # receipt times: the recorder's own receipt times lag when it is short of CPU.
+    recv = phases.stamp_ns
     timeout, slack_ns = config.timeout * 1e9, slack * 1e9
     windows = []
     for j, k in enumerate(index):
@@ -331,7 +333,7 @@ def _check_holds(report, topic, sp, holds, windows, phases, lengths, cols, names
     for k, earliest, latest, required in windows:
         if required and k not in found:
             report.fail('holds', topic, f'holds: {topic}: no hold after phase {k} (last accepted '
-                        f'phase while moving, received {_fmt_stamp(phases.recv_ns[k])}); '
+                        f'phase while moving, stamp {_fmt_stamp(phases.stamp_ns[k])}); '
                         f'expected one between {_fmt_stamp(earliest)} and {_fmt_stamp(latest)}')
 
 
@@ -439,4 +441,11 @@ def run(argv=None):
 
 
 def main(argv=None):
-    sys.exit(run(argv))
+    try:
+        code = run(argv)
+        sys.stdout.flush()
+    except BrokenPipeError:          # `vcable_validate BAG | head`
+        import os
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        code = EXIT_VIOLATION
+    sys.exit(code)
