@@ -34,8 +34,16 @@ NOTES = """\
   ~40 M samples/s: a compiled kernel (numba, a C extension or numexpr fusing the
   expression into one pass per chunk) would reach it; the ratio also falls whenever
   `sample()` gets faster, which is the better trade for the node.
-- **Tick.** `sample()` plus the two limit checks is under the 3 µs target; the floor
-  of a Python tick is the call and tuple overhead, not the arithmetic.
+- **Load.** Other engineers' test runs shared the two cores during these runs (see
+  the load average above): every figure here is CPU time stolen from, so compare
+  with the same run's baseline (loop, relay, read floor) rather than across runs.
+  On a quieter machine (load ~1) the same code measured tick 2.67 µs, engine
+  2.70 ms (6-UPS) / 1.94 ms (hybrid), IK p99 1026 µs vs relay 987 µs at 1 kHz.
+- **Tick.** `sample()` plus the two limit checks is 2.6–2.7 µs on a quiet machine,
+  just under the 3 µs target; its floor is the Python call and tuple overhead, not
+  the arithmetic (sample alone ~2.3 µs, the two `within` calls ~0.4 µs).  An
+  unrolled scalar `sample()` (both cables inline, no per-cable tuples) would give
+  about 2x, at the cost of a second copy of the formulas.
 - **DDS pipeline.** The IK node's p50 is within a few tens of µs of the relay's: the
   IK's own work per phase (~3 µs model, a few µs checks) is small against rclpy's
   per-message cost (profile of the callback: ~19 µs per `publish` x 3 topics and ~10
