@@ -6,18 +6,10 @@ package_name = 'vcable_ros'
 
 # Every executable of interfaces.md: `ros2 run vcable_ros <name>` finds it in
 # <prefix>/lib/vcable_ros (setup.cfg), the venv finds it on PATH.
-CONSOLE_SCRIPTS = {
-    'trajectory_node': 'vcable_ros.nodes.trajectory:main',
-    'ik_node': 'vcable_ros.nodes.ik:main',
-    'mobility_node': 'vcable_ros.nodes.mobility:main',
-    'winch_sim_node': 'vcable_ros.nodes.winch_sim:main',
-    'vcable_bringup': 'vcable_ros.nodes.bringup:main',
-    'vcable_record': 'vcable_ros.bag.record:main',
-    'vcable_ik': 'vcable_ros.cli.ik:main',
-    'vcable_mobility': 'vcable_ros.cli.mobility:main',
-    'vcable_validate': 'vcable_ros.bag.validate:main',
-    'vcable_plot': 'vcable_ros.bag.plot:main',
-}
+EXECUTABLES = (
+    'trajectory_node', 'ik_node', 'mobility_node', 'winch_sim_node', 'vcable_bringup',
+    'vcable_record', 'vcable_ik', 'vcable_mobility', 'vcable_validate', 'vcable_plot',
+)
 
 setup(
     name=package_name,
@@ -38,6 +30,6 @@ setup(
     license='Apache-2.0',
     tests_require=['pytest'],
     entry_points={
-        'console_scripts': [f'{name} = {target}' for name, target in CONSOLE_SCRIPTS.items()],
+        'console_scripts': [f'{name} = vcable_ros.entry:{name}' for name in EXECUTABLES],
     },
 )

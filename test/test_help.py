@@ -6,12 +6,12 @@ from pathlib import Path
 
 import pytest
 
-from test_launch import console_scripts
+from package_files import executables
 
 BIN = Path(sys.executable).parent
 
 
-@pytest.mark.parametrize('executable', sorted(console_scripts()))
+@pytest.mark.parametrize('executable', executables())
 def test_help(executable):
     result = subprocess.run([str(BIN / executable), '--help'], capture_output=True, text=True,
                             timeout=60)
@@ -19,7 +19,7 @@ def test_help(executable):
     assert result.stdout.startswith(f'usage: {executable}')
 
 
-@pytest.mark.parametrize('executable', sorted(console_scripts()))
+@pytest.mark.parametrize('executable', executables())
 def test_unknown_option_is_one_clear_error(executable):
     result = subprocess.run([str(BIN / executable), '--no-such-option'], capture_output=True,
                             text=True, timeout=60)

@@ -10,16 +10,10 @@ from pathlib import Path
 
 import yaml
 
+from package_files import executables
+
 ROOT = Path(__file__).resolve().parents[1]
 LAUNCH = ROOT / 'launch' / 'vcable.launch.py'
-
-
-def console_scripts():
-    tree = ast.parse((ROOT / 'setup.py').read_text())
-    for node in ast.walk(tree):
-        if isinstance(node, ast.Assign) and node.targets[0].id == 'CONSOLE_SCRIPTS':
-            return set(ast.literal_eval(node.value))
-    raise AssertionError('setup.py has no CONSOLE_SCRIPTS')
 
 
 def launched_nodes():
@@ -33,7 +27,7 @@ def test_every_launched_executable_is_a_console_script():
     nodes = launched_nodes()
     assert {n[0] for n in nodes} == {'ik_node', 'mobility_node', 'winch_sim_node',
                                      'trajectory_node'}
-    assert {n[0] for n in nodes} <= console_scripts()
+    assert {n[0] for n in nodes} <= set(executables())
 
 
 def test_every_node_name_has_its_section_in_the_params_file():

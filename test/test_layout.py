@@ -1,7 +1,6 @@
 """The `ros2 run` layout: colcon builds the package in a fresh workspace, the ament
 index finds it, and every console script is an executable in <prefix>/lib/vcable_ros."""
 
-import ast
 import os
 import shutil
 import subprocess
@@ -10,18 +9,10 @@ from pathlib import Path
 
 import pytest
 
+from package_files import executables
+
 ROOT = Path(__file__).resolve().parents[1]
 SOURCES = ('package.xml', 'setup.py', 'setup.cfg', 'resource', 'vcable_ros', 'config', 'launch')
-
-
-def console_scripts():
-    """CONSOLE_SCRIPTS of setup.py, read without running setup()."""
-    tree = ast.parse((ROOT / 'setup.py').read_text(encoding='utf-8'))
-    for node in tree.body:
-        if isinstance(node, ast.Assign) and any(getattr(t, 'id', None) == 'CONSOLE_SCRIPTS'
-                                                for t in node.targets):
-            return ast.literal_eval(node.value)
-    raise AssertionError('setup.py has no CONSOLE_SCRIPTS')
 
 
 @pytest.fixture(scope='module')
@@ -57,7 +48,7 @@ def test_ament_index_finds_the_package_and_every_console_script(install_prefix, 
     share = Path(get_package_share_directory('vcable_ros'))
     assert (share / 'package.xml').is_file()
     assert (share / 'config' / 'vcable.yaml').is_file()
-    scripts = console_scripts()
+    scripts = executables()
     assert 'vcable_ik' in scripts and len(scripts) == 10
     for name in scripts:
         exe = prefix / 'lib' / 'vcable_ros' / name

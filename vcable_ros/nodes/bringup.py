@@ -71,8 +71,9 @@ def build_parser():
 
 
 def _spin_until(executor, condition, timeout):
+    """Spin until `condition()`, the timeout, or a shutdown (SIGINT/SIGTERM)."""
     deadline = time.monotonic() + timeout
-    while not condition() and time.monotonic() < deadline:
+    while rclpy.ok() and not condition() and time.monotonic() < deadline:
         executor.spin_once(timeout_sec=0.05)
     return condition()
 

@@ -23,8 +23,10 @@ PHASE_JOINT = 'ellipse_phase'
 CABLE_JOINTS = ('cable_1', 'cable_2')
 CONFIG_TOPIC = 'vcable_config'
 
-# interfaces.md: reliable, keep-last, depth >= 10; 100 rides out a 0.1 s stall at 1 kHz.
-STREAM_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=100,
+# interfaces.md: reliable, keep-last, depth >= 10.  A reliable keep-last writer drops what
+# a slow reader has not acknowledged after `depth` newer samples: 1000 rides out a 1 s stall
+# of a reader at 1 kHz (10 s at the default 100 Hz) for a few hundred kB.
+STREAM_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1000,
                         reliability=ReliabilityPolicy.RELIABLE,
                         durability=DurabilityPolicy.VOLATILE)
 # The run's configuration: the last value stays for late joiners (recorders).
@@ -125,9 +127,26 @@ class VcableNode(Node):
 
     NODE_NAME = None
 
+    DIAGNOSTICS_PERIOD = 1.0   # s
+
     def __init__(self, node_name=None, *, namespace=NAMESPACE, **kwargs):
         super().__init__(node_name or self.NODE_NAME, namespace=namespace, **kwargs)
         self._diagnostics_pub = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
+        self._rate_marks = {}
+        self.create_timer(self.DIAGNOSTICS_PERIOD, self.report)
+
+    def report(self):
+        """Publish this node's status on /diagnostics (every DIAGNOSTICS_PERIOD)."""
+        raise NotImplementedError
+
+    def rate(self, name, count):
+        """Messages per second of a running `count` since the previous call for `name`."""
+        now = self.get_clock().now().nanoseconds
+        previous = self._rate_marks.get(name)
+        self._rate_marks[name] = (count, now)
+        if previous is None or now == previous[1]:
+            return 0.0
+        return (count - previous[0]) * 1e9 / (now - previous[1])
 
     def publish_diagnostics(self, name, level, message, values):
         status = DiagnosticStatus(level=level, name=f'{self.get_name()}: {name}',

@@ -36,7 +36,6 @@ class IkNode(VcableNode):
         self._watchdog = None
         self.parameters = SchemaParameters(self, self.NODE_NAME, self._configure)
         self.create_subscription(JointTrajectory, 'ellipse_phase', self._on_phase, STREAM_QOS)
-        self.create_timer(1.0, self._report)
 
     def _configure(self, values):
         """(Re)build the model and limits from checked parameter values."""
@@ -119,9 +118,11 @@ class IkNode(VcableNode):
             f'no valid phase for {self.parameters.values["input_timeout"]} s while moving: '
             f'holding at {self._last_sent[0]:.6f}, {self._last_sent[1]:.6f} m')
 
-    def _report(self):
+    def report(self):
         refused = sum(self.counts[k] for k in REFUSALS)
-        values = {**self.counts, 'refused': refused, 'input': 'stale' if self.stale else 'ok',
+        values = {'phase_rate_hz': self.rate('phases', self.counts['phases']),
+                  'setpoint_rate_hz': self.rate('setpoints', self.counts['setpoints']),
+                  **self.counts, 'refused': refused, 'input': 'stale' if self.stale else 'ok',
                   'last_refusal': self.last_refusal}
         if self._last_phase is not None:
             singular = np.linalg.svd(self._model.jacobian(self._last_phase), compute_uv=False)

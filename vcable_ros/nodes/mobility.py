@@ -19,7 +19,6 @@ class MobilityNode(VcableNode):
     def __init__(self, **kwargs):
         super().__init__(**kwargs)
         self.phase = None
-        self.last_report = None
         self.parameters = SchemaParameters(self, self.NODE_NAME, self._configure)
         self.create_subscription(JointTrajectory, 'ellipse_phase', self._on_phase, STREAM_QOS)
         self.create_service(Trigger, 'check_mobility', self._check_mobility)
@@ -38,7 +37,7 @@ class MobilityNode(VcableNode):
         if math.isfinite(alpha):
             self.phase = alpha
 
-    def report(self):
+    def analysis(self):
         """The mobility report at the latest phase (the start phase before any has arrived)."""
         alpha = self._start_phase if self.phase is None else self.phase
         report = analyse(load_mechanism(hybrid(self._geometry, alpha)))
@@ -46,19 +45,26 @@ class MobilityNode(VcableNode):
         return report
 
     def _check_mobility(self, request, response):
-        report = self.report()
+        report = self.analysis()
         response.success = report['dof'] == self._expected_dof
         response.message = json.dumps(report)
-        self.last_report = report
-        level = DiagnosticStatus.OK if response.success else DiagnosticStatus.ERROR
+        self._publish_report(report)
+        return response
+
+    def report(self):
+        self._publish_report(self.analysis())
+
+    def _publish_report(self, report):
+        level = (DiagnosticStatus.OK if report['dof'] == self._expected_dof and
+                 not report['singular'] else DiagnosticStatus.ERROR)
         singular = report['singular_values']
         self.publish_diagnostics(
             'mobility', level, f'{report["dof"]} DoF ({report["motion"]})',
             {'dof': report['dof'], 'expected_dof': self._expected_dof, 'motion': report['motion'],
              'gk_modified': report['gk_modified'], 'gk_classic': report['gk_classic'],
-             'phase': report['phase'], 'smallest_kept_sv': singular['smallest_kept'],
+             'phase': report['phase'], 'singular': report['singular'],
+             'smallest_kept_sv': singular['smallest_kept'],
              'largest_dropped_sv': singular['largest_dropped']})
-        return response
 
 
 def main(args=None):

@@ -18,7 +18,6 @@ class TrajectoryNode(VcableNode):
         self.published = 0
         self.done = False
         self.parameters = SchemaParameters(self, self.NODE_NAME, self._configure)
-        self.create_timer(1.0, self._report)
 
     def _configure(self, values):
         """A new profile restarts the motion from its start phase."""
@@ -53,11 +52,13 @@ class TrajectoryNode(VcableNode):
             self.get_logger().info(f'motion complete: {self.published} phases, at rest at '
                                    f'{alpha:.6f} rad')
 
-    def _report(self):
+    def report(self):
         state = ('done' if self.done else 'running' if self._start_ns is not None else
                  f'waiting for {self._wait_for} subscriber(s)')
         self.publish_diagnostics('phase', DiagnosticStatus.OK, state,
-                                 {'published': self.published, 'profile': self._profile.profile,
+                                 {'published': self.published,
+                                  'rate_hz': self.rate('published', self.published),
+                                  'profile': self._profile.profile,
                                   'period': self._profile.period, 'cycles': self._profile.cycles})
 
 

@@ -38,7 +38,6 @@ class WinchSimNode(VcableNode):
         self._state_pub = self.create_publisher(JointState, f'winch_{winch}/state', STREAM_QOS)
         self.create_subscription(JointTrajectory, f'winch_{winch}/setpoint', self._on_setpoint,
                                  STREAM_QOS)
-        self.create_timer(1.0, self._report)
 
     def _configure(self, values):
         self._limits = values['speed_max'], values['accel_max']
@@ -76,8 +75,10 @@ class WinchSimNode(VcableNode):
         state.header.stamp = self.get_clock().now().to_msg()
         self._state_pub.publish(state)
 
-    def _report(self):
-        values = {'setpoints': self.received, 'position': self.position, 'speed': self.speed}
+    def report(self):
+        values = {'setpoints': self.received,
+                  'setpoint_rate_hz': self.rate('setpoints', self.received),
+                  'position': self.position, 'speed': self.speed}
         self.publish_diagnostics(
             self._joint, DiagnosticStatus.OK,
             'waiting for setpoints' if self.position is None else 'tracking', values)
