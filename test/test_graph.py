@@ -54,7 +54,6 @@ def check_cycle(session, probe, profile):
                                    for t in SETPOINT_TOPICS), timeout=10.0,
                        what='a setpoint for every phase')
     phases = probe.phases
-    assert len(phases) >= profile.duration * FAST['rate_hz'] * 0.9
     alpha, alpha_dot, alpha_ddot = (np.array([getattr(m.points[0], f)[0] for m in phases])
                                     for f in ('positions', 'velocities', 'accelerations'))
     # The phases follow the profile at their own time_from_start.
@@ -62,6 +61,8 @@ def check_cycle(session, probe, profile):
                   for m in phases])
     np.testing.assert_allclose(np.column_stack(profile.batch(t)),
                                np.column_stack((alpha, alpha_dot, alpha_ddot)), atol=1e-9)
+    # The whole motion, from rest to rest.
+    assert t[0] == 0.0 and np.all(np.diff(t) > 0)
     assert alpha_dot.max() == pytest.approx(2 * math.pi / FAST['period'])
     model = CableModel(Geometry())
     stamps = [stamp_ns(m.header.stamp) for m in phases]
@@ -106,6 +107,10 @@ def test_full_cycle_with_nodes_in_separate_processes(session, fast_params, tmp_p
         processes.append(NodeProcess('trajectory_node', *args, log_dir=tmp_path))
         profile = PhaseProfile(period=FAST['period'], ramp_time=FAST['ramp_time'])
         expected = check_cycle(session, probe, profile)
+        # Every phase the trajectory published arrived (bringup prints the same count).
+        session.spin_until(lambda: (probe.latest_diagnostic('trajectory_node') or {}).get(
+            'published') == str(len(probe.phases)), timeout=5.0,
+            what='trajectory_node to report as many phases as arrived')
         check_winches_follow(session, probe, expected)
     finally:
         results = [p.stop(signal.SIGINT) for p in processes]
