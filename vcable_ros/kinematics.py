@@ -9,9 +9,6 @@ cycles, bag validation).  Nothing here imports rclpy.
 """
 
 import math
-import os
-import threading
-from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, replace
 from typing import NamedTuple
 
@@ -31,27 +28,6 @@ DEFAULT_PRESET = 'paper_text'
 # operation: 1.5-2x on one core, and the peak memory is the outputs plus a
 # constant (docs/benchmarks.md, section 1).
 BATCH_CHUNK = 4096
-# batch(): from this many samples on, the passes are shared among the cores
-# (numpy releases the GIL inside each operation).
-PARALLEL_MIN = 1 << 16
-_POOL = None
-_POOL_LOCK = threading.Lock()
-
-
-def _workers():
-    try:
-        return max(1, len(os.sched_getaffinity(0)))
-    except AttributeError:   # not on Linux
-        return max(1, os.cpu_count() or 1)
-
-
-def _pool(workers):
-    global _POOL
-    with _POOL_LOCK:
-        if _POOL is None or _POOL._max_workers < workers:
-            _POOL = ThreadPoolExecutor(max_workers=workers, thread_name_prefix='vcable_batch')
-        return _POOL
-
 
 class GeometryError(ValueError):
     """A geometry that the model cannot use; the message says which value and why."""
@@ -200,44 +176,29 @@ class CableModel:
         """One tick: (l1, l2, l̇1, l̇2, l̈1, l̈2) as floats."""
         return self._evaluate(math.cos, math.sin, math.sqrt, alpha, alpha_dot, alpha_ddot)
 
-    def batch(self, alpha, alpha_dot, alpha_ddot, *, workers=None):
-        """Arrays of phases: (lengths, speeds, accels), each of shape (N, 2).
+    def batch(self, alpha, alpha_dot, alpha_ddot):
+        """Arrays of phases: (lengths, speeds, accels), each of shape (..., 2).
 
         The same `_evaluate` as `sample`, pass by pass over BATCH_CHUNK samples
-        written into the outputs, the passes shared among `workers` threads
-        (default: every core the process may use, from PARALLEL_MIN samples on).
+        written into the outputs.
         """
         alpha, alpha_dot, alpha_ddot = (np.asarray(v, dtype=float)
                                         for v in (alpha, alpha_dot, alpha_ddot))
         shape = np.broadcast_shapes(alpha.shape, alpha_dot.shape, alpha_ddot.shape)
         size = math.prod(shape)
-        if size <= BATCH_CHUNK:
-            alpha, alpha_dot, alpha_ddot = np.broadcast_arrays(alpha, alpha_dot, alpha_ddot)
-            l1, l2, v1, v2, a1, a2 = self._evaluate(
-                np.cos, np.sin, np.sqrt, alpha, alpha_dot, alpha_ddot)
-            return np.stack((l1, l2), -1), np.stack((v1, v2), -1), np.stack((a1, a2), -1)
         # Flat inputs; a single value stays a scalar (no N-long copy of a constant).
         flat = [float(v.reshape(-1)[0]) if v.size == 1 else
                 np.broadcast_to(v, shape).reshape(-1) for v in (alpha, alpha_dot, alpha_ddot)]
+        if all(isinstance(v, float) for v in flat):
+            flat[0] = np.full(size, flat[0])
         outputs = tuple(np.empty(shape + (2,)) for _ in range(3))
-        flat_out = [o.reshape(-1, 2) for o in outputs]
-        starts = range(0, size, BATCH_CHUNK)
-
-        def run(chunk_starts):
-            for start in chunk_starts:
-                stop = min(start + BATCH_CHUNK, size)
-                part = [v if isinstance(v, float) else v[start:stop] for v in flat]
-                values = self._evaluate(np.cos, np.sin, np.sqrt, *part)
-                for k, value in enumerate(values):   # l1, l2, v1, v2, a1, a2
-                    flat_out[k // 2][start:stop, k % 2] = value
-
-        workers = _workers() if workers is None else max(1, int(workers))
-        if workers == 1 or size < PARALLEL_MIN:
-            run(starts)
-        else:
-            share = -(-len(starts) // workers)
-            list(_pool(workers).map(run, [starts[i:i + share]
-                                          for i in range(0, len(starts), share)]))
+        flat_outputs = [o.reshape(-1, 2) for o in outputs]
+        for start in range(0, size, BATCH_CHUNK):
+            stop = min(start + BATCH_CHUNK, size)
+            part = [v if isinstance(v, float) else v[start:stop] for v in flat]
+            values = self._evaluate(np.cos, np.sin, np.sqrt, *part)
+            for k, value in enumerate(values):   # l1, l2, v1, v2, a1, a2
+                flat_outputs[k // 2][start:stop, k % 2] = value
         return outputs
 
     def jacobian(self, alpha):
