@@ -8,7 +8,7 @@ VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 
-.PHONY: venv run test bench bags plot clean help
+.PHONY: venv run test lint bench bags plot clean help
 
 help:  ## list targets
 	@grep -E '^[a-z]+:.*## ' $(MAKEFILE_LIST) | sed -E 's/:.*## /\t/'
@@ -30,6 +30,9 @@ run: $(STAMP)  ## run the node graph for one default cycle and print its summary
 
 test: $(STAMP)  ## run the test suite
 	$(BIN)/python -m pytest test
+
+lint: $(STAMP)  ## run ruff
+	$(BIN)/ruff check .
 
 bench: $(STAMP)  ## run the benchmarks, write docs/benchmarks.md
 	$(BIN)/python -m benchmarks

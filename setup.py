@@ -26,7 +26,8 @@ setup(
     zip_safe=True,
     maintainer='vcable_ros maintainers',
     maintainer_email='maintainers@vcable-ros.invalid',
-    description='V-shaped cable-driven parallel mechanism on an elliptical trajectory (ROS 2 Jazzy).',
+    description='V-shaped cable-driven parallel mechanism on an elliptical trajectory '
+                '(ROS 2 Jazzy).',
     license='Apache-2.0',
     tests_require=['pytest'],
     entry_points={

@@ -63,7 +63,8 @@ def machine():
     cpu = 'unknown'
     try:
         with open('/proc/cpuinfo', encoding='ascii', errors='replace') as info:
-            cpu = next(line.split(':', 1)[1].strip() for line in info if line.startswith('model name'))
+            cpu = next(line.split(':', 1)[1].strip() for line in info
+                       if line.startswith('model name'))
     except (OSError, StopIteration):
         pass
     versions = {}
@@ -119,7 +120,8 @@ def figures(results):
         'batch_n': batch['n'],
         'loop_ratio': batch['rate'].median / results['batch']['loop_rate'].median,
         'tick_us': results['tick']['tick_us'].median,
-        'relay_ratio_p50': (lat['ik']['p50'].median / lat['relay']['p50'].median) if lat else math.nan,
+        'relay_ratio_p50': (lat['ik']['p50'].median / lat['relay']['p50'].median) if lat
+                           else math.nan,
         'p99_us': lat['ik']['p99'].median if lat else math.nan,
         'relay_p99_us': lat['relay']['p99'].median if lat else math.nan,
         'loss_1khz': first[0]['lost'] if first else -1,
@@ -180,8 +182,8 @@ def markdown(results, line):
         ('one tick (sample + limit check)', f'{f["tick_us"]:.2f} µs', '≤ 3 µs', f['tick_us'] <= 3),
         ('IK p50 / relay p50 at 1 kHz', f'{f["relay_ratio_p50"]:.2f}', '≤ 1.3',
          f['relay_ratio_p50'] <= 1.3),
-        ('IK p99 at 1 kHz', f'{f["p99_us"]:.0f} µs (relay {f["relay_p99_us"]:.0f} µs)', '< 1000 µs',
-         f['p99_us'] < 1000),
+        ('IK p99 at 1 kHz', f'{f["p99_us"]:.0f} µs (relay {f["relay_p99_us"]:.0f} µs)',
+         '< 1000 µs', f['p99_us'] < 1000),
         ('IK lost at 1 kHz over the ladder run', f'{f["loss_1khz"]}', '0', f['loss_1khz'] == 0),
         ('IK highest zero-loss rate', f'{f["max_rate_hz"]:.0f} Hz (relay '
          f'{f["relay_max_rate_hz"]:.0f} Hz)', '≥ 80 % of the relay\'s',
@@ -315,11 +317,12 @@ def _section_bag(results):
         rss = b.get('validate_maxrss')
         read = b.get('read_rate')
         errors = [r['error'] for r in b.get('validate', []) if 'error' in r]
+        validated = ('error: ' + errors[0]) if errors else 'n/a'
         out.append(f'| {label} | {b["messages"]} | {b["bytes"] / 1e6:.1f} | {b["write_s"]:.1f} | '
-                   f'{rate.fmt(".3g") if rate is not None and len(rate) else ("error: " + errors[0] if errors else "n/a")} | '
+                   f'{rate.fmt(".3g") if rate is not None and len(rate) else validated} | '
                    f'{(rss.median / 1024):.0f} | ' if rss is not None and len(rss) else
                    f'| {label} | {b["messages"]} | {b["bytes"] / 1e6:.1f} | {b["write_s"]:.1f} | '
-                   f'{("error: " + errors[0]) if errors else "n/a"} | n/a | ')
+                   f'{validated} | n/a | ')
         out[-1] += (f'{read.fmt(".3g")} |' if read is not None and len(read) else '— |')
     out.append('')
     return out

@@ -37,7 +37,8 @@ def percentile(sorted_values, q):
     """The q-th percentile (0–100) of already sorted values, nearest rank."""
     if not sorted_values:
         return float('nan')
-    rank = max(0, min(len(sorted_values) - 1, int(round(q / 100.0 * len(sorted_values) + 0.5)) - 1))
+    rank = max(0, min(len(sorted_values) - 1,
+                      int(round(q / 100.0 * len(sorted_values) + 0.5)) - 1))
     return sorted_values[rank]
 
 

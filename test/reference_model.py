@@ -44,7 +44,8 @@ def pose(alpha, m=0.25, n=0.25, orientation='tangent', center=(0.0, 0.0)):
 
 def cable_vectors(alpha, alpha_dot, alpha_ddot, anchors, attachments, m=0.25, n=0.25,
                   orientation='tangent'):
-    """[(L_i, L̇_i, L̈_i)] for both cables, each (N, 2): Eqs. (17)-(18) and their time derivatives."""
+    """[(L_i, L̇_i, L̈_i)] for both cables, each (N, 2): Eqs. (17)-(18) and their time
+    derivatives."""
     alpha, alpha_dot, alpha_ddot = np.broadcast_arrays(
         *(np.asarray(x, dtype=float) for x in (alpha, alpha_dot, alpha_ddot)))
     p, dp, ddp, gamma, dgamma, ddgamma = pose(alpha, m, n, orientation)
@@ -71,11 +72,11 @@ def cables(alpha, alpha_dot, alpha_ddot, anchors, attachments, m=0.25, n=0.25,
     out_l, out_v, out_a = [], [], []
     for L, Ldot, Lddot in cable_vectors(alpha, alpha_dot, alpha_ddot, anchors, attachments,
                                         m, n, orientation):
-        l = np.linalg.norm(L, axis=-1)
-        rho = L / l[..., None]
+        length = np.linalg.norm(L, axis=-1)
+        rho = L / length[..., None]
         ldot = np.sum(rho * Ldot, -1)
-        lddot = (np.sum(Ldot * Ldot, -1) - ldot**2) / l + np.sum(rho * Lddot, -1)
-        out_l.append(l)
+        lddot = (np.sum(Ldot * Ldot, -1) - ldot**2) / length + np.sum(rho * Lddot, -1)
+        out_l.append(length)
         out_v.append(ldot)
         out_a.append(lddot)
     return np.stack(out_l, -1), np.stack(out_v, -1), np.stack(out_a, -1)
@@ -87,9 +88,16 @@ def smooth_profile(t, period, ramp, cycles=1, start=0.0, direction=1):
     t = np.asarray(t, dtype=float)
     w = direction * 2 * np.pi / period
     T = cycles * period + ramp
-    S = lambda u: 10 * u**3 - 15 * u**4 + 6 * u**5
-    dS = lambda u: 30 * u**2 - 60 * u**3 + 30 * u**4
-    IS = lambda u: 2.5 * u**4 - 3 * u**5 + u**6
+
+    def S(u):
+        return 10 * u**3 - 15 * u**4 + 6 * u**5
+
+    def dS(u):
+        return 30 * u**2 - 60 * u**3 + 30 * u**4
+
+    def IS(u):
+        return 2.5 * u**4 - 3 * u**5 + u**6
+
     alpha = np.empty_like(t)
     rate = np.empty_like(t)
     acc = np.empty_like(t)

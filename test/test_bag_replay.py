@@ -58,7 +58,8 @@ def test_replayed_phases_give_the_recorded_setpoints(name):
                 replayer.pub.publish(data)      # the recorded CDR bytes, as recorded
             session.spin_until(lambda: ik.counts['phases'] >= min(start + BATCH, len(phases))
                                and all(len(replayer.received[t]) >= ik.counts['setpoints'] +
-                                       ik.counts['holds'] for t in SETPOINTS), 10.0, 'the batch to come back')
+                                       ik.counts['holds'] for t in SETPOINTS),
+                               10.0, 'the batch to come back')
     finally:
         session.close()
     for topic in SETPOINTS:

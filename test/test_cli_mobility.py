@@ -59,7 +59,8 @@ def test_help(capsys):
     (None, 'cannot read'),
     ('joints: [\n', 'invalid YAML'),
     ('ground: g\nplatform: p\njoints:\n  - {type: X, from: g, to: p}\n', "'type' must be one of"),
-    ('ground: g\nplatform: p\njoints:\n  - {type: R, from: g, to: p, point: [0, 0], axis: [0, 0, 1]}\n',
+    ('ground: g\nplatform: p\njoints:\n'
+     '  - {type: R, from: g, to: p, point: [0, 0], axis: [0, 0, 1]}\n',
      "joints[0] (R): 'point' must be a list of 3"),
 ])
 def test_bad_file_is_one_line_on_stderr_and_exit_2(capsys, tmp_path, content, message):
@@ -77,7 +78,8 @@ def test_bad_file_is_one_line_on_stderr_and_exit_2(capsys, tmp_path, content, me
 def test_the_console_script_runs_as_a_new_user_would(tmp_path):
     # Through the real entry point, from another directory.
     script = Path(sys.executable).parent / 'vcable_mobility'
-    command = [str(script)] if script.exists() else [sys.executable, '-m', 'vcable_ros.cli.mobility']
+    command = ([str(script)] if script.exists()
+               else [sys.executable, '-m', 'vcable_ros.cli.mobility'])
     done = subprocess.run(command + [FOUR_BAR, '--json'], cwd=tmp_path, capture_output=True,
                           text=True, timeout=60)
     assert done.returncode == 0 and json.loads(done.stdout)['dof'] == 1

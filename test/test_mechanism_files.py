@@ -1,4 +1,5 @@
-"""The mechanism library against known values, its geometry checked independently, and bad files."""
+"""The mechanism library against known values, its geometry checked independently, and bad
+files."""
 
 from pathlib import Path
 
@@ -120,12 +121,17 @@ def _with(joint=None, index=1, **top):
 
 
 BAD = [
-    (_with({'type': 'Q', 'from': 'crank', 'to': 'coupler'}), r"joints\[1\]: 'type' must be one of"),
+    (_with({'type': 'Q', 'from': 'crank', 'to': 'coupler'}),
+     r"joints\[1\]: 'type' must be one of"),
     (_with({**GOOD['joints'][1], 'colour': 'red'}), r"joints\[1\] \(R\): unknown key 'colour'"),
-    (_with({**GOOD['joints'][1], 'axis': [0, 0, 0]}), r"joints\[1\] \(R\): 'axis' is a zero vector"),
-    (_with({**GOOD['joints'][1], 'axis': [0, 1]}), r"joints\[1\] \(R\): 'axis' must be a list of 3"),
-    (_with({**GOOD['joints'][1], 'point': [0, 'a', 0]}), r"joints\[1\] \(R\): 'point' must be a number"),
-    (_with({**GOOD['joints'][1], 'point': [0, True, 0]}), r"joints\[1\] \(R\): 'point' must be a number"),
+    (_with({**GOOD['joints'][1], 'axis': [0, 0, 0]}),
+     r"joints\[1\] \(R\): 'axis' is a zero vector"),
+    (_with({**GOOD['joints'][1], 'axis': [0, 1]}),
+     r"joints\[1\] \(R\): 'axis' must be a list of 3"),
+    (_with({**GOOD['joints'][1], 'point': [0, 'a', 0]}),
+     r"joints\[1\] \(R\): 'point' must be a number"),
+    (_with({**GOOD['joints'][1], 'point': [0, True, 0]}),
+     r"joints\[1\] \(R\): 'point' must be a number"),
     (_with({**GOOD['joints'][1], 'point': [0, float('nan'), 0]}), r"'point' must be finite"),
     (_with({'type': 'R', 'from': 'crank', 'to': 'coupler', 'axis': [0, 0, 1]}),
      r"joints\[1\] \(R\): 'point' is missing"),

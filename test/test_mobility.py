@@ -98,9 +98,11 @@ def bennett(a, alpha, beta, theta1):
         frames.append(t)
         t = t @ _dh(theta, link, twist)
     bodies = ['ground', 'link_1', 'coupler', 'link_3']
-    joints = [_r(bodies[i - 1], bodies[i], frames[i][:3, 3], frames[i][:3, 2]) for i in range(1, 4)]
+    joints = [_r(bodies[i - 1], bodies[i], frames[i][:3, 3], frames[i][:3, 2])
+              for i in range(1, 4)]
     joints.append(_r('link_3', 'ground', frames[0][:3, 3], frames[0][:3, 2]))
-    return {'name': 'bennett', 'ground': 'ground', 'platform': 'coupler', 'joints': joints}, residual
+    return ({'name': 'bennett', 'ground': 'ground', 'platform': 'coupler', 'joints': joints},
+            residual)
 
 
 def sarrus(width, link, angle):
@@ -134,7 +136,8 @@ def three_rps(base_radius, platform_radius, height, roll, pitch):
     axes = np.column_stack((-np.sin(angles), np.cos(angles), np.zeros(3)))
 
     def tops(x):
-        return (rotation(roll, pitch, x[2]) @ (platform_radius * radial).T).T + [x[0], x[1], height]
+        return ((rotation(roll, pitch, x[2]) @ (platform_radius * radial).T).T
+                + [x[0], x[1], height])
 
     x = np.zeros(3)
     for _ in range(50):   # Newton on (S_i − B_i) · axis_i = 0
@@ -151,7 +154,8 @@ def three_rps(base_radius, platform_radius, height, roll, pitch):
                     'axis': _list(top[i] - base[i])},
                    {'type': 'S', 'from': upper, 'to': 'platform', 'point': _list(top[i])}]
     residual = np.max(np.abs(np.sum((top - base) * axes, axis=1)))
-    return {'name': '3-RPS', 'ground': 'ground', 'platform': 'platform', 'joints': joints}, residual
+    return ({'name': '3-RPS', 'ground': 'ground', 'platform': 'platform', 'joints': joints},
+            residual)
 
 
 def hexapod(base, top, lower_joint='U'):
@@ -166,7 +170,8 @@ def hexapod(base, top, lower_joint='U'):
                            'axes': [_list(first), _list(np.cross(leg, first))]})
         else:
             joints.append({'type': 'S', 'from': 'ground', 'to': lower, 'point': _list(b)})
-        joints += [{'type': 'P', 'from': lower, 'to': upper, 'point': _list(b), 'axis': _list(leg)},
+        joints += [{'type': 'P', 'from': lower, 'to': upper, 'point': _list(b),
+                    'axis': _list(leg)},
                    {'type': 'S', 'from': upper, 'to': 'platform', 'point': _list(t)}]
     return {'name': f'6-{lower_joint}PS', 'ground': 'ground', 'platform': 'platform',
             'joints': joints}
@@ -354,8 +359,8 @@ def test_the_report_is_frame_independent():
             if here['singular_values'][key] is not None and here['singular_values'][key] > 1e-9:
                 assert there['singular_values'][key] == pytest.approx(
                     here['singular_values'][key], rel=1e-6)
-        moved = screws.rigid_transform(np.reshape(here['platform_twists'], (-1, 6)), rotation_matrix,
-                                       translation)
+        moved = screws.rigid_transform(np.reshape(here['platform_twists'], (-1, 6)),
+                                       rotation_matrix, translation)
         assert same_span(moved, there['platform_twists'])
         moved = screws.rigid_transform(np.reshape(here['constraint_wrenches'], (-1, 6)),
                                        rotation_matrix, translation)
@@ -366,7 +371,8 @@ def test_constraint_wrenches_are_reciprocal_to_the_platform_twists():
     rng = np.random.default_rng(5)
     for mechanism, _ in classic_family_samples(rng):
         result = report(mechanism)
-        twists, wrenches = np.array(result['platform_twists']), np.array(result['constraint_wrenches'])
+        twists, wrenches = (np.array(result['platform_twists']),
+                            np.array(result['constraint_wrenches']))
         assert len(twists) + len(wrenches) == 6
         if len(twists) and len(wrenches):
             assert np.allclose(screws.reciprocal_product(twists[:, None], wrenches[None]), 0,

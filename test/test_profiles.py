@@ -1,6 +1,5 @@
 """Phase profiles: constant and smooth (issue 2)."""
 
-import itertools
 import math
 
 import numpy as np
@@ -13,9 +12,9 @@ from vcable_ros.profiles import PROFILES, PhaseProfile, ProfileError
 SMOOTH_CASES = [
     dict(period=20.0, cycles=1, ramp_time=2.0, start_phase=0.0, direction=1),
     dict(period=20.0, cycles=3, ramp_time=5.0, start_phase=1.0, direction=-1),
-    dict(period=0.5, cycles=2, ramp_time=1.0, start_phase=-2.5, direction=1),     # ramp = 2 periods
-    dict(period=7.0, cycles=1, ramp_time=7.0, start_phase=4.0, direction=-1),     # ramps meet
-    dict(period=3.0, cycles=10, ramp_time=0.01, start_phase=0.3, direction=1),    # short ramp
+    dict(period=0.5, cycles=2, ramp_time=1.0, start_phase=-2.5, direction=1),    # ramp = 2 periods
+    dict(period=7.0, cycles=1, ramp_time=7.0, start_phase=4.0, direction=-1),    # ramps meet
+    dict(period=3.0, cycles=10, ramp_time=0.01, start_phase=0.3, direction=1),   # short ramp
 ]
 
 

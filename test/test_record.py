@@ -129,7 +129,8 @@ def test_counts_under_load_equal_counts_published(tmp_path):
         qos = {c.topic: c.ext.offered_qos_profiles for c in r.connections}
     expected = {(n if n.startswith('/') else f'/vcable/{n}'): c for n, c in publisher.sent.items()}
     assert counts == expected
-    assert publisher.sent['ellipse_phase'] >= 9000 and publisher.sent['ellipse_phase'] < RECORD_DEPTH
+    assert (publisher.sent['ellipse_phase'] >= 9000
+            and publisher.sent['ellipse_phase'] < RECORD_DEPTH)
     # Offered QoS as the graph reports it, in the Jazzy (v9) format.
     assert qos['/vcable/vcable_config'][0].durability.name == 'TRANSIENT_LOCAL'
     assert qos['/vcable/ellipse_phase'][0].reliability.name == 'RELIABLE'

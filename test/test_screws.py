@@ -1,4 +1,5 @@
-"""Screw core: reciprocal product, reciprocal systems, joint twists, and the paper's Eqs. (3)–(7)."""
+"""Screw core: reciprocal product, reciprocal systems, joint twists, and the paper's
+Eqs. (3)–(7)."""
 
 import numpy as np
 import pytest

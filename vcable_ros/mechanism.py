@@ -156,7 +156,8 @@ def _joint(index, entry):
         if not isinstance(axes, (list, tuple)) or len(axes) != 2:
             raise MechanismError(f"{where}: 'axes' must be a list of two axes, got {axes!r}")
         axes = tuple(_axis(a, where, f"'axes'[{i}]") for i, a in enumerate(axes))
-        sine = np.linalg.norm(np.cross(*axes)) / (np.linalg.norm(axes[0]) * np.linalg.norm(axes[1]))
+        sine = (np.linalg.norm(np.cross(*axes))
+                / (np.linalg.norm(axes[0]) * np.linalg.norm(axes[1])))
         if sine < PARALLEL_SINE:
             raise MechanismError(f"{where}: 'axes' are parallel; a U needs two distinct axes")
     elif kind == 'S':
@@ -318,7 +319,8 @@ def _closure(graph, twists, joints=None, rtol=RANK_RTOL):
     joints = range(len(graph.ends)) if joints is None else list(joints)
     routes = _tree_routes(graph, 0, joints)
     n_columns = len(twists)
-    loops = [_signed_columns(graph, s, n_columns) for s in _fundamental_loops(graph, routes, joints)]
+    loops = [_signed_columns(graph, s, n_columns)
+             for s in _fundamental_loops(graph, routes, joints)]
     weights = np.array([w for w, _ in loops]).reshape(len(loops), n_columns)
     # Loop ℓ: Σ_k w_ℓk $_k q̇_k = 0, six rows per loop.
     matrix = (weights[:, None, :] * twists.T[None]).reshape(-1, n_columns)

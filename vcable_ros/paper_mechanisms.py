@@ -84,5 +84,6 @@ def r_star(geometry=None, alpha=0.7):
 def build(name, geometry=None, alpha=0.7):
     """One of BUILDERS by name."""
     if name not in BUILDERS:
-        raise ValueError(f'unknown built-in mechanism {name!r} (choose from {", ".join(BUILDERS)})')
+        raise ValueError(f'unknown built-in mechanism {name!r} '
+                         f'(choose from {", ".join(BUILDERS)})')
     return globals()[name](geometry, alpha)

@@ -40,7 +40,8 @@ GEOMETRY = {
     'n': Spec(0.25, 'trammel rod length from slider 2 to the platform centre (m)', (1e-3, 10.0)),
     'center': Spec([0.0, 0.0], 'ellipse centre [x, y] in the base frame (m)'),
     'anchors': Spec(_flat(PRESETS[DEFAULT_PRESET][0]),
-                    'cable anchors [x1, y1, x2, y2] in the base frame (m), used when preset is custom'),
+                    'cable anchors [x1, y1, x2, y2] in the base frame (m), used when preset '
+                    'is custom'),
     'attachments': Spec(_flat(PRESETS[DEFAULT_PRESET][1]),
                         'cable attachments [x1, y1, x2, y2] in the platform frame (m), used when '
                         'preset is custom'),
@@ -64,7 +65,8 @@ LIMITS = {
     'length_min': Spec(0.05, 'shortest cable length a winch may be sent (m)', (0.0, 100.0)),
     'length_max': Spec(1.5, 'longest cable length a winch may be sent (m)', (0.0, 100.0)),
     'speed_max': Spec(0.5, 'largest cable speed a winch may be sent (m/s)', (0.0, 100.0)),
-    'accel_max': Spec(1.0, 'largest cable acceleration a winch may be sent (m/s^2)', (0.0, 1000.0)),
+    'accel_max': Spec(1.0, 'largest cable acceleration a winch may be sent (m/s^2)',
+                      (0.0, 1000.0)),
     'input_timeout': Spec(0.1, 'seconds without a valid phase, while moving, before the IK node '
                           'holds (ten phase periods at 100 Hz)', (1e-3, 3600.0)),
 }
@@ -107,14 +109,16 @@ def check_value(name, spec, value):
         if isinstance(value, bool) or not isinstance(value, int):
             raise ParameterError(f'{name} must be an integer, got {value!r}')
     elif isinstance(default, float):
-        if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
+        if (isinstance(value, bool) or not isinstance(value, (int, float))
+                or not math.isfinite(value)):
             raise ParameterError(f'{name} must be a finite number, got {value!r}')
         value = float(value)
     if spec.choices is not None and value not in spec.choices:
         raise ParameterError(
             f'{name} must be one of {", ".join(map(str, spec.choices))}, got {value!r}')
     if spec.range is not None and not spec.range[0] <= value <= spec.range[1]:
-        raise ParameterError(f'{name} must be in [{spec.range[0]}, {spec.range[1]}], got {value!r}')
+        raise ParameterError(f'{name} must be in [{spec.range[0]}, {spec.range[1]}], '
+                             f'got {value!r}')
     return value
 
 
@@ -225,7 +229,8 @@ def load_params_file(path, node, name=None):
         if section is None:
             continue
         if not isinstance(section, dict) or not isinstance(section.get('ros__parameters'), dict):
-            raise ParameterError(f'params file {path}: section {key!r} needs a ros__parameters map')
+            raise ParameterError(f'params file {path}: section {key!r} needs a '
+                                 'ros__parameters map')
         for parameter, value in section['ros__parameters'].items():
             # A shared (/**) value only concerns the nodes that declare it.
             if parameter in values:

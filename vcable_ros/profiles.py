@@ -39,7 +39,8 @@ class PhaseProfile:
             raise ProfileError(f'cycles must be a whole number >= 0 (0 = until stopped), '
                                f'got {self.cycles!r}')
         if self.profile not in PROFILES:
-            raise ProfileError(f'profile must be one of {", ".join(PROFILES)}, got {self.profile!r}')
+            raise ProfileError(f'profile must be one of {", ".join(PROFILES)}, '
+                               f'got {self.profile!r}')
         if self.direction not in (1, -1):
             raise ProfileError(f'direction must be 1 or -1, got {self.direction!r}')
         if not math.isfinite(self.start_phase):

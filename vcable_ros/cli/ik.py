@@ -20,12 +20,14 @@ def build_parser():
                     'over one ellipse cycle as CSV (header: ' + HEADER + '). Values are the '
                     'analytic model of docs/model.md; options override the params file.')
     parser.add_argument('--params-file', metavar='F',
-                        help='ROS 2 params file (e.g. config/vcable.yaml); default: built-in defaults')
+                        help='ROS 2 params file (e.g. config/vcable.yaml); '
+                             'default: built-in defaults')
     parser.add_argument('--preset', choices=(*PRESETS, 'custom'), help='geometry preset')
     parser.add_argument('--orientation', choices=ORIENTATIONS, help='platform orientation model')
     parser.add_argument('--period', type=float, metavar='T', help='seconds per cycle')
     parser.add_argument('--samples', type=int, default=201, metavar='N',
-                        help='rows, evenly spaced over the cycle, endpoints included (default 201)')
+                        help='rows, evenly spaced over the cycle, endpoints included '
+                             '(default 201)')
     parser.add_argument('--profile', choices=PROFILES, help='phase rate profile')
     return parser
 

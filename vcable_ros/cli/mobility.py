@@ -25,14 +25,16 @@ def build_parser():
                         help=f'mechanism file (.yaml) or {" | ".join(BUILDERS)}')
     parser.add_argument('--json', action='store_true', help='print the report as JSON')
     parser.add_argument('--phase', type=float, default=DEFAULT_PHASE, metavar='ALPHA',
-                        help=f'built-in mechanisms: ellipse phase in rad (default {DEFAULT_PHASE})')
+                        help='built-in mechanisms: ellipse phase in rad '
+                             f'(default {DEFAULT_PHASE})')
     parser.add_argument('--params-file', metavar='F',
                         help='built-in mechanisms: geometry from this ROS 2 params file '
                              '(e.g. config/vcable.yaml)')
     parser.add_argument('--preset', choices=(*PRESETS, 'custom'),
                         help='built-in mechanisms: anchors/attachments preset')
     parser.add_argument('--rtol', type=float, default=RANK_RTOL,
-                        help=f'relative singular-value threshold for ranks (default {RANK_RTOL:g})')
+                        help='relative singular-value threshold for ranks '
+                             f'(default {RANK_RTOL:g})')
     return parser
 
 

@@ -91,7 +91,8 @@ def _summary(trajectory, ik, monitor, mobility_report):
         data = np.array(monitor.setpoints[i]).reshape(-1, 3)
         state = monitor.last_state[i]
         if len(data):
-            lines.append(f'{name:8} {len(data):8d} {data[:, 0].min():10.6f}..{data[:, 0].max():<10.6f}'
+            lines.append(f'{name:8} {len(data):8d} {data[:, 0].min():10.6f}'
+                         f'..{data[:, 0].max():<10.6f}'
                          f' {np.abs(data[:, 1]).max():19.6f} {np.abs(data[:, 2]).max():21.6f}'
                          f' {state if state is None else f"{state:16.6f}"}')
         else:
@@ -103,7 +104,8 @@ def _summary(trajectory, ik, monitor, mobility_report):
         lines.append(f'mobility: {r["dof"]} DoF ({r["motion"]}) at phase {r["phase"]:.6f} rad; '
                      f'G-K classic {r["gk_classic"]}, modified {r["gk_modified"]} '
                      f'(lambda={r["common_constraints"]}, d={r["order"]}, n={r["bodies"]}, '
-                     f'g={r["joints"]}, sum f={r["joint_freedoms"]}, v={r["redundant_constraints"]},'
+                     f'g={r["joints"]}, sum f={r["joint_freedoms"]}, '
+                     f'v={r["redundant_constraints"]},'
                      f' zeta={r["local_dof"]})')
     return '\n'.join(lines)
 
