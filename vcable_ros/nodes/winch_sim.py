@@ -11,6 +11,8 @@ from .common import CABLE_JOINTS, STREAM_QOS, SchemaParameters, VcableNode, main
 # How quickly position error is closed on top of the setpoint's own speed (1/s).
 POSITION_GAIN = 20.0
 HOLD_AFTER_STEPS = 5
+# A step after a stall integrates at most this many periods (a long stall is a hold).
+MAX_STEPS_PER_TICK = 5
 
 
 def track(position, speed, target, target_speed, dt, speed_max, accel_max):
@@ -29,7 +31,7 @@ class WinchSimNode(VcableNode):
         super().__init__(**kwargs)
         self.position = None          # unknown until the first setpoint
         self.speed = 0.0
-        self._target = None           # (length, speed, node-clock receipt time in ns)
+        self._target = None           # (length, speed, acceleration, receipt time in ns)
         self._timer = None
         self.received = 0
         self.parameters = SchemaParameters(self, self.NODE_NAME, self._configure)
@@ -54,23 +56,36 @@ class WinchSimNode(VcableNode):
         point = msg.points[0]
         target = point.positions[0] if point.positions else math.nan
         target_speed = point.velocities[0] if point.velocities else 0.0
-        if not (math.isfinite(target) and math.isfinite(target_speed)):
+        target_accel = point.accelerations[0] if point.accelerations else 0.0
+        if not (math.isfinite(target) and math.isfinite(target_speed)
+                and math.isfinite(target_accel)):
             self.get_logger().warning('ignored a non-finite setpoint', throttle_duration_sec=1.0)
             return
+        now = self.get_clock().now().nanoseconds
         if self.position is None:
             self.position = target   # the winch starts where it is first told to be
-        self._target = (target, target_speed, self.get_clock().now().nanoseconds)
+            self._last_step_ns = now
+        self._target = (target, target_speed, target_accel, now)
         self.received += 1
 
     def _step(self):
         if self._target is None:
             return
-        target, target_speed, received_ns = self._target
-        # A setpoint older than a few steps no longer carries its speed: hold at its length.
-        if self.get_clock().now().nanoseconds - received_ns > HOLD_AFTER_STEPS * self._dt * 1e9:
-            target_speed = 0.0
+        now = self.get_clock().now().nanoseconds
+        # The time since the last step, not the nominal period: a late timer moves the winch
+        # no further than its limits allow over the time that really passed.
+        dt = min((now - self._last_step_ns) * 1e-9, MAX_STEPS_PER_TICK * self._dt)
+        self._last_step_ns = now
+        target, target_speed, target_accel, received_ns = self._target
+        age = (now - received_ns) * 1e-9
+        if age > HOLD_AFTER_STEPS * self._dt:
+            target_speed = 0.0   # the setpoints stopped: hold at the last length
+        else:
+            # Where the setpoint says the cable is by now (quadratic: right through a turn).
+            target += (target_speed + 0.5 * target_accel * age) * age
+            target_speed += target_accel * age
         self.position, self.speed = track(self.position, self.speed, target, target_speed,
-                                          self._dt, *self._limits)
+                                          dt, *self._limits)
         state = JointState(name=[self._joint], position=[self.position], velocity=[self.speed])
         state.header.stamp = self.get_clock().now().to_msg()
         self._state_pub.publish(state)
