@@ -1,11 +1,14 @@
 """Read a rosbag2 bag of the vcable topics into numpy arrays (no rclpy).
 
-One module for the validator, the plot and the tests.  `read_bag(path)` streams
-the bag once (rosbags' rosbag2 reader: metadata v1..v9, mcap or sqlite3, one
-file or several splits, written here or by `ros2 bag record`) and keeps only the
-arrays: per JointTrajectory topic the stamps, receive times, positions,
-velocities and accelerations; per JointState topic stamps, positions and
-velocities; the last `vcable_config` message.
+One reading path for the validator, the plot and the tests.  `open_bag(path)`
+opens the bag (rosbags' rosbag2 reader: metadata v1..v9, mcap or sqlite3, one
+file or several splits, written here or by `ros2 bag record`), takes the last
+`vcable_config` message, and `windows(size)` streams the messages in receive-time
+order as windows of at most `size` messages, each only that stretch's arrays: per
+JointTrajectory topic the stamps, receive times, positions, velocities and
+accelerations; per JointState topic stamps, positions and velocities.  The
+validator works window by window in bounded memory; `read_bag(path)` concatenates
+the windows into one Bag (the plot and the tests).
 
 JointTrajectory messages are decoded by hand (`decode_trajectory`, a few struct
 reads on the CDR bytes; ~2.4x faster than rosbags' deserialize_cdr, see
@@ -25,6 +28,7 @@ import numpy as np
 from .topics import CONFIG, JOINT_STATE, JOINT_TRAJECTORY, NAMESPACE, PHASE, STRING, relative
 
 BATCH = 4096        # messages decoded into arrays at a time, per topic
+WINDOW = 65536      # messages (all topics) per window of BagStream.windows
 
 
 class BagError(Exception):
@@ -128,7 +132,8 @@ class Trajectories:
     velocities: np.ndarray = None
     accelerations: np.ndarray = None
     well_formed: np.ndarray = None
-    problems: dict = field(default_factory=dict)   # row -> what is wrong with it
+    problems: dict = field(default_factory=dict)   # message index -> what is wrong with it
+    first: int = 0                     # the topic's message index of row 0 (in a window)
 
     def __len__(self):
         return 0 if self.stamp_ns is None else len(self.stamp_ns)
@@ -144,6 +149,7 @@ class States:
     stamp_ns: np.ndarray = None
     positions: np.ndarray = None
     velocities: np.ndarray = None
+    first: int = 0
 
     def __len__(self):
         return 0 if self.stamp_ns is None else len(self.stamp_ns)
@@ -163,7 +169,7 @@ class Bag:
 
 
 class _Collector:
-    """Decodes one topic's messages BATCH at a time and appends the arrays."""
+    """Decodes one topic's messages BATCH at a time; `take()` hands over what it holds."""
 
     def __init__(self, topic, kind):
         self.topic, self.kind = topic, kind
@@ -173,7 +179,8 @@ class _Collector:
         self.decode = decode_trajectory
         self.checked = False
         self.problems = {}
-        self.count = 0
+        self.count = 0                 # messages decoded so far
+        self.taken = 0                 # messages handed over so far
 
     def add(self, recv_ns, data):
         self.pending.append((recv_ns, data))
@@ -258,19 +265,29 @@ class _Collector:
         values = np.array(rows, float).reshape(n, -1)
         return recv, stamp, values
 
-    def result(self, name):
+    def take(self):
+        """The Trajectories or States of the messages since the last take (rows numbered
+        from `first`, the topic's message index of row 0)."""
         self.flush()
-        names = self.names or ()
-        k = len(names)
-        if self.kind == JOINT_TRAJECTORY:
-            parts = self.parts or [(np.empty(0, np.int64),) * 3 + (np.empty((0, 3 * k)),
-                                                                    np.empty(0, bool))]
-            recv, stamp, from_start, values, ok = (np.concatenate(x) for x in zip(*parts))
-            return Trajectories(self.topic, names, recv, stamp, from_start, values[:, :k],
-                                values[:, k:2 * k], values[:, 2 * k:], ok, self.problems)
-        parts = self.parts or [(np.empty(0, np.int64),) * 2 + (np.empty((0, 2 * k)),)]
-        recv, stamp, values = (np.concatenate(x) for x in zip(*parts))
-        return States(self.topic, names, recv, stamp, values[:, :k], values[:, k:2 * k])
+        parts, self.parts = self.parts, []
+        problems, self.problems = self.problems, {}
+        first, self.taken = self.taken, self.count
+        return _assemble(self.topic, self.kind, self.names or (), parts, problems, first)
+
+
+def _assemble(topic, kind, names, parts, problems, first=0):
+    k = len(names)
+    if kind == JOINT_TRAJECTORY:
+        if not parts:
+            parts = [(np.empty(0, np.int64),) * 3 + (np.empty((0, 3 * k)), np.empty(0, bool))]
+        recv, stamp, from_start, values, ok = (
+            x[0] if len(parts) == 1 else np.concatenate(x) for x in zip(*parts))
+        return Trajectories(topic, names, recv, stamp, from_start, values[:, :k],
+                            values[:, k:2 * k], values[:, 2 * k:], ok, problems, first)
+    if not parts:
+        parts = [(np.empty(0, np.int64),) * 2 + (np.empty((0, 2 * k)),)]
+    recv, stamp, values = (x[0] if len(parts) == 1 else np.concatenate(x) for x in zip(*parts))
+    return States(topic, names, recv, stamp, values[:, :k], values[:, k:2 * k], first)
 
 
 def _bag_dir(path):
@@ -300,63 +317,176 @@ def find_namespace(topics, namespace=None):
     return NAMESPACE
 
 
-def read_bag(path, namespace=None, topics=None):
-    """The Bag at `path`; `topics` limits it to these contract names."""
-    from rosbags.rosbag2 import Reader
+@dataclass
+class Window:
+    """Consecutive messages of the bag in receive-time order: per contract name the
+    Trajectories / States of this stretch (every topic of the bag, possibly empty)."""
 
-    path = _bag_dir(path)
-    try:
-        reader = Reader(path)
-        reader.open()
-    except Exception as error:
-        raise BagError(f'{path}: cannot open bag: {_one_line(error)}') from None
-    try:
-        ns = find_namespace([c.topic for c in reader.connections], namespace)
-        collectors, config, counts = {}, None, {}
-        wanted = []
-        for connection in reader.connections:
-            name = relative(connection.topic, ns)
-            counts[connection.topic] = counts.get(connection.topic, 0) + connection.msgcount
-            if topics is not None and name not in topics:
-                continue
-            if connection.msgtype in (JOINT_TRAJECTORY, JOINT_STATE):
-                collectors.setdefault(connection.topic, _Collector(connection.topic,
-                                                                   connection.msgtype))
-                wanted.append(connection)
-            elif name == CONFIG and connection.msgtype == STRING:
-                wanted.append(connection)
-        start, end = None, None
-        for connection, timestamp, data in reader.messages(connections=wanted):
-            start = timestamp if start is None else min(start, timestamp)
-            end = timestamp if end is None else max(end, timestamp)
-            collector = collectors.get(connection.topic)
-            if collector is not None:
-                collector.add(timestamp, data)
-            else:
+    trajectories: dict
+    states: dict
+    recv_max: int                      # the latest receive time read so far
+
+
+class BagStream:
+    """A bag opened for reading in windows: `windows(size)` yields Window after Window of
+    at most `size` messages, in receive-time order, holding only that window's arrays.
+
+    The header (path, storage, namespace, counts, config) is known once opened: the
+    configuration comes from a first pass over the vcable_config messages only (the
+    storage reads just the chunks that hold them).  start_ns / end_ns grow as windows are
+    read and are final after the last one.
+    """
+
+    def __init__(self, path, namespace=None, topics=None):
+        from rosbags.rosbag2 import Reader
+
+        self.path = path = _bag_dir(path)
+        try:
+            self._reader = Reader(path)
+            self._reader.open()
+        except Exception as error:
+            raise BagError(f'{path}: cannot open bag: {_one_line(error)}') from None
+        try:
+            connections = self._reader.connections
+            self.namespace = ns = find_namespace([c.topic for c in connections], namespace)
+            self.counts, self._collectors, self._wanted, configs = {}, {}, [], []
+            for connection in connections:
+                name = relative(connection.topic, ns)
+                self.counts[connection.topic] = (self.counts.get(connection.topic, 0) +
+                                                 connection.msgcount)
+                if topics is not None and name not in topics:
+                    continue
+                if connection.msgtype in (JOINT_TRAJECTORY, JOINT_STATE):
+                    self._collectors.setdefault(connection.topic, _Collector(
+                        connection.topic, connection.msgtype))
+                    self._wanted.append(connection)
+                elif name == CONFIG and connection.msgtype == STRING:
+                    self._wanted.append(connection)
+                    configs.append(connection)
+            self.config = None
+            for connection, _, data in (self._guard(self._reader.messages(
+                    connections=configs)) if configs else ()):
                 text = typestore().deserialize_cdr(bytes(data), STRING).data
                 try:
-                    config = json.loads(text)
+                    self.config = json.loads(text)
                 except ValueError:
                     raise BagError(f'{connection.topic}: the configuration is not JSON') from None
-    except BagError:
-        raise
-    except Exception as error:
-        raise BagError(f'{path}: corrupt or truncated bag: {_one_line(error)}') from None
-    finally:
+            self.storage = getattr(getattr(self._reader, 'metadata', None), 'get',
+                                   lambda *_: None)('storage_identifier') or (
+                'mcap' if any(path.glob('*.mcap')) else 'sqlite3')
+        except BaseException:
+            self.close()
+            raise
+        self.start_ns = self.end_ns = 0
+        self.read = 0                    # messages read so far
+
+    def _guard(self, iterator):
+        """Messages of `iterator`; anything the storage raises becomes one BagError."""
         try:
-            reader.close()
+            yield from iterator
+        except BagError:
+            raise
+        except Exception as error:
+            raise BagError(f'{self.path}: corrupt or truncated bag: {_one_line(error)}') from None
+
+    def names(self):
+        """contract name -> message type of the JointTrajectory / JointState topics read."""
+        return {relative(t, self.namespace): c.kind for t, c in self._collectors.items()}
+
+    def _window(self, recv_max):
+        trajectories, states = {}, {}
+        for topic, collector in self._collectors.items():
+            try:
+                part = collector.take()
+            except BagError:
+                raise
+            except Exception as error:
+                raise BagError(f'{self.path}: corrupt or truncated bag: '
+                               f'{_one_line(error)}') from None
+            (trajectories if collector.kind == JOINT_TRAJECTORY else states)[
+                relative(topic, self.namespace)] = part
+        return Window(trajectories, states, recv_max)
+
+    def windows(self, size=WINDOW):
+        start = end = None
+        in_window = 0
+        collectors = self._collectors
+        for connection, timestamp, data in self._guard(self._reader.messages(
+                connections=self._wanted)):
+            if start is None:
+                start = end = timestamp
+            elif timestamp > end:
+                end = timestamp
+            elif timestamp < start:
+                start = timestamp
+            collector = collectors.get(connection.topic)
+            if collector is not None:
+                try:
+                    collector.add(timestamp, data)
+                except BagError:
+                    raise
+                except Exception as error:
+                    raise BagError(f'{self.path}: corrupt or truncated bag: '
+                                   f'{_one_line(error)}') from None
+            self.read += 1
+            in_window += 1
+            if in_window >= size:
+                self.start_ns, self.end_ns = start, end
+                yield self._window(end)
+                in_window = 0
+        self.start_ns, self.end_ns = start or 0, end or 0
+        yield self._window(self.end_ns)
+
+    def close(self):
+        try:
+            self._reader.close()
         except Exception:
             pass
-    trajectories, states = {}, {}
-    for topic, collector in collectors.items():
-        name = relative(topic, ns)
-        result = collector.result(name)
-        (trajectories if collector.kind == JOINT_TRAJECTORY else states)[name] = result
-    storage = getattr(getattr(reader, 'metadata', None), 'get', lambda *_: None)(
-        'storage_identifier') or ('mcap' if any(path.glob('*.mcap')) else 'sqlite3')
-    return Bag(path=path, storage=storage, namespace=ns, counts=counts,
-               trajectories=trajectories, states=states, config=config,
-               start_ns=start or 0, end_ns=end or 0)
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *_):
+        self.close()
+
+
+def open_bag(path, namespace=None, topics=None):
+    """The BagStream of `path` (raises BagError); `topics` limits it to these contract names."""
+    return BagStream(path, namespace, topics)
+
+
+def read_bag(path, namespace=None, topics=None, window=WINDOW):
+    """The whole Bag at `path` in memory (for the plot and the tests): the windows of
+    `open_bag` concatenated."""
+    with open_bag(path, namespace, topics) as stream:
+        parts = {}
+        for w in stream.windows(window):
+            for name, part in (*w.trajectories.items(), *w.states.items()):
+                parts.setdefault(name, []).append(part)
+        trajectories, states = {}, {}
+        for name, pieces in parts.items():
+            kind = trajectories if isinstance(pieces[0], Trajectories) else states
+            kind[name] = _concatenate(pieces)
+    return Bag(path=stream.path, storage=stream.storage, namespace=stream.namespace,
+               counts=stream.counts, trajectories=trajectories, states=states,
+               config=stream.config, start_ns=stream.start_ns, end_ns=stream.end_ns)
+
+
+def _concatenate(pieces):
+    last = pieces[-1]
+    problems = {}
+    for piece in pieces:
+        problems.update(piece.problems if isinstance(piece, Trajectories) else {})
+    if isinstance(last, Trajectories):
+        k = len(last.names)
+        parts = [(p.recv_ns, p.stamp_ns, p.from_start_ns,
+                  np.hstack((p.positions, p.velocities, p.accelerations)).reshape(-1, 3 * k),
+                  p.well_formed) for p in pieces]
+        return _assemble(last.topic, JOINT_TRAJECTORY, last.names, parts, problems)
+    k = len(last.names)
+    parts = [(p.recv_ns, p.stamp_ns, np.hstack((p.positions, p.velocities)).reshape(-1, 2 * k))
+             for p in pieces]
+    return _assemble(last.topic, JOINT_STATE, last.names, parts, problems)
 
 
 def _one_line(error):
