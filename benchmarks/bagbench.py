@@ -10,8 +10,14 @@ positions, velocities, accelerations) are then written into a copy at their
 byte offsets, so 2.4 M messages take seconds, not minutes.
 
 Validation runs in a fresh subprocess per bag (`python -m benchmarks.bagbench
-validate BAG`), which reports its own maxrss, so the peak memory of a 1-minute
-and a 10-minute bag can be compared.
+validate BAG`), which reports its own peak resident set, so the peak memory of a
+1-minute and a 10-minute bag can be compared.  That peak is VmHWM of
+/proc/self/status, not getrusage's ru_maxrss: Linux carries the parent's
+high-water mark into a child across fork/exec (on exec the old mm's hiwater is
+folded into the process's maxrss, and with vfork/posix_spawn the old mm is the
+parent's), so under `python -m benchmarks`, whose batch-IK section peaks near
+750 MiB at N = 10^7, every validator subprocess reported that parent's 745 MiB
+whatever the bag.  VmHWM belongs to the address space exec created: the child's own.
 """
 
 import json
@@ -163,12 +169,11 @@ def write_bag(path, seconds, rate_hz=1000.0, block=60_000):
 
 
 def _validate(path):
-    """What `vcable_validate BAG` does, without printing: read the bag (vcable_ros.bag.reader),
-    take the run's configuration from its vcable_config, recompute and check everything."""
-    from vcable_ros.bag.reader import read_bag
-    from vcable_ros.bag.validate import load_config, validate
-    bag = read_bag(path)
-    report, summary = validate(bag, load_config(bag))
+    """What `vcable_validate BAG` does, without printing (vcable_ros.bag.validate.check_bag):
+    stream the bag, take the run's configuration from its vcable_config, recompute and
+    check everything."""
+    from vcable_ros.bag.validate import check_bag
+    _, _, report, summary = check_bag(path)
     return {'ok': report.violations == 0, 'violations': report.violations,
             'summary': {k: v for k, v in summary.items() if isinstance(v, (int, float, str))}}
 
@@ -185,8 +190,23 @@ def _read_only(path):
     return count, None
 
 
+def peak_rss_kib():
+    """This process's own peak resident set (VmHWM, KiB); ru_maxrss where there is no /proc.
+
+    Not ru_maxrss first: it includes the high-water mark of the parent this process was
+    spawned from (see the module doc)."""
+    try:
+        with open('/proc/self/status', encoding='ascii') as status:
+            for line in status:
+                if line.startswith('VmHWM:'):
+                    return int(line.split()[1])
+    except OSError:
+        pass
+    return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
+
+
 def measure(path, mode):
-    """In this (fresh) process: seconds, messages and maxrss of one validation."""
+    """In this (fresh) process: seconds, messages and peak memory of one validation."""
     start = time.perf_counter()
     if mode == 'validate':
         result = _validate(path)
@@ -195,8 +215,11 @@ def measure(path, mode):
     else:
         messages, verdict = _read_only(path)
     seconds = time.perf_counter() - start
+    # maxrss_kib: this process's own peak (VmHWM); ru_maxrss_kib, for reference, is what
+    # getrusage says, which includes the peak of the process that spawned this one.
     return {'seconds': seconds, 'messages': messages, 'verdict': verdict,
-            'maxrss_kib': resource.getrusage(resource.RUSAGE_SELF).ru_maxrss}
+            'maxrss_kib': peak_rss_kib(),
+            'ru_maxrss_kib': resource.getrusage(resource.RUSAGE_SELF).ru_maxrss}
 
 
 def run_measure(path, mode, env, timeout=600):
@@ -204,14 +227,14 @@ def run_measure(path, mode, env, timeout=600):
     done = subprocess.run([sys.executable, '-m', 'benchmarks.bagbench', mode, str(path)],
                           cwd=ROOT, env=env, capture_output=True, text=True, timeout=timeout)
     if done.returncode != 0:
-        return {'error': (done.stderr.strip().splitlines() or ['exit ' + str(done.returncode)])[-1]}
+        lines = done.stderr.strip().splitlines() or [f'exit {done.returncode}']
+        return {'error': lines[-1]}
     return json.loads(done.stdout.strip().splitlines()[-1])
 
 
 def validator_available():
     try:
-        from vcable_ros.bag.reader import read_bag  # noqa: F401
-        from vcable_ros.bag.validate import load_config, validate  # noqa: F401
+        from vcable_ros.bag.validate import check_bag  # noqa: F401
     except ImportError as error:
         return False, str(error)
     return True, ''
