@@ -23,6 +23,7 @@
     ramp_time: 2.0
     direction: 1
     wait_for_subscribers: 1       # start when someone listens (0 = at once)
+    start_delay: 1.0              # s for late-discovered subscribers (a recorder) to match
 
 /**/ik_node:
   ros__parameters:

@@ -60,6 +60,9 @@ MOTION = {
     'wait_for_subscribers': Spec(1, 'ellipse_phase subscribers to wait for before the motion '
                                  'starts, so that none misses its beginning (0: start at once)',
                                  (0, 1000)),
+    'start_delay': Spec(1.0, 'seconds after start-up before the motion may start, so that '
+                        'subscribers still being discovered (a recorder started first) '
+                        'match in time', (0.0, 3600.0)),
 }
 LIMITS = {
     'length_min': Spec(0.05, 'shortest cable length a winch may be sent (m)', (0.0, 100.0)),

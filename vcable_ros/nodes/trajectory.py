@@ -1,11 +1,17 @@
 """trajectory_node: publishes the ellipse phase (α, α̇, α̈) at rate_hz from the profile."""
 
+import time
+
 from diagnostic_msgs.msg import DiagnosticStatus
 from trajectory_msgs.msg import JointTrajectory
 
 from .. import params
 from .common import (PHASE_JOINT, STREAM_QOS, SchemaParameters, VcableNode, duration_msg,
                      main_for, trajectory_msg)
+
+# After start_delay, how long to wait for the ellipse_phase subscribers that the graph
+# shows to match this publisher (s).
+GRAPH_MATCH_TIMEOUT = 2.0
 
 
 class TrajectoryNode(VcableNode):
@@ -23,7 +29,9 @@ class TrajectoryNode(VcableNode):
         """A new profile restarts the motion from its start phase."""
         self._profile = params.profile_from(values)
         self._wait_for = values['wait_for_subscribers']
+        self._start_delay = values['start_delay']
         self._start_ns = None
+        self._waiting_since = time.monotonic()
         self.done = False
         if self._timer is not None:
             self.destroy_timer(self._timer)
@@ -36,7 +44,7 @@ class TrajectoryNode(VcableNode):
     def _tick(self):
         now = self.get_clock().now()
         if self._start_ns is None:
-            if self._pub.get_subscription_count() < self._wait_for:
+            if not self._listeners_ready():
                 return
             self._start_ns = now.nanoseconds
         t = (now.nanoseconds - self._start_ns) * 1e-9
@@ -51,6 +59,16 @@ class TrajectoryNode(VcableNode):
             self.done = True
             self.get_logger().info(f'motion complete: {self.published} phases, at rest at '
                                    f'{alpha:.6f} rad')
+
+    def _listeners_ready(self):
+        """Start-up delay over, `wait_for_subscribers` matched, and every subscriber the graph
+        knows of matched too (given GRAPH_MATCH_TIMEOUT more: one may never match)."""
+        waited = time.monotonic() - self._waiting_since
+        matched = self._pub.get_subscription_count()
+        if waited < self._start_delay or matched < self._wait_for:
+            return False
+        return (matched >= self.count_subscribers(self._pub.topic_name) or
+                waited > self._start_delay + GRAPH_MATCH_TIMEOUT)
 
     def report(self):
         state = ('done' if self.done else 'running' if self._start_ns is not None else
