@@ -307,8 +307,10 @@ class Validator:
     """
 
     def __init__(self, config, tolerance=TOLERANCE, state_tolerance=STATE_TOLERANCE,
-                 slack=TIMING_SLACK, horizon=HORIZON, topics=None):
+                 slack=TIMING_SLACK, horizon=HORIZON, period_sample=PERIOD_SAMPLE,
+                 topics=None):
         self.config, self.tolerance = config, tolerance
+        self.period_sample = period_sample
         self.state_tolerance, self.slack = state_tolerance, slack
         self.horizon_ns = int(max(horizon, 2 * slack) * 1e9)
         self.timeout_ns, self.slack_ns = config.timeout * 1e9, slack * 1e9
@@ -639,8 +641,8 @@ class Validator:
         sp = tr.sp
         if tr.period is None:
             stamps = sp.cols['stamp'] if len(sp) else np.empty(0, np.int64)
-            if len(stamps) > PERIOD_SAMPLE:
-                tr.period = float(np.median(np.diff(stamps[:PERIOD_SAMPLE + 1])))
+            if len(stamps) > self.period_sample:
+                tr.period = float(np.median(np.diff(stamps[:self.period_sample + 1])))
             elif final and len(stamps) >= 3:
                 tr.period = float(np.median(np.diff(stamps)))
             else:
@@ -744,33 +746,33 @@ class Validator:
 
 
 def validate(bag, config, tolerance=TOLERANCE, state_tolerance=STATE_TOLERANCE,
-             slack=TIMING_SLACK, horizon=HORIZON):
-    """Report and summary of a whole Bag in memory (read_bag): one window."""
-    validator = Validator(config, tolerance, state_tolerance, slack, horizon,
-                          topics={**bag.trajectories, **bag.states})
+             slack=TIMING_SLACK, **options):
+    """Report and summary of a whole Bag in memory (read_bag): one window.  `options`:
+    those of Validator (horizon, period_sample)."""
+    validator = Validator(config, tolerance, state_tolerance, slack,
+                          topics={**bag.trajectories, **bag.states}, **options)
     validator.feed(Window(bag.trajectories, bag.states, bag.end_ns), bag.start_ns)
     return validator.finish(bag)
 
 
 def validate_stream(stream, config, tolerance=TOLERANCE, state_tolerance=STATE_TOLERANCE,
-                    slack=TIMING_SLACK, window=WINDOW, horizon=HORIZON):
+                    slack=TIMING_SLACK, window=WINDOW, **options):
     """Report and summary of an open BagStream, read `window` messages at a time."""
-    validator = Validator(config, tolerance, state_tolerance, slack, horizon,
-                          topics=stream.names())
+    validator = Validator(config, tolerance, state_tolerance, slack, topics=stream.names(),
+                          **options)
     for part in stream.windows(window):
         validator.feed(part, stream.start_ns)
     return validator.finish(stream)
 
 
 def check_bag(path, params_file=None, namespace=None, tolerance=TOLERANCE,
-              state_tolerance=STATE_TOLERANCE, slack=TIMING_SLACK, window=WINDOW,
-              horizon=HORIZON):
+              state_tolerance=STATE_TOLERANCE, slack=TIMING_SLACK, window=WINDOW, **options):
     """What `vcable_validate BAG` does, without printing: (stream, config, report, summary).
     Raises BagError or UsageError."""
     with open_bag(path, namespace=namespace) as stream:
         config = load_config(stream, params_file)
         report, summary = validate_stream(stream, config, tolerance, state_tolerance, slack,
-                                          window, horizon)
+                                          window, **options)
     return stream, config, report, summary
 
 
