@@ -16,46 +16,47 @@ TARGETS = {
 NOTES = """\
 - **Batch IK, what was changed.** `CableModel.batch` used to evaluate the formulas on
   whole N-long arrays: about 30 N-long temporaries alive at once (~265 B/sample of
-  peak against 48 B/sample of output, linear but streaming every operation through
-  memory) and three `np.stack` copies at the end.  It now runs the same `_evaluate`
-  (the one set of formulas `sample()` also uses) pass by pass over `BATCH_CHUNK` =
-  4096 samples written straight into preallocated outputs, and shares the passes
-  among the cores from `PARALLEL_MIN` = 65536 samples on.  Before/after on this
-  machine: 6.0–6.6 → 8.5–9.6 M samples/s at N = 10^5 (one core; the spread is the
-  load other work put on the machine), peak 264 → 74 B/sample at 10^5 and 48.3
-  B/sample at 10^7 (the outputs alone: temporaries are a constant, ~1.3 MB).
-- **Batch IK, why 10 M/s and 100x are not both reached with numpy.**  One sample
-  costs ~110 numpy operations (2 transcendental, 3 square roots, ~8 divisions) and a
-  ufunc call costs ~0.5–1 µs of dispatch however short its array: with passes that
-  fit in the cache each operation is ~1 ns per sample, so one core tops out near
-  10 M samples/s, and the second core only helps when the machine is otherwise idle
-  (numpy releases the GIL inside each operation, not between them).  The loop
-  baseline is `sample()` at ~2.3–2.5 µs per sample (0.4 M samples/s), so 100x needs
-  ~40 M samples/s: a compiled kernel (numba, a C extension or numexpr fusing the
-  expression into one pass per chunk) would reach it; the ratio also falls whenever
-  `sample()` gets faster, which is the better trade for the node.
-- **Load.** Other engineers' test runs shared the two cores during these runs (see
-  the load average above): every figure here is CPU time stolen from, so compare
-  with the same run's baseline (loop, relay, read floor) rather than across runs.
-  On a quieter machine (load ~1) the same code measured tick 2.67 µs, engine
-  2.70 ms (6-UPS) / 1.94 ms (hybrid), IK p99 1026 µs vs relay 987 µs at 1 kHz.
-- **Tick.** `sample()` plus the two limit checks is 2.6–2.7 µs on a quiet machine,
-  just under the 3 µs target; its floor is the Python call and tuple overhead, not
-  the arithmetic (sample alone ~2.3 µs, the two `within` calls ~0.4 µs).  An
-  unrolled scalar `sample()` (both cables inline, no per-cable tuples) would give
-  about 2x, at the cost of a second copy of the formulas.
-- **DDS pipeline.** The IK node's p50 is within a few tens of µs of the relay's: the
-  IK's own work per phase (~3 µs model, a few µs checks) is small against rclpy's
-  per-message cost (profile of the callback: ~19 µs per `publish` x 3 topics and ~10
-  µs per message construction, the same in the relay).  p99 and the highest zero-loss
-  rate are set by the Python executor and by the other processes sharing the two
-  cores: the relay misses them as the IK node does, so they are a limit of
-  rclpy's SingleThreadedExecutor on this machine, not of the IK.  What would reach
-  more: a C++ (rclcpp) node or rclpy's EventsExecutor, and a core of its own.
-- **Bag validation** (`vcable_ros.bag`, another engineer's) reads the bag into
-  arrays and checks them vectorised; its throughput is above the rosbags read floor.
-  Its peak memory grows with the bag (it holds every decoded message): streaming the
-  reader in blocks of messages would keep it flat.
+  peak against 48 B/sample of output) and three `np.stack` copies at the end.  It now
+  runs the same `_evaluate` that `sample()` uses, pass by pass over `BATCH_CHUNK` =
+  4096 samples written straight into preallocated outputs: 6.0-6.6 -> 8.5-9.6 M
+  samples/s at N = 10^5 when the change was made, and the peak memory is the outputs
+  plus a constant (section 1's B/sample column).  Sharing the passes among both cores
+  with threads was tried and removed: side by side it never beat one thread (9.1 vs
+  8.8 M samples/s at 10^5, 9.8 vs 9.1 at 10^6), because numpy holds the GIL between
+  its ~120 short ufunc calls per pass.  Evaluating both cables in one broadcast
+  (2, n) pass was tried too: fewer calls, but slower (8.2 vs 8.9 M samples/s) and a
+  slower tick.
+- **Batch IK, why 10 M/s and 100x are not both reached with numpy.**  One pass of 4096
+  samples makes 119 ufunc calls (counted); a call on 4096 doubles costs ~2.5 us here
+  (a multiply), `np.sin` and `np.cos` ~24 us each, so the floor of this formulation
+  is ~12-14 M samples/s and the measured ~9-10 M/s is within 30 % of it.  The loop
+  baseline is `sample()` at ~2.2 us per sample (0.45 M samples/s), so 100x needs
+  ~45 M samples/s: only a compiled kernel (numba, a C extension, or numexpr fusing
+  the expression into one pass per chunk) would reach it, which is against the
+  package's numpy-only design; the ratio also falls whenever `sample()` gets faster,
+  which is the better trade for the node.
+- **Load.** Compare each figure with the same run's baseline (loop, relay, read
+  floor) rather than across runs: the load average before and after is in the
+  header.
+- **Tick.** `sample()` plus the two limit checks; its floor is the Python call and
+  tuple overhead, not the arithmetic (sample alone ~2.2 us, the two `within` calls
+  ~0.4 us).  An unrolled scalar `sample()` would give about 2x, at the cost of a
+  second copy of the formulas.
+- **DDS pipeline.** The IK node's p50 is within a few tens of us of the relay's: the
+  IK's own work per phase (~3 us model, a few us checks) is small against rclpy's
+  per-message cost (profile of the callback: ~19 us per `publish` x 3 topics and ~10
+  us per message construction, the same in the relay).  p99 and the highest zero-loss
+  rate are set by the Python executor and by the processes sharing the two cores:
+  the relay misses them as the IK node does, so they are a limit of rclpy's
+  SingleThreadedExecutor on this machine, not of the IK.  rclpy's experimental
+  EventsExecutor (Jazzy 7.1.6) was tried for the relay: it spun a core at 75 % and
+  relayed nothing within two minutes, so it is not an option here.  What would reach
+  more: a C++ (rclcpp) node, and a core of its own.
+- **Bag validation** streams the bag in windows of at most 65 536 messages (receive
+  order) with the checks' state carried between windows, so its peak memory does not
+  grow with the bag; each validation runs in its own subprocess and reports its own
+  peak resident set (VmHWM: `ru_maxrss` would include the parent's peak, inherited
+  through the spawn).
 """
 
 
@@ -193,7 +194,7 @@ def markdown(results, line):
         ('check_mobility round trip', f'{f["rtt_ms"]:.2f} ms', '< 20 ms', f['rtt_ms'] < 20),
         ('bag validation, 10-minute bag', f'{f["validate_kmsgs"]:.1f} k msg/s', '≥ 50 k msg/s',
          f['validate_kmsgs'] >= 50),
-        ('validator maxrss, 10-min / 1-min bag', f'{f["rss_growth"]:.2f}', 'flat (≤ 1.25)',
+        ('validator peak RSS, 10-min / 1-min bag', f'{f["rss_growth"]:.2f}', 'flat (≤ 1.25)',
          f['rss_growth'] <= 1.25),
     ]
     for name, value, target, ok in rows:
@@ -303,14 +304,15 @@ def _section_bag(results):
            '(`benchmarks/bagbench.py`: rosbags writer, MCAP with zstd chunks as `vcable_record` '
            'writes, the smooth profile and `CableModel.batch` setpoints, plus the latched '
            '`vcable_config`). Each validation runs in a fresh subprocess that reports its own '
-           'maxrss; msg/s counts every message in the bag. *Read floor*: rosbags '
+           'peak resident set (VmHWM); msg/s counts every message in the bag. *Read floor*: '
+           'rosbags '
            '`AnyReader` reading and deserialising every message and doing nothing else, the '
            'fastest any validator built on per-message deserialisation can be.\n']
     available, why = bag['validator']
     if not available:
         out.append(f'The validator (`vcable_ros.bag.validate`) is not there yet ({why}): '
                    'only the read floor is measured.\n')
-    out += ['| bag | messages | MB | write s | validate msg/s | validate maxrss MiB | '
+    out += ['| bag | messages | MB | write s | validate msg/s | validate peak RSS MiB | '
             'read floor msg/s |', '|---|---|---|---|---|---|---|']
     for label, b in bag['bags'].items():
         rate = b.get('validate_rate')
