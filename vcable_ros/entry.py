@@ -1,38 +1,49 @@
 """Console-script entry points.
 
-Each imports its command only when it runs, so that Ctrl-C or SIGTERM during
-the slow imports (rclpy, numpy) ends the process quietly instead of with a
-traceback.  Once a node has started, rclpy's own signal handling takes over.
+Each imports its command only when it runs.  ROS processes route SIGINT and
+SIGTERM to the package's stop request (vcable_ros.stop) before importing
+anything, so a stop during the slow imports (rclpy, numpy) or the start-up is
+honoured, quietly, with exit code 0.  Offline tools turn them into
+KeyboardInterrupt and end with 130, without a traceback.
 """
 
 import importlib
 import signal
+
+from . import stop
 
 
 def _interrupt(signum, frame):
     raise KeyboardInterrupt
 
 
-def _entry(module, interrupted_code):
+def _ros_process(module):
+    def main():
+        stop.install()
+        command = importlib.import_module(module)
+        return 0 if stop.requested.is_set() else command.main()
+    main.__doc__ = f'Run {module}.main() until SIGINT/SIGTERM.'
+    return main
+
+
+def _offline_tool(module):
     def main():
         signal.signal(signal.SIGTERM, _interrupt)
         try:
             return importlib.import_module(module).main()
         except KeyboardInterrupt:
-            return interrupted_code
+            return 130   # 128 + SIGINT: the job was not finished
     main.__doc__ = f'Run {module}.main().'
     return main
 
 
-# ROS processes: SIGINT/SIGTERM is how they are stopped, so it is a clean exit (0).
-trajectory_node = _entry('vcable_ros.nodes.trajectory', 0)
-ik_node = _entry('vcable_ros.nodes.ik', 0)
-mobility_node = _entry('vcable_ros.nodes.mobility', 0)
-winch_sim_node = _entry('vcable_ros.nodes.winch_sim', 0)
-vcable_bringup = _entry('vcable_ros.nodes.bringup', 0)
-vcable_record = _entry('vcable_ros.bag.record', 0)
-# Offline tools: an interrupted run did not finish its job (128 + SIGINT).
-vcable_ik = _entry('vcable_ros.cli.ik', 130)
-vcable_mobility = _entry('vcable_ros.cli.mobility', 130)
-vcable_validate = _entry('vcable_ros.bag.validate', 130)
-vcable_plot = _entry('vcable_ros.bag.plot', 130)
+trajectory_node = _ros_process('vcable_ros.nodes.trajectory')
+ik_node = _ros_process('vcable_ros.nodes.ik')
+mobility_node = _ros_process('vcable_ros.nodes.mobility')
+winch_sim_node = _ros_process('vcable_ros.nodes.winch_sim')
+vcable_bringup = _ros_process('vcable_ros.nodes.bringup')
+vcable_record = _ros_process('vcable_ros.bag.record')
+vcable_ik = _offline_tool('vcable_ros.cli.ik')
+vcable_mobility = _offline_tool('vcable_ros.cli.mobility')
+vcable_validate = _offline_tool('vcable_ros.bag.validate')
+vcable_plot = _offline_tool('vcable_ros.bag.plot')

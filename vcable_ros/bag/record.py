@@ -14,12 +14,12 @@ import argparse
 import importlib
 import os
 import shutil
-import signal
 import sys
 import time
 from datetime import datetime
 from pathlib import Path
 
+from .. import stop as stop_request
 from .topics import CONTRACT, LATCHED, NAMESPACE, resolve
 
 # Deep enough to hold 10 s of a 1 kHz topic should the recorder stall: nothing is dropped
@@ -279,13 +279,7 @@ def run(argv=None):
         print(f'vcable_record: error: cannot create bag {output}: {error}', file=sys.stderr)
         return 2
 
-    stop = []
-
-    def on_signal(signum, _frame):
-        stop.append(signum)
-
-    signal.signal(signal.SIGINT, on_signal)
-    signal.signal(signal.SIGTERM, on_signal)
+    stop = stop_request.install()
     rclpy.init(args=argv, signal_handler_options=SignalHandlerOptions.NO)
     node = Node('vcable_recorder', namespace=args.namespace)
     executor = SingleThreadedExecutor()
@@ -362,7 +356,7 @@ def run(argv=None):
                   f'({args.storage}, split every {args.split_seconds} s)', file=sys.stderr,
                   flush=True)
         deadline = None if args.duration is None else time.monotonic() + args.duration
-        while not stop and (deadline is None or time.monotonic() < deadline):
+        while not stop.is_set() and (deadline is None or time.monotonic() < deadline):
             executor.spin_once(timeout_sec=0.1)
         # Drain what DDS already holds for us (everything sent before the stop), then close.
         for subscription in list(node.subscriptions):

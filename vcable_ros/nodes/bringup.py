@@ -8,7 +8,6 @@ SIGINT/SIGTERM and prints the summary then.
 import argparse
 import json
 import sys
-import time
 
 import numpy as np
 import rclpy
@@ -20,7 +19,8 @@ from sensor_msgs.msg import JointState
 from std_srvs.srv import Trigger
 from trajectory_msgs.msg import JointTrajectory
 
-from .common import CABLE_JOINTS, NAMESPACE, STREAM_QOS, USER_ERRORS, is_shutdown_error
+from .common import (CABLE_JOINTS, NAMESPACE, STREAM_QOS, USER_ERRORS, init_with_stop_signals,
+                     spin_until)
 from .ik import IkNode
 from .mobility import MobilityNode
 from .trajectory import TrajectoryNode
@@ -31,6 +31,7 @@ WINCH_NODE_NAMES = ('winch_sim_1', 'winch_sim_2')
 # settle on them (s).
 DRAIN_TIMEOUT = 5.0
 SETTLED = 1e-6   # m
+SERVICE_TIMEOUT = 5.0   # s for check_mobility to answer
 
 
 class Monitor(Node):
@@ -70,14 +71,6 @@ def build_parser():
                     '-p trajectory_node.cycles:=1`.')
 
 
-def _spin_until(executor, condition, timeout):
-    """Spin until `condition()`, the timeout, or a shutdown (SIGINT/SIGTERM)."""
-    deadline = time.monotonic() + timeout
-    while rclpy.ok() and not condition() and time.monotonic() < deadline:
-        executor.spin_once(timeout_sec=0.05)
-    return condition()
-
-
 def _summary(trajectory, ik, monitor, mobility_report):
     counts = ik.counts
     refused = sum(counts[k] for k in ('shape', 'non_finite', 'stale_stamp', 'limit'))
@@ -112,7 +105,7 @@ def _summary(trajectory, ik, monitor, mobility_report):
 
 def run(args=None):
     build_parser().parse_args(remove_ros_args(args if args is not None else sys.argv)[1:])
-    rclpy.init(args=args)
+    stop = init_with_stop_signals(args)
     executor = SingleThreadedExecutor()
     nodes = []
     try:
@@ -123,8 +116,10 @@ def run(args=None):
         for node in nodes:
             executor.add_node(node)
         # Start the motion only when every setpoint has its listeners: no phase is lost.
-        if not _spin_until(executor, lambda: all(
+        if not spin_until(executor, stop, lambda: all(
                 p.get_subscription_count() >= 2 for p in ik.winch_publishers), 10.0):
+            if stop.is_set():
+                return 0
             ik.get_logger().error('winch setpoint subscribers did not appear within 10 s')
             return 1
         trajectory = TrajectoryNode()
@@ -136,29 +131,23 @@ def run(args=None):
         executor.add_node(trajectory)
         client = monitor.create_client(Trigger, 'check_mobility')
         report = None
-        try:
-            _spin_until(executor, lambda: trajectory.done, float('inf'))
-            _spin_until(executor, lambda: all(
-                len(s) >= ik.counts['setpoints'] for s in monitor.setpoints) and
-                ik.counts['phases'] >= trajectory.published, DRAIN_TIMEOUT)
-            _spin_until(executor, lambda: monitor.settled(SETTLED), DRAIN_TIMEOUT)
-        except BaseException as error:
-            if not is_shutdown_error(error):
-                raise
-        if rclpy.ok() and client.wait_for_service(timeout_sec=5.0):
+        spin_until(executor, stop, lambda: trajectory.done)
+        spin_until(executor, stop, lambda: all(
+            len(s) >= ik.counts['setpoints'] for s in monitor.setpoints) and
+            ik.counts['phases'] >= trajectory.published, DRAIN_TIMEOUT)
+        spin_until(executor, stop, lambda: monitor.settled(SETTLED), DRAIN_TIMEOUT)
+        if stop.is_set():
+            # Stopped by SIGINT/SIGTERM: the same analysis, without waiting on the service.
+            report = mobility.analysis()
+        else:
             future = client.call_async(Trigger.Request())
-            _spin_until(executor, future.done, 5.0)
-            if future.done():
+            if spin_until(executor, stop, future.done, SERVICE_TIMEOUT):
                 report = json.loads(future.result().message)
         print(_summary(trajectory, ik, monitor, report), flush=True)
         return 0
     except USER_ERRORS as error:
         print(f'vcable_bringup: error: {error}', file=sys.stderr)
         return 2
-    except BaseException as error:
-        if not is_shutdown_error(error):
-            raise
-        return 0
     finally:
         executor.shutdown()
         for node in nodes:

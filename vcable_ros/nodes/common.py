@@ -3,6 +3,7 @@
 import argparse
 import math
 import sys
+import time
 
 import rclpy
 from builtin_interfaces.msg import Duration
@@ -10,13 +11,14 @@ from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rcl_interfaces.msg import (FloatingPointRange, IntegerRange, ParameterDescriptor,
                                 SetParametersResult)
 from rclpy.exceptions import InvalidParameterTypeException, InvalidParameterValueException
-from rclpy.executors import ExternalShutdownException
+from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
+from rclpy.signals import SignalHandlerOptions
 from rclpy.utilities import remove_ros_args
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 
-from .. import params
+from .. import params, stop
 from ..params import NAMESPACE  # noqa: F401  (re-exported for the nodes)
 
 PHASE_JOINT = 'ellipse_phase'
@@ -29,6 +31,8 @@ CONFIG_TOPIC = 'vcable_config'
 STREAM_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1000,
                         reliability=ReliabilityPolicy.RELIABLE,
                         durability=DurabilityPolicy.VOLATILE)
+# Longest wait in a spin loop before a stop request is seen (s).
+STOP_LATENCY = 0.05
 # The run's configuration: the last value stays for late joiners (recorders).
 LATCHED_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1,
                          reliability=ReliabilityPolicy.RELIABLE,
@@ -168,9 +172,21 @@ USER_ERRORS = (params.ParameterError, InvalidParameterTypeException,
                InvalidParameterValueException)
 
 
-def is_shutdown_error(error):
-    """SIGINT/SIGTERM, or what rcl raises in a callback racing the shutdown they start."""
-    return isinstance(error, (KeyboardInterrupt, ExternalShutdownException)) or not rclpy.ok()
+def init_with_stop_signals(args=None):
+    """rclpy.init, with SIGINT/SIGTERM setting the returned stop request (vcable_ros.stop)
+    instead of rclpy's handler, which can miss a signal that comes while nodes are being
+    created."""
+    requested = stop.install()
+    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+    return requested
+
+
+def spin_until(executor, stop, condition=lambda: False, timeout=math.inf):
+    """Spin until `condition()`, the timeout, or a stop request; returns `condition()`."""
+    deadline = time.monotonic() + timeout
+    while not stop.is_set() and not condition() and time.monotonic() < deadline:
+        executor.spin_once(timeout_sec=STOP_LATENCY)
+    return condition()
 
 
 def node_help(prog, description, schema):
@@ -194,18 +210,18 @@ def main_for(node_class, args=None):
     name = node_class.NODE_NAME
     node_help(name, sys.modules[node_class.__module__].__doc__, name).parse_args(
         remove_ros_args(argv)[1:])
-    rclpy.init(args=args)
+    stop = init_with_stop_signals(args)
+    executor = SingleThreadedExecutor()
     node = None
     try:
         node = node_class()
-        rclpy.spin(node)
+        executor.add_node(node)
+        spin_until(executor, stop)
     except USER_ERRORS as error:
-        print(f'{node_class.NODE_NAME}: error: {error}', file=sys.stderr)
+        print(f'{name}: error: {error}', file=sys.stderr)
         return 2
-    except BaseException as error:
-        if not is_shutdown_error(error):
-            raise
     finally:
+        executor.shutdown()
         if node is not None:
             node.destroy_node()
         rclpy.try_shutdown()
