@@ -20,7 +20,7 @@ from pathlib import Path
 
 HERE = Path(__file__).resolve().parent
 BIN = Path(sys.executable).parent
-FAULT_AFTER = 8.0      # s after trajectory_node starts, it is SIGKILLed (watchdog_fault)
+FAULT_AFTER = 7.0      # s into the motion, trajectory_node is SIGKILLed (watchdog_fault)
 AFTER_FAULT = 1.0      # s of recording after the kill: the hold comes 0.1..0.125 s in
 
 BAGS = {
@@ -31,12 +31,14 @@ BAGS = {
 }
 
 
+def _use_private_domain():
+    """Loopback only, and one domain for this process's probe and every node it starts."""
+    os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
+    os.environ.setdefault('ROS_DOMAIN_ID', '57')
+
+
 def _env():
-    env = dict(os.environ)
-    env['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
-    env.setdefault('ROS_DOMAIN_ID', '57')
-    env['PYTHONUNBUFFERED'] = '1'
-    return env
+    return {**os.environ, 'PYTHONUNBUFFERED': '1'}
 
 
 def _start(args, log):
@@ -91,6 +93,15 @@ def _wait_for_graph(timeout=20.0):
         rclpy.shutdown(context=context)
 
 
+def _wait_for_line(log_path, text, timeout):
+    """Until a node logs `text` (the nodes' output goes to the bag's log file)."""
+    deadline = time.monotonic() + timeout
+    while text not in log_path.read_text(encoding='utf-8'):
+        if time.monotonic() > deadline:
+            raise RuntimeError(f'no "{text}" within {timeout:.0f} s; see {log_path}')
+        time.sleep(0.1)
+
+
 def record(name):
     from vcable_ros import params
 
@@ -98,12 +109,15 @@ def record(name):
     params_path = HERE / params_file
     motion = params.profile_from(params.load_params_file(params_path, 'trajectory_node'))
     output = HERE / name
-    if output.exists():
-        shutil.rmtree(output)
+    # Recorded beside the committed bag, which is replaced only by a complete recording.
+    recording = HERE / '.recording' / name
+    if recording.exists():
+        shutil.rmtree(recording)
+    recording.parent.mkdir(exist_ok=True)
     log_path = HERE / f'.{name}.log'
     ros = ['--ros-args', '--params-file', str(params_path)]
     with open(log_path, 'w', encoding='utf-8') as log:
-        recorder = _start([str(BIN / 'vcable_record'), '-o', str(output), '--quiet'], log)
+        recorder = _start([str(BIN / 'vcable_record'), '-o', str(recording), '--quiet'], log)
         nodes = [_start([str(BIN / 'ik_node'), *ros], log),
                  *(_start([str(BIN / 'winch_sim_node'), *ros, '-r', f'__node:=winch_sim_{i}'],
                           log) for i in (1, 2))]
@@ -112,29 +126,44 @@ def record(name):
             if not _wait_for_graph():
                 raise RuntimeError(f'{name}: the graph did not come up; see {log_path}')
             trajectory = _start([str(BIN / 'trajectory_node'), *ros], log)
+            _wait_for_line(log_path, 'motion started', timeout=20.0)
             if fault:
                 time.sleep(FAULT_AFTER)
                 trajectory.kill()
                 trajectory.wait()
                 time.sleep(AFTER_FAULT)
             else:
-                time.sleep(motion.duration + 2.0)
+                _wait_for_line(log_path, 'motion complete', timeout=motion.duration + 20.0)
+                time.sleep(0.5)   # the last setpoints and states on their way to the recorder
                 _stop(trajectory)
-                time.sleep(0.5)
         finally:
             recorder_rc = _stop(recorder)
             for process in ([trajectory] if trajectory else []) + nodes:
                 _stop(process)
     if recorder_rc != 0:
         raise RuntimeError(f'{name}: vcable_record exited with {recorder_rc}; see {log_path}')
+    if output.exists():
+        shutil.rmtree(output)
+    recording.rename(output)
     size = sum(f.stat().st_size for f in output.iterdir())
     print(f'{name}: {output.relative_to(HERE.parent)} ({size / 1e6:.2f} MB); log {log_path.name}')
 
 
 def main(names=None):
-    for name in names or list(BAGS):
-        record(name)
+    _use_private_domain()
+    unknown = set(names or ()) - set(BAGS)
+    if unknown:
+        print(f'record_all: no bag named {", ".join(sorted(unknown))} (bags: {", ".join(BAGS)})',
+              file=sys.stderr)
+        return 2
+    try:
+        for name in names or list(BAGS):
+            record(name)
+    except RuntimeError as error:
+        print(f'record_all: {error}', file=sys.stderr)
+        return 1
+    return 0
 
 
 if __name__ == '__main__':
-    main(sys.argv[1:])
+    sys.exit(main(sys.argv[1:]))

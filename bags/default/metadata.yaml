@@ -3,23 +3,23 @@ rosbag2_bagfile_information:
   compression_mode: ''
   custom_data: null
   duration:
-    nanoseconds: 25607855777
+    nanoseconds: 28865451806
   files:
   - duration:
-      nanoseconds: 25607855777
-    message_count: 13782
+      nanoseconds: 28865451806
+    message_count: 13462
     path: default.mcap
     starting_time:
-      nanoseconds_since_epoch: 1797180345089415761
-  message_count: 13782
+      nanoseconds_since_epoch: 1797183627462688861
+  message_count: 13462
   relative_file_paths:
   - default.mcap
   ros_distro: jazzy
   starting_time:
-    nanoseconds_since_epoch: 1797180345089415761
+    nanoseconds_since_epoch: 1797183627462688861
   storage_identifier: mcap
   topics_with_message_count:
-  - message_count: 2202
+  - message_count: 2201
     topic_metadata:
       name: /vcable/ellipse_phase
       offered_qos_profiles:
@@ -42,7 +42,7 @@ rosbag2_bagfile_information:
       type: trajectory_msgs/msg/JointTrajectory
       type_description_hash: 
         RIHS01_179b33eba59d676f6d967ac71fe35e7ca2f64b2f3928f4a018cec115e213796e
-  - message_count: 2202
+  - message_count: 2201
     topic_metadata:
       name: /vcable/winch_1/setpoint
       offered_qos_profiles:
@@ -65,7 +65,7 @@ rosbag2_bagfile_information:
       type: trajectory_msgs/msg/JointTrajectory
       type_description_hash: 
         RIHS01_179b33eba59d676f6d967ac71fe35e7ca2f64b2f3928f4a018cec115e213796e
-  - message_count: 2202
+  - message_count: 2201
     topic_metadata:
       name: /vcable/winch_2/setpoint
       offered_qos_profiles:
@@ -88,7 +88,7 @@ rosbag2_bagfile_information:
       type: trajectory_msgs/msg/JointTrajectory
       type_description_hash: 
         RIHS01_179b33eba59d676f6d967ac71fe35e7ca2f64b2f3928f4a018cec115e213796e
-  - message_count: 2202
+  - message_count: 2201
     topic_metadata:
       name: /vcable/cable_setpoints
       offered_qos_profiles:
@@ -111,7 +111,7 @@ rosbag2_bagfile_information:
       type: trajectory_msgs/msg/JointTrajectory
       type_description_hash: 
         RIHS01_179b33eba59d676f6d967ac71fe35e7ca2f64b2f3928f4a018cec115e213796e
-  - message_count: 2438
+  - message_count: 2273
     topic_metadata:
       name: /vcable/winch_1/state
       offered_qos_profiles:
@@ -134,7 +134,7 @@ rosbag2_bagfile_information:
       type: sensor_msgs/msg/JointState
       type_description_hash: 
         RIHS01_a13ee3a330e346c9d87b5aa18d24e11690752bd33a0350f11c5882bc9179260e
-  - message_count: 2437
+  - message_count: 2273
     topic_metadata:
       name: /vcable/winch_2/state
       offered_qos_profiles:
@@ -180,10 +180,40 @@ rosbag2_bagfile_information:
       type: std_msgs/msg/String
       type_description_hash: 
         RIHS01_df668c740482bbd48fb39d76a70dfd4bd59db1288021743503259e948f6b1a18
-  - message_count: 98
+  - message_count: 111
     topic_metadata:
       name: /diagnostics
       offered_qos_profiles:
+      - avoid_ros_namespace_conventions: false
+        deadline:
+          nsec: 854775807
+          sec: 9223372036
+        depth: 0
+        durability: volatile
+        history: unknown
+        lifespan:
+          nsec: 854775807
+          sec: 9223372036
+        liveliness: automatic
+        liveliness_lease_duration:
+          nsec: 854775807
+          sec: 9223372036
+        reliability: reliable
+      - avoid_ros_namespace_conventions: false
+        deadline:
+          nsec: 854775807
+          sec: 9223372036
+        depth: 0
+        durability: volatile
+        history: unknown
+        lifespan:
+          nsec: 854775807
+          sec: 9223372036
+        liveliness: automatic
+        liveliness_lease_duration:
+          nsec: 854775807
+          sec: 9223372036
+        reliability: reliable
       - avoid_ros_namespace_conventions: false
         deadline:
           nsec: 854775807

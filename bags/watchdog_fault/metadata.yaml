@@ -3,23 +3,23 @@ rosbag2_bagfile_information:
   compression_mode: ''
   custom_data: null
   duration:
-    nanoseconds: 10052189631
+    nanoseconds: 13278461996
   files:
   - duration:
-      nanoseconds: 10052189631
-    message_count: 4874
+      nanoseconds: 13278461996
+    message_count: 4475
     path: watchdog_fault.mcap
     starting_time:
-      nanoseconds_since_epoch: 1797180407451749866
-  message_count: 4874
+      nanoseconds_since_epoch: 1797183690015429296
+  message_count: 4475
   relative_file_paths:
   - watchdog_fault.mcap
   ros_distro: jazzy
   starting_time:
-    nanoseconds_since_epoch: 1797180407451749866
+    nanoseconds_since_epoch: 1797183690015429296
   storage_identifier: mcap
   topics_with_message_count:
-  - message_count: 772
+  - message_count: 704
     topic_metadata:
       name: /vcable/ellipse_phase
       offered_qos_profiles:
@@ -42,7 +42,7 @@ rosbag2_bagfile_information:
       type: trajectory_msgs/msg/JointTrajectory
       type_description_hash: 
         RIHS01_179b33eba59d676f6d967ac71fe35e7ca2f64b2f3928f4a018cec115e213796e
-  - message_count: 773
+  - message_count: 705
     topic_metadata:
       name: /vcable/winch_1/setpoint
       offered_qos_profiles:
@@ -65,7 +65,7 @@ rosbag2_bagfile_information:
       type: trajectory_msgs/msg/JointTrajectory
       type_description_hash: 
         RIHS01_179b33eba59d676f6d967ac71fe35e7ca2f64b2f3928f4a018cec115e213796e
-  - message_count: 773
+  - message_count: 705
     topic_metadata:
       name: /vcable/winch_2/setpoint
       offered_qos_profiles:
@@ -88,7 +88,7 @@ rosbag2_bagfile_information:
       type: trajectory_msgs/msg/JointTrajectory
       type_description_hash: 
         RIHS01_179b33eba59d676f6d967ac71fe35e7ca2f64b2f3928f4a018cec115e213796e
-  - message_count: 773
+  - message_count: 705
     topic_metadata:
       name: /vcable/cable_setpoints
       offered_qos_profiles:
@@ -111,7 +111,7 @@ rosbag2_bagfile_information:
       type: trajectory_msgs/msg/JointTrajectory
       type_description_hash: 
         RIHS01_179b33eba59d676f6d967ac71fe35e7ca2f64b2f3928f4a018cec115e213796e
-  - message_count: 872
+  - message_count: 804
     topic_metadata:
       name: /vcable/winch_1/state
       offered_qos_profiles:
@@ -134,7 +134,7 @@ rosbag2_bagfile_information:
       type: sensor_msgs/msg/JointState
       type_description_hash: 
         RIHS01_a13ee3a330e346c9d87b5aa18d24e11690752bd33a0350f11c5882bc9179260e
-  - message_count: 873
+  - message_count: 804
     topic_metadata:
       name: /vcable/winch_2/state
       offered_qos_profiles:
@@ -180,7 +180,7 @@ rosbag2_bagfile_information:
       type: std_msgs/msg/String
       type_description_hash: 
         RIHS01_df668c740482bbd48fb39d76a70dfd4bd59db1288021743503259e948f6b1a18
-  - message_count: 37
+  - message_count: 47
     topic_metadata:
       name: /diagnostics
       offered_qos_profiles:

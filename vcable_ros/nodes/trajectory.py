@@ -47,6 +47,8 @@ class TrajectoryNode(VcableNode):
             if not self._listeners_ready():
                 return
             self._start_ns = now.nanoseconds
+            self.get_logger().info(f'motion started: {self._pub.get_subscription_count()} '
+                                   f'ellipse_phase subscriber(s)')
         t = (now.nanoseconds - self._start_ns) * 1e-9
         alpha, alpha_dot, alpha_ddot = self._profile.at(t)
         self._pub.publish(trajectory_msg(now.to_msg(), [PHASE_JOINT], [alpha], [alpha_dot],
