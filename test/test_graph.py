@@ -9,12 +9,14 @@ import json
 import math
 import re
 import signal
+import subprocess
+import time
 
 import numpy as np
 import pytest
 from std_srvs.srv import Trigger
 
-from ros_helpers import (SETPOINT_TOPICS, NodeProcess, Probe, RosSession, setpoint_values,
+from ros_helpers import (BIN, SETPOINT_TOPICS, NodeProcess, Probe, RosSession, setpoint_values,
                          write_params)
 from vcable_ros.kinematics import CableModel, Geometry
 from vcable_ros.nodes.common import stamp_ns
@@ -195,3 +197,54 @@ def test_clean_shutdown(session, tmp_path, executable, sig):
     code, _, log = process.stop(sig)
     assert code == 0, log
     assert 'Traceback' not in log
+
+
+def _proc(pid, name):
+    try:
+        with open(f'/proc/{pid}/{name}', encoding='ascii', errors='replace') as status:
+            return status.read()
+    except OSError:
+        return ''
+
+
+def handles_sigterm(pid):
+    """Python alone does not handle SIGTERM: the package's entry point has installed its
+    stop request, and the slow imports are about to run."""
+    caught = next((line for line in _proc(pid, 'status').splitlines()
+                   if line.startswith('SigCgt:')), 'SigCgt: 0')
+    return bool(int(caught.split()[1], 16) & (1 << (signal.SIGTERM - 1)))
+
+
+def rclpy_loaded(pid):
+    """rclpy's native module is mapped: the imports are under way (a KeyboardInterrupt
+    raised from here on used to be swallowed, and the node ran on)."""
+    return '_rclpy_pybind11' in _proc(pid, 'maps')
+
+
+@pytest.mark.parametrize('moment', [handles_sigterm, rclpy_loaded],
+                         ids=['entry', 'rclpy_loaded'])
+@pytest.mark.parametrize('executable', ['ik_node', 'vcable_bringup', 'vcable_record'])
+@pytest.mark.parametrize('sig', [signal.SIGINT, signal.SIGTERM], ids=['SIGINT', 'SIGTERM'])
+def test_stop_during_start_up_is_honoured(tmp_path, executable, sig, moment):
+    """A stop during the imports and the node creation: exit code 0, no traceback.
+
+    Started as a shell starts `ik_node &` in a script, with SIGINT ignored: Python then
+    installs no handler of its own, and only the package's entry point can catch it.
+    """
+    args = ['-o', str(tmp_path / 'bag')] if executable == 'vcable_record' else []
+    process = subprocess.Popen([str(BIN / executable), *args], cwd=tmp_path,
+                               stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                               preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_IGN))
+    deadline = time.monotonic() + 20.0
+    while not moment(process.pid):
+        assert process.poll() is None and time.monotonic() < deadline, \
+            f'{executable} never reached the moment {moment.__name__}'
+    process.send_signal(sig)
+    try:
+        _, err = process.communicate(timeout=20.0)
+    except subprocess.TimeoutExpired:
+        process.kill()
+        process.communicate()
+        raise AssertionError(f'{executable} kept running after {sig.name}') from None
+    assert process.returncode == 0, err
+    assert 'Traceback' not in err

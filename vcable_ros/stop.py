@@ -1,10 +1,10 @@
 """One stop request per ROS process: SIGINT and SIGTERM set it, every spin loop checks it.
 
-A Python handler that only sets an Event is installed before anything heavy is
-imported, so a Ctrl-C that comes during the imports is not lost (a library
-catching the KeyboardInterrupt it would otherwise raise swallowed it: seen here,
-one start in four, interrupted in its first second, kept running), nor while the
-nodes are being created, where rclpy's own handler can miss it.
+The handler is installed before anything heavy is imported, and replaces whatever
+the process inherited: a node started in the background by a shell script
+(`ik_node &`) inherits SIGINT ignored, so Python installs no handler of its own and
+a Ctrl-C or `kill -INT` during the imports was lost, the node running on until
+SIGKILL; and rclpy's own handler, installed later, is not needed at all.
 """
 
 import signal

@@ -174,8 +174,7 @@ USER_ERRORS = (params.ParameterError, InvalidParameterTypeException,
 
 def init_with_stop_signals(args=None):
     """rclpy.init, with SIGINT/SIGTERM setting the returned stop request (vcable_ros.stop)
-    instead of rclpy's handler, which can miss a signal that comes while nodes are being
-    created."""
+    instead of rclpy's handler: one handler, in place from the first line of the process."""
     requested = stop.install()
     rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
     return requested
