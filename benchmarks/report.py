@@ -29,9 +29,10 @@ NOTES = """\
 - **Batch IK, why 10 M/s and 100x are not both reached with numpy.**  One pass of 4096
   samples makes 119 ufunc calls (counted); a call on 4096 doubles costs ~2.5 us here
   (a multiply), `np.sin` and `np.cos` ~24 us each, so the floor of this formulation
-  is ~12-14 M samples/s and the measured ~9-10 M/s is within 30 % of it.  The loop
-  baseline is `sample()` at ~2.2 us per sample (0.45 M samples/s), so 100x needs
-  ~45 M samples/s: only a compiled kernel (numba, a C extension, or numexpr fusing
+  is ~12-14 M samples/s; section 1 measures 60-65 % of it on random phases (~9 M/s
+  on a monotone phase ramp, where the range reduction of sin/cos is cheaper).  The
+  loop baseline is `sample()` at ~2.3-2.7 us per sample (0.37-0.45 M samples/s), so
+  100x needs ~40 M samples/s: only a compiled kernel (numba, a C extension, or numexpr fusing
   the expression into one pass per chunk) would reach it, which is against the
   package's numpy-only design; the ratio also falls whenever `sample()` gets faster,
   which is the better trade for the node.
@@ -49,9 +50,9 @@ NOTES = """\
   rate are set by the Python executor and by the processes sharing the two cores:
   the relay misses them as the IK node does, so they are a limit of rclpy's
   SingleThreadedExecutor on this machine, not of the IK.  rclpy's experimental
-  EventsExecutor (Jazzy 7.1.6) was tried for the relay: it spun a core at 75 % and
-  relayed nothing within two minutes, so it is not an option here.  What would reach
-  more: a C++ (rclcpp) node, and a core of its own.
+  EventsExecutor (Jazzy 7.1.6) was tried briefly for the relay: idle, it kept a core
+  75 % busy, and it was not pursued.  What would reach more: a C++ (rclcpp) node, and
+  a core of its own.
 - **Bag validation** streams the bag in windows of at most 65 536 messages (receive
   order) with the checks' state carried between windows, so its peak memory does not
   grow with the bag; each validation runs in its own subprocess and reports its own
