@@ -2,23 +2,20 @@
 
 Same message types (JointTrajectory in on `ellipse_phase`, out on
 `winch_1/setpoint`, `winch_2/setpoint` and `cable_setpoints`), same QoS
-(`STREAM_QOS`), same executor and spin loop (`spin_until` on a SingleThreadedExecutor,
-as `main_for` runs `ik_node`), same node namespace.  Each phase is
-copied into the three setpoint messages as they are: what any relay in rclpy
-pays, so that the IK node's figure minus this one is the cost of the IK itself.
+(`STREAM_QOS`), same executor and spin loop (`spin_node`, as `main_for` runs
+`ik_node`), same node namespace.  Each phase is copied into the three setpoint
+messages as they are: what any relay in rclpy pays, so that the IK node's figure
+minus this one is the cost of the IK itself.
 
     python -m benchmarks.relay --ros-args -r __ns:=/bench_relay
 """
 
 import sys
 
-import rclpy
-from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 
-from vcable_ros.nodes.common import (CABLE_JOINTS, NAMESPACE, STREAM_QOS, init_with_stop_signals,
-                                     spin_until)
+from vcable_ros.nodes.common import CABLE_JOINTS, NAMESPACE, STREAM_QOS, spin_node
 
 
 class RelayNode(Node):
@@ -49,20 +46,8 @@ class RelayNode(Node):
 
 
 def main(args=None):
-    """Spin until SIGINT/SIGTERM, then exit 0, exactly as main_for runs the package's nodes."""
-    stop = init_with_stop_signals(args)
-    executor = SingleThreadedExecutor()
-    node = None
-    try:
-        node = RelayNode()
-        executor.add_node(node)
-        spin_until(executor, stop)
-    finally:
-        executor.shutdown()
-        if node is not None:
-            node.destroy_node()
-        rclpy.try_shutdown()
-    return 0
+    """Spin until SIGINT/SIGTERM, exactly as main_for runs the package's nodes."""
+    return spin_node(RelayNode, RelayNode.NODE_NAME, args)
 
 
 if __name__ == '__main__':

@@ -203,17 +203,14 @@ def node_help(prog, description, schema):
                '\n'.join(lines))
 
 
-def main_for(node_class, args=None):
-    """Run one node until SIGINT/SIGTERM: exit 0, no traceback; 2 on bad parameters."""
-    argv = sys.argv if args is None else args
-    name = node_class.NODE_NAME
-    node_help(name, sys.modules[node_class.__module__].__doc__, name).parse_args(
-        remove_ros_args(argv)[1:])
+def spin_node(make_node, name, args=None):
+    """Create a node and spin it until SIGINT/SIGTERM: exit code 0, no traceback; 2 (one
+    line naming the reason) when its parameters are invalid."""
     stop = init_with_stop_signals(args)
     executor = SingleThreadedExecutor()
     node = None
     try:
-        node = node_class()
+        node = make_node()
         executor.add_node(node)
         spin_until(executor, stop)
     except USER_ERRORS as error:
@@ -225,3 +222,12 @@ def main_for(node_class, args=None):
             node.destroy_node()
         rclpy.try_shutdown()
     return 0
+
+
+def main_for(node_class, args=None):
+    """main() of a node of this package: --help from its parameter schema, then spin_node."""
+    argv = sys.argv if args is None else args
+    name = node_class.NODE_NAME
+    node_help(name, sys.modules[node_class.__module__].__doc__, name).parse_args(
+        remove_ros_args(argv)[1:])
+    return spin_node(node_class, name, args)
