@@ -103,10 +103,7 @@ def ik_config():
     values = params.validate('ik_node', params.defaults('ik_node'))
     g = params.geometry_from(values)
     return values, g, {'node': f'{NS}/ik_node', 'parameters': values,
-                       'geometry': {'m': g.m, 'n': g.n, 'center': list(g.center),
-                                    'anchors': [list(p) for p in g.anchors],
-                                    'attachments': [list(p) for p in g.attachments],
-                                    'orientation': g.orientation}}
+                       'geometry': g.as_dict()}
 
 
 def write_bag(path, seconds, rate_hz=1000.0, block=60_000):

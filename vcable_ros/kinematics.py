@@ -81,6 +81,25 @@ class Geometry:
     def with_orientation(self, orientation):
         return replace(self, orientation=orientation)
 
+    def as_dict(self):
+        """Plain JSON-able values (what the IK node publishes on vcable_config)."""
+        return {'m': self.m, 'n': self.n, 'center': list(self.center),
+                'anchors': [list(p) for p in self.anchors],
+                'attachments': [list(p) for p in self.attachments],
+                'orientation': self.orientation}
+
+    @classmethod
+    def from_dict(cls, values):
+        """The inverse of as_dict; GeometryError for missing or bad values."""
+        try:
+            return cls(m=values['m'], n=values['n'], center=tuple(values['center']),
+                       anchors=tuple(map(tuple, values['anchors'])),
+                       attachments=tuple(map(tuple, values['attachments'])),
+                       orientation=values['orientation'])
+        except (KeyError, TypeError) as error:
+            raise GeometryError(f'geometry needs m, n, center, anchors, attachments and '
+                                f'orientation ({error!r})') from None
+
     @property
     def semi_axes(self):
         """(a, b) = (m + n, n): the ellipse's semi-axes along X and Y."""

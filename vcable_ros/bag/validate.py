@@ -98,11 +98,7 @@ def load_config(bag, params_file=None):
                          f'configuration with --params-file')
     try:
         values = bag.config['parameters']
-        g = bag.config['geometry']
-        geometry = Geometry(m=g['m'], n=g['n'], center=tuple(g['center']),
-                            anchors=tuple(map(tuple, g['anchors'])),
-                            attachments=tuple(map(tuple, g['attachments'])),
-                            orientation=g['orientation'])
+        geometry = Geometry.from_dict(bag.config['geometry'])
         return Config(values, geometry, f'vcable_config of {bag.config.get("node", "?")}')
     except (KeyError, TypeError, ValueError, GeometryError, params.ParameterError) as error:
         raise UsageError(f'{bag.path}: the bag\'s vcable_config is unusable ({error}); give '

@@ -55,12 +55,8 @@ class IkNode(VcableNode):
 
     def effective_config(self, values):
         """What a bag needs to recompute every setpoint: parameters plus resolved geometry."""
-        g = self._geometry
         return {'node': self.get_fully_qualified_name(), 'parameters': values,
-                'geometry': {'m': g.m, 'n': g.n, 'center': list(g.center),
-                             'anchors': [list(p) for p in g.anchors],
-                             'attachments': [list(p) for p in g.attachments],
-                             'orientation': g.orientation}}
+                'geometry': self._geometry.as_dict()}
 
     def _refuse(self, kind, reason):
         self.counts[kind] += 1
