@@ -204,3 +204,44 @@ def test_plot_writes_png(tmp_path):
     assert plot.run([str(ROOT / 'bags' / 'paper_eq20'), '-o', str(out)]) == 0
     assert out.read_bytes()[:8] == b'\x89PNG\r\n\x1a\n'
     assert plot.run([str(tmp_path / 'nowhere'), '-o', str(out)]) == 2
+
+
+def test_a_malformed_first_phase_is_that_one_message(tmp_path, capsys):
+    """The contract's joint names are the reference, not the first message's: a first
+    phase with wrong joint names is refused (shape) and every later one checked as usual."""
+    def rename(topic, index, msg):
+        if topic == 'ellipse_phase' and index == 0:
+            msg.joint_names = ['wrong']
+
+    copy = rewrite(ROOT / 'bags' / 'default', tmp_path / 'renamed', rename)
+    b = reader.read_bag(copy)
+    phases = b.trajectories['ellipse_phase']
+    assert phases.names == ('ellipse_phase',)
+    assert list(phases.problems) == [0] and not phases.well_formed[0]
+    assert phases.well_formed[1:].all()
+    _, summary = validate.validate(b, validate.load_config(b))
+    assert summary['refused'] == 1
+    code, out, err = run_validate(copy, capsys=capsys)
+    # The IK node accepted the original phase 0: its setpoints now carry a refused
+    # phase's stamp, on each setpoint topic; nothing else is wrong.
+    assert code == 1, out + err
+    fails = [line for line in out.splitlines() if line.startswith('FAIL ')]
+    assert len(fails) == 3, out
+    assert all(line.startswith('FAIL refusals: ') and '[0] carries the stamp' in line and
+               "of phase 0, which the configuration refuses (shape: joint_names ['wrong'])"
+               in line for line in fails), out
+    assert 'FAIL: 3 violation(s)' in out and 'refused 1' in out
+
+
+def test_a_state_with_wrong_joint_names_is_reported(tmp_path, capsys):
+    def rename(topic, index, msg):
+        if topic == 'winch_1/state' and index == 0:
+            msg.name = ['wrong']
+
+    copy = rewrite(ROOT / 'bags' / 'default', tmp_path / 'renamed', rename)
+    states = reader.read_bag(copy).states['winch_1/state']
+    assert states.names == ('cable_1',) and list(states.problems) == [0]
+    code, out, _ = run_validate(copy, capsys=capsys)
+    assert code == 1
+    assert "tracking: winch_1/state[0]: joint_names ['wrong'], expected ['cable_1']" in out
+    assert 'FAIL: 1 violation(s)' in out

@@ -25,7 +25,8 @@ from pathlib import Path
 
 import numpy as np
 
-from .topics import CONFIG, JOINT_STATE, JOINT_TRAJECTORY, NAMESPACE, PHASE, STRING, relative
+from .topics import (CONFIG, CONTRACT, JOINT_NAMES, JOINT_STATE, JOINT_TRAJECTORY, NAMESPACE,
+                     PHASE, STRING, relative)
 
 BATCH = 4096        # messages decoded into arrays at a time, per topic
 WINDOW = 65536      # messages (all topics) per window of BagStream.windows
@@ -118,9 +119,9 @@ def _decode_state(data):
 class Trajectories:
     """One JointTrajectory topic.  Row i is the i-th message as recorded.
 
-    `well_formed[i]`: one point, joint names as in `names` (those of the first
-    message), positions, velocities and accelerations of len(names) each; other
-    rows hold NaN.
+    `well_formed[i]`: one point, joint names as in `names` (the contract's for a
+    contract topic, those of the first message for any other), positions, velocities
+    and accelerations of len(names) each; other rows hold NaN.
     """
 
     topic: str
@@ -141,7 +142,8 @@ class Trajectories:
 
 @dataclass
 class States:
-    """One JointState topic: measured positions and velocities (NaN where absent)."""
+    """One JointState topic: measured positions and velocities (NaN where absent, and in
+    the rows whose joint names are not `names`, which `problems` lists)."""
 
     topic: str
     names: tuple = ()
@@ -150,6 +152,7 @@ class States:
     positions: np.ndarray = None
     velocities: np.ndarray = None
     first: int = 0
+    problems: dict = field(default_factory=dict)   # message index -> what is wrong with it
 
     def __len__(self):
         return 0 if self.stamp_ns is None else len(self.stamp_ns)
@@ -169,13 +172,16 @@ class Bag:
 
 
 class _Collector:
-    """Decodes one topic's messages BATCH at a time; `take()` hands over what it holds."""
+    """Decodes one topic's messages BATCH at a time; `take()` hands over what it holds.
 
-    def __init__(self, topic, kind):
+    `names`: the joint names every message must carry; None takes the first message's
+    (a topic outside the contract)."""
+
+    def __init__(self, topic, kind, names=None):
         self.topic, self.kind = topic, kind
         self.pending = []              # (recv_ns, bytes)
         self.parts = []
-        self.names = None
+        self.names = names
         self.decode = decode_trajectory
         self.checked = False
         self.problems = {}
@@ -259,6 +265,9 @@ class _Collector:
             if self.names is None:
                 self.names = tuple(names)
             k = len(self.names)
+            if tuple(names) != self.names:
+                self.problems[self.count + i] = f'joint_names {names}'
+                position = velocity = ()
             p = position if len(position) == k else np.full(k, np.nan)
             v = velocity if len(velocity) == k else np.full(k, np.nan)
             rows.append(np.concatenate((p, v)))
@@ -287,7 +296,7 @@ def _assemble(topic, kind, names, parts, problems, first=0):
     if not parts:
         parts = [(np.empty(0, np.int64),) * 2 + (np.empty((0, 2 * k)),)]
     recv, stamp, values = (x[0] if len(parts) == 1 else np.concatenate(x) for x in zip(*parts))
-    return States(topic, names, recv, stamp, values[:, :k], values[:, k:2 * k], first)
+    return States(topic, names, recv, stamp, values[:, :k], values[:, k:2 * k], first, problems)
 
 
 def _bag_dir(path):
@@ -358,7 +367,9 @@ class BagStream:
                     continue
                 if connection.msgtype in (JOINT_TRAJECTORY, JOINT_STATE):
                     self._collectors.setdefault(connection.topic, _Collector(
-                        connection.topic, connection.msgtype))
+                        connection.topic, connection.msgtype,
+                        JOINT_NAMES.get(name) if CONTRACT.get(name) == connection.msgtype
+                        else None))
                     self._wanted.append(connection)
                 elif name == CONFIG and connection.msgtype == STRING:
                     self._wanted.append(connection)
@@ -476,7 +487,7 @@ def _concatenate(pieces):
     last = pieces[-1]
     problems = {}
     for piece in pieces:
-        problems.update(piece.problems if isinstance(piece, Trajectories) else {})
+        problems.update(piece.problems)
     if isinstance(last, Trajectories):
         k = len(last.names)
         parts = [(p.recv_ns, p.stamp_ns, p.from_start_ns,

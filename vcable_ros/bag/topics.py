@@ -13,6 +13,18 @@ STATES = ('winch_1/state', 'winch_2/state')
 CONFIG = 'vcable_config'
 DIAGNOSTICS = '/diagnostics'
 
+# The joint names each JointTrajectory / JointState contract topic carries (interfaces.md).
+PHASE_JOINT = 'ellipse_phase'
+CABLE_JOINTS = ('cable_1', 'cable_2')
+JOINT_NAMES = {
+    PHASE: (PHASE_JOINT,),
+    SETPOINTS[0]: (CABLE_JOINTS[0],),
+    SETPOINTS[1]: (CABLE_JOINTS[1],),
+    SETPOINTS[2]: CABLE_JOINTS,
+    STATES[0]: (CABLE_JOINTS[0],),
+    STATES[1]: (CABLE_JOINTS[1],),
+}
+
 # Relative names resolve in the namespace; '/diagnostics' is absolute.
 CONTRACT = {
     PHASE: JOINT_TRAJECTORY,

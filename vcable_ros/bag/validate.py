@@ -40,7 +40,7 @@ import numpy as np
 from .. import params
 from ..kinematics import CableModel, Geometry, GeometryError
 from .reader import WINDOW, BagError, Window, open_bag
-from .topics import PHASE, SETPOINTS, STATES
+from .topics import JOINT_NAMES, PHASE, SETPOINTS, STATES
 
 EXIT_OK, EXIT_VIOLATION, EXIT_ERROR = 0, 1, 2
 TOLERANCE = 1e-9
@@ -64,8 +64,7 @@ HORIZON = 5.0
 # stamps of the topic (all of them in a shorter bag).
 PERIOD_SAMPLE = 4096
 
-COLUMNS = {'winch_1/setpoint': (('cable_1',), (0,)), 'winch_2/setpoint': (('cable_2',), (1,)),
-           'cable_setpoints': (('cable_1', 'cable_2'), (0, 1))}
+COLUMNS = {name: (JOINT_NAMES[name], cols) for name, cols in zip(SETPOINTS, ((0,), (1,), (0, 1)))}
 CHECKS = ('shape', 'refusals', 'one_per_phase', 'stamps', 'values', 'limits', 'holds',
           'tracking')
 
@@ -276,14 +275,12 @@ class _Tracking:
     def __init__(self, cable):
         self.cable = cable
         self.topic, self.sp_topic = STATES[cable], SETPOINTS[cable]
-        self.names = (f'cable_{cable + 1}',)
-        self.state_names = None
+        self.names = JOINT_NAMES[self.topic]
         self.states = _Rows()          # states not checked yet
         self.sp = _Rows()              # setpoints kept, in stamp order (stable)
         self.prev = None               # (stamp, position, velocity, segment start) of
         #                                the last setpoint dropped
         self.period = None
-        self.n_sp = self.n_states = 0
         self.checked_to = None         # the latest stamp of a state checked
 
 
@@ -346,13 +343,13 @@ class Validator:
         for tracking in self.tracking:
             states = window.states.get(tracking.topic)
             if states is not None and len(states):
-                tracking.n_states += len(states)
-                if tracking.state_names is None:
-                    tracking.state_names = states.names
-                if states.names == tracking.names:
-                    tracking.states.add(j=states.first + np.arange(len(states)),
-                                        stamp=states.stamp_ns, pos=states.positions[:, 0],
-                                        recv=states.recv_ns)
+                # Rows with other joint names hold NaN, which tracking skips.
+                topic, names, problems = tracking.topic, tracking.names, states.problems
+                self.report.fail_all('tracking', topic, sorted(problems), lambda j: (
+                    f'tracking: {topic}[{j}]: {problems[j]}, expected {list(names)}'))
+                tracking.states.add(j=states.first + np.arange(len(states)),
+                                    stamp=states.stamp_ns, pos=states.positions[:, 0],
+                                    recv=states.recv_ns)
         self._settle(window.recv_max - self.horizon_ns)
 
     def _phases(self, phases):
@@ -421,7 +418,6 @@ class Validator:
         for tracking in self.tracking:
             if tracking.sp_topic == name:
                 ok = sp.well_formed
-                tracking.n_sp += int(ok.sum())
                 tracking.sp.add(stamp=sp.stamp_ns[ok], pos=sp.positions[ok, 0],
                                 vel=sp.velocities[ok, 0], recv=sp.recv_ns[ok])
                 order = np.argsort(tracking.sp.cols['stamp'], kind='stable')
@@ -632,8 +628,6 @@ class Validator:
         del self.windows[:drop], self.window_starts[:drop]
 
     def _track(self, tr, cutoff, final):
-        if tr.state_names is not None and tr.state_names != tr.names:
-            return
         sp = tr.sp
         if tr.period is None:
             stamps = sp.cols['stamp'] if len(sp) else np.empty(0, np.int64)
@@ -731,11 +725,6 @@ class Validator:
             report.checked('values', name, 0, 0.0)
             report.checked('limits', name, 0)
             report.checked('holds', name, self.n_required)
-        for tr in self.tracking:
-            if tr.state_names is not None and tr.state_names != tr.names and tr.n_states and \
-                    topics[tr.sp_topic].count:
-                report.fail('tracking', tr.topic, f'tracking: {tr.topic}: joint names '
-                            f'{list(tr.state_names)}, expected {list(tr.names)}', ())
         summary = {'phases': self.n_phases, 'accepted': self.n_accepted,
                    'refused': self.n_refused, 'holds expected': self.n_required}
         return report, summary
