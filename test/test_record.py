@@ -181,3 +181,15 @@ def test_help():
     result = subprocess.run([str(BIN / 'vcable_record'), '--help'], capture_output=True,
                             text=True, timeout=30)
     assert result.returncode == 0 and '--split-seconds' in result.stdout
+
+
+def test_invalid_namespace_or_topic_is_a_usage_error(tmp_path):
+    for args in (['--namespace', 'bad ns'], ['--topics', 'bad topic']):
+        out = tmp_path / 'bag'
+        result = subprocess.run([str(BIN / 'vcable_record'), '-o', str(out), *args],
+                                capture_output=True, text=True, timeout=60)
+        assert result.returncode == 2, result.stderr
+        lines = result.stderr.strip().splitlines()
+        assert len(lines) == 1 and lines[0].startswith('vcable_record: error: ') and \
+            'bad ' in lines[0], result.stderr
+        assert not out.exists()

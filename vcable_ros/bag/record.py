@@ -256,6 +256,25 @@ class SplitBag:
             split.unlink()
 
 
+def _name_problem(namespace, topics):
+    """One line on what is wrong with the namespace (as the node gets it) or a resolved
+    topic name, or None: checked before anything is created."""
+    from rclpy.exceptions import InvalidNamespaceException, InvalidTopicNameException
+    from rclpy.validate_full_topic_name import validate_full_topic_name
+    from rclpy.validate_namespace import validate_namespace
+
+    try:
+        validate_namespace(namespace if namespace.startswith('/') else '/' + namespace)
+    except InvalidNamespaceException as error:
+        return f'--namespace {namespace!r}: {str(error).splitlines()[0].rstrip(":")}'
+    for topic in topics:
+        try:
+            validate_full_topic_name(topic)
+        except InvalidTopicNameException as error:
+            return f'topic {topic!r}: {str(error).splitlines()[0].rstrip(":")}'
+    return None
+
+
 def run(argv=None):
     import rclpy
     from rclpy.event_handler import SubscriptionEventCallbacks
@@ -273,6 +292,10 @@ def run(argv=None):
     output = args.output or datetime.now().strftime('vcable_%Y%m%d-%H%M%S')
     names = args.topics or list(CONTRACT)
     topics = {resolve(name, args.namespace): name for name in names}
+    problem = _name_problem(args.namespace, topics)
+    if problem:
+        print(f'vcable_record: error: {problem}', file=sys.stderr)
+        return 2
     try:
         bag = SplitBag(output, args.storage, compress=not args.no_compress)
     except OSError as error:
