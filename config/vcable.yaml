@@ -22,7 +22,7 @@
     profile: smooth               # constant | smooth
     ramp_time: 2.0
     direction: 1
-    wait_for_subscribers: 1       # start when someone listens (0 = at once)
+    wait_for_subscribers: 1       # start when someone listens (0: no minimum)
     start_delay: 1.0              # s for late-discovered subscribers (a recorder) to match
 
 /**/ik_node:

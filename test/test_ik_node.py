@@ -206,3 +206,38 @@ def test_parameter_changes_refused_with_reason_or_applied_to_the_next_setpoint(g
     expected = CableModel(Geometry(m=0.3, orientation='rod')).sample(0.7, RATE, 0.0)
     assert setpoint_values(probe.setpoints['cable_setpoints'][1]) == pytest.approx(expected,
                                                                                 abs=1e-12)
+
+
+def test_a_cable_of_zero_length_is_refused_and_the_node_serves_on(graph):
+    """A custom anchor where attachment 1 passes at phase 0 (tangent model: P = (a, 0),
+    γ = 90°, so B1 = P + R(γ) b1 = (0.5, −0.5)): no cable direction there."""
+    session, ik, probe = graph
+    client = AsyncParameterClient(probe, 'ik_node')
+    session.spin_until(client.services_are_ready, what='parameter services')
+    future = client.set_parameters([Parameter('preset', value='custom'),
+                                    Parameter('anchors', value=[0.5, -0.5, 0.05, 0.0])])
+    session.spin_until(future.done, what='custom anchors')
+    assert all(r.successful for r in future.result().results), future.result().results
+    probe.publish_phase(0.0, RATE)
+    served = probe.publish_phase(2.0, 0.0)
+    wait_setpoints(session, probe, 1)
+    assert ik.counts['limit'] == 1 and 'zero length' in ik.last_refusal
+    assert [stamp_ns(m.header.stamp) for m in probe.setpoints['cable_setpoints']] == [served]
+
+
+def test_new_length_limits_must_contain_the_last_setpoint_while_moving(graph):
+    session, ik, probe = graph
+    client = AsyncParameterClient(probe, 'ik_node')
+    session.spin_until(client.services_are_ready, what='parameter services')
+    probe.publish_phase(0.7, RATE)   # cable 2 at 0.768 m, moving
+    wait_setpoints(session, probe, 1)
+    future = client.set_parameters([Parameter('length_max', value=0.7)])
+    session.spin_until(future.done, what='length_max change')
+    result = future.result().results[0]
+    assert not result.successful and 'a hold there would break them' in result.reason
+    assert ik.parameters.values['length_max'] == 1.5
+    probe.publish_phase(0.7, 0.0)    # at rest: the same change is fine
+    wait_setpoints(session, probe, 2)
+    future = client.set_parameters([Parameter('length_max', value=0.7)])
+    session.spin_until(future.done, what='length_max change at rest')
+    assert future.result().results[0].successful

@@ -217,3 +217,14 @@ def test_limits():
     assert 'non-finite' in limits.violation(1, 0.5, float('inf'), 0.0)
     with pytest.raises(ParameterError, match='length_min'):
         Limits(length_min=1.0, length_max=0.5)
+
+
+def test_a_double_array_as_rclpy_hands_it_over_is_accepted():
+    """rclpy passes double_array parameters as array.array('d'), not lists."""
+    import array
+    values = params.defaults('ik_node')
+    values.update(preset='custom', anchors=array.array('d', [0.5, -0.5, 0.05, 0.0]),
+                  center=array.array('d', [0.1, 0.0]))
+    checked = params.validate('ik_node', values)
+    assert checked['anchors'] == [0.5, -0.5, 0.05, 0.0]
+    assert params.geometry_from(checked).anchors == ((0.5, -0.5), (0.05, 0.0))

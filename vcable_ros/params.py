@@ -7,6 +7,7 @@ a ROS 2 params file.  One place for each default: `config/vcable.yaml` is
 checked against `SPECS` by the tests.
 """
 
+import array
 import math
 from dataclasses import dataclass
 
@@ -58,8 +59,8 @@ MOTION = {
     'start_phase': Spec(0.0, 'ellipse phase at the start (rad)', (-100.0, 100.0)),
     'direction': Spec(1, 'direction of travel: 1 or -1', choices=(1, -1)),
     'wait_for_subscribers': Spec(1, 'ellipse_phase subscribers to wait for before the motion '
-                                 'starts, so that none misses its beginning (0: start at once)',
-                                 (0, 1000)),
+                                 'starts, so that none misses its beginning (0: none; '
+                                 'start_delay still applies)', (0, 1000)),
     'start_delay': Spec(1.0, 'seconds after start-up before the motion may start, so that '
                         'subscribers still being discovered (a recorder started first) '
                         'match in time', (0.0, 3600.0)),
@@ -100,7 +101,8 @@ def check_value(name, spec, value):
     """Type, range and choices of one value; raises ParameterError with the reason."""
     default = spec.default
     if isinstance(default, list):
-        if not isinstance(value, (list, tuple)) or len(value) != len(default):
+        # rclpy hands a double_array parameter over as an array.array('d').
+        if not isinstance(value, (list, tuple, array.array)) or len(value) != len(default):
             raise ParameterError(f'{name} must be a list of {len(default)} numbers, got {value!r}')
         if not all(isinstance(v, (int, float)) and math.isfinite(v) for v in value):
             raise ParameterError(f'{name} must hold finite numbers, got {value!r}')

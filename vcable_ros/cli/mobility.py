@@ -2,6 +2,7 @@
 
 import argparse
 import json
+import math
 import sys
 
 from ..mechanism import MechanismError, analyse, load_mechanism
@@ -101,6 +102,10 @@ def _builtin(args):
 def main(argv=None):
     parser = build_parser()
     args = parser.parse_args(argv)
+    if not math.isfinite(args.phase):
+        parser.error(f'--phase must be a finite angle in rad, got {args.phase}')
+    if not 0.0 < args.rtol < 1.0:   # NaN fails too
+        parser.error(f'--rtol must be in (0, 1), got {args.rtol}')
     try:
         source = _builtin(args) if args.mechanism in BUILDERS else args.mechanism
         report = analyse(load_mechanism(source), rtol=args.rtol)

@@ -21,7 +21,7 @@ from trajectory_msgs.msg import JointTrajectory
 
 from .common import (CABLE_JOINTS, NAMESPACE, STREAM_QOS, USER_ERRORS, init_with_stop_signals,
                      spin_until)
-from .ik import IkNode
+from .ik import REFUSALS, IkNode
 from .mobility import MobilityNode
 from .trajectory import TrajectoryNode
 from .winch_sim import WinchSimNode
@@ -73,7 +73,7 @@ def build_parser():
 
 def _summary(trajectory, ik, monitor, mobility_report):
     counts = ik.counts
-    refused = sum(counts[k] for k in ('shape', 'non_finite', 'stale_stamp', 'limit'))
+    refused = sum(counts[k] for k in REFUSALS)
     lines = [f'vcable_bringup: {trajectory.published} phases published, {counts["phases"]} '
              f'received, {counts["setpoints"]} setpoints sent, {refused} refused '
              f'(limit {counts["limit"]}, non-finite {counts["non_finite"]}, shape '
@@ -92,6 +92,9 @@ def _summary(trajectory, ik, monitor, mobility_report):
             lines.append(f'{name:8} {0:8d} (no setpoints received)')
     if mobility_report is None:
         lines.append('mobility: check_mobility did not answer')
+    elif 'error' in mobility_report:
+        lines.append(f'mobility: cannot analyse at phase {mobility_report["phase"]:.6f} rad: '
+                     f'{mobility_report["error"]}')
     else:
         r = mobility_report
         lines.append(f'mobility: {r["dof"]} DoF ({r["motion"]}) at phase {r["phase"]:.6f} rad; '

@@ -58,13 +58,15 @@ class SchemaParameters:
     """Declares a node's parameters from params.NODE_SPECS and guards every change.
 
     A proposed change is merged with the current values and validated as a
-    whole; an invalid one is refused with the reason and changes nothing.
+    whole, then by `check(values)` if given (what only the running node knows);
+    an invalid one is refused with the reason and changes nothing.
     `apply(values)` is called with the checked values at start and after each
     accepted change.
     """
 
-    def __init__(self, node, schema, apply):
+    def __init__(self, node, schema, apply, check=None):
         self._node, self._schema, self._apply = node, schema, apply
+        self._check_running = check
         specs = params.NODE_SPECS[schema]
         for name, spec in specs.items():
             node.declare_parameter(name, spec.default, _descriptor(name, spec))
@@ -80,7 +82,9 @@ class SchemaParameters:
 
     def _check(self, parameters):
         try:
-            params.validate(self._schema, self._proposed(parameters))
+            values = params.validate(self._schema, self._proposed(parameters))
+            if self._check_running is not None:
+                self._check_running(values)
         except params.ParameterError as error:
             self._node.get_logger().warning(f'parameter change refused: {error}')
             return SetParametersResult(successful=False, reason=str(error))

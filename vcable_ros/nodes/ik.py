@@ -34,7 +34,8 @@ class IkNode(VcableNode):
         self._last_valid_time = None   # node-clock time of the last accepted phase
         self.stale = False
         self._watchdog = None
-        self.parameters = SchemaParameters(self, self.NODE_NAME, self._configure)
+        self.parameters = SchemaParameters(self, self.NODE_NAME, self._configure,
+                                           check=self._holdable)
         self.create_subscription(JointTrajectory, 'ellipse_phase', self._on_phase, STREAM_QOS)
 
     def _configure(self, values):
@@ -52,6 +53,19 @@ class IkNode(VcableNode):
             f'{values["preset"]} geometry, {values["orientation"]} orientation; limits '
             f'length [{values["length_min"]}, {values["length_max"]}] m, speed '
             f'{values["speed_max"]} m/s, accel {values["accel_max"]} m/s^2')
+
+    def _holdable(self, values):
+        """While moving, new length limits must still contain the last setpoint: a hold
+        there (the watchdog's) would break them otherwise."""
+        if not self._moving:
+            return
+        limits = params.limits_from(values)
+        for cable, length in enumerate(self._last_sent, start=1):
+            if not limits.length_min <= length <= limits.length_max:
+                raise params.ParameterError(
+                    f'cable_{cable} is at {length:.6f} m, outside length_min/length_max '
+                    f'[{limits.length_min}, {limits.length_max}] while moving: a hold there '
+                    f'would break them')
 
     def effective_config(self, values):
         """What a bag needs to recompute every setpoint: parameters plus resolved geometry."""
@@ -76,7 +90,10 @@ class IkNode(VcableNode):
             return self._refuse('stale_stamp', f'stamp {stamp} ns older than the last, '
                                 f'{self._last_stamp} ns')
         self._last_stamp = stamp
-        l1, l2, v1, v2, a1, a2 = self._model.sample(alpha, alpha_dot, alpha_ddot)
+        try:
+            l1, l2, v1, v2, a1, a2 = self._model.sample(alpha, alpha_dot, alpha_ddot)
+        except ZeroDivisionError:   # an attachment on its anchor: no cable direction
+            return self._refuse('limit', f'a cable has zero length at phase {alpha}')
         within = self._limits.within
         if not (within(l1, v1, a1) and within(l2, v2, a2)):
             return self._refuse('limit', self._limits.violation(1, l1, v1, a1)

@@ -8,7 +8,7 @@ from std_srvs.srv import Trigger
 from trajectory_msgs.msg import JointTrajectory
 
 from .. import params
-from ..mechanism import analyse, load_mechanism
+from ..mechanism import MechanismError, analyse, load_mechanism
 from ..paper_mechanisms import hybrid
 from .common import STREAM_QOS, SchemaParameters, VcableNode, main_for, phase_of
 
@@ -38,15 +38,20 @@ class MobilityNode(VcableNode):
             self.phase = alpha
 
     def analysis(self):
-        """The mobility report at the latest phase (the start phase before any has arrived)."""
+        """The mobility report at the latest phase (the start phase before any has arrived);
+        for a geometry the engine cannot build (an attachment on its anchor, say), a report
+        holding only `error` and `phase`."""
         alpha = self._start_phase if self.phase is None else self.phase
-        report = analyse(load_mechanism(hybrid(self._geometry, alpha)))
+        try:
+            report = analyse(load_mechanism(hybrid(self._geometry, alpha)))
+        except MechanismError as error:
+            report = {'error': str(error)}
         report['phase'] = alpha
         return report
 
     def _check_mobility(self, request, response):
         report = self.analysis()
-        response.success = report['dof'] == self._expected_dof
+        response.success = report.get('dof') == self._expected_dof
         response.message = json.dumps(report)
         self._publish_report(report)
         return response
@@ -55,6 +60,11 @@ class MobilityNode(VcableNode):
         self._publish_report(self.analysis())
 
     def _publish_report(self, report):
+        if 'error' in report:
+            self.publish_diagnostics('mobility', DiagnosticStatus.ERROR,
+                                     f'cannot analyse: {report["error"]}',
+                                     {'phase': report['phase']})
+            return
         level = (DiagnosticStatus.OK if report['dof'] == self._expected_dof and
                  not report['singular'] else DiagnosticStatus.ERROR)
         singular = report['singular_values']

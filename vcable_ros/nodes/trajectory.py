@@ -21,25 +21,29 @@ class TrajectoryNode(VcableNode):
         super().__init__(**kwargs)
         self._pub = self.create_publisher(JointTrajectory, 'ellipse_phase', STREAM_QOS)
         self._timer = None
+        self._profile = None
         self.published = 0
         self.done = False
         self.parameters = SchemaParameters(self, self.NODE_NAME, self._configure)
 
     def _configure(self, values):
-        """A new profile restarts the motion from its start phase."""
-        self._profile = params.profile_from(values)
+        """A new profile restarts the motion from its start phase; other changes do not."""
+        profile = params.profile_from(values)
+        if profile != self._profile:
+            self._profile = profile
+            self._start_ns = None
+            self._waiting_since = time.monotonic()
+            self.done = False
+            self.get_logger().info(
+                f'{profile.profile} profile: {profile.cycles or "endless"} cycle(s) of '
+                f'{profile.period} s at {values["rate_hz"]} Hz' +
+                (f', {profile.duration:.3f} s in all' if profile.cycles else ''))
         self._wait_for = values['wait_for_subscribers']
         self._start_delay = values['start_delay']
-        self._start_ns = None
-        self._waiting_since = time.monotonic()
-        self.done = False
         if self._timer is not None:
             self.destroy_timer(self._timer)
-        self._timer = self.create_timer(1.0 / values['rate_hz'], self._tick)
-        p = self._profile
-        self.get_logger().info(
-            f'{p.profile} profile: {p.cycles or "endless"} cycle(s) of {p.period} s at '
-            f'{values["rate_hz"]} Hz' + (f', {p.duration:.3f} s in all' if p.cycles else ''))
+        self._timer = None if self.done else self.create_timer(1.0 / values['rate_hz'],
+                                                               self._tick)
 
     def _tick(self):
         now = self.get_clock().now()
