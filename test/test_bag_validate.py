@@ -245,3 +245,16 @@ def test_a_state_with_wrong_joint_names_is_reported(tmp_path, capsys):
     assert code == 1
     assert "tracking: winch_1/state[0]: joint_names ['wrong'], expected ['cable_1']" in out
     assert 'FAIL: 1 violation(s)' in out
+
+
+@pytest.mark.parametrize('args', [
+    ('--tolerance', 'nan'), ('--tolerance', '-0.001'), ('--tolerance', 'inf'),
+    ('--state-tolerance', 'nan'), ('--state-tolerance', '-0.1'),
+    ('--timing-slack', 'nan'), ('--timing-slack', '-0.01'),
+    ('--window', '0'), ('--window', '-5')])
+def test_bad_numeric_options_are_usage_errors(args, capsys):
+    """With NaN every `diff > tol` is false: the checks would silently pass."""
+    code, out, err = run_validate(ROOT / 'bags' / 'default', *args, capsys=capsys)
+    assert code == 2 and not out
+    lines = err.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith(f'vcable_validate: error: {args[0]} '), err

@@ -32,6 +32,7 @@ usage error (one line on stderr).
 import argparse
 import bisect
 import collections
+import math
 import sys
 import time
 
@@ -816,6 +817,11 @@ def run(argv=None):
     try:
         if args.window < 1:
             raise UsageError(f'--window {args.window}: give at least 1 message')
+        for option in ('tolerance', 'state_tolerance', 'timing_slack'):
+            value = getattr(args, option)
+            if not (math.isfinite(value) and value >= 0):   # NaN would pass every check
+                raise UsageError(f'--{option.replace("_", "-")} {value}: give a finite '
+                                 f'number >= 0')
         bag, config, report, summary = check_bag(
             args.bag, args.params_file, args.namespace, args.tolerance, args.state_tolerance,
             args.timing_slack, args.window)
