@@ -47,8 +47,12 @@ def plot(bag, config, output, title=None):
                 t = (setpoints.stamp_ns[sp_ok] - t0) * 1e-9
                 values = (setpoints.positions, setpoints.velocities,
                           setpoints.accelerations)[row][sp_ok, c].copy()
-                # A gap of refused phases stays a gap.
-                gaps = np.flatnonzero(np.diff(t) > 0.05) + 1
+                # A gap of refused phases stays a gap: a step over 3x the median step
+                # (any rate_hz).
+                steps = np.diff(t)
+                positive = steps[steps > 0]
+                gap = 3 * float(np.median(positive)) if len(positive) else np.inf
+                gaps = np.flatnonzero(steps > gap) + 1
                 ax.plot(np.insert(t, gaps, np.nan), np.insert(values, gaps, np.nan), '-',
                         color=COLORS[c], lw=1.8, alpha=0.6, label=f'cable {c + 1} recorded')
             state = bag.states.get(f'winch_{c + 1}/state')
