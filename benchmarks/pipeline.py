@@ -13,6 +13,7 @@ drift of the machine falls on both.
 import os
 import subprocess
 import sys
+import tempfile
 import threading
 import time
 from pathlib import Path
@@ -31,10 +32,29 @@ ALPHA_DOT = 2.0 * 3.141592653589793 / 20.0
 
 
 def start_node(kind, namespace, env, ros_args=()):
+    """The node's process; its stderr goes to a temporary file (`process.log`), not a pipe
+    nobody drains, which a chatty node would fill and block on."""
     command = [sys.executable, '-c', NODE_COMMANDS[kind], '--ros-args', '-r',
                f'__ns:={namespace}', '--log-level', 'warn', *ros_args]
-    return subprocess.Popen(command, cwd=ROOT, env=env, stdout=subprocess.DEVNULL,
-                            stderr=subprocess.PIPE, text=True)
+    log = tempfile.TemporaryFile('w+', encoding='utf-8', errors='replace')
+    try:
+        process = subprocess.Popen(command, cwd=ROOT, env=env, stdout=subprocess.DEVNULL,
+                                   stderr=log, text=True)
+    except BaseException:
+        log.close()
+        raise
+    process.log = log
+    return process
+
+
+def stderr_tail(process, lines=20):
+    """The last `lines` lines the node wrote to stderr so far."""
+    log = process.log
+    if log.closed:
+        return ''
+    log.flush()
+    log.seek(0)
+    return ''.join(log.readlines()[-lines:])
 
 
 def stop_node(process, timeout=10.0):
@@ -46,6 +66,7 @@ def stop_node(process, timeout=10.0):
         except subprocess.TimeoutExpired:
             process.kill()
             process.wait()
+    process.log.close()
     return process.returncode
 
 
@@ -189,8 +210,10 @@ def bench_pipeline(env, runs, latency_plan, ladder, ladder_seconds, mobility_cal
     try:
         for kind in kinds:
             if not harness.wait_matched(f'/bench_{kind}'):
-                raise RuntimeError(f'{kind}: no match on DDS within 20 s: '
-                                   f'{procs[kind].stderr.read() if procs[kind].poll() else ""}')
+                state = ('running' if procs[kind].poll() is None
+                         else f'exit {procs[kind].returncode}')
+                raise RuntimeError(f'{kind}: no match on DDS within 20 s ({state}); its '
+                                   f'stderr ends:\n{stderr_tail(procs[kind])}')
             harness.run(f'/bench_{kind}', 1000, 1.0)      # warm-up, discarded
         for rate, seconds in latency_plan.items():
             per = {k: [] for k in kinds}
