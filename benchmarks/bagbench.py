@@ -29,16 +29,13 @@ from pathlib import Path
 
 import numpy as np
 
+from vcable_ros.bag.topics import CONFIG, JOINT_TRAJECTORY, PHASE, SETPOINTS, STRING, resolve
+
+from .stats import vm_hwm_kib
+
 ROOT = Path(__file__).resolve().parent.parent
-NS = '/vcable'
-TOPICS = {
-    'phase': f'{NS}/ellipse_phase',
-    'winch_1': f'{NS}/winch_1/setpoint',
-    'winch_2': f'{NS}/winch_2/setpoint',
-    'both': f'{NS}/cable_setpoints',
-}
-CONFIG_TOPIC = f'{NS}/vcable_config'
-JT = 'trajectory_msgs/msg/JointTrajectory'
+TOPICS = dict(zip(('phase', 'winch_1', 'winch_2', 'both'),
+                  (resolve(name) for name in (PHASE, *SETPOINTS))))
 # Sentinels: values that occur nowhere else in a template's bytes.
 _SENTINEL_F = [1.0e-300 * (k + 3) for k in range(6)]
 _SENTINEL_SEC, _SENTINEL_NSEC = 0x5A5A0101, 0x1A5A0202
@@ -51,7 +48,7 @@ def _template(typestore, joints, with_from_start):
     width = len(joints)
     f = iter(_SENTINEL_F)
     values = [np.array([next(f) for _ in range(width)]) for _ in range(3)]
-    msg = t[JT](
+    msg = t[JOINT_TRAJECTORY](
         header=t['std_msgs/msg/Header'](stamp=t['builtin_interfaces/msg/Time'](
             sec=_SENTINEL_SEC, nanosec=_SENTINEL_NSEC), frame_id=''),
         joint_names=list(joints),
@@ -61,7 +58,7 @@ def _template(typestore, joints, with_from_start):
             time_from_start=t['builtin_interfaces/msg/Duration'](
                 sec=_SENTINEL_FSEC if with_from_start else 0,
                 nanosec=_SENTINEL_FNSEC if with_from_start else 0))])
-    raw = bytes(typestore.serialize_cdr(msg, JT))
+    raw = bytes(typestore.serialize_cdr(msg, JOINT_TRAJECTORY))
 
     def find(packed):
         at = raw.find(packed)
@@ -102,7 +99,7 @@ def ik_config():
     from vcable_ros import params
     values = params.validate('ik_node', params.defaults('ik_node'))
     g = params.geometry_from(values)
-    return values, g, {'node': f'{NS}/ik_node', 'parameters': values,
+    return values, g, {'node': resolve('ik_node'), 'parameters': values,
                        'geometry': g.as_dict()}
 
 
@@ -131,9 +128,9 @@ def write_bag(path, seconds, rate_hz=1000.0, block=60_000):
     writer.set_compression(CompressionMode.STORAGE, CompressionFormat.ZSTD)
     count = 0
     with writer:
-        config_conn = writer.add_connection(CONFIG_TOPIC, 'std_msgs/msg/String',
+        config_conn = writer.add_connection(resolve(CONFIG), STRING,
                                             typestore=typestore)
-        conns = {k: writer.add_connection(topic, JT, typestore=typestore)
+        conns = {k: writer.add_connection(topic, JOINT_TRAJECTORY, typestore=typestore)
                  for k, topic in TOPICS.items()}
         config_msg = typestore.types['std_msgs/msg/String'](data=json.dumps(config))
         writer.write(config_conn, start_ns - 1_000_000,
@@ -192,14 +189,8 @@ def peak_rss_kib():
 
     Not ru_maxrss first: it includes the high-water mark of the parent this process was
     spawned from (see the module doc)."""
-    try:
-        with open('/proc/self/status', encoding='ascii') as status:
-            for line in status:
-                if line.startswith('VmHWM:'):
-                    return int(line.split()[1])
-    except OSError:
-        pass
-    return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
+    peak = vm_hwm_kib('self')
+    return peak if peak is not None else resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
 
 
 def measure(path, mode):

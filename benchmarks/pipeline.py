@@ -18,6 +18,8 @@ import threading
 import time
 from pathlib import Path
 
+from .core import ALPHA_DOT  # a constant cruise rate, inside every winch limit
+
 ROOT = Path(__file__).resolve().parent.parent
 
 NODE_COMMANDS = {
@@ -27,8 +29,6 @@ NODE_COMMANDS = {
     'winch_sim': 'import sys; from vcable_ros.nodes.winch_sim import main; sys.exit(main())',
     'mobility': 'import sys; from vcable_ros.nodes.mobility import main; sys.exit(main())',
 }
-# A constant cruise rate: one cycle in 20 s (the paper's), inside every winch limit.
-ALPHA_DOT = 2.0 * 3.141592653589793 / 20.0
 
 
 def start_node(kind, namespace, env, ros_args=()):

@@ -1,6 +1,6 @@
 """The contract topics of interfaces.md, as a recorder and a validator see them (no rclpy)."""
 
-NAMESPACE = 'vcable'
+from ..params import NAMESPACE  # noqa: F401  (one default namespace)
 
 JOINT_TRAJECTORY = 'trajectory_msgs/msg/JointTrajectory'
 JOINT_STATE = 'sensor_msgs/msg/JointState'
