@@ -17,7 +17,11 @@ from .kinematics import DEFAULT_PRESET, ORIENTATIONS, PRESETS, Geometry, Geometr
 from .profiles import PROFILES, PhaseProfile, ProfileError
 
 CUSTOM_PRESET = 'custom'
+# Names of interfaces.md that nodes, recorder and validator share.
 NAMESPACE = 'vcable'
+PHASE_JOINT = 'ellipse_phase'
+CABLE_JOINTS = ('cable_1', 'cable_2')
+CONFIG_TOPIC = 'vcable_config'
 ROS_BUILTIN_PARAMETERS = ('use_sim_time',)
 
 

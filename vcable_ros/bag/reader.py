@@ -11,8 +11,8 @@ validator works window by window in bounded memory; `read_bag(path)` concatenate
 the windows into one Bag (the plot and the tests).
 
 JointTrajectory messages are decoded by hand (`decode_trajectory`, a few struct
-reads on the CDR bytes; ~2.4x faster than rosbags' deserialize_cdr, see
-`benchmark()`); the first message of each topic is cross-checked against the
+reads on the CDR bytes; measured ~2.4x faster than rosbags' deserialize_cdr); the
+first message of each topic is cross-checked against the
 rosbags typestore, and a topic whose bytes do not decode the same falls back to it.
 Anything wrong with the bag raises `BagError` with one line that says what.
 """
@@ -346,7 +346,7 @@ class BagStream:
     read and are final after the last one.
     """
 
-    def __init__(self, path, namespace=None, topics=None):
+    def __init__(self, path, namespace=None):
         from rosbags.rosbag2 import Reader
 
         self.path = path = _bag_dir(path)
@@ -363,8 +363,6 @@ class BagStream:
                 name = relative(connection.topic, ns)
                 self.counts[connection.topic] = (self.counts.get(connection.topic, 0) +
                                                  connection.msgcount)
-                if topics is not None and name not in topics:
-                    continue
                 if connection.msgtype in (JOINT_TRAJECTORY, JOINT_STATE):
                     self._collectors.setdefault(connection.topic, _Collector(
                         connection.topic, connection.msgtype,
@@ -461,15 +459,15 @@ class BagStream:
         self.close()
 
 
-def open_bag(path, namespace=None, topics=None):
-    """The BagStream of `path` (raises BagError); `topics` limits it to these contract names."""
-    return BagStream(path, namespace, topics)
+def open_bag(path, namespace=None):
+    """The BagStream of `path` (raises BagError)."""
+    return BagStream(path, namespace)
 
 
-def read_bag(path, namespace=None, topics=None, window=WINDOW):
+def read_bag(path, namespace=None, window=WINDOW):
     """The whole Bag at `path` in memory (for the plot and the tests): the windows of
     `open_bag` concatenated."""
-    with open_bag(path, namespace, topics) as stream:
+    with open_bag(path, namespace) as stream:
         parts = {}
         for w in stream.windows(window):
             for name, part in (*w.trajectories.items(), *w.states.items()):
@@ -503,24 +501,3 @@ def _concatenate(pieces):
 def _one_line(error):
     text = str(error).strip().splitlines()
     return f'{type(error).__name__}: {text[0] if text else ""}'.rstrip(': ')
-
-
-def benchmark(path, repeat=3):
-    """Messages/s of the hand decoder and of rosbags' deserialize_cdr on a bag's phases."""
-    import time
-
-    from rosbags.rosbag2 import Reader
-
-    with Reader(_bag_dir(path)) as reader:
-        data = [bytes(d) for c, _, d in reader.messages()
-                if c.msgtype == JOINT_TRAJECTORY]
-    out = {}
-    for label, decode in (('hand', decode_trajectory), ('rosbags', _decode_trajectory_rosbags)):
-        best = math.inf
-        for _ in range(repeat):
-            t0 = time.perf_counter()
-            for d in data:
-                decode(d)
-            best = min(best, time.perf_counter() - t0)
-        out[label] = len(data) / best
-    return out

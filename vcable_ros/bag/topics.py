@@ -1,6 +1,6 @@
 """The contract topics of interfaces.md, as a recorder and a validator see them (no rclpy)."""
 
-from ..params import NAMESPACE  # noqa: F401  (one default namespace)
+from ..params import CABLE_JOINTS, CONFIG_TOPIC, NAMESPACE, PHASE_JOINT  # noqa: F401
 
 JOINT_TRAJECTORY = 'trajectory_msgs/msg/JointTrajectory'
 JOINT_STATE = 'sensor_msgs/msg/JointState'
@@ -10,12 +10,10 @@ DIAGNOSTIC_ARRAY = 'diagnostic_msgs/msg/DiagnosticArray'
 PHASE = 'ellipse_phase'
 SETPOINTS = ('winch_1/setpoint', 'winch_2/setpoint', 'cable_setpoints')
 STATES = ('winch_1/state', 'winch_2/state')
-CONFIG = 'vcable_config'
+CONFIG = CONFIG_TOPIC
 DIAGNOSTICS = '/diagnostics'
 
 # The joint names each JointTrajectory / JointState contract topic carries (interfaces.md).
-PHASE_JOINT = 'ellipse_phase'
-CABLE_JOINTS = ('cable_1', 'cable_2')
 JOINT_NAMES = {
     PHASE: (PHASE_JOINT,),
     SETPOINTS[0]: (CABLE_JOINTS[0],),

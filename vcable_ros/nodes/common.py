@@ -19,11 +19,7 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 
 from .. import params, stop
-from ..params import NAMESPACE  # noqa: F401  (re-exported for the nodes)
-
-PHASE_JOINT = 'ellipse_phase'
-CABLE_JOINTS = ('cable_1', 'cable_2')
-CONFIG_TOPIC = 'vcable_config'
+from ..params import CABLE_JOINTS, CONFIG_TOPIC, NAMESPACE, PHASE_JOINT  # noqa: F401
 
 # interfaces.md: reliable, keep-last, depth >= 10.  A reliable keep-last writer drops what
 # a slow reader has not acknowledged after `depth` newer samples: 1000 rides out a 1 s stall
