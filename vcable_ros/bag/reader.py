@@ -116,23 +116,15 @@ def _decode_state(data):
 # -- arrays --------------------------------------------------------------------------
 
 @dataclass
-class Trajectories:
-    """One JointTrajectory topic.  Row i is the i-th message as recorded.
-
-    `well_formed[i]`: one point, joint names as in `names` (the contract's for a
-    contract topic, those of the first message for any other), positions, velocities
-    and accelerations of len(names) each; other rows hold NaN.
-    """
+class _Messages:
+    """What every recorded topic holds, row i being its i-th message as recorded."""
 
     topic: str
     names: tuple = ()
     recv_ns: np.ndarray = None
     stamp_ns: np.ndarray = None
-    from_start_ns: np.ndarray = None
     positions: np.ndarray = None
     velocities: np.ndarray = None
-    accelerations: np.ndarray = None
-    well_formed: np.ndarray = None
     problems: dict = field(default_factory=dict)   # message index -> what is wrong with it
     first: int = 0                     # the topic's message index of row 0 (in a window)
 
@@ -141,21 +133,23 @@ class Trajectories:
 
 
 @dataclass
-class States:
+class Trajectories(_Messages):
+    """One JointTrajectory topic.
+
+    `well_formed[i]`: one point, joint names as in `names` (the contract's for a
+    contract topic, those of the first message for any other), positions, velocities
+    and accelerations of len(names) each; other rows hold NaN.
+    """
+
+    from_start_ns: np.ndarray = None
+    accelerations: np.ndarray = None
+    well_formed: np.ndarray = None
+
+
+@dataclass
+class States(_Messages):
     """One JointState topic: measured positions and velocities (NaN where absent, and in
     the rows whose joint names are not `names`, which `problems` lists)."""
-
-    topic: str
-    names: tuple = ()
-    recv_ns: np.ndarray = None
-    stamp_ns: np.ndarray = None
-    positions: np.ndarray = None
-    velocities: np.ndarray = None
-    first: int = 0
-    problems: dict = field(default_factory=dict)   # message index -> what is wrong with it
-
-    def __len__(self):
-        return 0 if self.stamp_ns is None else len(self.stamp_ns)
 
 
 @dataclass
@@ -291,12 +285,16 @@ def _assemble(topic, kind, names, parts, problems, first=0):
             parts = [(np.empty(0, np.int64),) * 3 + (np.empty((0, 3 * k)), np.empty(0, bool))]
         recv, stamp, from_start, values, ok = (
             x[0] if len(parts) == 1 else np.concatenate(x) for x in zip(*parts))
-        return Trajectories(topic, names, recv, stamp, from_start, values[:, :k],
-                            values[:, k:2 * k], values[:, 2 * k:], ok, problems, first)
+        return Trajectories(topic=topic, names=names, recv_ns=recv, stamp_ns=stamp,
+                            from_start_ns=from_start, positions=values[:, :k],
+                            velocities=values[:, k:2 * k], accelerations=values[:, 2 * k:],
+                            well_formed=ok, problems=problems, first=first)
     if not parts:
         parts = [(np.empty(0, np.int64),) * 2 + (np.empty((0, 2 * k)),)]
     recv, stamp, values = (x[0] if len(parts) == 1 else np.concatenate(x) for x in zip(*parts))
-    return States(topic, names, recv, stamp, values[:, :k], values[:, k:2 * k], first, problems)
+    return States(topic=topic, names=names, recv_ns=recv, stamp_ns=stamp,
+                  positions=values[:, :k], velocities=values[:, k:2 * k], problems=problems,
+                  first=first)
 
 
 def _bag_dir(path):
