@@ -445,8 +445,10 @@ class Validator:
     def _settle(self, cutoff, final=False):
         """Match the setpoints received before `cutoff`, settle the phases received a
         horizon before that, place the holds that can be placed, check tracking."""
+        accepted = self._accepted_phases()
         for topic in self.topics.values():
-            self._match(topic, topic.pending.take(topic.pending.until('recv', cutoff)))
+            self._match(topic, topic.pending.take(topic.pending.until('recv', cutoff)),
+                        accepted)
         for topic in self.topics.values():
             self._place_holds(topic, final)
         self._settle_phases(_MAX if final else cutoff - self.horizon_ns, final)
@@ -454,7 +456,15 @@ class Validator:
         for tracking in self.tracking:
             self._track(tracking, cutoff, final)
 
-    def _match(self, topic, rows):
+    def _accepted_phases(self):
+        """Table rows of the accepted phases and their stamps (the same for every topic)."""
+        table = self.table.cols
+        if table is None or not len(self.table):
+            return np.empty(0, np.int64), np.empty(0, np.int64)
+        rows = np.flatnonzero(table['accepted'])
+        return rows, table['stamp'][rows]
+
+    def _match(self, topic, rows, accepted):
         if not rows or not len(rows['j']):
             return
         report, name, cols, names = self.report, topic.name, topic.cols, topic.names
@@ -462,11 +472,7 @@ class Validator:
         stamps, js = rows['stamp'], rows['j']
         newest = int(stamps.max())
         topic.newest = newest if topic.newest is None else max(topic.newest, newest)
-        if table is not None and len(self.table):
-            acc_rows = np.flatnonzero(table['accepted'])
-        else:
-            acc_rows = np.empty(0, np.int64)
-        acc_stamps = table['stamp'][acc_rows] if len(acc_rows) else np.empty(0, np.int64)
+        acc_rows, acc_stamps = accepted
         pos = np.searchsorted(acc_stamps, stamps)
         clipped = np.minimum(pos, max(len(acc_stamps) - 1, 0))
         if len(acc_stamps):
