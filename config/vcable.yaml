@@ -24,6 +24,7 @@
     direction: 1
     wait_for_subscribers: 1       # start when someone listens (0: no minimum)
     start_delay: 1.0              # s for late-discovered subscribers (a recorder) to match
+    wait_for_ready: true          # start phase at rest until ik_node tracks it (ik_ready)
 
 /**/ik_node:
   ros__parameters:
@@ -32,6 +33,9 @@
     speed_max: 0.5
     accel_max: 1.0
     input_timeout: 0.1            # ten phase periods at 100 Hz
+    lookahead: 0.2                # time_from_start: each point is the model at stamp + 0.2 s
+    max_phase_age: 0.1            # older (or newer) phases are refused: no backlog replayed
+    rejoin: manual                # after a hold: manual (the resume service) | auto
 
 /**/mobility_node:
   ros__parameters:
@@ -45,6 +49,7 @@
     speed_max: 0.5
     accel_max: 1.0
     rate_hz: 100.0
+    initial_length: -1.0          # m; negative = unknown (starts at its first setpoint)
 
 /**/winch_sim_2:
   ros__parameters:
@@ -52,3 +57,4 @@
     speed_max: 0.5
     accel_max: 1.0
     rate_hz: 100.0
+    initial_length: -1.0          # m; negative = unknown (starts at its first setpoint)

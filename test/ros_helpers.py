@@ -20,8 +20,10 @@ from rclpy.node import Node
 from sensor_msgs.msg import JointState
 from trajectory_msgs.msg import JointTrajectory
 
-from vcable_ros.nodes.common import (PHASE_JOINT, STREAM_QOS, duration_msg, stamp_ns,
-                                     trajectory_msg)
+from vcable_ros.nodes.common import (PHASE_JOINT, STREAM_QOS, duration_msg, setpoint_of,
+                                     stamp_ns, trajectory_msg)
+from vcable_ros.params import Limits
+from vcable_ros.stream import StreamChecker
 
 ROOT = Path(__file__).resolve().parents[1]
 BIN = Path(sys.executable).parent
@@ -77,8 +79,9 @@ class Probe(Node):
         self._stamp = 1_000_000_000
 
     def next_stamp(self):
-        """Strictly increasing stamps, 10 ms apart, independent of the wall clock."""
-        self._stamp += 10_000_000
+        """Strictly increasing stamps on the node clock (the IK node refuses a phase older
+        than max_phase_age), at least 1 µs apart."""
+        self._stamp = max(self.get_clock().now().nanoseconds, self._stamp + 1_000)
         return self._stamp
 
     def publish_phase(self, alpha, alpha_dot=0.0, alpha_ddot=0.0, stamp=None, msg=None):
@@ -101,6 +104,25 @@ class Probe(Node):
                 if status.name.startswith(f'{node_name}:'):
                     return {kv.key: kv.value for kv in status.values}
         return None
+
+
+def stream_checkers(probe, limits=Limits(), first_at=None):
+    """Every setpoint the probe received, topic by topic, through the stream rules
+    (vcable_ros.stream.StreamChecker): {topic: checker}."""
+    checkers = {}
+    for topic in SETPOINT_TOPICS:
+        cables = (1, 2) if topic == 'cable_setpoints' else (int(topic[6]),)
+        start = None if first_at is None else tuple(first_at[c - 1] for c in cables)
+        checker = checkers[topic] = StreamChecker(limits, cables=cables, first_at=start)
+        for msg in probe.setpoints[topic]:
+            checker.push(setpoint_of(msg))
+    return checkers
+
+
+def assert_stream_kept(probe, limits=Limits(), first_at=None):
+    for topic, checker in stream_checkers(probe, limits, first_at).items():
+        assert checker.checked == len(probe.setpoints[topic])
+        assert checker.violations == [], (topic, checker.violations[:3])
 
 
 def stamp_msg(ns):

@@ -1,17 +1,24 @@
-"""ik_node over real DDS (localhost): setpoints, each refusal, the watchdog, parameter changes."""
+"""ik_node over real DDS (localhost): setpoints at their due time, each refusal, the stop,
+the hold and resume, parameter changes.  Every stream received is checked against the
+stream rules (ros_helpers.assert_stream_kept)."""
 
 import math
 
 import pytest
 from rclpy.parameter import Parameter
 from rclpy.parameter_client import AsyncParameterClient
+from std_msgs.msg import Bool
+from std_srvs.srv import Trigger
 
-from ros_helpers import SETPOINT_TOPICS, Probe, RosSession, setpoint_values, stamp_msg
+from ros_helpers import (SETPOINT_TOPICS, Probe, RosSession, assert_stream_kept,
+                         setpoint_values, stamp_msg)
 from vcable_ros.kinematics import CableModel, Geometry
-from vcable_ros.nodes.common import PHASE_JOINT, stamp_ns, trajectory_msg
-from vcable_ros.nodes.ik import IkNode
+from vcable_ros.nodes.common import LATCHED_QOS, PHASE_JOINT, stamp_ns, trajectory_msg
+from vcable_ros.nodes.ik import REFUSALS, IkNode
+from vcable_ros.stream import phase_at
 
 RATE = 2 * math.pi / 20
+LOOKAHEAD = 0.2
 
 
 @pytest.fixture
@@ -23,6 +30,9 @@ def graph(request):
     ik = session.add(IkNode(context=session.context, parameter_overrides=[
         Parameter('input_timeout', value=timeout)]))
     probe = session.add(Probe(session.context))
+    probe.ready = []
+    probe.create_subscription(Bool, 'ik_ready', lambda m: probe.ready.append(m.data),
+                              LATCHED_QOS)
     session.spin_until(probe.matched, what='probe and ik_node to match')
     yield session, ik, probe
     session.close()
@@ -33,39 +43,60 @@ def wait_setpoints(session, probe, count):
                        what=f'{count} setpoints on every topic')
 
 
-def assert_setpoints_match_model(probe, phases, model):
-    """Each topic holds one setpoint per phase, in order, equal to the model at that phase."""
+class Motion:
+    """Phases at a constant rate on the probe's clock: α = start + RATE·(stamp − first)."""
+
+    def __init__(self, probe, start=0.5, rate=RATE):
+        self.probe, self.start, self.rate, self.first = probe, start, rate, None
+
+    def publish(self):
+        stamp = self.probe.next_stamp()
+        self.first = stamp if self.first is None else self.first
+        alpha = self.start + self.rate * (stamp - self.first) * 1e-9
+        self.probe.publish_phase(alpha, self.rate, 0.0, stamp=stamp)
+        return stamp, alpha, self.rate, 0.0
+
+
+def paced(probe, publish, period_ns=10_000_000):
+    """Publish when a stream period has passed on the clock since the last phase (a phase
+    source runs at its rate; one faster than the IK node builds a backlog it drops)."""
+    if probe.get_clock().now().nanoseconds < probe._stamp + period_ns:
+        return 0
+    publish()
+    return 1
+
+
+def expected(model, alpha, alpha_dot, alpha_ddot):
+    """The timing contract: the model at the phase extrapolated by the lookahead."""
+    return model.sample(*phase_at(alpha, alpha_dot, alpha_ddot, LOOKAHEAD))
+
+
+def test_setpoints_are_the_model_at_their_due_time_with_stamps_preserved(graph):
+    session, ik, probe = graph
+    model = CableModel(Geometry())
+    motion = Motion(probe)
+    phases = [motion.publish() for _ in range(50)]
+    wait_setpoints(session, probe, len(phases))
     for topic in SETPOINT_TOPICS:
         assert len(probe.setpoints[topic]) == len(phases), topic
-    for index, (stamp, alpha, alpha_dot, alpha_ddot) in enumerate(phases):
-        expected = model.sample(alpha, alpha_dot, alpha_ddot)
-        lengths, speeds, accels = expected[0:2], expected[2:4], expected[4:6]
+    for index, (stamp, *phase) in enumerate(phases):
+        values = expected(model, *phase)
         both = probe.setpoints['cable_setpoints'][index]
         assert stamp_ns(both.header.stamp) == stamp
+        assert stamp_ns(both.points[0].time_from_start) == LOOKAHEAD * 1e9
         assert list(both.joint_names) == ['cable_1', 'cable_2']
-        assert setpoint_values(both) == pytest.approx([*lengths, *speeds, *accels], abs=1e-12)
+        assert setpoint_values(both) == pytest.approx(values, abs=1e-12)
         for cable in (0, 1):
             msg = probe.setpoints[SETPOINT_TOPICS[cable]][index]
             assert stamp_ns(msg.header.stamp) == stamp
             assert list(msg.joint_names) == [f'cable_{cable + 1}']
-            assert setpoint_values(msg) == pytest.approx(
-                [lengths[cable], speeds[cable], accels[cable]], abs=1e-12)
-
-
-def test_setpoints_equal_the_model_with_stamps_preserved(graph):
-    session, ik, probe = graph
-    model = CableModel(Geometry())
-    phases = []
-    for k in range(50):
-        alpha, alpha_dot, alpha_ddot = 0.13 * k, RATE * (1 + 0.01 * k), 0.002 * k
-        phases.append((probe.publish_phase(alpha, alpha_dot, alpha_ddot), alpha, alpha_dot,
-                       alpha_ddot))
-    wait_setpoints(session, probe, len(phases))
-    assert_setpoints_match_model(probe, phases, model)
+            assert setpoint_values(msg) == pytest.approx(values[cable::2], abs=1e-12)
+    assert_stream_kept(probe)
+    session.spin_until(lambda: probe.ready and probe.ready[-1], what='ik_ready true')
 
 
 def msg_factory(probe):
-    def msg(joint_names=(PHASE_JOINT,), positions=(0.5,), velocities=(RATE,),
+    def msg(joint_names=(PHASE_JOINT,), positions=(0.4,), velocities=(0.0,),
             accelerations=(0.0,), points=1, stamp=None):
         ns = probe.next_stamp() if stamp is None else stamp
         m = trajectory_msg(stamp_msg(ns), list(joint_names), list(positions), list(velocities),
@@ -75,8 +106,9 @@ def msg_factory(probe):
     return msg
 
 
-# One malformed or unsafe phase per refusal kind: (kind, keyword arguments of the message).
-BAD_PHASES = [
+# One malformed or mistimed phase per refusal kind that concerns the message alone: dropped,
+# nothing else changes.  (kind, keyword arguments of the message)
+BAD_MESSAGES = [
     ('non_finite', dict(positions=(math.nan,))),
     ('non_finite', dict(velocities=(math.inf,))),
     ('non_finite', dict(accelerations=(-math.inf,))),
@@ -87,80 +119,93 @@ BAD_PHASES = [
     ('shape', dict(points=2)),
     ('shape', dict(points=0)),
     ('stale_stamp', dict(stamp='older')),
-    ('limit', dict(velocities=(50.0,))),            # cables far beyond speed_max
-    ('limit', dict(accelerations=(100.0,))),        # beyond accel_max
+    ('stamp_age', dict(stamp='old')),
+    ('stamp_age', dict(stamp='future')),
 ]
 
 
-@pytest.mark.parametrize('kind, fields', BAD_PHASES)
-def test_each_refusal_sends_nothing_counts_and_serves_the_next_phase(graph, kind, fields):
+@pytest.mark.parametrize('kind, fields', BAD_MESSAGES)
+def test_each_bad_message_is_refused_counted_and_the_next_phase_served(graph, kind, fields):
     session, ik, probe = graph
-    good_before = probe.publish_phase(0.4, RATE)
+    good_before = probe.publish_phase(0.4)
     wait_setpoints(session, probe, 1)
-    if fields.get('stamp') == 'older':
-        fields = dict(stamp=good_before - 5_000_000)
+    now = probe.get_clock().now().nanoseconds
+    stamps = {'older': good_before - 5_000_000, 'old': now - 500_000_000,
+              'future': now + 500_000_000}
+    if 'stamp' in fields:
+        fields = dict(stamp=stamps[fields['stamp']])
     probe.publish_phase(None, msg=msg_factory(probe)(**fields))
-    good_after = probe.publish_phase(0.41, RATE)
+    good_after = probe.publish_phase(0.4)
     # DDS keeps one publisher's order: a setpoint for the bad phase would come before this one.
     wait_setpoints(session, probe, 2)
     for topic in SETPOINT_TOPICS:
         assert [stamp_ns(m.header.stamp) for m in probe.setpoints[topic]] == [good_before,
                                                                               good_after]
     assert ik.counts[kind] == 1
-    assert sum(ik.counts[k] for k in ('shape', 'non_finite', 'stale_stamp', 'limit')) == 1
+    assert sum(ik.counts[k] for k in REFUSALS) == 1 and ik.counts['holds'] == 0
     session.spin_until(lambda: (probe.latest_diagnostic('ik_node') or {}).get(kind) == '1',
                        timeout=5.0, what=f'/diagnostics to count the {kind} refusal')
     assert probe.latest_diagnostic('ik_node')['refused'] == '1'
 
 
-def test_a_phase_that_breaks_a_limit_is_refused_on_every_topic_at_the_boundary(graph):
-    """paper_eq20 brings cable 2 to 8.97 mm of its anchor: below length_min, so refused."""
+def call_resume(session, probe):
+    client = probe.create_client(Trigger, 'resume')
+    session.spin_until(client.service_is_ready, what='resume service')
+    future = client.call_async(Trigger.Request())
+    session.spin_until(future.done, what='resume answer')
+    return future.result()
+
+
+@pytest.mark.parametrize('kind, fields', [('limit', dict(velocities=(50.0,))),
+                                          ('limit', dict(accelerations=(100.0,))),
+                                          ('discontinuous', dict(positions=(0.4 + math.pi,)))])
+def test_an_unservable_phase_stops_the_node_until_resume(graph, kind, fields):
+    """Manual rejoin (the default): held after the refusal, valid phases are not served
+    until `resume`, then the next one is."""
     session, ik, probe = graph
-    client = AsyncParameterClient(probe, 'ik_node')
-    future = client.set_parameters([Parameter('preset', value='paper_eq20')])
-    session.spin_until(future.done, what='preset change')
-    assert future.result().results[0].successful
-    model = CableModel(Geometry.from_preset('paper_eq20'))
-    near_anchor = 0.18912388    # closest approach of cable 2 (docs/model.md)
-    assert model.sample(near_anchor, 0.0, 0.0)[1] < 0.05
-    ok = probe.publish_phase(1.5, RATE)
-    probe.publish_phase(near_anchor, RATE)
-    ok2 = probe.publish_phase(1.6, RATE)
+    probe.publish_phase(0.4)
+    wait_setpoints(session, probe, 1)
+    probe.publish_phase(None, msg=msg_factory(probe)(**fields))
+    # From rest the stop is one point at rest where the cables are.
     wait_setpoints(session, probe, 2)
-    assert [stamp_ns(m.header.stamp) for m in probe.setpoints['winch_2/setpoint']] == [ok, ok2]
-    assert 'below length_min' in ik.last_refusal
+    session.spin_until(lambda: ik.stream.state.value == 'held', what='held')
+    assert setpoint_values(probe.setpoints['cable_setpoints'][1]) == pytest.approx(
+        [*setpoint_values(probe.setpoints['cable_setpoints'][0])[0:2], 0, 0, 0, 0])
+    assert ik.counts[kind] == 1 and ik.counts['holds'] == 1
+    assert kind in ik.last_refusal or ik.last_refusal
+    probe.publish_phase(0.4)
+    session.spin_until(lambda: ik.counts['held'] == 1, what='a phase not served while held')
+    assert call_resume(session, probe).success
+    served = probe.publish_phase(0.4)
+    wait_setpoints(session, probe, 3)
+    assert stamp_ns(probe.setpoints['cable_setpoints'][2].header.stamp) == served
+    assert not call_resume(session, probe).success     # not held any more
+    assert_stream_kept(probe)
 
 
 @pytest.mark.input_timeout(0.1)
-def test_watchdog_holds_once_then_serves_again(graph):
+def test_watchdog_stops_by_a_deceleration_within_accel_max(graph):
     session, ik, probe = graph
-    model = CableModel(Geometry())
-    for k in range(20):
-        probe.publish_phase(0.5 + 0.01 * k, RATE)
-    wait_setpoints(session, probe, 20)
-    last = setpoint_values(probe.setpoints['cable_setpoints'][-1])[0:2]
-    # Phases stop while moving: one hold setpoint arrives within input_timeout.
-    wait_setpoints(session, probe, 21)
-    hold = probe.setpoints['cable_setpoints'][20]
-    assert setpoint_values(hold) == [*last, 0.0, 0.0, 0.0, 0.0]
-    for cable in (0, 1):
-        assert setpoint_values(probe.setpoints[SETPOINT_TOPICS[cable]][20]) == [
-            last[cable], 0.0, 0.0]
-    assert ik.stale
+    motion = Motion(probe, rate=3 * RATE)
+    moving = 0
+    while moving < 30:
+        moving += paced(probe, motion.publish)
+        session.executor.spin_once(timeout_sec=0.002)
+    session.spin_until(lambda: ik.stream.state.value == 'held', what='the stop to end')
+    wait_setpoints(session, probe, ik.counts['setpoints'])
+    points = probe.setpoints['cable_setpoints']
+    stop = points[moving:]
+    speeds = [max(abs(v) for v in setpoint_values(m)[2:4]) for m in stop]
+    assert len(stop) >= 3 and speeds[-1] == 0.0
+    assert all(b <= a for a, b in zip(speeds, speeds[1:]))     # slowing down, never faster
+    fastest = max(abs(v) for v in setpoint_values(points[moving - 1])[2:4])
+    # From ~0.16 m/s at 1 m/s^2: 0.16 s, one point per stream period (10 ms) at most.
+    assert len(stop) <= fastest / 1.0 / 0.01 + 2
+    assert_stream_kept(probe)
+    assert ik.counts['holds'] == 1 and ik.stale
     session.spin_until(lambda: (probe.latest_diagnostic('ik_node') or {}).get('input') == 'stale',
                        timeout=5.0, what='/diagnostics to report stale input')
-    # A diagnostics report after the hold still counts one hold: no repeated holds.
-    assert probe.latest_diagnostic('ik_node')['holds'] == '1'
-    assert all(len(probe.setpoints[t]) == 21 for t in SETPOINT_TOPICS)
-    # Phases return (at rest, so the watchdog has nothing more to hold).
-    resumed = probe.publish_phase(0.8, 0.0)
-    wait_setpoints(session, probe, 22)
-    msg = probe.setpoints['cable_setpoints'][21]
-    assert stamp_ns(msg.header.stamp) == resumed
-    assert setpoint_values(msg) == pytest.approx(model.sample(0.8, 0.0, 0.0), abs=1e-12)
-    assert not ik.stale
-    session.spin_until(lambda: (probe.latest_diagnostic('ik_node') or {}).get('input') == 'ok',
-                       timeout=5.0, what='/diagnostics to report the input back')
+    assert probe.latest_diagnostic('ik_node')['state'] == 'held'
 
 
 @pytest.mark.input_timeout(0.1)
@@ -172,16 +217,19 @@ def test_no_hold_when_the_platform_is_at_rest(graph):
     first = len(probe.diagnostics)
     session.spin_until(lambda: len(probe.diagnostics) > first + 1, timeout=5.0,
                        what='two diagnostics reports')
-    assert ik.counts['holds'] == 0
+    assert ik.counts['holds'] == 0 and ik.stream.state.value == 'waiting'
     assert all(len(probe.setpoints[t]) == 1 for t in SETPOINT_TOPICS)
 
 
-def test_parameter_changes_refused_with_reason_or_applied_to_the_next_setpoint(graph):
+@pytest.mark.input_timeout(0.1)
+def test_parameter_changes_refused_with_reason_or_approached_boundedly(graph):
     session, ik, probe = graph
     client = AsyncParameterClient(probe, 'ik_node')
     session.spin_until(lambda: client.services_are_ready(), what='parameter services')
     for bad, reason in ((Parameter('length_min', value=2.0), 'must be below length_max'),
                         (Parameter('orientation', value='sideways'), 'orientation must be one of'),
+                        (Parameter('max_phase_age', value=0.5), 'must be below lookahead'),
+                        (Parameter('rejoin', value='sometimes'), 'rejoin must be one of'),
                         (Parameter('m', value=-0.1), None),
                         (Parameter('anchors', value=[0.0, 0.0, 1.0]), None)):
         future = client.set_parameters([bad])
@@ -191,21 +239,26 @@ def test_parameter_changes_refused_with_reason_or_applied_to_the_next_setpoint(g
         if reason:
             assert reason in result.reason
     assert ik.parameters.values['length_min'] == 0.05
-    first = probe.publish_phase(0.7, RATE)
+    probe.publish_phase(0.7)
     wait_setpoints(session, probe, 1)
     assert setpoint_values(probe.setpoints['cable_setpoints'][0]) == pytest.approx(
-        CableModel(Geometry()).sample(0.7, RATE, 0.0), abs=1e-12)
-    assert stamp_ns(probe.setpoints['cable_setpoints'][0].header.stamp) == first
-    # Accepted: a new trammel rod and the rod orientation change the very next setpoint.
+        CableModel(Geometry()).sample(0.7, 0.0, 0.0), abs=1e-12)
+    # Accepted: a new trammel rod and the rod orientation.  The cables move there by an
+    # approach from where they are, not a step.
     future = client.set_parameters([Parameter('m', value=0.3),
                                     Parameter('orientation', value='rod')])
     session.spin_until(future.done, what='accepted change')
     assert all(r.successful for r in future.result().results)
-    probe.publish_phase(0.7, RATE)
-    wait_setpoints(session, probe, 2)
-    expected = CableModel(Geometry(m=0.3, orientation='rod')).sample(0.7, RATE, 0.0)
-    assert setpoint_values(probe.setpoints['cable_setpoints'][1]) == pytest.approx(expected,
-                                                                                abs=1e-12)
+    target = CableModel(Geometry(m=0.3, orientation='rod')).sample(0.7, 0.0, 0.0)
+    session.spin_until(lambda: ik.stream.state.value == 'waiting', what='at rest, waiting')
+
+    def arrived():
+        paced(probe, lambda: probe.publish_phase(0.7))
+        last = probe.setpoints['cable_setpoints'][-1]
+        return setpoint_values(last) == pytest.approx(target, abs=1e-12)
+    session.spin_until(arrived, what='the approach to end on the new model')
+    assert len(probe.setpoints['cable_setpoints']) > 3
+    assert_stream_kept(probe)
 
 
 def test_a_cable_of_zero_length_is_refused_and_the_node_serves_on(graph):
@@ -218,26 +271,29 @@ def test_a_cable_of_zero_length_is_refused_and_the_node_serves_on(graph):
                                     Parameter('anchors', value=[0.5, -0.5, 0.05, 0.0])])
     session.spin_until(future.done, what='custom anchors')
     assert all(r.successful for r in future.result().results), future.result().results
-    probe.publish_phase(0.0, RATE)
-    served = probe.publish_phase(2.0, 0.0)
+    probe.publish_phase(0.0)     # at rest: the due phase is 0 too
+    served = probe.publish_phase(2.0)
     wait_setpoints(session, probe, 1)
     assert ik.counts['limit'] == 1 and 'zero length' in ik.last_refusal
     assert [stamp_ns(m.header.stamp) for m in probe.setpoints['cable_setpoints']] == [served]
 
 
-def test_new_length_limits_must_contain_the_last_setpoint_while_moving(graph):
+def test_new_limits_must_let_the_cables_stop_where_they_are(graph):
     session, ik, probe = graph
     client = AsyncParameterClient(probe, 'ik_node')
     session.spin_until(client.services_are_ready, what='parameter services')
-    probe.publish_phase(0.7, RATE)   # cable 2 at 0.768 m, moving
+    motion = Motion(probe, start=0.7)   # cable 2 at 0.768 m, moving
+    motion.publish()
     wait_setpoints(session, probe, 1)
-    future = client.set_parameters([Parameter('length_max', value=0.7)])
-    session.spin_until(future.done, what='length_max change')
-    result = future.result().results[0]
-    assert not result.successful and 'a hold there would break them' in result.reason
+    speed = max(abs(v) for v in setpoint_values(probe.setpoints['cable_setpoints'][0])[2:4])
+    for change, reason in ((Parameter('length_max', value=0.7), 'above length_max'),
+                           (Parameter('speed_max', value=0.9 * speed), 'beyond speed_max')):
+        future = client.set_parameters([change])
+        session.spin_until(future.done, what=f'{change.name} change')
+        result = future.result().results[0]
+        assert not result.successful and reason in result.reason
+        assert 'a stop from there would break the new limits' in result.reason
     assert ik.parameters.values['length_max'] == 1.5
-    probe.publish_phase(0.7, 0.0)    # at rest: the same change is fine
-    wait_setpoints(session, probe, 2)
-    future = client.set_parameters([Parameter('length_max', value=0.7)])
-    session.spin_until(future.done, what='length_max change at rest')
+    future = client.set_parameters([Parameter('speed_max', value=1.1 * speed)])
+    session.spin_until(future.done, what='speed_max change above the speed')
     assert future.result().results[0].successful

@@ -22,6 +22,8 @@ NAMESPACE = 'vcable'
 PHASE_JOINT = 'ellipse_phase'
 CABLE_JOINTS = ('cable_1', 'cable_2')
 CONFIG_TOPIC = 'vcable_config'
+READY_TOPIC = 'ik_ready'         # std_msgs/Bool, latched: the IK node tracks the phases
+RESUME_SERVICE = 'resume'        # std_srvs/Trigger: rejoin after a hold (rejoin: manual)
 ROS_BUILTIN_PARAMETERS = ('use_sim_time',)
 
 
@@ -68,6 +70,9 @@ MOTION = {
     'start_delay': Spec(1.0, 'seconds after start-up before the motion may start, so that '
                         'subscribers still being discovered (a recorder started first) '
                         'match in time', (0.0, 3600.0)),
+    'wait_for_ready': Spec(True, 'publish the start phase at rest and start the motion only once '
+                           'the IK node says ready (latched ik_ready), i.e. it tracks that phase '
+                           'after its approach from where the winches are'),
 }
 LIMITS = {
     'length_min': Spec(0.05, 'shortest cable length a winch may be sent (m)', (0.0, 100.0)),
@@ -78,6 +83,21 @@ LIMITS = {
     'input_timeout': Spec(0.1, 'seconds without a valid phase, while moving, before the IK node '
                           'holds (ten phase periods at 100 Hz)', (1e-3, 3600.0)),
 }
+# The setpoint stream (interfaces.md, "The setpoint stream", "Timing for controllers").
+STREAM = {
+    'lookahead': Spec(0.2, 'time_from_start of every setpoint (s): each point is the model at '
+                      'header.stamp + lookahead, so it is still ahead when it arrives; longer '
+                      'than max_phase_age and than input_timeout plus a stream period, so a '
+                      'stop begins before the points run out', (1e-3, 10.0)),
+    'max_phase_age': Spec(0.1, 'a phase stamped further than this from the node clock (s), in '
+                          'the past or the future, is refused: a backlog is dropped, not '
+                          'replayed', (1e-3, 10.0)),
+    'rejoin': Spec('manual', 'after a hold: manual (stay held until the resume service) or '
+                   'auto (rejoin the live trajectory by a bounded approach)',
+                   choices=('manual', 'auto')),
+    'rate_hz': Spec(100.0, 'stream period of stops (points per second), the phase rate',
+                    (1.0, 10000.0)),
+}
 MOBILITY = {
     'expected_dof': Spec(1, 'DoF that check_mobility reports as success', (0, 6)),
 }
@@ -86,12 +106,15 @@ WINCH = {
     'speed_max': Spec(0.5, 'the simulated winch speed limit (m/s)', (1e-6, 100.0)),
     'accel_max': Spec(1.0, 'the simulated winch acceleration limit (m/s^2)', (1e-6, 1000.0)),
     'rate_hz': Spec(100.0, 'state messages per second', (1.0, 10000.0)),
+    'initial_length': Spec(-1.0, 'cable length (m) the winch is at on start-up, published on '
+                           'winch_i/state before any setpoint; negative: unknown, the winch '
+                           'starts where its first setpoint is', (-1.0, 100.0)),
 }
 
 # The parameters each node declares.
 NODE_SPECS = {
     'trajectory_node': MOTION,
-    'ik_node': {**GEOMETRY, **LIMITS},
+    'ik_node': {**GEOMETRY, **LIMITS, **STREAM},
     'mobility_node': {**GEOMETRY, 'start_phase': MOTION['start_phase'], **MOBILITY},
     'winch_sim_node': WINCH,
 }
@@ -114,6 +137,9 @@ def check_value(name, spec, value):
     if isinstance(default, str):
         if not isinstance(value, str):
             raise ParameterError(f'{name} must be a string, got {value!r}')
+    elif isinstance(default, bool):
+        if not isinstance(value, bool):
+            raise ParameterError(f'{name} must be true or false, got {value!r}')
     elif isinstance(default, int):
         if isinstance(value, bool) or not isinstance(value, int):
             raise ParameterError(f'{name} must be an integer, got {value!r}')
@@ -208,6 +234,10 @@ def validate(node, values):
         geometry_from(checked)
     if node == 'ik_node':
         limits_from(checked)
+        if not checked['max_phase_age'] < checked['lookahead']:
+            raise ParameterError(f'max_phase_age ({checked["max_phase_age"]}) must be below '
+                                 f'lookahead ({checked["lookahead"]}): an accepted phase\'s '
+                                 f'point must still be ahead')
     return checked
 
 

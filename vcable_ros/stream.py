@@ -309,16 +309,15 @@ class SetpointStream:
             self._brake = brake_from(self.recent, limits)
 
     def admits(self, limits):
-        """Why the last point could not be held within `limits`, or None (a limits change
-        while moving must leave the node able to stop)."""
-        if not self.recent or (self.state in (State.WAITING, State.HELD)
-                               and self.recent[-1].at_rest):
+        """Why the last point could not be held within `limits`, or None: new limits must
+        contain where the cables are and let them stop from there."""
+        if not self.recent:
             return None
         last = self.recent[-1]
         for i, (length, v, a) in enumerate(zip(last.lengths, last.speeds, last.accels), start=1):
             why = limits.violation(i, length, v, a)
             if why is not None:
-                return f'{why} (the last setpoint, while moving)'
+                return f'{why} (the last setpoint)'
         return stop_violation(self.recent, limits)
 
     @property

@@ -75,9 +75,8 @@ def _summary(trajectory, ik, monitor, mobility_report):
     counts = ik.counts
     refused = sum(counts[k] for k in REFUSALS)
     lines = [f'vcable_bringup: {trajectory.published} phases published, {counts["phases"]} '
-             f'received, {counts["setpoints"]} setpoints sent, {refused} refused '
-             f'(limit {counts["limit"]}, non-finite {counts["non_finite"]}, shape '
-             f'{counts["shape"]}, stale stamp {counts["stale_stamp"]}), {counts["holds"]} holds',
+             f'received, {counts["setpoints"]} setpoints sent, {refused} refused ('
+             + ', '.join(f'{k} {counts[k]}' for k in REFUSALS) + f'), {counts["holds"]} holds',
              f'{"cable":8} {"samples":>8} {"length min..max (m)":>22} {"peak |speed| (m/s)":>19} '
              f'{"peak |accel| (m/s^2)":>21} {"winch state (m)":>16}']
     for i, name in enumerate(CABLE_JOINTS):

@@ -6,7 +6,7 @@ import sys
 import time
 
 import rclpy
-from builtin_interfaces.msg import Duration
+from builtin_interfaces.msg import Duration, Time
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rcl_interfaces.msg import (FloatingPointRange, IntegerRange, ParameterDescriptor,
                                 SetParametersResult)
@@ -19,7 +19,9 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 
 from .. import params, stop
-from ..params import CABLE_JOINTS, CONFIG_TOPIC, NAMESPACE, PHASE_JOINT  # noqa: F401
+from ..params import (CABLE_JOINTS, CONFIG_TOPIC, NAMESPACE, PHASE_JOINT,  # noqa: F401
+                      READY_TOPIC, RESUME_SERVICE)
+from ..stream import Point
 
 # interfaces.md: reliable, keep-last, depth >= 10.  A reliable keep-last writer drops what
 # a slow reader has not acknowledged after `depth` newer samples: 1000 rides out a 1 s stall
@@ -95,6 +97,10 @@ def stamp_ns(stamp):
     return stamp.sec * 1_000_000_000 + stamp.nanosec
 
 
+def time_msg(ns):
+    return Time(sec=ns // 1_000_000_000, nanosec=ns % 1_000_000_000)
+
+
 def duration_msg(seconds):
     nanoseconds = int(round(seconds * 1e9))
     return Duration(sec=nanoseconds // 1_000_000_000, nanosec=nanoseconds % 1_000_000_000)
@@ -111,6 +117,13 @@ def trajectory_msg(stamp, joint_names, positions, velocities, accelerations, fro
         point.time_from_start = from_start
     msg.points = [point]
     return msg
+
+
+def setpoint_of(msg):
+    """The stream Point of a one-point setpoint message, due at stamp + time_from_start."""
+    point = msg.points[0]
+    return Point(stamp_ns(msg.header.stamp) + stamp_ns(point.time_from_start),
+                 tuple(point.positions), tuple(point.velocities), tuple(point.accelerations))
 
 
 def phase_of(msg):

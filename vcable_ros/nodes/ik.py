@@ -1,19 +1,31 @@
-"""ik_node: ellipse phase in, winch setpoints out, never outside the winch limits."""
+"""ik_node: ellipse phase in, winch setpoints out: a stream a winch can follow from any state.
+
+The stream logic (approach, tracking, stop, hold, rejoin) is vcable_ros.stream's
+SetpointStream; this node adapts messages, the winch states, a timer at the
+stream period and the resume service to it.
+"""
 
 import json
 import math
 
 import numpy as np
 from diagnostic_msgs.msg import DiagnosticStatus
-from std_msgs.msg import String
+from sensor_msgs.msg import JointState
+from std_msgs.msg import Bool, String
+from std_srvs.srv import Trigger
 from trajectory_msgs.msg import JointTrajectory
 
 from .. import params
 from ..kinematics import CableModel
-from .common import (CABLE_JOINTS, CONFIG_TOPIC, LATCHED_QOS, STREAM_QOS, SchemaParameters,
-                     VcableNode, main_for, phase_of, stamp_ns, trajectory_msg)
+from ..stream import Refusal, SetpointStream, State, serve_model
+from .common import (CABLE_JOINTS, CONFIG_TOPIC, LATCHED_QOS, READY_TOPIC, RESUME_SERVICE,
+                     STREAM_QOS, SchemaParameters, VcableNode, duration_msg, main_for,
+                     phase_of, stamp_ns, time_msg, trajectory_msg)
 
-REFUSALS = ('shape', 'non_finite', 'stale_stamp', 'limit')
+# Every reason a phase is not served.  shape, non_finite, stamp_age and stale_stamp concern
+# the message alone and are dropped (the watchdog covers input that stops); limit and
+# discontinuous mean the trajectory itself cannot be served: the node stops and holds.
+REFUSALS = ('shape', 'non_finite', 'stamp_age', 'stale_stamp', 'limit', 'discontinuous')
 
 
 class IkNode(VcableNode):
@@ -22,50 +34,64 @@ class IkNode(VcableNode):
     def __init__(self, **kwargs):
         super().__init__(**kwargs)
         self.winch_publishers = [self.create_publisher(JointTrajectory, f'winch_{i}/setpoint',
-                                                  STREAM_QOS) for i in (1, 2)]
+                                                       STREAM_QOS) for i in (1, 2)]
         self._both_pub = self.create_publisher(JointTrajectory, 'cable_setpoints', STREAM_QOS)
         self._config_pub = self.create_publisher(String, CONFIG_TOPIC, LATCHED_QOS)
-        self.counts = dict.fromkeys(('phases', 'setpoints', 'holds', *REFUSALS), 0)
+        self._ready_pub = self.create_publisher(Bool, READY_TOPIC, LATCHED_QOS)
+        # phases: received; setpoints: points sent; held: valid phases not served while
+        # stopping or held; holds: stops begun.
+        self.counts = dict.fromkeys(('phases', 'setpoints', 'held', 'holds', *REFUSALS), 0)
         self.last_refusal = ''
-        self._last_stamp = None        # newest stamp of a well-formed phase (ns)
-        self._last_sent = None         # (l1, l2) of the last setpoint
-        self._last_phase = None        # α of the last accepted phase
-        self._moving = False
-        self._last_valid_time = None   # node-clock time of the last accepted phase
-        self.stale = False
-        self._watchdog = None
+        self._last_phase = None        # α of the last served phase
+        self._measured = [None, None]
+        self._timer = None
+        self.stream = None
+        self._shown = (None, None)     # (state, ready) last logged and published
         self.parameters = SchemaParameters(self, self.NODE_NAME, self._configure,
                                            check=self._holdable)
         self.create_subscription(JointTrajectory, 'ellipse_phase', self._on_phase, STREAM_QOS)
+        for i in (1, 2):
+            self.create_subscription(JointState, f'winch_{i}/state',
+                                     lambda msg, i=i: self._on_state(i, msg), STREAM_QOS)
+        self.create_service(Trigger, RESUME_SERVICE, self._on_resume)
+        self._show()
+
+    @property
+    def stale(self):
+        return self.stream.stale
 
     def _configure(self, values):
-        """(Re)build the model and limits from checked parameter values."""
+        """(Re)build the model, limits and stream settings from checked parameter values."""
         self._geometry = params.geometry_from(values)
         self._model = CableModel(self._geometry)
         self._limits = params.limits_from(values)
-        self._timeout_ns = int(values['input_timeout'] * 1e9)
-        if self._watchdog is not None:
-            self.destroy_timer(self._watchdog)
-        # Four checks per timeout: a hold leaves at most 1.25 timeouts after the last phase.
-        self._watchdog = self.create_timer(values['input_timeout'] / 4, self._check_input)
+        settings = dict(lookahead=values['lookahead'], max_age=values['max_phase_age'],
+                        timeout=values['input_timeout'], period=1.0 / values['rate_hz'],
+                        rejoin=values['rejoin'])
+        if self.stream is None:
+            self.stream = SetpointStream(self._serve, self._limits, **settings)
+        else:
+            self.stream.configure(self._limits, **settings)
+        if self._timer is not None:
+            self.destroy_timer(self._timer)
+        # One tick per stream period: the watchdog and the points of a stop.
+        self._timer = self.create_timer(1.0 / values['rate_hz'], self._tick)
         self._config_pub.publish(String(data=json.dumps(self.effective_config(values))))
         self.get_logger().info(
             f'{values["preset"]} geometry, {values["orientation"]} orientation; limits '
             f'length [{values["length_min"]}, {values["length_max"]}] m, speed '
-            f'{values["speed_max"]} m/s, accel {values["accel_max"]} m/s^2')
+            f'{values["speed_max"]} m/s, accel {values["accel_max"]} m/s^2; lookahead '
+            f'{values["lookahead"]} s, rejoin {values["rejoin"]}')
+
+    def _serve(self, alpha, alpha_dot, alpha_ddot, due_ns):
+        """The point of a phase at its due time (SetpointStream's `serve`)."""
+        return serve_model(self._model, self._limits, alpha, alpha_dot, alpha_ddot, due_ns)
 
     def _holdable(self, values):
-        """While moving, new length limits must still contain the last setpoint: a hold
-        there (the watchdog's) would break them otherwise."""
-        if not self._moving:
-            return
-        limits = params.limits_from(values)
-        for cable, length in enumerate(self._last_sent, start=1):
-            if not limits.length_min <= length <= limits.length_max:
-                raise params.ParameterError(
-                    f'cable_{cable} is at {length:.6f} m, outside length_min/length_max '
-                    f'[{limits.length_min}, {limits.length_max}] while moving: a hold there '
-                    f'would break them')
+        """New limits must let the node stop from its last setpoint within them."""
+        why = self.stream.admits(params.limits_from(values))
+        if why is not None:
+            raise params.ParameterError(f'{why}: a stop from there would break the new limits')
 
     def effective_config(self, values):
         """What a bag needs to recompute every setpoint: parameters plus resolved geometry."""
@@ -79,70 +105,95 @@ class IkNode(VcableNode):
 
     def _on_phase(self, msg):
         self.counts['phases'] += 1
+        now = self.get_clock().now().nanoseconds
         try:
-            alpha, alpha_dot, alpha_ddot = phase_of(msg)
-        except ValueError as error:
-            return self._refuse('shape', str(error))
-        if not (math.isfinite(alpha) and math.isfinite(alpha_dot) and math.isfinite(alpha_ddot)):
-            return self._refuse('non_finite', f'phase ({alpha}, {alpha_dot}, {alpha_ddot})')
-        stamp = stamp_ns(msg.header.stamp)
-        if self._last_stamp is not None and stamp < self._last_stamp:
-            return self._refuse('stale_stamp', f'stamp {stamp} ns older than the last, '
-                                f'{self._last_stamp} ns')
-        self._last_stamp = stamp
-        try:
-            l1, l2, v1, v2, a1, a2 = self._model.sample(alpha, alpha_dot, alpha_ddot)
-        except ZeroDivisionError:   # an attachment on its anchor: no cable direction
-            return self._refuse('limit', f'a cable has zero length at phase {alpha}')
-        within = self._limits.within
-        if not (within(l1, v1, a1) and within(l2, v2, a2)):
-            return self._refuse('limit', self._limits.violation(1, l1, v1, a1)
-                                or self._limits.violation(2, l2, v2, a2))
-        self._publish(msg.header.stamp, (l1, l2), (v1, v2), (a1, a2))
-        self.counts['setpoints'] += 1
-        self._last_phase = alpha
-        self._moving = alpha_dot != 0.0 or alpha_ddot != 0.0
-        self._last_valid_time = self.get_clock().now().nanoseconds
-        if self.stale:
-            self.stale = False
-            self.get_logger().info('phase input is back')
+            try:
+                alpha, alpha_dot, alpha_ddot = phase_of(msg)
+            except ValueError as error:
+                raise Refusal('shape', str(error)) from None
+            if not (math.isfinite(alpha) and math.isfinite(alpha_dot)
+                    and math.isfinite(alpha_ddot)):
+                raise Refusal('non_finite', f'phase ({alpha}, {alpha_dot}, {alpha_ddot})')
+            points = self.stream.phase(now, stamp_ns(msg.header.stamp), alpha, alpha_dot,
+                                       alpha_ddot)
+        except Refusal as refusal:
+            self._refuse(refusal.kind, refusal.reason)
+        else:
+            if points:
+                self._last_phase = alpha
+            else:
+                self.counts['held'] += 1
+            self._publish(points)
+        self._show()
 
-    def _publish(self, stamp, lengths, speeds, accels):
-        # Winch topics first: they are what a driver waits for.
-        for i, pub in enumerate(self.winch_publishers):
-            pub.publish(trajectory_msg(stamp, [CABLE_JOINTS[i]], [lengths[i]], [speeds[i]],
-                                       [accels[i]]))
-        self._both_pub.publish(trajectory_msg(stamp, list(CABLE_JOINTS), list(lengths),
-                                              list(speeds), list(accels)))
-        self._last_sent = lengths
+    def _on_state(self, winch, msg):
+        if len(msg.position) == 1 and math.isfinite(msg.position[0]):
+            self._measured[winch - 1] = msg.position[0]
+            if None not in self._measured:
+                self.stream.measured(self._measured)
 
-    def _check_input(self):
-        if not self._moving or self._last_valid_time is None:
+    def _tick(self):
+        self._publish(self.stream.tick(self.get_clock().now().nanoseconds))
+        self._show()
+
+    def _on_resume(self, request, response):
+        response.success, response.message = self.stream.resume()
+        self.get_logger().info(f'resume: {response.message}')
+        return response
+
+    def _publish(self, points):
+        """Each point as a setpoint: header.stamp = the time its sample belongs to,
+        time_from_start = lookahead, so it is due at stamp + lookahead."""
+        lookahead = self.stream.lookahead_ns
+        from_start = duration_msg(lookahead * 1e-9)
+        for point in points:
+            stamp = time_msg(point.due_ns - lookahead)
+            # Winch topics first: they are what a driver waits for.
+            for i, pub in enumerate(self.winch_publishers):
+                pub.publish(trajectory_msg(stamp, [CABLE_JOINTS[i]], [point.lengths[i]],
+                                           [point.speeds[i]], [point.accels[i]], from_start))
+            self._both_pub.publish(trajectory_msg(stamp, list(CABLE_JOINTS), list(point.lengths),
+                                                  list(point.speeds), list(point.accels),
+                                                  from_start))
+            self.counts['setpoints'] += 1
+
+    def _show(self):
+        """Log each change of state; publish ik_ready when it changes."""
+        state, ready = self.stream.state, self.stream.ready
+        if (state, ready) == self._shown:
             return
-        now = self.get_clock().now()
-        if now.nanoseconds - self._last_valid_time <= self._timeout_ns:
+        previous = self._shown[0]
+        self._shown = (state, ready)
+        self.counts['holds'] = self.stream.holds
+        self._ready_pub.publish(Bool(data=ready))
+        if previous is None:
             return
-        # The platform was moving and its input went quiet: stop the winches where they are.
-        self._publish(now.to_msg(), self._last_sent, (0.0, 0.0), (0.0, 0.0))
-        self.counts['holds'] += 1
-        self._moving = False
-        self.stale = True
-        self.get_logger().warning(
-            f'no valid phase for {self.parameters.values["input_timeout"]} s while moving: '
-            f'holding at {self._last_sent[0]:.6f}, {self._last_sent[1]:.6f} m')
+        log = self.get_logger()
+        last = self.stream.recent[-1].lengths if self.stream.recent else None
+        if state is State.STOPPING:
+            cause = (f'no valid phase for {self.parameters.values["input_timeout"]} s'
+                     if self.stream.stale else f'refused: {self.last_refusal}')
+            log.warning(f'stopping ({cause}) from {last[0]:.6f}, {last[1]:.6f} m')
+        elif state is State.HELD:
+            log.warning(f'held at {last[0]:.6f}, {last[1]:.6f} m' +
+                        (', call resume to rejoin' if self.stream.rejoin == 'manual' else ''))
+        else:
+            log.info(f'{state.value}' + (' (ready)' if ready else ''))
 
     def report(self):
         refused = sum(self.counts[k] for k in REFUSALS)
+        state = self.stream.state
         values = {'phase_rate_hz': self.rate('phases', self.counts['phases']),
                   'setpoint_rate_hz': self.rate('setpoints', self.counts['setpoints']),
-                  **self.counts, 'refused': refused, 'input': 'stale' if self.stale else 'ok',
-                  'last_refusal': self.last_refusal}
+                  **self.counts, 'refused': refused, 'state': state.value,
+                  'input': 'stale' if self.stale else 'ok', 'last_refusal': self.last_refusal}
         if self._last_phase is not None:
             singular = np.linalg.svd(self._model.jacobian(self._last_phase), compute_uv=False)
             values.update(phase=self._last_phase, jacobian_sigma_min=float(singular[-1]),
                           jacobian_condition=float(singular[0] / singular[-1]))
-        level = DiagnosticStatus.WARN if self.stale or refused else DiagnosticStatus.OK
-        message = ('input stale: holding' if self.stale else
+        holding = state in (State.STOPPING, State.HELD)
+        level = DiagnosticStatus.WARN if holding or self.stale or refused else DiagnosticStatus.OK
+        message = ('input stale: holding' if self.stale else f'{state.value}' if holding else
                    f'{refused} phases refused' if refused else 'ok')
         self.publish_diagnostics('setpoints', level, message, values)
 

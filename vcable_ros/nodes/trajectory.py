@@ -1,13 +1,20 @@
-"""trajectory_node: publishes the ellipse phase (α, α̇, α̈) at rate_hz from the profile."""
+"""trajectory_node: publishes the ellipse phase (α, α̇, α̈) at rate_hz from the profile.
+
+With wait_for_ready (default), once start_delay is over it publishes the start phase
+at rest and starts the motion only when the IK node's latched ik_ready is true: the
+IK node has approached the start from where the winches are and tracks it, so it
+serves the first moving phase whoever else subscribes.
+"""
 
 import time
 
 from diagnostic_msgs.msg import DiagnosticStatus
+from std_msgs.msg import Bool
 from trajectory_msgs.msg import JointTrajectory
 
 from .. import params
-from .common import (PHASE_JOINT, STREAM_QOS, SchemaParameters, VcableNode, duration_msg,
-                     main_for, trajectory_msg)
+from .common import (LATCHED_QOS, PHASE_JOINT, READY_TOPIC, STREAM_QOS, SchemaParameters,
+                     VcableNode, duration_msg, main_for, trajectory_msg)
 
 # After start_delay, how long to wait for the ellipse_phase subscribers that the graph
 # shows to match this publisher (s).
@@ -24,6 +31,8 @@ class TrajectoryNode(VcableNode):
         self._profile = None
         self.published = 0
         self.done = False
+        self.ik_ready = False
+        self.create_subscription(Bool, READY_TOPIC, self._on_ready, LATCHED_QOS)
         self.parameters = SchemaParameters(self, self.NODE_NAME, self._configure)
 
     def _configure(self, values):
@@ -40,24 +49,31 @@ class TrajectoryNode(VcableNode):
                 (f', {profile.duration:.3f} s in all' if profile.cycles else ''))
         self._wait_for = values['wait_for_subscribers']
         self._start_delay = values['start_delay']
+        self._wait_for_ready = values['wait_for_ready']
         if self._timer is not None:
             self.destroy_timer(self._timer)
         self._timer = None if self.done else self.create_timer(1.0 / values['rate_hz'],
                                                                self._tick)
 
+    def _on_ready(self, msg):
+        self.ik_ready = msg.data
+
     def _tick(self):
         now = self.get_clock().now()
         if self._start_ns is None:
-            if not self._listeners_ready():
+            if time.monotonic() - self._waiting_since < self._start_delay:
+                return
+            if not (self._listeners_ready() and (self.ik_ready or not self._wait_for_ready)):
+                if self._wait_for_ready:
+                    # The start phase at rest, for the IK node to approach.
+                    self._publish(now, 0.0, (self._profile.start_phase, 0.0, 0.0))
                 return
             self._start_ns = now.nanoseconds
             self.get_logger().info(f'motion started: {self._pub.get_subscription_count()} '
-                                   f'ellipse_phase subscriber(s)')
+                                   f'ellipse_phase subscriber(s)' +
+                                   (', ik_node ready' if self._wait_for_ready else ''))
         t = (now.nanoseconds - self._start_ns) * 1e-9
-        alpha, alpha_dot, alpha_ddot = self._profile.at(t)
-        self._pub.publish(trajectory_msg(now.to_msg(), [PHASE_JOINT], [alpha], [alpha_dot],
-                                         [alpha_ddot], duration_msg(t)))
-        self.published += 1
+        alpha = self._publish(now, t, self._profile.at(t))
         if t > self._profile.duration:
             # That sample was the rest after the last cycle: the motion is over.
             self.destroy_timer(self._timer)
@@ -65,6 +81,14 @@ class TrajectoryNode(VcableNode):
             self.done = True
             self.get_logger().info(f'motion complete: {self.published} phases, at rest at '
                                    f'{alpha:.6f} rad')
+
+    def _publish(self, now, t, phase):
+        """A phase t s into the motion, stamped now."""
+        alpha, alpha_dot, alpha_ddot = phase
+        self._pub.publish(trajectory_msg(now.to_msg(), [PHASE_JOINT], [alpha], [alpha_dot],
+                                         [alpha_ddot], duration_msg(t)))
+        self.published += 1
+        return alpha
 
     def _listeners_ready(self):
         """Start-up delay over, `wait_for_subscribers` matched, and every subscriber the graph
@@ -78,7 +102,8 @@ class TrajectoryNode(VcableNode):
 
     def report(self):
         state = ('done' if self.done else 'running' if self._start_ns is not None else
-                 f'waiting for {self._wait_for} subscriber(s)')
+                 f'waiting for {self._wait_for} subscriber(s)' +
+                 (' and ik_ready' if self._wait_for_ready else ''))
         self.publish_diagnostics('phase', DiagnosticStatus.OK, state,
                                  {'published': self.published,
                                   'rate_hz': self.rate('published', self.published),

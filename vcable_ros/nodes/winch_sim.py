@@ -1,4 +1,10 @@
-"""winch_sim_node: a stand-in winch driver that tracks one winch's setpoints within its limits."""
+"""winch_sim_node: a stand-in winch driver that tracks one winch's setpoints within its limits.
+
+Each setpoint is due at header.stamp + time_from_start: the winch follows the point
+due now (extrapolated from its due time with its l̇, l̈), and checks the stream it
+receives against its own speed and acceleration limits (vcable_ros.stream rules),
+reporting every break on /diagnostics.
+"""
 
 import math
 
@@ -6,7 +12,9 @@ from diagnostic_msgs.msg import DiagnosticStatus
 from sensor_msgs.msg import JointState
 from trajectory_msgs.msg import JointTrajectory
 
-from .common import CABLE_JOINTS, STREAM_QOS, SchemaParameters, VcableNode, main_for
+from ..params import Limits
+from ..stream import Point, StreamChecker
+from .common import CABLE_JOINTS, STREAM_QOS, SchemaParameters, VcableNode, main_for, stamp_ns
 
 # How quickly position error is closed on top of the setpoint's own speed (1/s).
 POSITION_GAIN = 20.0
@@ -29,20 +37,28 @@ class WinchSimNode(VcableNode):
 
     def __init__(self, **kwargs):
         super().__init__(**kwargs)
-        self.position = None          # unknown until the first setpoint
         self.speed = 0.0
-        self._target = None           # (length, speed, acceleration, receipt time in ns)
+        self._due = []                # received points not yet overtaken, in due order
         self._timer = None
+        self._checker = None
         self.received = 0
         self.parameters = SchemaParameters(self, self.NODE_NAME, self._configure)
         winch = self.parameters.values['winch']   # read-only: fixes the topics
         self._joint = CABLE_JOINTS[winch - 1]
+        self._checker = StreamChecker(self._stream_limits, cables=(winch,))
+        initial = self.parameters.values['initial_length']
+        self.position = initial if initial >= 0.0 else None   # None: at the first setpoint
+        self._last_step_ns = self.get_clock().now().nanoseconds
         self._state_pub = self.create_publisher(JointState, f'winch_{winch}/state', STREAM_QOS)
         self.create_subscription(JointTrajectory, f'winch_{winch}/setpoint', self._on_setpoint,
                                  STREAM_QOS)
 
     def _configure(self, values):
         self._limits = values['speed_max'], values['accel_max']
+        # The stream rules with this winch's limits (it has no length limits of its own).
+        self._stream_limits = Limits(-math.inf, math.inf, *self._limits)
+        if self._checker is not None:
+            self._checker.limits = self._stream_limits
         self._dt = 1.0 / values['rate_hz']
         if self._timer is not None:
             self.destroy_timer(self._timer)
@@ -61,29 +77,42 @@ class WinchSimNode(VcableNode):
                 and math.isfinite(target_accel)):
             self.get_logger().warning('ignored a non-finite setpoint', throttle_duration_sec=1.0)
             return
-        now = self.get_clock().now().nanoseconds
+        due = stamp_ns(msg.header.stamp) + stamp_ns(point.time_from_start)
+        point = Point(due, (target,), (target_speed,), (target_accel,))
+        self.received += 1
+        why = self._checker.push(point)
+        if why is not None:
+            self.get_logger().warning(f'setpoint beyond this winch\'s limits: {why}',
+                                      throttle_duration_sec=1.0)
+        if self._due and point.due_ns <= self._due[-1].due_ns:
+            return   # not after the last: the stream is out of order, keep the first
         if self.position is None:
             self.position = target   # the winch starts where it is first told to be
-            self._last_step_ns = now
-        self._target = (target, target_speed, target_accel, now)
-        self.received += 1
+            self._last_step_ns = self.get_clock().now().nanoseconds
+        self._due.append(point)
 
     def _step(self):
-        if self._target is None:
+        if self.position is None:
             return
         now = self.get_clock().now().nanoseconds
         # The time since the last step, not the nominal period: a late timer moves the winch
         # no further than its limits allow over the time that really passed.
         dt = min((now - self._last_step_ns) * 1e-9, MAX_STEPS_PER_TICK * self._dt)
         self._last_step_ns = now
-        target, target_speed, target_accel, received_ns = self._target
-        age = (now - received_ns) * 1e-9
-        if age > HOLD_AFTER_STEPS * self._dt:
-            target_speed = 0.0   # the setpoints stopped: hold at the last length
-        else:
-            # Where the setpoint says the cable is by now (quadratic: right through a turn).
-            target += (target_speed + 0.5 * target_accel * age) * age
-            target_speed += target_accel * age
+        while len(self._due) > 1 and self._due[1].due_ns <= now:
+            self._due.pop(0)
+        target, target_speed = self.position, 0.0     # nothing due yet: stay
+        if self._due and self._due[0].due_ns <= now:
+            point = self._due[0]
+            target, target_speed, target_accel = (point.lengths[0], point.speeds[0],
+                                                  point.accels[0])
+            age = (now - point.due_ns) * 1e-9
+            if age > HOLD_AFTER_STEPS * self._dt:
+                target_speed = 0.0   # the setpoints stopped: hold at the last length
+            else:
+                # Where the setpoint says the cable is by now (quadratic: right through a turn).
+                target += (target_speed + 0.5 * target_accel * age) * age
+                target_speed += target_accel * age
         self.position, self.speed = track(self.position, self.speed, target, target_speed,
                                           dt, *self._limits)
         state = JointState(name=[self._joint], position=[self.position], velocity=[self.speed])
@@ -91,12 +120,17 @@ class WinchSimNode(VcableNode):
         self._state_pub.publish(state)
 
     def report(self):
+        broken = len(self._checker.violations)
         values = {'setpoints': self.received,
                   'setpoint_rate_hz': self.rate('setpoints', self.received),
-                  'position': self.position, 'speed': self.speed}
-        self.publish_diagnostics(
-            self._joint, DiagnosticStatus.OK,
-            'waiting for setpoints' if self.position is None else 'tracking', values)
+                  'position': self.position, 'speed': self.speed, 'stream_violations': broken,
+                  'last_violation': self._checker.violations[-1] if broken else ''}
+        message = ('waiting for setpoints' if self.position is None and not self.received else
+                   'tracking' if self.received else 'at its initial length')
+        if broken:
+            message = f'{broken} setpoints beyond its limits'
+        self.publish_diagnostics(self._joint, DiagnosticStatus.WARN if broken else
+                                 DiagnosticStatus.OK, message, values)
 
 
 def main(args=None):
