@@ -1,8 +1,10 @@
 """The node graph over real DDS (localhost), as deployed and through vcable_bringup.
 
 A shortened cycle (2 s period at 200 Hz) with limits raised to let it through:
-every phase yields exactly one setpoint per topic, equal to the core model at
-that phase, with the phase's stamp; the simulated winches follow.
+every phase (the start phase at rest until ik_node is ready, then the motion)
+yields exactly one setpoint per topic, equal to the core model at that phase
+extrapolated by the lookahead, with the phase's stamp; the stream keeps its
+rules; the simulated winches follow.
 """
 
 import json
@@ -16,15 +18,21 @@ import numpy as np
 import pytest
 from std_srvs.srv import Trigger
 
-from ros_helpers import (BIN, SETPOINT_TOPICS, NodeProcess, Probe, RosSession, setpoint_values,
-                         write_params)
+from ros_helpers import (BIN, SETPOINT_TOPICS, NodeProcess, Probe, RosSession,
+                         assert_stream_kept, setpoint_values, write_params)
 from vcable_ros.kinematics import CableModel, Geometry
 from vcable_ros.nodes.common import stamp_ns
+from vcable_ros.params import Limits
 from vcable_ros.profiles import PhaseProfile
+from vcable_ros.stream import phase_at
 
 FAST = {'period': 2.0, 'rate_hz': 200.0, 'ramp_time': 0.5}
 # A 2 s cycle moves the cables ten times faster than the paper's 20 s.
 FAST_LIMITS = {'speed_max': 5.0, 'accel_max': 50.0}
+# Timing windows wide enough for a loaded test machine (the defaults refuse a phase 0.1 s late
+# and hold after 0.1 s without one): here every phase must be served.  A longer lookahead
+# would not do: extrapolated 0.5 s, this cycle's 0.5 s ramps break accel_max (test_stream).
+WIDE_TIMING = {'lookahead': 0.3, 'max_phase_age': 0.28, 'input_timeout': 0.5}
 FAST_WINCHES = {'speed_max': 5.0, 'accel_max': 500.0, 'rate_hz': 200.0}
 
 
@@ -32,7 +40,7 @@ FAST_WINCHES = {'speed_max': 5.0, 'accel_max': 500.0, 'rate_hz': 200.0}
 def fast_params(tmp_path):
     return write_params(tmp_path / 'fast.yaml', {
         'trajectory_node': {**FAST, 'wait_for_subscribers': 2},
-        'ik_node': FAST_LIMITS,
+        'ik_node': {**FAST_LIMITS, **WIDE_TIMING},
         'winch_sim_1': FAST_WINCHES, 'winch_sim_2': FAST_WINCHES})
 
 
@@ -63,12 +71,16 @@ def check_cycle(session, probe, profile):
                   for m in phases])
     np.testing.assert_allclose(np.column_stack(profile.batch(t)),
                                np.column_stack((alpha, alpha_dot, alpha_ddot)), atol=1e-9)
-    # The whole motion, from rest to rest.
-    assert t[0] == 0.0 and np.all(np.diff(t) > 0)
+    # The whole motion, from rest to rest, after the start phase at rest.
+    moving = np.flatnonzero(t > 0.0)
+    assert t[0] == 0.0 and np.all(np.diff(t[moving[0] - 1:]) > 0)
+    assert np.all(alpha_dot[:moving[0]] == 0.0)
     assert alpha_dot.max() == pytest.approx(2 * math.pi / FAST['period'])
     model = CableModel(Geometry())
     stamps = [stamp_ns(m.header.stamp) for m in phases]
-    expected = np.column_stack(model.batch(alpha, alpha_dot, alpha_ddot))   # l1 l2 v1 v2 a1 a2
+    # l1 l2 v1 v2 a1 a2 at the due time, stamp + lookahead
+    expected = np.column_stack(model.batch(*phase_at(alpha, alpha_dot, alpha_ddot,
+                                                     WIDE_TIMING['lookahead'])))
     for topic in SETPOINT_TOPICS:
         received = probe.setpoints[topic]
         assert len(received) == len(phases), f'{topic}: one setpoint per phase'
@@ -78,6 +90,8 @@ def check_cycle(session, probe, profile):
     for cable in (0, 1):
         single = np.array([setpoint_values(m) for m in probe.setpoints[SETPOINT_TOPICS[cable]]])
         np.testing.assert_allclose(single, expected[:, cable::2], rtol=0, atol=1e-12)
+    assert_stream_kept(probe, Limits(speed_max=FAST_LIMITS['speed_max'],
+                                     accel_max=FAST_LIMITS['accel_max']))
     return expected
 
 

@@ -16,7 +16,8 @@ def test_rate_change_keeps_the_motion_a_profile_change_restarts_it():
     session = RosSession()
     try:
         trajectory = session.add(TrajectoryNode(context=session.context, parameter_overrides=[
-            Parameter('start_delay', value=0.0), Parameter('cycles', value=0)]))
+            Parameter('start_delay', value=0.0), Parameter('cycles', value=0),
+            Parameter('wait_for_ready', value=False)]))
         probe = session.add(Probe(session.context))
         client = AsyncParameterClient(probe, 'trajectory_node')
         session.spin_until(lambda: len(probe.phases) >= 20 and client.services_are_ready(),

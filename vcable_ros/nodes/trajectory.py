@@ -1,7 +1,7 @@
 """trajectory_node: publishes the ellipse phase (α, α̇, α̈) at rate_hz from the profile.
 
-With wait_for_ready (default), once start_delay is over it publishes the start phase
-at rest and starts the motion only when the IK node's latched ik_ready is true: the
+With wait_for_ready (default), once its listeners are there (start_delay,
+wait_for_subscribers) it publishes the start phase at rest and starts the motion only when the IK node's latched ik_ready is true: the
 IK node has approached the start from where the winches are and tracks it, so it
 serves the first moving phase whoever else subscribes.
 """
@@ -61,12 +61,11 @@ class TrajectoryNode(VcableNode):
     def _tick(self):
         now = self.get_clock().now()
         if self._start_ns is None:
-            if time.monotonic() - self._waiting_since < self._start_delay:
+            if not self._listeners_ready():
                 return
-            if not (self._listeners_ready() and (self.ik_ready or not self._wait_for_ready)):
-                if self._wait_for_ready:
-                    # The start phase at rest, for the IK node to approach.
-                    self._publish(now, 0.0, (self._profile.start_phase, 0.0, 0.0))
+            if self._wait_for_ready and not self.ik_ready:
+                # The start phase at rest, for the IK node to approach.
+                self._publish(now, 0.0, (self._profile.start_phase, 0.0, 0.0))
                 return
             self._start_ns = now.nanoseconds
             self.get_logger().info(f'motion started: {self._pub.get_subscription_count()} '
