@@ -1,9 +1,10 @@
 """trajectory_node: publishes the ellipse phase (α, α̇, α̈) at rate_hz from the profile.
 
 With wait_for_ready (default), once its listeners are there (start_delay,
-wait_for_subscribers) it publishes the start phase at rest and starts the motion only when the IK node's latched ik_ready is true: the
-IK node has approached the start from where the winches are and tracks it, so it
-serves the first moving phase whoever else subscribes.
+wait_for_subscribers) it publishes the start phase at rest and starts the motion
+only when the IK node's latched ik_ready is true: the IK node has approached the
+start from where the winches are and tracks it, so it serves the first moving
+phase whoever else subscribes.
 """
 
 import time
