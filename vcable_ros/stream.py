@@ -287,6 +287,9 @@ class SetpointStream:
         self.state = State.WAITING
         self.recent = []             # the last two published points
         self._measured = None
+        # Set by the adapter: a winch state is on its way (a driver publishes one), so the
+        # first point waits for it rather than start wherever the phase is.
+        self.expect_measured = False
         self._last_stamp = None
         self._last_valid_ns = None   # node-clock receipt of the last valid phase
         self._brake = None
@@ -325,6 +328,12 @@ class SetpointStream:
         """Following the phases: a trajectory may start moving."""
         return self.state is State.TRACKING
 
+    @property
+    def waits_for_measured(self):
+        """Nothing sent yet, and the winch lengths are expected but not known."""
+        return (self.state is State.WAITING and not self.recent and self._measured is None
+                and self.expect_measured)
+
     def measured(self, lengths):
         self._measured = tuple(lengths)
 
@@ -355,7 +364,7 @@ class SetpointStream:
         self._last_valid_ns = received_ns
         self.stale = False
         if self.state is State.STOPPING or (self.state is State.HELD and not (
-                self._resume or self.rejoin == 'auto')):
+                self._resume or self.rejoin == 'auto')) or self.waits_for_measured:
             return []
         if self.state in (State.WAITING, State.HELD):
             origin = (self.recent[-1].lengths if self.recent else self._measured)

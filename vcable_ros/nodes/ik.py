@@ -38,8 +38,8 @@ class IkNode(VcableNode):
         self._both_pub = self.create_publisher(JointTrajectory, 'cable_setpoints', STREAM_QOS)
         self._config_pub = self.create_publisher(String, CONFIG_TOPIC, LATCHED_QOS)
         self._ready_pub = self.create_publisher(Bool, READY_TOPIC, LATCHED_QOS)
-        # phases: received; setpoints: points sent; held: valid phases not served while
-        # stopping or held; holds: stops begun.
+        # phases: received; setpoints: points sent; held: valid phases not served (stopping,
+        # held, or waiting for the winch states a driver publishes); holds: stops begun.
         self.counts = dict.fromkeys(('phases', 'setpoints', 'held', 'holds', *REFUSALS), 0)
         self.last_refusal = ''
         self._last_phase = None        # α of the last served phase
@@ -114,6 +114,10 @@ class IkNode(VcableNode):
             if not (math.isfinite(alpha) and math.isfinite(alpha_dot)
                     and math.isfinite(alpha_ddot)):
                 raise Refusal('non_finite', f'phase ({alpha}, {alpha_dot}, {alpha_ddot})')
+            if self.stream.state is State.WAITING and not self.stream.recent:
+                self.stream.expect_measured = any(
+                    self.count_publishers(f'{self.get_namespace().rstrip("/")}/winch_{i}/state')
+                    for i in (1, 2))
             points = self.stream.phase(now, stamp_ns(msg.header.stamp), alpha, alpha_dot,
                                        alpha_ddot)
         except Refusal as refusal:

@@ -45,11 +45,13 @@ class WinchSimNode(VcableNode):
         self.parameters = SchemaParameters(self, self.NODE_NAME, self._configure)
         winch = self.parameters.values['winch']   # read-only: fixes the topics
         self._joint = CABLE_JOINTS[winch - 1]
+        self._topic_prefix = f'winch_{winch}'
         self._checker = StreamChecker(self._stream_limits, cables=(winch,))
         initial = self.parameters.values['initial_length']
-        self.position = initial if initial >= 0.0 else None   # None: at the first setpoint
-        self._last_step_ns = self.get_clock().now().nanoseconds
-        self._state_pub = self.create_publisher(JointState, f'winch_{winch}/state', STREAM_QOS)
+        self.position = None
+        self._state_pub = None
+        if initial >= 0.0:
+            self._start_at(initial)
         self.create_subscription(JointTrajectory, f'winch_{winch}/setpoint', self._on_setpoint,
                                  STREAM_QOS)
 
@@ -87,9 +89,16 @@ class WinchSimNode(VcableNode):
         if self._due and point.due_ns <= self._due[-1].due_ns:
             return   # not after the last: the stream is out of order, keep the first
         if self.position is None:
-            self.position = target   # the winch starts where it is first told to be
-            self._last_step_ns = self.get_clock().now().nanoseconds
+            self._start_at(target)   # the winch starts where it is first told to be
         self._due.append(point)
+
+    def _start_at(self, length):
+        """The winch's length is known from now on.  Only then is its state publisher
+        created: the IK node waits for the state of a winch that publishes one."""
+        self.position = length
+        self._last_step_ns = self.get_clock().now().nanoseconds
+        self._state_pub = self.create_publisher(JointState, f'{self._topic_prefix}/state',
+                                                STREAM_QOS)
 
     def _step(self):
         if self.position is None:

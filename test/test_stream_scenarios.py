@@ -1,0 +1,214 @@
+"""The setpoint stream through faults, over real DDS (issue 9, "Proof").
+
+Each scenario runs the nodes in one process (each its own node, talking over DDS on
+localhost) with an outside probe subscribed to every setpoint topic; every message it
+received is checked against the stream rules (ros_helpers.assert_stream_kept).  Timing
+windows are widened for a loaded machine (WIDE): the rules do not depend on them.
+"""
+
+import math
+
+import pytest
+from rclpy.parameter import Parameter
+from std_srvs.srv import Trigger
+
+from ros_helpers import Probe, RosSession, assert_stream_kept, setpoint_values
+from vcable_ros.kinematics import CableModel, Geometry
+from vcable_ros.nodes.common import stamp_ns
+from vcable_ros.nodes.ik import IkNode
+from vcable_ros.nodes.trajectory import TrajectoryNode
+from vcable_ros.nodes.winch_sim import WinchSimNode
+from vcable_ros.params import Limits
+from vcable_ros.profiles import PhaseProfile
+
+WIDE = {'lookahead': 0.3, 'max_phase_age': 0.25, 'input_timeout': 0.3}
+PROFILE = PhaseProfile(period=20.0, cycles=0, profile='smooth', ramp_time=2.0)
+MODEL = CableModel(Geometry())
+START = MODEL.sample(0.0, 0.0, 0.0)[0:2]     # the cable lengths at the trajectory's start
+
+
+def parameters(values):
+    return [Parameter(k, value=v) for k, v in values.items()]
+
+
+@pytest.fixture
+def ros():
+    session = RosSession()
+    probe = session.add(Probe(session.context))
+    yield session, probe
+    session.close()
+
+
+def ik_node(session, rejoin='auto', **extra):
+    return session.add(IkNode(context=session.context, parameter_overrides=parameters(
+        {**WIDE, 'rejoin': rejoin, **extra})))
+
+
+def winches(session, lengths):
+    return [session.add(WinchSimNode(node_name=f'winch_sim_{i}', context=session.context,
+                                     parameter_overrides=parameters(
+                                         {'winch': i, 'initial_length': length})))
+            for i, length in enumerate(lengths, start=1)]
+
+
+def trajectory_node(session, **extra):
+    return session.add(TrajectoryNode(context=session.context, parameter_overrides=parameters(
+        {'cycles': 0, 'start_delay': 0.0, **extra})))
+
+
+def moving_phases(probe):
+    return [m for m in probe.phases if stamp_ns(m.points[0].time_from_start) > 0]
+
+
+def served_stamps(probe):
+    return {stamp_ns(m.header.stamp) for m in probe.setpoints['cable_setpoints']}
+
+
+class PhaseSource:
+    """The probe as a trajectory node: the profile's phase at the clock, every 10 ms."""
+
+    def __init__(self, probe, offset=0.0):
+        self.probe, self.offset = probe, offset
+        self.t0 = probe.get_clock().now().nanoseconds
+        self.last = 0
+
+    def step(self):
+        now = self.probe.get_clock().now().nanoseconds
+        if now - self.last >= 10_000_000:
+            self.last = now
+            self.probe.publish_phase(*PROFILE.at(self.offset + (now - self.t0) * 1e-9),
+                                     stamp=now)
+
+    def run(self, session, condition, timeout=15.0, what='condition'):
+        session.spin_until(lambda: self.step() or condition(), timeout, what)
+
+
+def test_winches_away_from_the_start_are_approached_then_the_motion_served(ros):
+    session, probe = ros
+    away = (0.62, 0.55)
+    winches(session, away)
+    ik = ik_node(session)
+    session.spin_until(lambda: ik.stream._measured == away, what='the winch states')
+    trajectory = trajectory_node(session, wait_for_subscribers=2)
+    session.spin_until(lambda: len(moving_phases(probe)) > 100, timeout=30.0,
+                       what='the motion to run for a second')
+    first = probe.setpoints['cable_setpoints'][0]
+    assert setpoint_values(first)[0:2] == list(away)
+    # The first moving phase is served: the IK node was ready before the motion began.
+    assert stamp_ns(moving_phases(probe)[0].header.stamp) in served_stamps(probe)
+    assert trajectory.ik_ready and ik.counts['discontinuous'] == 0
+    assert_stream_kept(probe, first_at=away)
+    winch_report = probe.latest_diagnostic('winch_sim_1')
+    assert winch_report is None or winch_report['stream_violations'] == '0'
+
+
+def test_stalled_input_stops_and_rejoins_the_advanced_trajectory(ros):
+    session, probe = ros
+    ik = ik_node(session, rejoin='auto')
+    session.spin_until(probe.matched, what='probe and ik_node')
+    source = PhaseSource(probe, offset=3.0)
+    source.run(session, lambda: ik.counts['setpoints'] > 100, what='tracking')
+    session.spin_until(lambda: ik.stream.state.value == 'held', what='the stop after the stall')
+    assert ik.counts['holds'] == 1 and ik.stale
+    # The trajectory went on meanwhile: it comes back 2 s further on.
+    source.offset += 2.0
+    source.run(session, lambda: ik.stream.state.value == 'tracking', what='the rejoin')
+    source.run(session, lambda: ik.counts['setpoints'] > ik.counts['phases'] - 50,
+               what='some tracking after the rejoin')
+    assert_stream_kept(probe)
+
+
+def test_trajectory_node_killed_and_restarted_mid_motion(ros):
+    session, probe = ros
+    ik = ik_node(session, rejoin='manual')
+    trajectory = trajectory_node(session)
+    session.spin_until(lambda: len(moving_phases(probe)) > 150, timeout=30.0, what='motion')
+    session.executor.remove_node(trajectory)
+    trajectory.destroy_node()     # as a SIGKILL: no last word
+    session.nodes.remove(trajectory)
+    session.spin_until(lambda: ik.stream.state.value == 'held', what='the stop')
+    session.spin_until(lambda: len(probe.setpoints['cable_setpoints']) == ik.counts['setpoints'],
+                       what='the stop to arrive')
+    held_at = len(probe.setpoints['cable_setpoints'])
+    restarted = trajectory_node(session)
+    seen = len(probe.phases)
+    session.spin_until(lambda: len(probe.phases) > seen + 50, what='the restarted start phase')
+    # Manual rejoin: held, the new trajectory waits at its start (ik_ready false).
+    assert len(probe.setpoints['cable_setpoints']) == held_at and not restarted.ik_ready
+    client = probe.create_client(Trigger, 'resume')
+    session.spin_until(client.service_is_ready, what='resume service')
+    future = client.call_async(Trigger.Request())
+    session.spin_until(future.done, what='resume')
+    assert future.result().success
+    session.spin_until(lambda: restarted.ik_ready and len(moving_phases(probe)) > 250,
+                       timeout=30.0, what='the restarted motion')
+    assert ik.counts['holds'] == 1
+    assert_stream_kept(probe)
+
+
+def test_one_phase_on_the_far_side_is_refused_and_the_node_stops(ros):
+    session, probe = ros
+    ik = ik_node(session, rejoin='manual')
+    session.spin_until(probe.matched, what='probe and ik_node')
+    source = PhaseSource(probe, offset=4.0)
+    source.run(session, lambda: ik.counts['setpoints'] > 50, what='tracking')
+    alpha, alpha_dot, alpha_ddot = PROFILE.at(4.0 + (source.last - source.t0) * 1e-9)
+    probe.publish_phase(alpha + math.pi, alpha_dot, alpha_ddot)
+    source.run(session, lambda: ik.stream.state.value == 'held', what='the stop')
+    assert ik.counts['discontinuous'] == 1 and 'beyond' in ik.last_refusal
+    source.run(session, lambda: ik.counts['held'] > 20, what='phases not served while held')
+    assert_stream_kept(probe)
+
+
+def test_limits_lowered_mid_motion_stop_within_the_new_limits(ros):
+    session, probe = ros
+    ik = ik_node(session, rejoin='manual')
+    session.spin_until(probe.matched, what='probe and ik_node')
+    source = PhaseSource(probe, offset=2.0)     # cruise starts: cable speeds rise
+    source.run(session, lambda: ik.counts['setpoints'] > 30, what='tracking')
+    speed = max(abs(v) for v in setpoint_values(probe.setpoints['cable_setpoints'][-1])[2:4])
+    lowered = 1.2 * speed
+    result = ik.set_parameters([Parameter('speed_max', value=lowered),
+                                Parameter('accel_max', value=0.5)])
+    assert all(r.successful for r in result)
+    changed_at = ik.counts['setpoints']
+    source.run(session, lambda: ik.stream.state.value == 'held', timeout=30.0,
+               what='a refusal under the new limits, and the stop')
+    assert ik.counts['limit'] >= 1 and 'speed_max' in ik.last_refusal
+    assert_stream_kept(probe)
+    # Everything after the change keeps the new limits (the refusal stops the motion).
+    new = Limits(speed_max=lowered, accel_max=0.5)
+    session.spin_until(lambda: len(probe.setpoints['cable_setpoints']) >= ik.counts['setpoints'],
+                       what='every setpoint')
+    for msg in probe.setpoints['cable_setpoints'][changed_at:]:
+        lengths, speeds, accels = (setpoint_values(msg)[k:k + 2] for k in (0, 2, 4))
+        assert all(new.within(*values) for values in zip(lengths, speeds, accels))
+
+
+def test_ik_node_started_after_the_trajectory_runs(ros):
+    session, probe = ros
+    away = (0.5, 0.7)
+    winches(session, away)
+    trajectory_node(session, wait_for_ready=False)    # a recorder (the probe) is enough
+    session.spin_until(lambda: len(moving_phases(probe)) > 100, timeout=30.0, what='motion')
+    ik = ik_node(session)
+    session.spin_until(lambda: ik.stream.state.value == 'tracking', timeout=30.0,
+                       what='the late ik_node to join the live motion')
+    # The probe discovers the new publishers while their first points go out: the approach
+    # began at the measured lengths (white box), and what arrived keeps the rules.
+    assert ik.stream._approach.origin == away
+    session.spin_until(lambda: len(probe.setpoints['cable_setpoints']) > 10, what='setpoints')
+    assert_stream_kept(probe)
+
+
+def test_a_subscriber_matched_first_does_not_start_the_motion(ros):
+    session, probe = ros
+    trajectory = trajectory_node(session)     # wait_for_subscribers 1: the probe matches
+    session.spin_until(lambda: len(probe.phases) > 30, what='the start phase at rest')
+    assert not moving_phases(probe) and not trajectory.ik_ready
+    ik = ik_node(session)
+    session.spin_until(lambda: len(moving_phases(probe)) > 50, timeout=30.0, what='the motion')
+    assert stamp_ns(moving_phases(probe)[0].header.stamp) in served_stamps(probe)
+    assert ik.counts['discontinuous'] == 0
+    assert_stream_kept(probe)
+    assert setpoint_values(probe.setpoints['cable_setpoints'][0])[0:2] == pytest.approx(START)
