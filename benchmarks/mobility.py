@@ -5,14 +5,14 @@ from pathlib import Path
 
 from vcable_ros.kinematics import Geometry
 from vcable_ros.mechanism import analyse, load_mechanism
-from vcable_ros.paper_mechanisms import hybrid
+from vcable_ros.paper_mechanisms import DEFAULT_PHASE, hybrid
 
 from .stats import Runs
 
 ROOT = Path(__file__).resolve().parent.parent
 CASES = {
     # What mobility_node analyses on each check_mobility: the rigid hybrid at a phase.
-    'hybrid 2RPR-PRRP': lambda: hybrid(Geometry().with_orientation('rod'), 0.7),
+    'hybrid 2RPR-PRRP': lambda: hybrid(Geometry().with_orientation('rod'), DEFAULT_PHASE),
     '6-UPS': lambda: ROOT / 'config' / 'mechanisms' / '6ups.yaml',
 }
 

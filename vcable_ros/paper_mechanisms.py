@@ -17,7 +17,8 @@ import numpy as np
 from .kinematics import CableModel, Geometry, trammel
 
 NORMAL = [0.0, 0.0, 1.0]
-BUILDERS = ('prrp', 'hybrid', 'r_star')
+# The ellipse phase the built-in mechanisms are analysed at unless told (rad).
+DEFAULT_PHASE = 0.7
 
 
 def _point(xy):
@@ -62,18 +63,18 @@ def _mechanism(name, joints):
     return {'name': name, 'ground': 'ground', 'platform': 'platform', 'joints': joints}
 
 
-def prrp(geometry=None, alpha=0.7):
+def prrp(geometry=None, alpha=DEFAULT_PHASE):
     geometry = geometry or Geometry()
     return _mechanism(f'prrp (alpha={alpha:g})', _cross_slide(geometry, alpha))
 
 
-def hybrid(geometry=None, alpha=0.7):
+def hybrid(geometry=None, alpha=DEFAULT_PHASE):
     geometry = geometry or Geometry()
     return _mechanism(f'hybrid 2RPR-PRRP (alpha={alpha:g})',
                       _cross_slide(geometry, alpha) + _cables(geometry, alpha))
 
 
-def r_star(geometry=None, alpha=0.7):
+def r_star(geometry=None, alpha=DEFAULT_PHASE):
     geometry = geometry or Geometry()
     centre = trammel(geometry, alpha).centre
     return _mechanism(f'r_star (alpha={alpha:g})',
@@ -81,9 +82,12 @@ def r_star(geometry=None, alpha=0.7):
                       + _cables(geometry, alpha))
 
 
-def build(name, geometry=None, alpha=0.7):
+BUILDERS = {'prrp': prrp, 'hybrid': hybrid, 'r_star': r_star}
+
+
+def build(name, geometry=None, alpha=DEFAULT_PHASE):
     """One of BUILDERS by name."""
     if name not in BUILDERS:
         raise ValueError(f'unknown built-in mechanism {name!r} '
                          f'(choose from {", ".join(BUILDERS)})')
-    return globals()[name](geometry, alpha)
+    return BUILDERS[name](geometry, alpha)

@@ -13,15 +13,11 @@ from dataclasses import dataclass
 
 import yaml
 
+from .contract import NAMESPACE
 from .kinematics import DEFAULT_PRESET, ORIENTATIONS, PRESETS, Geometry, GeometryError
 from .profiles import PROFILES, PhaseProfile, ProfileError
 
 CUSTOM_PRESET = 'custom'
-# Names of interfaces.md that nodes, recorder and validator share.
-NAMESPACE = 'vcable'
-PHASE_JOINT = 'ellipse_phase'
-CABLE_JOINTS = ('cable_1', 'cable_2')
-CONFIG_TOPIC = 'vcable_config'
 ROS_BUILTIN_PARAMETERS = ('use_sim_time',)
 
 

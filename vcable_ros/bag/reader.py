@@ -10,107 +10,39 @@ accelerations; per JointState topic stamps, positions and velocities.  The
 validator works window by window in bounded memory; `read_bag(path)` concatenates
 the windows into one Bag (the plot and the tests).
 
-JointTrajectory messages are decoded by hand (`decode_trajectory`, a few struct
-reads on the CDR bytes; measured ~2.4x faster than rosbags' deserialize_cdr); the
-first message of each topic is cross-checked against the
-rosbags typestore, and a topic whose bytes do not decode the same falls back to it.
-Anything wrong with the bag raises `BagError` with one line that says what.
+JointTrajectory messages are decoded by hand (cdr.decode_trajectory); the first
+message of each topic is cross-checked against the rosbags typestore, and a topic whose
+bytes do not decode the same falls back to it.  Anything wrong with the bag raises
+`BagError` with one line that says what.
 """
 
 import json
 import math
 import struct
+from contextlib import contextmanager
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 
-from .topics import (CONFIG, CONTRACT, JOINT_NAMES, JOINT_STATE, JOINT_TRAJECTORY, NAMESPACE,
-                     PHASE, STRING, relative)
+from ..contract import (CONFIG, CONTRACT, JOINT_NAMES, JOINT_STATE, JOINT_TRAJECTORY, NAMESPACE,
+                        PHASE, STRING, relative)
+from .cdr import decode_state, decode_string, decode_trajectory, decode_trajectory_rosbags
+from .errors import BagError, one_line
 
 BATCH = 4096        # messages decoded into arrays at a time, per topic
 WINDOW = 65536      # messages (all topics) per window of BagStream.windows
 
 
-class BagError(Exception):
-    """A missing, unreadable, truncated or corrupt bag, or one without the needed topics."""
-
-
-_typestore = None
-
-
-def typestore():
-    global _typestore
-    if _typestore is None:
-        from rosbags.typesys import Stores, get_typestore
-        _typestore = get_typestore(Stores.ROS2_JAZZY)
-    return _typestore
-
-
-# -- JointTrajectory by hand ---------------------------------------------------------
-
-_U32 = struct.Struct('<I')
-_I32U32 = struct.Struct('<iI')
-
-
-def decode_trajectory(data):
-    """(stamp_ns, joint_names, points) of a little-endian CDR JointTrajectory, where
-    points is a list of (positions, velocities, accelerations, effort, from_start_ns)."""
-    buf = memoryview(data)
-    if len(buf) < 4 or buf[1] != 1:
-        raise ValueError('not little-endian CDR')
-    base = 4          # XCDR1 aligns relative to the end of the encapsulation header
-    sec, nanosec = _I32U32.unpack_from(buf, base)
-    pos = base + 8
-
-    def u32(pos):
-        pos += -(pos - base) % 4
-        return _U32.unpack_from(buf, pos)[0], pos + 4
-
-    def string(pos):
-        size, pos = u32(pos)
-        return bytes(buf[pos:pos + size - 1]).decode(), pos + size
-
-    _frame, pos = string(pos)
-    count, pos = u32(pos)
-    names = []
-    for _ in range(count):
-        name, pos = string(pos)
-        names.append(name)
-    npoints, pos = u32(pos)
-    points = []
-    for _ in range(npoints):
-        arrays = []
-        for _field in range(4):
-            size, pos = u32(pos)
-            if size:
-                pos += -(pos - base) % 8
-                arrays.append(struct.unpack_from(f'<{size}d', buf, pos))
-                pos += 8 * size
-            else:
-                arrays.append(())
-        pos += -(pos - base) % 4
-        fsec, fnsec = _I32U32.unpack_from(buf, pos)
-        pos += 8
-        points.append((*arrays, fsec * 1_000_000_000 + fnsec))
-    if pos > len(buf):
-        raise ValueError('message shorter than its fields')
-    return sec * 1_000_000_000 + nanosec, names, points
-
-
-def _decode_trajectory_rosbags(data):
-    msg = typestore().deserialize_cdr(bytes(data), JOINT_TRAJECTORY)
-    stamp = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
-    points = [(tuple(p.positions), tuple(p.velocities), tuple(p.accelerations),
-               tuple(p.effort), p.time_from_start.sec * 1_000_000_000 + p.time_from_start.nanosec)
-              for p in msg.points]
-    return stamp, list(msg.joint_names), points
-
-
-def _decode_state(data):
-    msg = typestore().deserialize_cdr(bytes(data), JOINT_STATE)
-    stamp = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
-    return stamp, list(msg.name), np.asarray(msg.position, float), np.asarray(msg.velocity, float)
+@contextmanager
+def corrupt_as_bag_error(path):
+    """Anything the storage or a decoder raises becomes one BagError naming the bag."""
+    try:
+        yield
+    except BagError:
+        raise
+    except Exception as error:
+        raise BagError(f'{path}: corrupt or truncated bag: {one_line(error)}') from None
 
 
 # -- arrays --------------------------------------------------------------------------
@@ -202,10 +134,18 @@ class _Collector:
             fast = decode_trajectory(data)
         except (ValueError, struct.error):
             fast = None
-        slow = _decode_trajectory_rosbags(data)
+        slow = decode_trajectory_rosbags(data)
         if fast != slow:
-            self.decode = _decode_trajectory_rosbags
+            self.decode = decode_trajectory_rosbags
         self.checked = True
+
+    def _decoded(self, decode, i, data):
+        """decode(data) of pending message i; a message that does not decode ends the read."""
+        try:
+            return decode(data)
+        except Exception as error:
+            raise BagError(f'{self.topic}: message {self.count + i} does not decode as '
+                           f'{self.kind}: {error}') from None
 
     def _trajectories(self):
         n = len(self.pending)
@@ -217,11 +157,7 @@ class _Collector:
             if not self.checked:
                 self._check_fast_decoder(data)
             recv[i] = recv_ns
-            try:
-                stamp[i], names, points = self.decode(data)
-            except Exception as error:  # a corrupt message is a problem of that row
-                raise BagError(f'{self.topic}: message {self.count + i} does not decode as '
-                               f'{JOINT_TRAJECTORY}: {error}') from None
+            stamp[i], names, points = self._decoded(self.decode, i, data)
             if self.names is None:
                 self.names = tuple(names)
             k = len(self.names)
@@ -251,11 +187,7 @@ class _Collector:
         rows = []
         for i, (recv_ns, data) in enumerate(self.pending):
             recv[i] = recv_ns
-            try:
-                stamp[i], names, position, velocity = _decode_state(data)
-            except Exception as error:
-                raise BagError(f'{self.topic}: message {self.count + i} does not decode as '
-                               f'{JOINT_STATE}: {error}') from None
+            stamp[i], names, position, velocity = self._decoded(decode_state, i, data)
             if self.names is None:
                 self.names = tuple(names)
             k = len(self.names)
@@ -352,7 +284,7 @@ class BagStream:
             self._reader = Reader(path)
             self._reader.open()
         except Exception as error:
-            raise BagError(f'{path}: cannot open bag: {_one_line(error)}') from None
+            raise BagError(f'{path}: cannot open bag: {one_line(error)}') from None
         try:
             connections = self._reader.connections
             self.namespace = ns = find_namespace([c.topic for c in connections], namespace)
@@ -373,7 +305,7 @@ class BagStream:
             self.config = None
             for connection, _, data in (self._guard(self._reader.messages(
                     connections=configs)) if configs else ()):
-                text = typestore().deserialize_cdr(bytes(data), STRING).data
+                text = decode_string(data)
                 try:
                     self.config = json.loads(text)
                 except ValueError:
@@ -389,12 +321,8 @@ class BagStream:
 
     def _guard(self, iterator):
         """Messages of `iterator`; anything the storage raises becomes one BagError."""
-        try:
+        with corrupt_as_bag_error(self.path):
             yield from iterator
-        except BagError:
-            raise
-        except Exception as error:
-            raise BagError(f'{self.path}: corrupt or truncated bag: {_one_line(error)}') from None
 
     def names(self):
         """contract name -> message type of the JointTrajectory / JointState topics read."""
@@ -403,13 +331,8 @@ class BagStream:
     def _window(self, recv_max):
         trajectories, states = {}, {}
         for topic, collector in self._collectors.items():
-            try:
+            with corrupt_as_bag_error(self.path):
                 part = collector.take()
-            except BagError:
-                raise
-            except Exception as error:
-                raise BagError(f'{self.path}: corrupt or truncated bag: '
-                               f'{_one_line(error)}') from None
             (trajectories if collector.kind == JOINT_TRAJECTORY else states)[
                 relative(topic, self.namespace)] = part
         return Window(trajectories, states, recv_max)
@@ -428,13 +351,8 @@ class BagStream:
                 start = timestamp
             collector = collectors.get(connection.topic)
             if collector is not None:
-                try:
+                with corrupt_as_bag_error(self.path):
                     collector.add(timestamp, data)
-                except BagError:
-                    raise
-                except Exception as error:
-                    raise BagError(f'{self.path}: corrupt or truncated bag: '
-                                   f'{_one_line(error)}') from None
             self.read += 1
             in_window += 1
             if in_window >= size:
@@ -495,7 +413,3 @@ def _concatenate(pieces):
              for p in pieces]
     return _assemble(last.topic, JOINT_STATE, last.names, parts, problems)
 
-
-def _one_line(error):
-    text = str(error).strip().splitlines()
-    return f'{type(error).__name__}: {text[0] if text else ""}'.rstrip(': ')

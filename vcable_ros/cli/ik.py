@@ -1,14 +1,14 @@
 """vcable_ik: setpoints of both cables over one cycle, as CSV on standard output."""
 
 import argparse
-import os
 import sys
 
 import numpy as np
 
-from ..kinematics import CableModel, ORIENTATIONS, PRESETS
+from ..kinematics import ORIENTATIONS, PRESETS, CableModel
 from ..params import ParameterError, defaults, geometry_from, load_params_file, profile_from
 from ..profiles import PROFILES
+from .pipe import write_to_pipe
 
 HEADER = 't,phase,l1,l2,l1_dot,l2_dot,l1_ddot,l2_ddot'
 
@@ -63,14 +63,12 @@ def main(argv=None):
     except ParameterError as error:
         parser.error(str(error))
     table = np.column_stack((t, alpha, lengths, speeds, accels))
-    out = sys.stdout
-    try:
-        out.write(HEADER + '\n')
-        np.savetxt(out, table, delimiter=',', fmt='%.17g')
-        out.flush()
-    except BrokenPipeError:
-        # The reader left early (`vcable_ik | head`): not an error, and no traceback at exit.
-        os.dup2(os.open(os.devnull, os.O_WRONLY), out.fileno())
+
+    def write():
+        sys.stdout.write(HEADER + '\n')
+        np.savetxt(sys.stdout, table, delimiter=',', fmt='%.17g')
+
+    write_to_pipe(write)       # `vcable_ik | head` is not an error
     return 0
 
 

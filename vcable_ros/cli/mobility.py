@@ -6,12 +6,10 @@ import math
 import sys
 
 from ..mechanism import MechanismError, analyse, load_mechanism
-from ..paper_mechanisms import BUILDERS, build
+from ..paper_mechanisms import BUILDERS, DEFAULT_PHASE, build
 from ..params import ParameterError, defaults, geometry_from, load_params_file
 from ..kinematics import PRESETS
 from ..screws import RANK_RTOL
-
-DEFAULT_PHASE = 0.7
 
 
 def build_parser():

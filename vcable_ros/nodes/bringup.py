@@ -19,8 +19,8 @@ from sensor_msgs.msg import JointState
 from std_srvs.srv import Trigger
 from trajectory_msgs.msg import JointTrajectory
 
-from .common import (CABLE_JOINTS, NAMESPACE, STREAM_QOS, USER_ERRORS, init_with_stop_signals,
-                     spin_until)
+from ..contract import CABLE_JOINTS, CHECK_MOBILITY, NAMESPACE, STATES, WINCH_SETPOINTS
+from .common import STREAM_QOS, USER_ERRORS, init_with_stop_signals, spin_until
 from .ik import REFUSALS, IkNode
 from .mobility import MobilityNode
 from .trajectory import TrajectoryNode
@@ -42,9 +42,9 @@ class Monitor(Node):
         self.setpoints = [[], []]     # per cable: (l, l̇, l̈)
         self.last_state = [None, None]
         for i in (0, 1):
-            self.create_subscription(JointTrajectory, f'winch_{i + 1}/setpoint',
+            self.create_subscription(JointTrajectory, WINCH_SETPOINTS[i],
                                      lambda msg, i=i: self._on_setpoint(i, msg), STREAM_QOS)
-            self.create_subscription(JointState, f'winch_{i + 1}/state',
+            self.create_subscription(JointState, STATES[i],
                                      lambda msg, i=i: self._on_state(i, msg), STREAM_QOS)
 
     def _on_setpoint(self, cable, msg):
@@ -132,7 +132,7 @@ def run(args=None):
             trajectory.set_parameters([Parameter('wait_for_subscribers', value=in_process)])
         nodes.append(trajectory)
         executor.add_node(trajectory)
-        client = monitor.create_client(Trigger, 'check_mobility')
+        client = monitor.create_client(Trigger, CHECK_MOBILITY)
         report = None
         spin_until(executor, stop, lambda: trajectory.done)
         spin_until(executor, stop, lambda: all(

@@ -13,26 +13,26 @@ from rcl_interfaces.msg import (FloatingPointRange, IntegerRange, ParameterDescr
 from rclpy.exceptions import InvalidParameterTypeException, InvalidParameterValueException
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.signals import SignalHandlerOptions
 from rclpy.utilities import remove_ros_args
-from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 
-from .. import params, stop
-from ..params import CABLE_JOINTS, CONFIG_TOPIC, NAMESPACE, PHASE_JOINT  # noqa: F401
+from .. import contract, params, stop
+from ..contract import DIAGNOSTICS, NAMESPACE, PHASE_JOINT
 
-# interfaces.md: reliable, keep-last, depth >= 10.  A reliable keep-last writer drops what
-# a slow reader has not acknowledged after `depth` newer samples: 1000 rides out a 1 s stall
-# of a reader at 1 kHz (10 s at the default 100 Hz) for a few hundred kB.
-STREAM_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1000,
-                        reliability=ReliabilityPolicy.RELIABLE,
-                        durability=DurabilityPolicy.VOLATILE)
+
+def qos_profile(qos):
+    """The rclpy QoSProfile of a contract.Qos."""
+    return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=qos.depth,
+                      reliability=ReliabilityPolicy[qos.reliability.upper()],
+                      durability=DurabilityPolicy[qos.durability.upper()])
+
+
+STREAM_QOS = qos_profile(contract.STREAM_QOS)
+LATCHED_QOS = qos_profile(contract.LATCHED_QOS)
 # Longest wait in a spin loop before a stop request is seen (s).
 STOP_LATENCY = 0.05
-# The run's configuration: the last value stays for late joiners (recorders).
-LATCHED_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1,
-                         reliability=ReliabilityPolicy.RELIABLE,
-                         durability=DurabilityPolicy.TRANSIENT_LOCAL)
 
 
 def _descriptor(name, spec):
@@ -135,7 +135,8 @@ class VcableNode(Node):
 
     def __init__(self, node_name=None, *, namespace=NAMESPACE, **kwargs):
         super().__init__(node_name or self.NODE_NAME, namespace=namespace, **kwargs)
-        self._diagnostics_pub = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
+        self._diagnostics_pub = self.create_publisher(DiagnosticArray, DIAGNOSTICS,
+                                                       qos_profile(contract.MINIMUM_QOS))
         self._rate_marks = {}
         self.create_timer(self.DIAGNOSTICS_PERIOD, self.report)
 

@@ -9,9 +9,10 @@ from std_msgs.msg import String
 from trajectory_msgs.msg import JointTrajectory
 
 from .. import params
+from ..contract import CABLE_JOINTS, CABLE_SETPOINTS, CONFIG, PHASE, WINCH_SETPOINTS
 from ..kinematics import CableModel
-from .common import (CABLE_JOINTS, CONFIG_TOPIC, LATCHED_QOS, STREAM_QOS, SchemaParameters,
-                     VcableNode, main_for, phase_of, stamp_ns, trajectory_msg)
+from .common import (LATCHED_QOS, STREAM_QOS, SchemaParameters, VcableNode, main_for, phase_of,
+                     stamp_ns, trajectory_msg)
 
 REFUSALS = ('shape', 'non_finite', 'stale_stamp', 'limit')
 
@@ -21,10 +22,10 @@ class IkNode(VcableNode):
 
     def __init__(self, **kwargs):
         super().__init__(**kwargs)
-        self.winch_publishers = [self.create_publisher(JointTrajectory, f'winch_{i}/setpoint',
-                                                  STREAM_QOS) for i in (1, 2)]
-        self._both_pub = self.create_publisher(JointTrajectory, 'cable_setpoints', STREAM_QOS)
-        self._config_pub = self.create_publisher(String, CONFIG_TOPIC, LATCHED_QOS)
+        self.winch_publishers = [self.create_publisher(JointTrajectory, topic, STREAM_QOS)
+                                 for topic in WINCH_SETPOINTS]
+        self._both_pub = self.create_publisher(JointTrajectory, CABLE_SETPOINTS, STREAM_QOS)
+        self._config_pub = self.create_publisher(String, CONFIG, LATCHED_QOS)
         self.counts = dict.fromkeys(('phases', 'setpoints', 'holds', *REFUSALS), 0)
         self.last_refusal = ''
         self._last_stamp = None        # newest stamp of a well-formed phase (ns)
@@ -36,7 +37,7 @@ class IkNode(VcableNode):
         self._watchdog = None
         self.parameters = SchemaParameters(self, self.NODE_NAME, self._configure,
                                            check=self._holdable)
-        self.create_subscription(JointTrajectory, 'ellipse_phase', self._on_phase, STREAM_QOS)
+        self.create_subscription(JointTrajectory, PHASE, self._on_phase, STREAM_QOS)
 
     def _configure(self, values):
         """(Re)build the model and limits from checked parameter values."""

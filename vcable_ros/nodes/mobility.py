@@ -10,6 +10,7 @@ from trajectory_msgs.msg import JointTrajectory
 from .. import params
 from ..mechanism import MechanismError, analyse, load_mechanism
 from ..paper_mechanisms import hybrid
+from ..contract import CHECK_MOBILITY, PHASE
 from .common import STREAM_QOS, SchemaParameters, VcableNode, main_for, phase_of
 
 
@@ -20,8 +21,8 @@ class MobilityNode(VcableNode):
         super().__init__(**kwargs)
         self.phase = None
         self.parameters = SchemaParameters(self, self.NODE_NAME, self._configure)
-        self.create_subscription(JointTrajectory, 'ellipse_phase', self._on_phase, STREAM_QOS)
-        self.create_service(Trigger, 'check_mobility', self._check_mobility)
+        self.create_subscription(JointTrajectory, PHASE, self._on_phase, STREAM_QOS)
+        self.create_service(Trigger, CHECK_MOBILITY, self._check_mobility)
 
     def _configure(self, values):
         # interfaces.md: the rigid mechanism, platform rigid with the trammel rod.

@@ -6,8 +6,9 @@ from diagnostic_msgs.msg import DiagnosticStatus
 from trajectory_msgs.msg import JointTrajectory
 
 from .. import params
-from .common import (PHASE_JOINT, STREAM_QOS, SchemaParameters, VcableNode, duration_msg,
-                     main_for, trajectory_msg)
+from ..contract import PHASE, PHASE_JOINT
+from .common import (STREAM_QOS, SchemaParameters, VcableNode, duration_msg, main_for,
+                     trajectory_msg)
 
 # After start_delay, how long to wait for the ellipse_phase subscribers that the graph
 # shows to match this publisher (s).
@@ -19,7 +20,7 @@ class TrajectoryNode(VcableNode):
 
     def __init__(self, **kwargs):
         super().__init__(**kwargs)
-        self._pub = self.create_publisher(JointTrajectory, 'ellipse_phase', STREAM_QOS)
+        self._pub = self.create_publisher(JointTrajectory, PHASE, STREAM_QOS)
         self._timer = None
         self._profile = None
         self.published = 0

@@ -6,7 +6,8 @@ from diagnostic_msgs.msg import DiagnosticStatus
 from sensor_msgs.msg import JointState
 from trajectory_msgs.msg import JointTrajectory
 
-from .common import CABLE_JOINTS, STREAM_QOS, SchemaParameters, VcableNode, main_for
+from ..contract import CABLE_JOINTS, STATES, WINCH_SETPOINTS
+from .common import STREAM_QOS, SchemaParameters, VcableNode, main_for
 
 # How quickly position error is closed on top of the setpoint's own speed (1/s).
 POSITION_GAIN = 20.0
@@ -37,8 +38,8 @@ class WinchSimNode(VcableNode):
         self.parameters = SchemaParameters(self, self.NODE_NAME, self._configure)
         winch = self.parameters.values['winch']   # read-only: fixes the topics
         self._joint = CABLE_JOINTS[winch - 1]
-        self._state_pub = self.create_publisher(JointState, f'winch_{winch}/state', STREAM_QOS)
-        self.create_subscription(JointTrajectory, f'winch_{winch}/setpoint', self._on_setpoint,
+        self._state_pub = self.create_publisher(JointState, STATES[winch - 1], STREAM_QOS)
+        self.create_subscription(JointTrajectory, WINCH_SETPOINTS[winch - 1], self._on_setpoint,
                                  STREAM_QOS)
 
     def _configure(self, values):

@@ -1,4 +1,4 @@
-"""vcable_plot BAG -o FILE.png: a recorded run in the paper's Fig. 10 layout.
+"""A recorded run drawn in the paper's Fig. 10 layout (vcable_plot).
 
 Three rows (cable length, velocity, acceleration) against time, both cables;
 the recorded setpoints (solid) over the model recomputed from the recorded
@@ -7,14 +7,10 @@ recorded; outside the winch limits shaded.  Phases the configuration refuses
 show as gaps in the recorded curves.
 """
 
-import argparse
-import sys
-
 import numpy as np
 
-from .reader import BagError, read_bag
-from .topics import PHASE
-from .validate import UsageError, load_config
+from ..contract import CABLE_SETPOINTS, PHASE, STATES
+from .errors import BagError
 
 COLORS = ('tab:blue', 'tab:red')
 
@@ -25,7 +21,7 @@ def plot(bag, config, output, title=None):
     import matplotlib.pyplot as plt
 
     phases = bag.trajectories.get(PHASE)
-    setpoints = bag.trajectories.get('cable_setpoints')
+    setpoints = bag.trajectories.get(CABLE_SETPOINTS)
     if phases is None or not len(phases):
         raise BagError(f'{bag.path}: no {PHASE} messages to plot')
     t0 = phases.stamp_ns[phases.well_formed].min() if phases.well_formed.any() else 0
@@ -43,10 +39,10 @@ def plot(bag, config, output, title=None):
             ax.plot(t_model, model[row][:, c], '--', color=COLORS[c], lw=1.0, alpha=0.8,
                     label=f'cable {c + 1} model')
             if setpoints is not None and len(setpoints):
-                sp_ok = setpoints.well_formed
-                t = (setpoints.stamp_ns[sp_ok] - t0) * 1e-9
+                well_formed = setpoints.well_formed
+                t = (setpoints.stamp_ns[well_formed] - t0) * 1e-9
                 values = (setpoints.positions, setpoints.velocities,
-                          setpoints.accelerations)[row][sp_ok, c].copy()
+                          setpoints.accelerations)[row][well_formed, c].copy()
                 # A gap of refused phases stays a gap: a step over 3x the median step
                 # (any rate_hz).
                 steps = np.diff(t)
@@ -55,7 +51,7 @@ def plot(bag, config, output, title=None):
                 gaps = np.flatnonzero(steps > gap) + 1
                 ax.plot(np.insert(t, gaps, np.nan), np.insert(values, gaps, np.nan), '-',
                         color=COLORS[c], lw=1.8, alpha=0.6, label=f'cable {c + 1} recorded')
-            state = bag.states.get(f'winch_{c + 1}/state')
+            state = bag.states.get(STATES[c])
             if row < 2 and state is not None and len(state):
                 measured = (state.positions, state.velocities)[row][:, 0]
                 ax.plot((state.stamp_ns - t0) * 1e-9, measured, ':', color=COLORS[c], lw=1.0,
@@ -74,39 +70,3 @@ def plot(bag, config, output, title=None):
                           f'({config.values.get("preset", "?")}, {config.geometry.orientation})')
     fig.savefig(output, dpi=110)
     plt.close(fig)
-
-
-def build_parser():
-    parser = argparse.ArgumentParser(
-        prog='vcable_plot',
-        description='Draw a recorded run as a PNG in the layout of the paper\'s Fig. 10: '
-                    'length, velocity and acceleration of both cables, recorded against the '
-                    'model, winch limits shaded.')
-    parser.add_argument('bag', help='bag directory')
-    parser.add_argument('-o', '--output', required=True, help='PNG file to write')
-    parser.add_argument('--params-file', help='the run\'s params file instead of the bag\'s '
-                        'vcable_config')
-    parser.add_argument('--namespace', help='namespace of the topics (default: from the bag)')
-    parser.add_argument('--title', help='figure title')
-    return parser
-
-
-def run(argv=None):
-    args = build_parser().parse_args(argv)
-    try:
-        bag = read_bag(args.bag, namespace=args.namespace)
-        config = load_config(bag, args.params_file)
-        plot(bag, config, args.output, args.title)
-    except (BagError, UsageError) as error:
-        print(f'vcable_plot: error: {error}', file=sys.stderr)
-        return 2
-    except OSError as error:
-        print(f'vcable_plot: error: cannot write {args.output}: {error.strerror}',
-              file=sys.stderr)
-        return 2
-    print(f'vcable_plot: wrote {args.output}')
-    return 0
-
-
-def main(argv=None):
-    sys.exit(run(argv))

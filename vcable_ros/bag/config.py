@@ -1,0 +1,36 @@
+"""The configuration a bag is checked and drawn with: its vcable_config, or a params file."""
+
+from .. import params
+from ..kinematics import CableModel, Geometry, GeometryError
+from .errors import UsageError
+
+
+class Config:
+    """What the validator needs: model, limits and input timeout, and where they came from."""
+
+    def __init__(self, values, geometry, source):
+        self.values = values
+        self.geometry = geometry
+        self.model = CableModel(geometry)
+        self.limits = params.limits_from(values)
+        self.timeout = float(values['input_timeout'])
+        self.source = source
+
+
+def load_config(bag, params_file=None):
+    if params_file is not None:
+        try:
+            values = params.load_params_file(params_file, 'ik_node')
+        except params.ParameterError as error:
+            raise UsageError(str(error)) from None
+        return Config(values, params.geometry_from(values), f'params file {params_file}')
+    if bag.config is None:
+        raise UsageError(f'{bag.path}: no vcable_config message in the bag; give the run\'s '
+                         f'configuration with --params-file')
+    try:
+        values = bag.config['parameters']
+        geometry = Geometry.from_dict(bag.config['geometry'])
+        return Config(values, geometry, f'vcable_config of {bag.config.get("node", "?")}')
+    except (KeyError, TypeError, ValueError, GeometryError, params.ParameterError) as error:
+        raise UsageError(f'{bag.path}: the bag\'s vcable_config is unusable ({error}); give '
+                         f'--params-file') from None

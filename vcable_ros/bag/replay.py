@@ -1,0 +1,55 @@
+"""The IK node's decision on each recorded phase, replayed with the vectorised model."""
+
+from typing import NamedTuple
+
+import numpy as np
+
+from .report import format_stamp
+from .rows import INT64_MIN
+
+
+class Replay(NamedTuple):
+    accepted: np.ndarray   # per phase row: the IK node sends setpoints for it
+    reasons: dict          # row -> why the IK node refuses it
+    model: tuple           # (lengths, speeds, accels), (n, 2) each
+    moving: np.ndarray     # per row: α̇ or α̈ nonzero
+    newest: int            # the newest stamp of a well-formed phase so far (or None)
+
+
+def replay_ik(phases, config, newest=None):
+    """The Replay of recorded phases under `config`.  `newest`: the newest stamp of a
+    well-formed phase before these rows (a window's carry-over)."""
+    n = len(phases)
+    alpha, alpha_dot, alpha_ddot = (phases.positions[:, 0], phases.velocities[:, 0],
+                                    phases.accelerations[:, 0]) if n else (np.empty(0),) * 3
+    shape_ok = phases.well_formed.copy()
+    finite = np.isfinite(alpha) & np.isfinite(alpha_dot) & np.isfinite(alpha_ddot)
+    well = shape_ok & finite
+    stamps = phases.stamp_ns
+    carry = INT64_MIN if newest is None else newest
+    # The newest stamp of a well-formed phase before each one (stale ones cannot raise it).
+    running = np.maximum.accumulate(np.where(well, stamps, INT64_MIN)) if n else stamps
+    running = np.maximum(running, carry)
+    before = np.concatenate(([carry], running[:-1])) if n else running
+    stale = well & (stamps < before)
+    lengths, speeds, accels = config.model.batch(np.where(well, alpha, 0.0),
+                                                 np.where(well, alpha_dot, 0.0),
+                                                 np.where(well, alpha_ddot, 0.0))
+    within = config.limits.within(lengths, speeds, accels).all(axis=1)
+    accepted = well & ~stale & within
+    reasons = {}
+    for i in np.flatnonzero(~accepted):
+        if not shape_ok[i]:
+            reasons[i] = f'shape: {phases.problems.get(phases.first + i, "malformed")}'
+        elif not finite[i]:
+            reasons[i] = 'non-finite phase'
+        elif stale[i]:
+            reasons[i] = f'stale stamp {format_stamp(stamps[i])} < {format_stamp(before[i])}'
+        else:
+            model = (lengths, speeds, accels)
+            reasons[i] = 'limit: ' + (
+                config.limits.violation(1, *(float(x[i, 0]) for x in model)) or
+                config.limits.violation(2, *(float(x[i, 1]) for x in model)))
+    moving = (alpha_dot != 0.0) | (alpha_ddot != 0.0)
+    newest = int(running[-1]) if n and running[-1] != INT64_MIN else newest
+    return Replay(accepted, reasons, (lengths, speeds, accels), moving, newest)

@@ -1,0 +1,319 @@
+"""Recompute every setpoint of a recorded run and check the IK node's rules, window by window.
+
+From the recorded phases and the run's configuration (config.py) the validator replays
+the IK node's decisions with the vectorised model (replay.py): which phases are refused
+(shape, non-finite, stale stamp, limits), which are accepted, and where the watchdog must
+hold.  Then, on each of winch_1/setpoint, winch_2/setpoint and cable_setpoints, the
+checks of checks.py:
+
+  shape          one point, the right joint names, l, l̇, l̈ for each
+  refusals       no setpoint carries the stamp of a phase the configuration refuses
+  one_per_phase  exactly one setpoint per accepted phase
+  stamps         setpoints come in phase order, each with its phase's stamp
+  values         l, l̇, l̈ equal the model's within the tolerance
+  limits         every setpoint (holds too) inside the winch limits
+  holds          a hold (last lengths, zero l̇, l̈) exactly where the input stopped for more
+                 than input_timeout while moving, at most 1.25 timeouts after the last
+                 accepted phase (± the timing slack); none elsewhere
+
+and, where winch_i/state is recorded, `tracking`: the measured length against the
+setpoint (extrapolated to the state's stamp with its l̇) while the setpoints run
+steadily, within the state tolerance.
+
+The bag is streamed, not loaded whole: read in receive-time order in windows
+(reader.open_bag), each window checked vectorised with what the checks need carried over
+from the windows before, so peak memory is flat in the bag's length and the report is the
+same for any window size.
+"""
+
+import collections
+
+import numpy as np
+
+from ..contract import JOINT_NAMES, PHASE, SETPOINTS, STATES
+from .checks import (HoldsCheck, LimitsCheck, NotRecorded, OnePerPhaseCheck, RefusalsCheck,
+                     ShapeCheck, StampsCheck, TrackingCheck, ValuesCheck)
+from .config import load_config
+from .errors import BagError
+from .reader import WINDOW, Window, open_bag
+from .replay import replay_ik
+from .report import Report
+from .rows import INT64_MAX, Rows
+
+TOLERANCE = 1e-9
+# Timing slack for the watchdog (s): the recorder's receipt times stand in for the IK
+# node's, and a loaded machine delays timers by a few ms.
+TIMING_SLACK = 0.05
+# Winch tracking (m): the bundled simulator follows a setpoint inside its limits with
+# feed-forward speed plus 20/s position feedback, one 10 ms step behind: at ≤ 0.5 m/s
+# that is ≤ 5 mm (measured on bags/: ≤ 1.5 mm); a real winch's is its own (--state-tolerance).
+STATE_TOLERANCE = 0.005
+# Streaming: a setpoint is matched against the phases once the bag has been read this far
+# (receive time, s) past it, and a phase settled (one_per_phase) as far again after that.
+# The recorder receives a setpoint ms after its phase; 5 s leaves room for a loaded machine.
+HORIZON = 5.0
+# Tracking: the setpoint period is the median step of the first PERIOD_SAMPLE setpoint
+# stamps of the topic (all of them in a shorter bag).
+PERIOD_SAMPLE = 4096
+
+# Per setpoint topic: the model columns (cables) it carries.
+COLUMNS = {name: cols for name, cols in zip(SETPOINTS, ((0,), (1,), (0, 1)))}
+
+
+class SetpointTopic:
+    """One setpoint topic: what it has brought so far, and its checks."""
+
+    def __init__(self, report, name, column, config, tolerance):
+        self.name, self.column = name, column
+        self.names, self.cols = JOINT_NAMES[name], COLUMNS[name]
+        self.count = 0                 # messages seen
+        self.pending = Rows()          # well-formed rows not matched against phases yet
+        self.newest = None             # newest stamp matched so far
+        self.shape = ShapeCheck(report, name, self.names)
+        self.limits = LimitsCheck(report, name, self.cols, config.limits)
+        self.refusals = RefusalsCheck(report, name)
+        self.stamps = StampsCheck(report, name)
+        self.values = ValuesCheck(report, name, self.names, self.cols, tolerance)
+
+
+class Validator:
+    """The checks of the module doc over a bag fed window by window (`feed`, then `finish`).
+
+    The validator carries the newest well-formed phase stamp (stale phases) and the recent
+    phases with their model values and per-topic setpoint counts; each check carries its
+    own (checks.py).  A setpoint is matched once the bag has been read `horizon` seconds
+    (receive time) past it, and a phase is settled `horizon` after that: a setpoint
+    recorded more than `horizon` away from its phase would be missed (the recorder's
+    receipts are ms apart).  Holds are placed exactly: once a later accepted phase is
+    known (phases are accepted in stamp order) or at the end.  Memory is bounded by the
+    window plus `horizon` seconds of messages, whatever the bag's length.
+    """
+
+    def __init__(self, config, tolerance=TOLERANCE, state_tolerance=STATE_TOLERANCE,
+                 slack=TIMING_SLACK, horizon=HORIZON, period_sample=PERIOD_SAMPLE,
+                 topics=None):
+        self.config, self.tolerance = config, tolerance
+        self.period_sample = period_sample
+        self.state_tolerance, self.slack = state_tolerance, slack
+        self.horizon_ns = int(max(horizon, 2 * slack) * 1e9)
+        self.report = Report()
+        self.topics = None if topics is None else self._setup(topics)
+        self.n_phases = self.n_accepted = self.n_refused = 0
+        self.newest = None
+        self.first_phase_stamp = None
+        self.table = Rows()            # recent phases
+        self.refused = {}              # stamp -> (phase, why), recent refused phases
+        self.refused_order = collections.deque()
+        self.start_ns = self.end_ns = None
+
+    def _setup(self, names):
+        """names: the contract names of the JointTrajectory/JointState topics of the bag."""
+        topics = {t: SetpointTopic(self.report, t, c, self.config, self.tolerance)
+                  for c, t in enumerate(SETPOINTS) if t in names}
+        self.one_per_phase = OnePerPhaseCheck(self.report, topics, self.slack)
+        self.holds = HoldsCheck(self.report, topics, self.config.timeout * 1e9,
+                                self.slack * 1e9, self.tolerance)
+        self.tracking = [TrackingCheck(self.report, STATES[c], SETPOINTS[c],
+                                       JOINT_NAMES[STATES[c]], self.state_tolerance,
+                                       self.period_sample, self.horizon_ns)
+                         for c in (0, 1) if STATES[c] in names and SETPOINTS[c] in names]
+        return topics
+
+    # -- feeding -------------------------------------------------------------------------
+
+    def feed(self, window, start_ns=None):
+        if self.topics is None:
+            self.topics = self._setup({**window.trajectories, **window.states})
+        if start_ns is not None and self.start_ns is None:
+            self.start_ns = start_ns
+        phases = window.trajectories.get(PHASE)
+        if phases is not None and len(phases):
+            self._phases(phases)
+        for topic in self.topics.values():
+            setpoints = window.trajectories.get(topic.name)
+            if setpoints is not None and len(setpoints):
+                self._setpoints(topic, setpoints)
+        for tracking in self.tracking:
+            states = window.states.get(tracking.topic)
+            if states is not None and len(states):
+                tracking.add_states(states)
+        self._settle(window.recv_max - self.horizon_ns)
+
+    def _phases(self, phases):
+        n = len(phases)
+        replay = replay_ik(phases, self.config, self.newest)
+        self.newest = replay.newest
+        accepted, (lengths, speeds, accels) = replay.accepted, replay.model
+        first = phases.first
+        stamps = phases.stamp_ns
+        self.n_phases += n
+        self.n_accepted += int(accepted.sum())
+        self.n_refused += len(replay.reasons)
+        low = int(stamps.min())
+        self.first_phase_stamp = low if self.first_phase_stamp is None else min(
+            self.first_phase_stamp, low)
+        for i, why in replay.reasons.items():
+            stamp = int(stamps[i])
+            if stamp not in self.refused:
+                self.refused[stamp] = (first + int(i), why)
+                self.refused_order.append((first + int(i), stamp))
+        self.table.add(index=first + np.arange(n), stamp=stamps, recv=phases.recv_ns,
+                       accepted=accepted, alpha=phases.positions[:, 0], lengths=lengths,
+                       speeds=speeds, accels=accels,
+                       counts=np.zeros((n, len(SETPOINTS)), np.int64))
+        self.holds.accepted(first + np.flatnonzero(accepted), stamps[accepted],
+                            replay.moving[accepted], lengths[accepted])
+
+    def _setpoints(self, topic, setpoints):
+        topic.count += len(setpoints)
+        well_formed = topic.shape.feed(setpoints)
+        for tracking in self.tracking:
+            if tracking.setpoint_topic == topic.name:
+                tracking.add_setpoints(setpoints)
+        rows = np.flatnonzero(well_formed)
+        if not len(rows):
+            return
+        topic.limits.feed(setpoints, rows)
+        recv = setpoints.recv_ns[rows]
+        self.one_per_phase.recorded(topic.name, recv)
+        topic.pending.add(j=setpoints.first + rows, recv=recv, stamp=setpoints.stamp_ns[rows],
+                          pos=setpoints.positions[rows], vel=setpoints.velocities[rows],
+                          acc=setpoints.accelerations[rows])
+
+    # -- settling ------------------------------------------------------------------------
+
+    def _settle(self, cutoff, final=False):
+        """Match the setpoints received before `cutoff`, settle the phases received a
+        horizon before that, place the holds that can be placed, check tracking."""
+        accepted = self._accepted_phases()
+        for topic in self.topics.values():
+            self._match(topic, topic.pending.take(topic.pending.until('recv', cutoff)),
+                        accepted)
+        for topic in self.topics.values():
+            self.holds.place(topic.name, topic.cols, final)
+        self._settle_phases(INT64_MAX if final else cutoff - self.horizon_ns, final)
+        newest = [t.newest for t in self.topics.values()]
+        self.holds.prune(None if not newest or None in newest
+                         else min(newest) - self.horizon_ns, final)
+        for tracking in self.tracking:
+            tracking.check(cutoff, final)
+
+    def _accepted_phases(self):
+        """Table rows of the accepted phases and their stamps (the same for every topic)."""
+        table = self.table.cols
+        if table is None or not len(self.table):
+            return np.empty(0, np.int64), np.empty(0, np.int64)
+        rows = np.flatnonzero(table['accepted'])
+        return rows, table['stamp'][rows]
+
+    def _match(self, topic, rows, accepted):
+        """Each setpoint to the accepted phase of its stamp: refusals and hold candidates
+        for those without one, stamps and values for the others."""
+        if not rows or not len(rows['j']):
+            return
+        table = self.table.cols
+        stamps, js = rows['stamp'], rows['j']
+        newest = int(stamps.max())
+        topic.newest = newest if topic.newest is None else max(topic.newest, newest)
+        accepted_rows, accepted_stamps = accepted
+        pos = np.searchsorted(accepted_stamps, stamps)
+        clipped = np.minimum(pos, max(len(accepted_stamps) - 1, 0))
+        if len(accepted_stamps):
+            is_phase = accepted_stamps[clipped] == stamps
+            table_row = accepted_rows[clipped]
+            phase_of = np.where(is_phase, table['index'][table_row], -1)
+        else:
+            is_phase = np.zeros(len(stamps), bool)
+            table_row = phase_of = np.full(len(stamps), -1)
+        first_phase = INT64_MAX if self.first_phase_stamp is None else self.first_phase_stamp
+        head = ~is_phase & (stamps < first_phase)
+        for m in np.flatnonzero(~is_phase & ~head):
+            j, stamp = int(js[m]), int(stamps[m])
+            if not topic.refusals.feed(j, stamp, self.refused.get(stamp)):
+                self.holds.candidate(topic.name, j, stamp, rows['pos'][m], rows['vel'][m],
+                                     rows['acc'][m])
+        matched = np.flatnonzero(is_phase)
+        if not len(matched):
+            return
+        np.add.at(table['counts'][:, topic.column], table_row[matched], 1)
+        phases, indices, matched_stamps = phase_of[matched], js[matched], stamps[matched]
+        topic.stamps.feed(phases, indices, matched_stamps)
+        phase_rows, cols = table_row[matched], topic.cols
+        topic.values.feed(
+            tuple(rows[k][matched] for k in ('pos', 'vel', 'acc')),
+            tuple(table[k][phase_rows][:, cols] for k in ('lengths', 'speeds', 'accels')),
+            phases, indices, matched_stamps)
+
+    def _settle_phases(self, before, final):
+        """one_per_phase of the phases received before `before`, which leave the table."""
+        rows = self.table.take(self.table.until('recv', before))
+        self.one_per_phase.settle(rows, {t.name: t.column for t in self.topics.values()},
+                                  self.start_ns, self.end_ns, final)
+        oldest = self.table.cols['index'][0] if len(self.table) else INT64_MAX
+        while self.refused_order and (final or self.refused_order[0][0] < oldest):
+            i, stamp = self.refused_order.popleft()
+            if self.refused.get(stamp, (None,))[0] == i:
+                del self.refused[stamp]
+
+    # -- the end -------------------------------------------------------------------------
+
+    def finish(self, bag):
+        """The Report and summary once every window is fed; `bag` gives the path, the
+        namespace and the bag's first and last receive times."""
+        topics = self.topics or {}
+        names = set(topics)
+        missing = [t for t in (PHASE, *SETPOINTS)
+                   if (t == PHASE and not self.n_phases) or
+                   (t != PHASE and (t not in names or not topics[t].count))]
+        if not self.n_phases or not names:
+            raise BagError(f'{bag.path}: the bag lacks the topics the validator needs: '
+                           f'{", ".join(missing)} (namespace /{bag.namespace})')
+        self.start_ns, self.end_ns = bag.start_ns, bag.end_ns
+        self.holds.end(self.end_ns)
+        self._settle(INT64_MAX, final=True)
+        report = self.report
+        for name in SETPOINTS:
+            if name not in topics:
+                report.fail(NotRecorded(name), ())
+                continue
+            report.checked('shape', name, 0)
+            report.checked('refusals', name, self.n_refused)
+            report.checked('one_per_phase', name, self.n_accepted)
+            report.checked('stamps', name, 0)
+            report.checked('values', name, 0, 0.0)
+            report.checked('limits', name, 0)
+            report.checked('holds', name, self.holds.required)
+        summary = {'phases': self.n_phases, 'accepted': self.n_accepted,
+                   'refused': self.n_refused, 'holds expected': self.holds.required}
+        return report, summary
+
+
+def validate(bag, config, tolerance=TOLERANCE, state_tolerance=STATE_TOLERANCE,
+             slack=TIMING_SLACK, **options):
+    """Report and summary of a whole Bag in memory (read_bag): one window.  `options`:
+    those of Validator (horizon, period_sample)."""
+    validator = Validator(config, tolerance, state_tolerance, slack,
+                          topics={**bag.trajectories, **bag.states}, **options)
+    validator.feed(Window(bag.trajectories, bag.states, bag.end_ns), bag.start_ns)
+    return validator.finish(bag)
+
+
+def validate_stream(stream, config, tolerance=TOLERANCE, state_tolerance=STATE_TOLERANCE,
+                    slack=TIMING_SLACK, window=WINDOW, **options):
+    """Report and summary of an open BagStream, read `window` messages at a time."""
+    validator = Validator(config, tolerance, state_tolerance, slack, topics=stream.names(),
+                          **options)
+    for part in stream.windows(window):
+        validator.feed(part, stream.start_ns)
+    return validator.finish(stream)
+
+
+def check_bag(path, params_file=None, namespace=None, tolerance=TOLERANCE,
+              state_tolerance=STATE_TOLERANCE, slack=TIMING_SLACK, window=WINDOW, **options):
+    """What `vcable_validate BAG` does, without printing: (stream, config, report, summary).
+    Raises BagError or UsageError."""
+    with open_bag(path, namespace=namespace) as stream:
+        config = load_config(stream, params_file)
+        report, summary = validate_stream(stream, config, tolerance, state_tolerance, slack,
+                                          window, **options)
+    return stream, config, report, summary
