@@ -60,7 +60,8 @@ def _wait_for_graph(timeout=20.0):
     import rclpy
     from rclpy.node import Node
 
-    from vcable_ros.bag.topics import CONTRACT, resolve
+    from vcable_ros.contract import (CONFIG, CONTRACT, PHASE, SETPOINTS, STATES,
+                                     WINCH_SETPOINTS, resolve)
 
     context = rclpy.context.Context()
     rclpy.init(context=context)
@@ -75,11 +76,11 @@ def _wait_for_graph(timeout=20.0):
                 return {i.node_name for i in node.get_publishers_info_by_topic(resolve(topic))}
 
             recorder = all('vcable_recorder' in subscribers(t) for t in CONTRACT)
-            ik = 'ik_node' in subscribers('ellipse_phase') and all(
-                'ik_node' in publishers(t) for t in ('winch_1/setpoint', 'winch_2/setpoint',
-                                                     'cable_setpoints', 'vcable_config'))
-            winches = all(f'winch_sim_{i}' in subscribers(f'winch_{i}/setpoint') and
-                          f'winch_sim_{i}' in publishers(f'winch_{i}/state') for i in (1, 2))
+            ik = 'ik_node' in subscribers(PHASE) and all(
+                'ik_node' in publishers(t) for t in (*SETPOINTS, CONFIG))
+            winches = all(f'winch_sim_{i}' in subscribers(setpoint) and
+                          f'winch_sim_{i}' in publishers(state)
+                          for i, setpoint, state in zip((1, 2), WINCH_SETPOINTS, STATES))
             if recorder and ik and winches:
                 # Endpoint discovery is done in the probe; give the others a moment to match.
                 time.sleep(1.0)

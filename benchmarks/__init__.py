@@ -6,3 +6,8 @@ its service, bag validation, and each node's peak memory; writes
 docs/benchmarks.md and ends with one `bench: ...` line.  Not tests: nothing
 here asserts a timing.
 """
+
+from pathlib import Path
+
+# The repository root: the benchmarks run its code and write its docs/.
+ROOT = Path(__file__).resolve().parent.parent

@@ -7,7 +7,8 @@ import tempfile
 import time
 from pathlib import Path
 
-ROOT = Path(__file__).resolve().parent.parent
+from . import ROOT
+
 DEFAULT_DOMAIN = 73
 
 

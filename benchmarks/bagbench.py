@@ -29,11 +29,12 @@ from pathlib import Path
 
 import numpy as np
 
-from vcable_ros.bag.topics import CONFIG, JOINT_TRAJECTORY, PHASE, SETPOINTS, STRING, resolve
+from vcable_ros.contract import (CABLE_JOINTS, CONFIG, JOINT_TRAJECTORY, PHASE, PHASE_JOINT,
+                                 SETPOINTS, STRING, resolve)
 
+from . import ROOT
 from .stats import vm_hwm_kib
 
-ROOT = Path(__file__).resolve().parent.parent
 TOPICS = dict(zip(('phase', 'winch_1', 'winch_2', 'both'),
                   (resolve(name) for name in (PHASE, *SETPOINTS))))
 # Sentinels: values that occur nowhere else in a template's bytes.
@@ -118,10 +119,10 @@ def write_bag(path, seconds, rate_hz=1000.0, block=60_000):
     period = 20.0
     profile = PhaseProfile(period=period, cycles=max(1, int(round(seconds / period))),
                            profile='smooth', ramp_time=2.0)
-    templates = {'phase': _template(typestore, ['ellipse_phase'], True),
-                 'winch_1': _template(typestore, ['cable_1'], False),
-                 'winch_2': _template(typestore, ['cable_2'], False),
-                 'both': _template(typestore, ['cable_1', 'cable_2'], False)}
+    templates = {'phase': _template(typestore, [PHASE_JOINT], True),
+                 'winch_1': _template(typestore, [CABLE_JOINTS[0]], False),
+                 'winch_2': _template(typestore, [CABLE_JOINTS[1]], False),
+                 'both': _template(typestore, list(CABLE_JOINTS), False)}
     total = int(round(seconds * rate_hz))
     start_ns = 1_700_000_000_000_000_000
     writer = Writer(path, version=9, storage_plugin=StoragePlugin.MCAP)
@@ -163,10 +164,10 @@ def write_bag(path, seconds, rate_hz=1000.0, block=60_000):
 
 
 def _validate(path):
-    """What `vcable_validate BAG` does, without printing (vcable_ros.bag.validate.check_bag):
+    """What `vcable_validate BAG` does, without printing (vcable_ros.bag.validator.check_bag):
     stream the bag, take the run's configuration from its vcable_config, recompute and
     check everything."""
-    from vcable_ros.bag.validate import check_bag
+    from vcable_ros.bag.validator import check_bag
     _, _, report, summary = check_bag(path)
     return {'ok': report.violations == 0, 'violations': report.violations,
             'summary': {k: v for k, v in summary.items() if isinstance(v, (int, float, str))}}
@@ -222,7 +223,7 @@ def run_measure(path, mode, env, timeout=600):
 
 def validator_available():
     try:
-        from vcable_ros.bag.validate import check_bag  # noqa: F401
+        from vcable_ros.bag.validator import check_bag  # noqa: F401
     except ImportError as error:
         return False, str(error)
     return True, ''

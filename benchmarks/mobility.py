@@ -1,15 +1,14 @@
 """Section 4 (engine part): the mobility engine on the hybrid mechanism and on 6-UPS."""
 
 import time
-from pathlib import Path
 
 from vcable_ros.kinematics import Geometry
 from vcable_ros.mechanism import analyse, load_mechanism
 from vcable_ros.paper_mechanisms import DEFAULT_PHASE, hybrid
 
+from . import ROOT
 from .stats import Runs
 
-ROOT = Path(__file__).resolve().parent.parent
 CASES = {
     # What mobility_node analyses on each check_mobility: the rigid hybrid at a phase.
     'hybrid 2RPR-PRRP': lambda: hybrid(Geometry().with_orientation('rod'), DEFAULT_PHASE),

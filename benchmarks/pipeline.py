@@ -16,11 +16,10 @@ import sys
 import tempfile
 import threading
 import time
-from pathlib import Path
 
+from . import ROOT
 from .core import ALPHA_DOT  # a constant cruise rate, inside every winch limit
 
-ROOT = Path(__file__).resolve().parent.parent
 
 NODE_COMMANDS = {
     'ik': 'import sys; from vcable_ros.nodes.ik import main; sys.exit(main())',
@@ -79,6 +78,7 @@ class Harness:
         from rclpy.node import Node
         from trajectory_msgs.msg import JointTrajectory
 
+        from vcable_ros.contract import PHASE, WINCH_SETPOINTS
         from vcable_ros.nodes.common import STREAM_QOS
 
         self._rclpy = rclpy
@@ -86,11 +86,11 @@ class Harness:
         self.node = Node('bench_harness')
         self.pubs, self.subs, self.received = {}, {}, {}
         for ns in namespaces:
-            self.pubs[ns] = self.node.create_publisher(JointTrajectory, f'{ns}/ellipse_phase',
+            self.pubs[ns] = self.node.create_publisher(JointTrajectory, f'{ns}/{PHASE}',
                                                        STREAM_QOS)
             self.received[ns] = []
             self.subs[ns] = self.node.create_subscription(
-                JointTrajectory, f'{ns}/winch_1/setpoint',
+                JointTrajectory, f'{ns}/{WINCH_SETPOINTS[0]}',
                 lambda msg, ns=ns: self._on_setpoint(ns, msg), STREAM_QOS)
         self.executor = SingleThreadedExecutor()
         self.executor.add_node(self.node)
@@ -119,7 +119,8 @@ class Harness:
 
     def run(self, ns, rate_hz, duration, drain=1.0):
         """Publish phases to `ns` at rate_hz for `duration` s; latencies (µs) and counts."""
-        from vcable_ros.nodes.common import PHASE_JOINT, trajectory_msg
+        from vcable_ros.contract import PHASE_JOINT
+        from vcable_ros.nodes.common import trajectory_msg
         from builtin_interfaces.msg import Time
 
         n = max(1, int(round(rate_hz * duration)))

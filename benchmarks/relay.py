@@ -15,7 +15,8 @@ import sys
 from rclpy.node import Node
 from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 
-from vcable_ros.nodes.common import CABLE_JOINTS, NAMESPACE, STREAM_QOS, spin_node
+from vcable_ros.contract import CABLE_JOINTS, CABLE_SETPOINTS, NAMESPACE, PHASE, WINCH_SETPOINTS
+from vcable_ros.nodes.common import STREAM_QOS, spin_node
 
 
 class RelayNode(Node):
@@ -23,10 +24,10 @@ class RelayNode(Node):
 
     def __init__(self, *, namespace=NAMESPACE, **kwargs):
         super().__init__(self.NODE_NAME, namespace=namespace, **kwargs)
-        self._winch = [self.create_publisher(JointTrajectory, f'winch_{i}/setpoint', STREAM_QOS)
-                       for i in (1, 2)]
-        self._both = self.create_publisher(JointTrajectory, 'cable_setpoints', STREAM_QOS)
-        self.create_subscription(JointTrajectory, 'ellipse_phase', self._on_phase, STREAM_QOS)
+        self._winch = [self.create_publisher(JointTrajectory, topic, STREAM_QOS)
+                       for topic in WINCH_SETPOINTS]
+        self._both = self.create_publisher(JointTrajectory, CABLE_SETPOINTS, STREAM_QOS)
+        self.create_subscription(JointTrajectory, PHASE, self._on_phase, STREAM_QOS)
 
     def _on_phase(self, msg):
         point = msg.points[0]

@@ -13,8 +13,9 @@ from launch.actions import DeclareLaunchArgument
 from launch.substitutions import LaunchConfiguration
 from launch_ros.actions import Node
 
+from vcable_ros.contract import NAMESPACE
+
 PACKAGE = 'vcable_ros'
-NAMESPACE = 'vcable'
 DEFAULT_PARAMS = os.path.join(get_package_share_directory(PACKAGE), 'config', 'vcable.yaml')
 
 
