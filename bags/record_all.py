@@ -60,8 +60,15 @@ def _wait_for_graph(timeout=20.0):
     import rclpy
     from rclpy.node import Node
 
-    from vcable_ros.contract import (CONFIG, CONTRACT, PHASE, SETPOINTS, STATES,
-                                     WINCH_SETPOINTS, resolve)
+    from vcable_ros.contract import (
+        CONFIG,
+        CONTRACT,
+        PHASE,
+        SETPOINTS,
+        STATES,
+        WINCH_SETPOINTS,
+        resolve,
+    )
 
     context = rclpy.context.Context()
     rclpy.init(context=context)

@@ -29,8 +29,16 @@ from pathlib import Path
 
 import numpy as np
 
-from vcable_ros.contract import (CABLE_JOINTS, CONFIG, JOINT_TRAJECTORY, PHASE, PHASE_JOINT,
-                                 SETPOINTS, STRING, resolve)
+from vcable_ros.contract import (
+    CABLE_JOINTS,
+    CONFIG,
+    JOINT_TRAJECTORY,
+    PHASE,
+    PHASE_JOINT,
+    SETPOINTS,
+    STRING,
+    resolve,
+)
 
 from . import ROOT
 from .stats import vm_hwm_kib

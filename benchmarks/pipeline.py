@@ -20,7 +20,6 @@ import time
 from . import ROOT
 from .core import ALPHA_DOT  # a constant cruise rate, inside every winch limit
 
-
 NODE_COMMANDS = {
     'ik': 'import sys; from vcable_ros.nodes.ik import main; sys.exit(main())',
     'relay': 'import sys; from benchmarks.relay import main; sys.exit(main())',
@@ -119,9 +118,10 @@ class Harness:
 
     def run(self, ns, rate_hz, duration, drain=1.0):
         """Publish phases to `ns` at rate_hz for `duration` s; latencies (µs) and counts."""
+        from builtin_interfaces.msg import Time
+
         from vcable_ros.contract import PHASE_JOINT
         from vcable_ros.nodes.common import trajectory_msg
-        from builtin_interfaces.msg import Time
 
         n = max(1, int(round(rate_hz * duration)))
         period = 1.0 / rate_hz

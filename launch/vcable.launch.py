@@ -8,11 +8,11 @@ The same nodes as `vcable_bringup`, each in its own process, all in the
 import os
 
 from ament_index_python.packages import get_package_share_directory
-from launch import LaunchDescription
 from launch.actions import DeclareLaunchArgument
 from launch.substitutions import LaunchConfiguration
 from launch_ros.actions import Node
 
+from launch import LaunchDescription
 from vcable_ros.contract import NAMESPACE
 
 PACKAGE = 'vcable_ros'

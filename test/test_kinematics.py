@@ -6,10 +6,16 @@ import math
 import numpy as np
 import pytest
 
-import reference_model as ref
-from fd import central
-from vcable_ros.kinematics import (ORIENTATIONS, PRESETS, CableModel, Geometry, GeometryError,
-                                   trammel)
+from support import reference_model as ref
+from support.finite_differences import central
+from vcable_ros.kinematics import (
+    ORIENTATIONS,
+    PRESETS,
+    CableModel,
+    Geometry,
+    GeometryError,
+    trammel,
+)
 from vcable_ros.profiles import PhaseProfile
 
 RATE = 2.0 * math.pi / 20.0

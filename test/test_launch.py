@@ -10,9 +10,8 @@ from pathlib import Path
 
 import yaml
 
-from package_files import executables
+from support.package_files import ROOT, executables
 
-ROOT = Path(__file__).resolve().parents[1]
 LAUNCH = ROOT / 'launch' / 'vcable.launch.py'
 
 

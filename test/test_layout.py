@@ -9,9 +9,8 @@ from pathlib import Path
 
 import pytest
 
-from package_files import executables
+from support.package_files import ROOT, executables
 
-ROOT = Path(__file__).resolve().parents[1]
 SOURCES = ('package.xml', 'setup.py', 'setup.cfg', 'resource', 'vcable_ros', 'config', 'launch')
 
 

@@ -5,8 +5,8 @@ import math
 import numpy as np
 import pytest
 
-import reference_model as ref
-from fd import derivatives
+from support import reference_model as ref
+from support.finite_differences import derivatives
 from vcable_ros.profiles import PROFILES, PhaseProfile, ProfileError
 
 SMOOTH_CASES = [

@@ -29,6 +29,7 @@ DEFAULT_PRESET = 'paper_text'
 # constant (docs/benchmarks.md, section 1).
 BATCH_CHUNK = 4096
 
+
 class GeometryError(ValueError):
     """A geometry that the model cannot use; the message says which value and why."""
 

@@ -25,8 +25,17 @@ from pathlib import Path
 
 import numpy as np
 
-from ..contract import (CONFIG, CONTRACT, JOINT_NAMES, JOINT_STATE, JOINT_TRAJECTORY, NAMESPACE,
-                        PHASE, STRING, relative)
+from ..contract import (
+    CONFIG,
+    CONTRACT,
+    JOINT_NAMES,
+    JOINT_STATE,
+    JOINT_TRAJECTORY,
+    NAMESPACE,
+    PHASE,
+    STRING,
+    relative,
+)
 from .cdr import decode_state, decode_string, decode_trajectory, decode_trajectory_rosbags
 from .errors import BagError, one_line
 

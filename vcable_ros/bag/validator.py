@@ -31,8 +31,17 @@ import collections
 import numpy as np
 
 from ..contract import JOINT_NAMES, PHASE, SETPOINTS, STATES
-from .checks import (HoldsCheck, LimitsCheck, NotRecorded, OnePerPhaseCheck, RefusalsCheck,
-                     ShapeCheck, StampsCheck, TrackingCheck, ValuesCheck)
+from .checks import (
+    HoldsCheck,
+    LimitsCheck,
+    NotRecorded,
+    OnePerPhaseCheck,
+    RefusalsCheck,
+    ShapeCheck,
+    StampsCheck,
+    TrackingCheck,
+    ValuesCheck,
+)
 from .config import load_config
 from .errors import BagError
 from .reader import WINDOW, Window, open_bag

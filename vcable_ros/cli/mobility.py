@@ -5,10 +5,10 @@ import json
 import math
 import sys
 
+from ..kinematics import PRESETS
 from ..mechanism import MechanismError, analyse, load_mechanism
 from ..paper_mechanisms import BUILDERS, DEFAULT_PHASE, build
 from ..params import ParameterError, defaults, geometry_from, load_params_file
-from ..kinematics import PRESETS
 from ..screws import RANK_RTOL
 
 

@@ -11,8 +11,16 @@ from trajectory_msgs.msg import JointTrajectory
 from .. import params
 from ..contract import CABLE_JOINTS, CABLE_SETPOINTS, CONFIG, PHASE, WINCH_SETPOINTS
 from ..kinematics import CableModel
-from .common import (LATCHED_QOS, STREAM_QOS, SchemaParameters, VcableNode, main_for, phase_of,
-                     stamp_ns, trajectory_msg)
+from .common import (
+    LATCHED_QOS,
+    STREAM_QOS,
+    SchemaParameters,
+    VcableNode,
+    main_for,
+    phase_of,
+    stamp_ns,
+    trajectory_msg,
+)
 
 REFUSALS = ('shape', 'non_finite', 'stale_stamp', 'limit')
 

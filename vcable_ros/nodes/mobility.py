@@ -8,9 +8,9 @@ from std_srvs.srv import Trigger
 from trajectory_msgs.msg import JointTrajectory
 
 from .. import params
+from ..contract import CHECK_MOBILITY, PHASE
 from ..mechanism import MechanismError, analyse, load_mechanism
 from ..paper_mechanisms import hybrid
-from ..contract import CHECK_MOBILITY, PHASE
 from .common import STREAM_QOS, SchemaParameters, VcableNode, main_for, phase_of
 
 

@@ -33,8 +33,14 @@ def message_class(msgtype):
 
 def rclpy_qos_as_rosbags(profile):
     """An rclpy QoSProfile (as the graph reports it) as a rosbags Qos."""
-    from rosbags.interfaces import (Qos, QosDurability, QosHistory, QosLiveliness,
-                                    QosReliability, QosTime)
+    from rosbags.interfaces import (
+        Qos,
+        QosDurability,
+        QosHistory,
+        QosLiveliness,
+        QosReliability,
+        QosTime,
+    )
 
     def enum(kind, policy):
         return kind.__members__.get(policy.name, kind.UNKNOWN)

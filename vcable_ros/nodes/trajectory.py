@@ -7,8 +7,14 @@ from trajectory_msgs.msg import JointTrajectory
 
 from .. import params
 from ..contract import PHASE, PHASE_JOINT
-from .common import (STREAM_QOS, SchemaParameters, VcableNode, duration_msg, main_for,
-                     trajectory_msg)
+from .common import (
+    STREAM_QOS,
+    SchemaParameters,
+    VcableNode,
+    duration_msg,
+    main_for,
+    trajectory_msg,
+)
 
 # After start_delay, how long to wait for the ellipse_phase subscribers that the graph
 # shows to match this publisher (s).

@@ -6,9 +6,9 @@ import os
 import re
 import subprocess
 import sys
-from pathlib import Path
 
-ROOT = Path(__file__).resolve().parent.parent
+from support.package_files import ROOT
+
 LINE = re.compile(r'bench: batch_msps=\S+ loop_ratio=\S+ tick_us=\S+ relay_ratio_p50=\S+ '
                   r'p99_us=\S+ loss_1khz=-?\d+ max_rate_hz=\S+ mobility_ms=\S+ '
                   r'validate_kmsgs=\S+')

@@ -1,9 +1,11 @@
-"""What setup.py declares, read without running setup()."""
+"""Where the package's files are, and what setup.py declares, read without running setup()."""
 
 import ast
+import sys
 from pathlib import Path
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]     # the repository
+BIN = Path(sys.executable).parent              # the venv's console scripts
 
 
 def executables():

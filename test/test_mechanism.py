@@ -401,10 +401,3 @@ def test_a_closed_sub_loop_inside_a_limb_is_reduced_to_its_equivalent_twists():
     # more in the plane.
     assert result['dof'] == 2 and result['platform_dof'] == 2
     assert result['constraint_method']['agrees_with_loop_closure']
-
-
-def test_analysis_is_fast_enough_to_serve_per_phase():
-    # Not a timing assertion: the engine avoids per-call set-up; this only runs it many times.
-    mechanism = load_mechanism(paper_mechanisms.hybrid())
-    for _ in range(20):
-        assert analyse(mechanism)['dof'] == 1

@@ -16,8 +16,20 @@ import numpy as np
 import pytest
 from std_srvs.srv import Trigger
 
-from ros_helpers import (BIN, SETPOINT_TOPICS, NodeProcess, Probe, RosSession, setpoint_values,
-                         write_params)
+from support.ros import (
+    BIN,
+    NodeProcess,
+    Probe,
+    setpoint_values,
+    write_params,
+)
+from vcable_ros.contract import (
+    CABLE_SETPOINTS,
+    CHECK_MOBILITY,
+    PHASE,
+    SETPOINTS,
+    WINCH_SETPOINTS,
+)
 from vcable_ros.kinematics import CableModel, Geometry
 from vcable_ros.nodes.common import stamp_ns
 from vcable_ros.profiles import PhaseProfile
@@ -36,13 +48,6 @@ def fast_params(tmp_path):
         'winch_sim_1': FAST_WINCHES, 'winch_sim_2': FAST_WINCHES})
 
 
-@pytest.fixture
-def session():
-    ros = RosSession()
-    yield ros
-    ros.close()
-
-
 def motion_finished(probe, profile):
     """The trajectory has sent its final sample: the rest after the last cycle."""
     return bool(probe.phases) and probe.phases[-1].points[0].time_from_start.sec + \
@@ -53,7 +58,7 @@ def check_cycle(session, probe, profile):
     session.spin_until(lambda: motion_finished(probe, profile), timeout=30.0,
                        what='the end of the motion')
     session.spin_until(lambda: all(len(probe.setpoints[t]) >= len(probe.phases)
-                                   for t in SETPOINT_TOPICS), timeout=10.0,
+                                   for t in SETPOINTS), timeout=10.0,
                        what='a setpoint for every phase')
     phases = probe.phases
     alpha, alpha_dot, alpha_ddot = (np.array([getattr(m.points[0], f)[0] for m in phases])
@@ -69,14 +74,14 @@ def check_cycle(session, probe, profile):
     model = CableModel(Geometry())
     stamps = [stamp_ns(m.header.stamp) for m in phases]
     expected = np.column_stack(model.batch(alpha, alpha_dot, alpha_ddot))   # l1 l2 v1 v2 a1 a2
-    for topic in SETPOINT_TOPICS:
+    for topic in SETPOINTS:
         received = probe.setpoints[topic]
         assert len(received) == len(phases), f'{topic}: one setpoint per phase'
         assert [stamp_ns(m.header.stamp) for m in received] == stamps, topic
-    both = np.array([setpoint_values(m) for m in probe.setpoints['cable_setpoints']])
+    both = np.array([setpoint_values(m) for m in probe.setpoints[CABLE_SETPOINTS]])
     np.testing.assert_allclose(both, expected, rtol=0, atol=1e-12)
     for cable in (0, 1):
-        single = np.array([setpoint_values(m) for m in probe.setpoints[SETPOINT_TOPICS[cable]]])
+        single = np.array([setpoint_values(m) for m in probe.setpoints[SETPOINTS[cable]]])
         np.testing.assert_allclose(single, expected[:, cable::2], rtol=0, atol=1e-12)
     return expected
 
@@ -147,12 +152,13 @@ def test_check_mobility_service_over_dds(session, tmp_path):
     probe = session.add(Probe(session.context))
     mobility = NodeProcess('mobility_node', log_dir=tmp_path)
     try:
-        client = probe.create_client(Trigger, 'check_mobility')
+        client = probe.create_client(Trigger, CHECK_MOBILITY)
         session.spin_until(lambda: client.service_is_ready(), timeout=20.0,
-                           what='check_mobility')
+                           what=CHECK_MOBILITY)
         phase = 1.1
         probe.publish_phase(phase, 0.3)
         # The service analyses at the latest phase: ask until it has seen ours.
+
         def ask():
             future = client.call_async(Trigger.Request())
             session.spin_until(future.done, timeout=10.0, what='check_mobility answer')
@@ -183,9 +189,9 @@ def test_check_mobility_service_over_dds(session, tmp_path):
 def test_clean_shutdown(session, tmp_path, executable, sig):
     probe = session.add(Probe(session.context))
     params = write_params(tmp_path / 'endless.yaml', {'trajectory_node': {'cycles': 0}})
-    topic = '/vcable/' + {'trajectory_node': 'ellipse_phase', 'ik_node': 'cable_setpoints',
-                          'mobility_node': 'ellipse_phase', 'winch_sim_node': 'winch_1/setpoint',
-                          'vcable_bringup': 'cable_setpoints'}[executable]
+    topic = '/vcable/' + {'trajectory_node': PHASE, 'ik_node': CABLE_SETPOINTS,
+                          'mobility_node': PHASE, 'winch_sim_node': WINCH_SETPOINTS[0],
+                          'vcable_bringup': CABLE_SETPOINTS}[executable]
 
     def endpoints():
         return probe.count_publishers(topic) + probe.count_subscribers(topic)

@@ -2,49 +2,24 @@
 
 import shutil
 import subprocess
-import sys
-from pathlib import Path
 
 import pytest
-from rosbags.rosbag2 import Reader, StoragePlugin, Writer
+from rosbags.rosbag2 import StoragePlugin
 
-from vcable_ros.bag import reader, validate
-from vcable_ros.bag.reader import typestore
-
-ROOT = Path(__file__).resolve().parents[1]
-BAGS = sorted(p for p in (ROOT / 'bags').iterdir() if (p / 'metadata.yaml').is_file())
-BIN = Path(sys.executable).parent
+from support.bags import BAGS, rewrite
+from support.package_files import BIN, ROOT
+from vcable_ros.bag import reader
+from vcable_ros.bag.config import load_config
+from vcable_ros.bag.replay import replay_ik
+from vcable_ros.bag.validator import validate
+from vcable_ros.cli import validate as validate_cli
+from vcable_ros.contract import CABLE_SETPOINTS, CONFIG, PHASE, STATES, WINCH_SETPOINTS, resolve
 
 
 def run_validate(*args, capsys):
-    code = validate.run([str(a) for a in args])
+    code = validate_cli.main([str(a) for a in args])
     out = capsys.readouterr()
     return code, out.out, out.err
-
-
-def rewrite(src, dst, edit=None, storage=StoragePlugin.MCAP, keep=None):
-    """Copy a bag message by message; `edit(topic, index, msg)` may change a deserialised
-    message in place or return False to drop it."""
-    counts = {}
-    with Reader(src) as bag, Writer(dst, version=9, storage_plugin=storage) as out:
-        conns = {}
-        for c in bag.connections:
-            if keep is None or c.topic in keep:
-                conns[c.id] = out.add_connection(c.topic, c.msgtype, typestore=typestore(),
-                                                 offered_qos_profiles=c.ext.offered_qos_profiles)
-        for c, timestamp, data in bag.messages():
-            if c.id not in conns:
-                continue
-            index = counts.get(c.topic, 0)
-            counts[c.topic] = index + 1
-            if edit is not None:
-                msg = typestore().deserialize_cdr(bytes(data), c.msgtype)
-                result = edit(c.topic.split('/vcable/')[-1], index, msg)
-                if result is False:
-                    continue
-                data = typestore().serialize_cdr(msg, c.msgtype)
-            out.write(conns[c.id], timestamp, data)
-    return dst
 
 
 @pytest.mark.parametrize('bag', BAGS, ids=[b.name for b in BAGS])
@@ -58,7 +33,7 @@ def test_bags_are_what_they_claim():
     summaries = {}
     for bag in BAGS:
         b = reader.read_bag(bag)
-        _, summary = validate.validate(b, validate.load_config(b))
+        _, summary = validate(b, load_config(b))
         summaries[bag.name] = summary
     assert summaries['default']['refused'] == 0 and summaries['default']['phases'] > 2000
     assert summaries['paper_eq20']['refused'] > 0
@@ -78,11 +53,11 @@ def _middle(bag, topic):
 
 @pytest.mark.parametrize('bag', BAGS, ids=[b.name for b in BAGS])
 def test_doctored_copies_fail_with_the_right_message(bag, tmp_path, capsys):
-    k = _middle(bag, 'winch_1/setpoint')
+    k = _middle(bag, WINCH_SETPOINTS[0])
     # Pick setpoints of accepted phases (not a hold): the middle of the run is moving.
 
     def nudge(topic, index, msg):
-        if topic == 'winch_1/setpoint' and index == k:
+        if topic == WINCH_SETPOINTS[0] and index == k:
             positions = msg.points[0].positions.copy()
             positions[0] += 1e-6
             msg.points[0].positions = positions
@@ -92,17 +67,17 @@ def test_doctored_copies_fail_with_the_right_message(bag, tmp_path, capsys):
     assert f'values: winch_1/setpoint[{k}]' in out and 'position' in out
 
     def drop(topic, index, msg):
-        return not (topic == 'winch_2/setpoint' and index == k)
+        return not (topic == WINCH_SETPOINTS[1] and index == k)
 
     code, out, _ = run_validate(rewrite(bag, tmp_path / 'dropped', drop), capsys=capsys)
     assert code == 1
     assert 'one_per_phase: winch_2/setpoint: no setpoint for accepted phase' in out
 
-    sp = reader.read_bag(bag).trajectories['cable_setpoints'].stamp_ns
+    sp = reader.read_bag(bag).trajectories[CABLE_SETPOINTS].stamp_ns
     swapped = {k: int(sp[k + 1]), k + 1: int(sp[k])}
 
     def swap(topic, index, msg):
-        if topic == 'cable_setpoints' and index in swapped:
+        if topic == CABLE_SETPOINTS and index in swapped:
             msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(swapped[index],
                                                                     1_000_000_000)
 
@@ -114,23 +89,23 @@ def test_doctored_copies_fail_with_the_right_message(bag, tmp_path, capsys):
 def test_missing_hold_and_refusal_broken(tmp_path, capsys):
     fault = ROOT / 'bags' / 'watchdog_fault'
     b = reader.read_bag(fault)
-    holds = [i for i, v in enumerate(b.trajectories['winch_1/setpoint'].velocities[:, 0])
+    holds = [i for i, v in enumerate(b.trajectories[WINCH_SETPOINTS[0]].velocities[:, 0])
              if v == 0.0 and i > 10]
     last = holds[-1]
     code, out, _ = run_validate(rewrite(fault, tmp_path / 'nohold', lambda t, i, m: not (
-        t == 'winch_1/setpoint' and i == last)), capsys=capsys)
+        t == WINCH_SETPOINTS[0] and i == last)), capsys=capsys)
     assert code == 1 and 'holds: winch_1/setpoint: no hold after phase' in out
 
     eq20 = ROOT / 'bags' / 'paper_eq20'
     b = reader.read_bag(eq20)
-    config = validate.load_config(b)
-    accepted, reasons, _, _ = validate.replay_ik(b.trajectories['ellipse_phase'], config)
+    config = load_config(b)
+    reasons = replay_ik(b.trajectories[PHASE], config).reasons
     refused = sorted(reasons)[len(reasons) // 2]
-    stamp = b.trajectories['ellipse_phase'].stamp_ns[refused]
-    k = _middle(eq20, 'winch_1/setpoint')
+    stamp = b.trajectories[PHASE].stamp_ns[refused]
+    k = _middle(eq20, WINCH_SETPOINTS[0])
 
     def restamp(topic, index, msg):
-        if topic == 'winch_1/setpoint' and index == k:
+        if topic == WINCH_SETPOINTS[0] and index == k:
             msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(int(stamp), 1_000_000_000)
 
     code, out, _ = run_validate(rewrite(eq20, tmp_path / 'refused', restamp), capsys=capsys)
@@ -154,7 +129,7 @@ def test_broken_bags_exit_2_with_one_line(damage, tmp_path):
     bag = tmp_path / 'bag'
     if damage == 'missing_topics':
         rewrite(ROOT / 'bags' / 'default', bag,
-                keep=('/vcable/winch_1/state', '/vcable/vcable_config'))
+                keep=(resolve(STATES[0]), resolve(CONFIG)))
     elif damage == 'missing':
         bag = tmp_path / 'nowhere'
     elif damage == 'not_a_bag':
@@ -179,7 +154,7 @@ def test_broken_bags_exit_2_with_one_line(damage, tmp_path):
     assert 'Traceback' not in err and err.count('\n') == 1, err
     assert err.startswith('vcable_validate: error: ')
     if damage == 'missing_topics':
-        assert 'lacks the topics' in err and 'ellipse_phase' in err
+        assert 'lacks the topics' in err and PHASE in err
 
 
 def test_usage_errors_exit_2(tmp_path):
@@ -198,28 +173,20 @@ def test_params_file_instead_of_recorded_config(capsys):
     assert code == 1
 
 
-def test_plot_writes_png(tmp_path):
-    from vcable_ros.bag import plot
-    out = tmp_path / 'fig.png'
-    assert plot.run([str(ROOT / 'bags' / 'paper_eq20'), '-o', str(out)]) == 0
-    assert out.read_bytes()[:8] == b'\x89PNG\r\n\x1a\n'
-    assert plot.run([str(tmp_path / 'nowhere'), '-o', str(out)]) == 2
-
-
 def test_a_malformed_first_phase_is_that_one_message(tmp_path, capsys):
     """The contract's joint names are the reference, not the first message's: a first
     phase with wrong joint names is refused (shape) and every later one checked as usual."""
     def rename(topic, index, msg):
-        if topic == 'ellipse_phase' and index == 0:
+        if topic == PHASE and index == 0:
             msg.joint_names = ['wrong']
 
     copy = rewrite(ROOT / 'bags' / 'default', tmp_path / 'renamed', rename)
     b = reader.read_bag(copy)
-    phases = b.trajectories['ellipse_phase']
-    assert phases.names == ('ellipse_phase',)
+    phases = b.trajectories[PHASE]
+    assert phases.names == (PHASE,)
     assert list(phases.problems) == [0] and not phases.well_formed[0]
     assert phases.well_formed[1:].all()
-    _, summary = validate.validate(b, validate.load_config(b))
+    _, summary = validate(b, load_config(b))
     assert summary['refused'] == 1
     code, out, err = run_validate(copy, capsys=capsys)
     # The IK node accepted the original phase 0: its setpoints now carry a refused
@@ -235,11 +202,11 @@ def test_a_malformed_first_phase_is_that_one_message(tmp_path, capsys):
 
 def test_a_state_with_wrong_joint_names_is_reported(tmp_path, capsys):
     def rename(topic, index, msg):
-        if topic == 'winch_1/state' and index == 0:
+        if topic == STATES[0] and index == 0:
             msg.name = ['wrong']
 
     copy = rewrite(ROOT / 'bags' / 'default', tmp_path / 'renamed', rename)
-    states = reader.read_bag(copy).states['winch_1/state']
+    states = reader.read_bag(copy).states[STATES[0]]
     assert states.names == ('cable_1',) and list(states.problems) == [0]
     code, out, _ = run_validate(copy, capsys=capsys)
     assert code == 1

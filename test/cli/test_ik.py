@@ -10,10 +10,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-import reference_model as ref
+from support import reference_model as ref
+from support.package_files import ROOT
 
 HEADER = 't,phase,l1,l2,l1_dot,l2_dot,l1_ddot,l2_ddot'
-ROOT = Path(__file__).resolve().parents[1]
 
 
 def script():
@@ -88,15 +88,6 @@ def test_endpoints_and_row_count():
     assert table[0, 0] == 0.0 and table[-1, 0] == 20.0
     assert table[-1, 1] == pytest.approx(2 * math.pi, abs=1e-15)
     np.testing.assert_allclose(table[0, 2:4], table[-1, 2:4], atol=1e-15)   # closed cycle
-
-
-def test_help():
-    result = run('--help')
-    assert result.returncode == 0
-    assert 'usage: vcable_ik' in result.stdout
-    for option in ('--params-file', '--preset', '--orientation', '--period', '--samples',
-                   '--profile'):
-        assert option in result.stdout
 
 
 @pytest.mark.parametrize('args, words', [

@@ -6,7 +6,6 @@ Every wait is on a condition with a timeout, never a fixed sleep.
 import os
 import signal
 import subprocess
-import sys
 import time
 from pathlib import Path
 
@@ -20,12 +19,17 @@ from rclpy.node import Node
 from sensor_msgs.msg import JointState
 from trajectory_msgs.msg import JointTrajectory
 
-from vcable_ros.nodes.common import (PHASE_JOINT, STREAM_QOS, duration_msg, stamp_ns,
-                                     trajectory_msg)
+from vcable_ros.contract import (
+    DIAGNOSTICS,
+    NAMESPACE,
+    PHASE,
+    PHASE_JOINT,
+    SETPOINTS,
+    STATES,
+)
+from vcable_ros.nodes.common import STREAM_QOS, duration_msg, stamp_ns, trajectory_msg
 
-ROOT = Path(__file__).resolve().parents[1]
-BIN = Path(sys.executable).parent
-SETPOINT_TOPICS = ('winch_1/setpoint', 'winch_2/setpoint', 'cable_setpoints')
+from .package_files import BIN, ROOT
 
 
 class RosSession:
@@ -59,21 +63,20 @@ class RosSession:
 class Probe(Node):
     """Publishes phases and records everything the graph sends back."""
 
-    def __init__(self, context, namespace='vcable'):
+    def __init__(self, context, namespace=NAMESPACE):
         super().__init__('test_probe', namespace=namespace, context=context)
-        self.phase_pub = self.create_publisher(JointTrajectory, 'ellipse_phase', STREAM_QOS)
+        self.phase_pub = self.create_publisher(JointTrajectory, PHASE, STREAM_QOS)
         self.phases = []
-        self.setpoints = {topic: [] for topic in SETPOINT_TOPICS}
+        self.setpoints = {topic: [] for topic in SETPOINTS}
         self.states = {1: [], 2: []}
         self.diagnostics = []
-        self.create_subscription(JointTrajectory, 'ellipse_phase', self.phases.append, STREAM_QOS)
-        for topic in SETPOINT_TOPICS:
+        self.create_subscription(JointTrajectory, PHASE, self.phases.append, STREAM_QOS)
+        for topic in SETPOINTS:
             self.create_subscription(JointTrajectory, topic, self.setpoints[topic].append,
                                      STREAM_QOS)
-        for i in (1, 2):
-            self.create_subscription(JointState, f'winch_{i}/state', self.states[i].append,
-                                     STREAM_QOS)
-        self.create_subscription(DiagnosticArray, '/diagnostics', self.diagnostics.append, 50)
+        for i, name in enumerate(STATES, start=1):
+            self.create_subscription(JointState, name, self.states[i].append, STREAM_QOS)
+        self.create_subscription(DiagnosticArray, DIAGNOSTICS, self.diagnostics.append, 50)
         self._stamp = 1_000_000_000
 
     def next_stamp(self):
@@ -93,7 +96,7 @@ class Probe(Node):
     def matched(self, count=1):
         """True when the IK node's setpoint publishers and phase subscriber see us."""
         return (self.phase_pub.get_subscription_count() >= count and all(
-            self.count_publishers(f'{self.get_namespace()}/{t}') >= 1 for t in SETPOINT_TOPICS))
+            self.count_publishers(f'{self.get_namespace()}/{t}') >= 1 for t in SETPOINTS))
 
     def latest_diagnostic(self, node_name):
         for array in reversed(self.diagnostics):

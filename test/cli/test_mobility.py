@@ -7,9 +7,9 @@ from pathlib import Path
 
 import pytest
 
+from support.package_files import ROOT
 from vcable_ros.cli.mobility import main
 
-ROOT = Path(__file__).resolve().parent.parent
 FOUR_BAR = str(ROOT / 'config' / 'mechanisms' / 'four_bar.yaml')
 
 
@@ -46,13 +46,6 @@ def test_built_in_geometry_from_a_params_file_and_preset(capsys):
     code, out, _ = run(capsys, 'hybrid', '--params-file', str(ROOT / 'config' / 'vcable.yaml'),
                        '--preset', 'paper_eq20', '--json')
     assert code == 0 and json.loads(out)['dof'] == 1
-
-
-def test_help(capsys):
-    with pytest.raises(SystemExit) as done:
-        main(['--help'])
-    assert done.value.code == 0
-    assert 'vcable_mobility' in capsys.readouterr().out
 
 
 @pytest.mark.parametrize('content, message', [

@@ -6,46 +6,50 @@ import pytest
 from rclpy.parameter import Parameter
 from rclpy.parameter_client import AsyncParameterClient
 
-from ros_helpers import SETPOINT_TOPICS, Probe, RosSession, setpoint_values, stamp_msg
+from support.ros import Probe, setpoint_values, stamp_msg
+from vcable_ros.contract import (
+    CABLE_SETPOINTS,
+    PHASE_JOINT,
+    SETPOINTS,
+    WINCH_SETPOINTS,
+)
 from vcable_ros.kinematics import CableModel, Geometry
-from vcable_ros.nodes.common import PHASE_JOINT, stamp_ns, trajectory_msg
+from vcable_ros.nodes.common import stamp_ns, trajectory_msg
 from vcable_ros.nodes.ik import IkNode
 
 RATE = 2 * math.pi / 20
 
 
 @pytest.fixture
-def graph(request):
+def graph(request, session):
     """ik_node and a probe; the watchdog only fires in the tests that mark a short timeout."""
     marker = request.node.get_closest_marker('input_timeout')
     timeout = marker.args[0] if marker else 60.0
-    session = RosSession()
     ik = session.add(IkNode(context=session.context, parameter_overrides=[
         Parameter('input_timeout', value=timeout)]))
     probe = session.add(Probe(session.context))
     session.spin_until(probe.matched, what='probe and ik_node to match')
-    yield session, ik, probe
-    session.close()
+    return session, ik, probe
 
 
 def wait_setpoints(session, probe, count):
-    session.spin_until(lambda: all(len(probe.setpoints[t]) >= count for t in SETPOINT_TOPICS),
+    session.spin_until(lambda: all(len(probe.setpoints[t]) >= count for t in SETPOINTS),
                        what=f'{count} setpoints on every topic')
 
 
 def assert_setpoints_match_model(probe, phases, model):
     """Each topic holds one setpoint per phase, in order, equal to the model at that phase."""
-    for topic in SETPOINT_TOPICS:
+    for topic in SETPOINTS:
         assert len(probe.setpoints[topic]) == len(phases), topic
     for index, (stamp, alpha, alpha_dot, alpha_ddot) in enumerate(phases):
         expected = model.sample(alpha, alpha_dot, alpha_ddot)
         lengths, speeds, accels = expected[0:2], expected[2:4], expected[4:6]
-        both = probe.setpoints['cable_setpoints'][index]
+        both = probe.setpoints[CABLE_SETPOINTS][index]
         assert stamp_ns(both.header.stamp) == stamp
         assert list(both.joint_names) == ['cable_1', 'cable_2']
         assert setpoint_values(both) == pytest.approx([*lengths, *speeds, *accels], abs=1e-12)
         for cable in (0, 1):
-            msg = probe.setpoints[SETPOINT_TOPICS[cable]][index]
+            msg = probe.setpoints[SETPOINTS[cable]][index]
             assert stamp_ns(msg.header.stamp) == stamp
             assert list(msg.joint_names) == [f'cable_{cable + 1}']
             assert setpoint_values(msg) == pytest.approx(
@@ -103,7 +107,7 @@ def test_each_refusal_sends_nothing_counts_and_serves_the_next_phase(graph, kind
     good_after = probe.publish_phase(0.41, RATE)
     # DDS keeps one publisher's order: a setpoint for the bad phase would come before this one.
     wait_setpoints(session, probe, 2)
-    for topic in SETPOINT_TOPICS:
+    for topic in SETPOINTS:
         assert [stamp_ns(m.header.stamp) for m in probe.setpoints[topic]] == [good_before,
                                                                               good_after]
     assert ik.counts[kind] == 1
@@ -127,7 +131,7 @@ def test_a_phase_that_breaks_a_limit_is_refused_on_every_topic_at_the_boundary(g
     probe.publish_phase(near_anchor, RATE)
     ok2 = probe.publish_phase(1.6, RATE)
     wait_setpoints(session, probe, 2)
-    assert [stamp_ns(m.header.stamp) for m in probe.setpoints['winch_2/setpoint']] == [ok, ok2]
+    assert [stamp_ns(m.header.stamp) for m in probe.setpoints[WINCH_SETPOINTS[1]]] == [ok, ok2]
     assert 'below length_min' in ik.last_refusal
 
 
@@ -138,24 +142,24 @@ def test_watchdog_holds_once_then_serves_again(graph):
     for k in range(20):
         probe.publish_phase(0.5 + 0.01 * k, RATE)
     wait_setpoints(session, probe, 20)
-    last = setpoint_values(probe.setpoints['cable_setpoints'][-1])[0:2]
+    last = setpoint_values(probe.setpoints[CABLE_SETPOINTS][-1])[0:2]
     # Phases stop while moving: one hold setpoint arrives within input_timeout.
     wait_setpoints(session, probe, 21)
-    hold = probe.setpoints['cable_setpoints'][20]
+    hold = probe.setpoints[CABLE_SETPOINTS][20]
     assert setpoint_values(hold) == [*last, 0.0, 0.0, 0.0, 0.0]
     for cable in (0, 1):
-        assert setpoint_values(probe.setpoints[SETPOINT_TOPICS[cable]][20]) == [
+        assert setpoint_values(probe.setpoints[SETPOINTS[cable]][20]) == [
             last[cable], 0.0, 0.0]
     assert ik.stale
     session.spin_until(lambda: (probe.latest_diagnostic('ik_node') or {}).get('input') == 'stale',
                        timeout=5.0, what='/diagnostics to report stale input')
     # A diagnostics report after the hold still counts one hold: no repeated holds.
     assert probe.latest_diagnostic('ik_node')['holds'] == '1'
-    assert all(len(probe.setpoints[t]) == 21 for t in SETPOINT_TOPICS)
+    assert all(len(probe.setpoints[t]) == 21 for t in SETPOINTS)
     # Phases return (at rest, so the watchdog has nothing more to hold).
     resumed = probe.publish_phase(0.8, 0.0)
     wait_setpoints(session, probe, 22)
-    msg = probe.setpoints['cable_setpoints'][21]
+    msg = probe.setpoints[CABLE_SETPOINTS][21]
     assert stamp_ns(msg.header.stamp) == resumed
     assert setpoint_values(msg) == pytest.approx(model.sample(0.8, 0.0, 0.0), abs=1e-12)
     assert not ik.stale
@@ -173,7 +177,7 @@ def test_no_hold_when_the_platform_is_at_rest(graph):
     session.spin_until(lambda: len(probe.diagnostics) > first + 1, timeout=5.0,
                        what='two diagnostics reports')
     assert ik.counts['holds'] == 0
-    assert all(len(probe.setpoints[t]) == 1 for t in SETPOINT_TOPICS)
+    assert all(len(probe.setpoints[t]) == 1 for t in SETPOINTS)
 
 
 def test_parameter_changes_refused_with_reason_or_applied_to_the_next_setpoint(graph):
@@ -193,9 +197,9 @@ def test_parameter_changes_refused_with_reason_or_applied_to_the_next_setpoint(g
     assert ik.parameters.values['length_min'] == 0.05
     first = probe.publish_phase(0.7, RATE)
     wait_setpoints(session, probe, 1)
-    assert setpoint_values(probe.setpoints['cable_setpoints'][0]) == pytest.approx(
+    assert setpoint_values(probe.setpoints[CABLE_SETPOINTS][0]) == pytest.approx(
         CableModel(Geometry()).sample(0.7, RATE, 0.0), abs=1e-12)
-    assert stamp_ns(probe.setpoints['cable_setpoints'][0].header.stamp) == first
+    assert stamp_ns(probe.setpoints[CABLE_SETPOINTS][0].header.stamp) == first
     # Accepted: a new trammel rod and the rod orientation change the very next setpoint.
     future = client.set_parameters([Parameter('m', value=0.3),
                                     Parameter('orientation', value='rod')])
@@ -204,7 +208,7 @@ def test_parameter_changes_refused_with_reason_or_applied_to_the_next_setpoint(g
     probe.publish_phase(0.7, RATE)
     wait_setpoints(session, probe, 2)
     expected = CableModel(Geometry(m=0.3, orientation='rod')).sample(0.7, RATE, 0.0)
-    assert setpoint_values(probe.setpoints['cable_setpoints'][1]) == pytest.approx(expected,
+    assert setpoint_values(probe.setpoints[CABLE_SETPOINTS][1]) == pytest.approx(expected,
                                                                                 abs=1e-12)
 
 
@@ -222,7 +226,7 @@ def test_a_cable_of_zero_length_is_refused_and_the_node_serves_on(graph):
     served = probe.publish_phase(2.0, 0.0)
     wait_setpoints(session, probe, 1)
     assert ik.counts['limit'] == 1 and 'zero length' in ik.last_refusal
-    assert [stamp_ns(m.header.stamp) for m in probe.setpoints['cable_setpoints']] == [served]
+    assert [stamp_ns(m.header.stamp) for m in probe.setpoints[CABLE_SETPOINTS]] == [served]
 
 
 def test_new_length_limits_must_contain_the_last_setpoint_while_moving(graph):

@@ -4,13 +4,10 @@ import json
 import os
 import signal
 import subprocess
-import sys
 import threading
 import time
 
 import yaml
-from pathlib import Path
-
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rclpy.node import Node
 from rosbags.rosbag2 import Reader
@@ -18,12 +15,25 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import String
 from trajectory_msgs.msg import JointTrajectory
 
-from ros_helpers import RosSession
-from vcable_ros.bag.reader import decode_trajectory, read_bag
-from vcable_ros.bag.record import RECORD_DEPTH
-from vcable_ros.nodes.common import (LATCHED_QOS, STREAM_QOS, duration_msg, trajectory_msg)
+from support.package_files import BIN
+from vcable_ros.bag.cdr import decode_trajectory
+from vcable_ros.bag.reader import read_bag
+from vcable_ros.contract import (
+    CABLE_JOINTS,
+    CABLE_SETPOINTS,
+    CONFIG,
+    DIAGNOSTICS,
+    NAMESPACE,
+    PHASE,
+    PHASE_JOINT,
+    SETPOINTS,
+    STATES,
+    WINCH_SETPOINTS,
+    resolve,
+)
+from vcable_ros.nodes.common import LATCHED_QOS, STREAM_QOS, duration_msg, trajectory_msg
+from vcable_ros.nodes.recorder import RECORD_DEPTH
 
-BIN = Path(sys.executable).parent
 RATE = 1000.0
 
 
@@ -31,21 +41,19 @@ class LoadPublisher(Node):
     """Realistic messages on every contract topic; each carries its sequence number."""
 
     def __init__(self, context):
-        super().__init__('load_publisher', namespace='vcable', context=context)
+        super().__init__('load_publisher', namespace=NAMESPACE, context=context)
         self.pubs = {name: self.create_publisher(JointTrajectory, name, STREAM_QOS)
-                     for name in ('ellipse_phase', 'winch_1/setpoint', 'winch_2/setpoint',
-                                  'cable_setpoints')}
-        for i in (1, 2):
-            self.pubs[f'winch_{i}/state'] = self.create_publisher(JointState, f'winch_{i}/state',
-                                                                  STREAM_QOS)
+                     for name in (PHASE, *SETPOINTS)}
+        for name in STATES:
+            self.pubs[name] = self.create_publisher(JointState, name, STREAM_QOS)
         # The nodes publish /diagnostics at 1 Hz with depth 10; at 1 kHz it gets the stream
         # depth like every other topic (a writer's history is what a reliable DDS resends).
-        self.pubs['/diagnostics'] = self.create_publisher(DiagnosticArray, '/diagnostics',
+        self.pubs[DIAGNOSTICS] = self.create_publisher(DiagnosticArray, DIAGNOSTICS,
                                                           STREAM_QOS)
-        self.config_pub = self.create_publisher(String, 'vcable_config', LATCHED_QOS)
+        self.config_pub = self.create_publisher(String, CONFIG, LATCHED_QOS)
         self.config_pub.publish(String(data=json.dumps({'node': 'load', 'parameters': {}})))
-        self.sent = dict.fromkeys(list(self.pubs) + ['vcable_config'], 0)
-        self.sent['vcable_config'] = 1
+        self.sent = dict.fromkeys(list(self.pubs) + [CONFIG], 0)
+        self.sent[CONFIG] = 1
         self.sent_at = []          # wall time (ns) of tick n
 
     def matched(self):
@@ -54,22 +62,22 @@ class LoadPublisher(Node):
     def tick(self, n):
         stamp = self.get_clock().now().to_msg()
         x = float(n)
-        self.pubs['ellipse_phase'].publish(trajectory_msg(stamp, ['ellipse_phase'], [x], [1.0],
+        self.pubs[PHASE].publish(trajectory_msg(stamp, [PHASE_JOINT], [x], [1.0],
                                                           [0.0], duration_msg(n / RATE)))
-        self.pubs['winch_1/setpoint'].publish(trajectory_msg(stamp, ['cable_1'], [x], [0.1],
+        self.pubs[WINCH_SETPOINTS[0]].publish(trajectory_msg(stamp, ['cable_1'], [x], [0.1],
                                                              [0.0]))
-        self.pubs['winch_2/setpoint'].publish(trajectory_msg(stamp, ['cable_2'], [x], [0.1],
+        self.pubs[WINCH_SETPOINTS[1]].publish(trajectory_msg(stamp, ['cable_2'], [x], [0.1],
                                                              [0.0]))
-        self.pubs['cable_setpoints'].publish(trajectory_msg(
-            stamp, ['cable_1', 'cable_2'], [x, x], [0.1, 0.1], [0.0, 0.0]))
-        for i in (1, 2):
-            state = JointState(name=[f'cable_{i}'], position=[x], velocity=[0.1])
+        self.pubs[CABLE_SETPOINTS].publish(trajectory_msg(
+            stamp, list(CABLE_JOINTS), [x, x], [0.1, 0.1], [0.0, 0.0]))
+        for joint, name in zip(CABLE_JOINTS, STATES):
+            state = JointState(name=[joint], position=[x], velocity=[0.1])
             state.header.stamp = stamp
-            self.pubs[f'winch_{i}/state'].publish(state)
+            self.pubs[name].publish(state)
         diag = DiagnosticArray(status=[DiagnosticStatus(name='load', message='ok', values=[
             KeyValue(key='n', value=str(n))])])
         diag.header.stamp = stamp
-        self.pubs['/diagnostics'].publish(diag)
+        self.pubs[DIAGNOSTICS].publish(diag)
         for name in self.pubs:
             self.sent[name] += 1
         self.sent_at.append(time.time_ns())
@@ -113,15 +121,11 @@ def _start(session, tmp_path, name, *extra):
     return recorder, publisher
 
 
-def test_counts_under_load_equal_counts_published(tmp_path):
-    session = RosSession()
-    try:
-        recorder, publisher = _start(session, tmp_path, 'load')
-        _publish(session, publisher, 10.0)
-        recorder.send_signal(signal.SIGINT)
-        out, err = recorder.communicate(timeout=60)
-    finally:
-        session.close()
+def test_counts_under_load_equal_counts_published(tmp_path, session):
+    recorder, publisher = _start(session, tmp_path, 'load')
+    _publish(session, publisher, 10.0)
+    recorder.send_signal(signal.SIGINT)
+    out, err = recorder.communicate(timeout=60)
     assert recorder.returncode == 0, err
     bag = tmp_path / 'load'
     with Reader(bag) as r:
@@ -129,10 +133,10 @@ def test_counts_under_load_equal_counts_published(tmp_path):
         qos = {c.topic: c.ext.offered_qos_profiles for c in r.connections}
     expected = {(n if n.startswith('/') else f'/vcable/{n}'): c for n, c in publisher.sent.items()}
     assert counts == expected
-    assert (publisher.sent['ellipse_phase'] >= 9000
-            and publisher.sent['ellipse_phase'] < RECORD_DEPTH)
+    assert (publisher.sent[PHASE] >= 9000
+            and publisher.sent[PHASE] < RECORD_DEPTH)
     # Offered QoS as the graph reports it, in the Jazzy (v9) format.
-    assert qos['/vcable/vcable_config'][0].durability.name == 'TRANSIENT_LOCAL'
+    assert qos[resolve(CONFIG)][0].durability.name == 'TRANSIENT_LOCAL'
     assert qos['/vcable/ellipse_phase'][0].reliability.name == 'RELIABLE'
     assert qos['/vcable/ellipse_phase'][0].durability.name == 'VOLATILE'
     # The printed per-topic counts; a clean stop leaves one merged file.
@@ -141,20 +145,16 @@ def test_counts_under_load_equal_counts_published(tmp_path):
     assert len(list(bag.glob('*.mcap'))) == 1 and not (bag / '.pending').exists()
     # The reader's arrays hold every message, in order.
     arrays = read_bag(bag)
-    assert arrays.trajectories['ellipse_phase'].positions[:, 0].tolist() == \
-        [float(i) for i in range(publisher.sent['ellipse_phase'])]
+    assert arrays.trajectories[PHASE].positions[:, 0].tolist() == \
+        [float(i) for i in range(publisher.sent[PHASE])]
 
 
-def test_sigkill_loses_at_most_the_last_second(tmp_path):
-    session = RosSession()
-    try:
-        recorder, publisher = _start(session, tmp_path, 'killed', '--no-merge')
-        _publish(session, publisher, 3.0)
-        recorder.kill()
-        killed_at = time.time_ns()
-        recorder.communicate(timeout=30)
-    finally:
-        session.close()
+def test_sigkill_loses_at_most_the_last_second(tmp_path, session):
+    recorder, publisher = _start(session, tmp_path, 'killed', '--no-merge')
+    _publish(session, publisher, 3.0)
+    recorder.kill()
+    killed_at = time.time_ns()
+    recorder.communicate(timeout=30)
     bag = tmp_path / 'killed'
     # It opens (several closed splits listed in the metadata) and holds a gapless prefix.
     with Reader(bag) as r:
@@ -165,22 +165,16 @@ def test_sigkill_loses_at_most_the_last_second(tmp_path):
     assert len(listed['rosbag2_bagfile_information']['relative_file_paths']) > 1
     assert phases == [float(i) for i in range(len(phases))]
     before = sum(1 for t in publisher.sent_at if t < killed_at - 1_000_000_000)
-    lost = (publisher.sent['ellipse_phase'] - len(phases)) / RATE
+    lost = (publisher.sent[PHASE] - len(phases)) / RATE
     print(f'SIGKILL: {len(phases)} of {publisher.sent["ellipse_phase"]} phases kept, '
           f'{lost:.3f} s lost')
     for topic, count in counts.items():
-        if topic.endswith('vcable_config'):
+        if topic.endswith(CONFIG):
             assert count == 1
         else:
             assert count >= before, (topic, count, before)
     # The validator's reader reads the split bag as well.
-    assert len(read_bag(bag).trajectories['ellipse_phase']) == len(phases)
-
-
-def test_help():
-    result = subprocess.run([str(BIN / 'vcable_record'), '--help'], capture_output=True,
-                            text=True, timeout=30)
-    assert result.returncode == 0 and '--split-seconds' in result.stdout
+    assert len(read_bag(bag).trajectories[PHASE]) == len(phases)
 
 
 def test_invalid_namespace_or_topic_is_a_usage_error(tmp_path):

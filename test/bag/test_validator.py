@@ -2,25 +2,32 @@
 window over the whole bag, and a violation at a window boundary is still found."""
 
 import io
-from pathlib import Path
 
 import pytest
 from rosbags.rosbag2 import Reader
 
-from test_bag_validate import rewrite
-from vcable_ros.bag import reader, validate
-from vcable_ros.bag.topics import CONFIG, JOINT_STATE, JOINT_TRAJECTORY
+from support.bags import BAGS, rewrite
+from vcable_ros.bag import reader
+from vcable_ros.bag.config import load_config
+from vcable_ros.bag.report import print_report
+from vcable_ros.bag.validator import check_bag, validate
+from vcable_ros.contract import (
+    CABLE_SETPOINTS,
+    CONFIG,
+    JOINT_STATE,
+    JOINT_TRAJECTORY,
+    PHASE,
+    WINCH_SETPOINTS,
+)
 
-ROOT = Path(__file__).resolve().parents[1]
-BAGS = sorted(p for p in (ROOT / 'bags').iterdir() if (p / 'metadata.yaml').is_file())
 WHOLE = 10**9        # one window for the whole bag
 
 
 def report_text(bag, **kw):
     """The printed report without its first line (path and timing)."""
-    stream, config, report, summary = validate.check_bag(bag, **kw)
+    stream, config, report, summary = check_bag(bag, **kw)
     out = io.StringIO()
-    validate.print_report(report, summary, stream, config, 1.0, out)
+    print_report(report, summary, stream, config, 1.0, out)
     return out.getvalue().split('\n', 1)[1]
 
 
@@ -60,9 +67,9 @@ def test_tiny_windows_give_the_report_of_one_window(bag):
     assert 'OK: 0 violation(s)' in whole
     # The in-memory API (read_bag + validate) is the same pass over one window.
     b = reader.read_bag(bag)
-    report, summary = validate.validate(b, validate.load_config(b))
+    report, summary = validate(b, load_config(b))
     out = io.StringIO()
-    validate.print_report(report, summary, b, validate.load_config(b), 1.0, out)
+    print_report(report, summary, b, load_config(b), 1.0, out)
     assert out.getvalue().split('\n', 1)[1] == whole
     for window in (200, 333):
         assert report_text(bag, window=window) == whole, window
@@ -80,7 +87,7 @@ def test_bags_carry_what_the_windows_must_carry():
     """paper_eq20 has refusals and watchdog_fault a hold: both cross windows of 200."""
     summaries = {}
     for bag in BAGS:
-        _, _, _, summaries[bag.name] = validate.check_bag(bag, window=200)
+        _, _, _, summaries[bag.name] = check_bag(bag, window=200)
     assert summaries['paper_eq20']['refused'] > 0
     assert summaries['watchdog_fault']['holds expected'] == 1
 
@@ -89,60 +96,60 @@ def _boundary_cases(bag, tmp_path):
     """(doctored copy, window that puts the doctored message first in a window, the
     message expected); the kinds of test_bag_validate's doctored copies."""
     b = reader.read_bag(bag)
-    k = len(b.trajectories['winch_1/setpoint']) // 2
+    k = len(b.trajectories[WINCH_SETPOINTS[0]]) // 2
 
     def nudge(topic, index, msg):
-        if topic == 'winch_1/setpoint' and index == k:
+        if topic == WINCH_SETPOINTS[0] and index == k:
             positions = msg.points[0].positions.copy()
             positions[0] += 1e-6
             msg.points[0].positions = positions
 
-    yield (rewrite(bag, tmp_path / 'nudged', nudge), stream_position(bag, 'winch_1/setpoint', k),
+    yield (rewrite(bag, tmp_path / 'nudged', nudge), stream_position(bag, WINCH_SETPOINTS[0], k),
            f'values: winch_1/setpoint[{k}]')
     # A dropped message: the one after it opens the window.
     dropped = rewrite(bag, tmp_path / 'dropped', lambda t, i, m: not (
-        t == 'winch_2/setpoint' and i == k))
-    yield (dropped, stream_position(bag, 'winch_2/setpoint', k),
+        t == WINCH_SETPOINTS[1] and i == k))
+    yield (dropped, stream_position(bag, WINCH_SETPOINTS[1], k),
            'one_per_phase: winch_2/setpoint: no setpoint for accepted phase')
-    sp = b.trajectories['cable_setpoints'].stamp_ns
+    sp = b.trajectories[CABLE_SETPOINTS].stamp_ns
     swapped = {k: int(sp[k + 1]), k + 1: int(sp[k])}
 
     def swap(topic, index, msg):
-        if topic == 'cable_setpoints' and index in swapped:
+        if topic == CABLE_SETPOINTS and index in swapped:
             msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(swapped[index],
                                                                     1_000_000_000)
 
     yield (rewrite(bag, tmp_path / 'swapped', swap),
-           stream_position(bag, 'cable_setpoints', k + 1), 'stamps: cable_setpoints')
+           stream_position(bag, CABLE_SETPOINTS, k + 1), 'stamps: cable_setpoints')
     # A stale phase (the stamp of one five before it) that opens a window: refused only
     # if the newest stamp before it is carried over.
-    phases = b.trajectories['ellipse_phase'].stamp_ns
+    phases = b.trajectories[PHASE].stamp_ns
     p = len(phases) // 2
 
     def stale(topic, index, msg):
-        if topic == 'ellipse_phase' and index == p:
+        if topic == PHASE and index == p:
             msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(int(phases[p - 5]),
                                                                     1_000_000_000)
 
-    yield (rewrite(bag, tmp_path / 'stale', stale), stream_position(bag, 'ellipse_phase', p),
+    yield (rewrite(bag, tmp_path / 'stale', stale), stream_position(bag, PHASE, p),
            'matches no phase and no watchdog hold')
     if bag.name == 'watchdog_fault':
-        holds = [i for i, v in enumerate(b.trajectories['winch_1/setpoint'].velocities[:, 0])
+        holds = [i for i, v in enumerate(b.trajectories[WINCH_SETPOINTS[0]].velocities[:, 0])
                  if v == 0.0 and i > 10]
         last = holds[-1]
         nohold = rewrite(bag, tmp_path / 'nohold', lambda t, i, m: not (
-            t == 'winch_1/setpoint' and i == last))
-        yield (nohold, stream_position(bag, 'winch_1/setpoint', last),
+            t == WINCH_SETPOINTS[0] and i == last))
+        yield (nohold, stream_position(bag, WINCH_SETPOINTS[0], last),
                'holds: winch_1/setpoint: no hold after phase')
 
 
 @pytest.mark.parametrize('bag', BAGS, ids=[b.name for b in BAGS])
 def test_violation_at_a_window_boundary_is_found(bag, tmp_path):
-    k = len(reader.read_bag(bag).trajectories['winch_1/setpoint']) // 2
+    k = len(reader.read_bag(bag).trajectories[WINCH_SETPOINTS[0]]) // 2
     # The message whose match must see the one before it, or the phase's other setpoints.
-    target = {'nudged': ('winch_1/setpoint', k), 'dropped': ('winch_2/setpoint', k),
-              'swapped': ('cable_setpoints', k + 1), 'nohold': ('winch_1/setpoint', 1),
-              'stale': ('winch_1/setpoint', k)}
+    target = {'nudged': (WINCH_SETPOINTS[0], k), 'dropped': (WINCH_SETPOINTS[1], k),
+              'swapped': (CABLE_SETPOINTS, k + 1), 'nohold': (WINCH_SETPOINTS[0], 1),
+              'stale': (WINCH_SETPOINTS[0], k)}
     for doctored, position, expected in _boundary_cases(bag, tmp_path):
         whole = report_text(doctored, window=WHOLE)
         assert expected in whole and 'FAIL: ' in whole, (doctored.name, whole)

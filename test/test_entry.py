@@ -1,14 +1,10 @@
 """Every executable answers --help (exit 0, a usage line) and refuses an unknown option."""
 
 import subprocess
-import sys
-from pathlib import Path
 
 import pytest
 
-from package_files import executables
-
-BIN = Path(sys.executable).parent
+from support.package_files import BIN, executables
 
 
 @pytest.mark.parametrize('executable', executables())
