@@ -10,10 +10,10 @@ finite_differences.py); pytest.ini puts test/ on sys.path so tests import them a
 
 import os
 
+import pytest
+
 os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
 os.environ.setdefault('ROS_DOMAIN_ID', str(1 + os.getpid() % 100))
-
-import pytest  # noqa: E402  (after the environment, before anything imports rclpy)
 
 
 @pytest.fixture

@@ -1,4 +1,4 @@
-"""The parameters of interfaces.md, ROS-free: names, defaults, ranges, validation.
+"""The parameters of docs/design/interfaces.md, ROS-free: names, defaults, ranges, validation.
 
 Nodes declare their parameters from `SPECS` (the ROS adapter turns each spec
 into a descriptor) and validate a proposed change by building the objects the

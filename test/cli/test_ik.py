@@ -1,5 +1,5 @@
 """vcable_ik, the installed console script, against an independent implementation
-of model.md (test/reference_model.py shares no code with vcable_ros)."""
+of model.md (test/support/reference_model.py shares no code with vcable_ros)."""
 
 import io
 import math

@@ -1,4 +1,4 @@
-"""An independent implementation of the design note shared/design/model.md, for the tests.
+"""An independent implementation of the design note docs/design/model.md, for the tests.
 
 Written straight from model.md's formulas with plain numpy vectors (arrays of
 shape (N, 2)), sharing no code with vcable_ros.kinematics or vcable_ros.profiles:

@@ -1,222 +1,37 @@
-"""The checks of vcable_validate, one class each with its carry-over, and their violations.
+"""The checks of vcable_validate, one class each with its own carry-over.
 
 A check is fed the stretch of the bag a window brings and keeps what it needs from the
-windows before; what it finds goes to the Report as a violation record (a frozen
-dataclass naming its check and topic) that formats itself when printed.  The validator
-(validator.py) matches setpoints to phases and hands each check its part.
+windows before; what it finds goes to the Report as a violation record (violations.py)
+that formats itself when printed.  The validator (validator.py) matches setpoints to
+phases and hands each check its part.
 """
 
 import bisect
 import functools
-from dataclasses import dataclass
 
 import numpy as np
 
-from .report import format_stamp
 from .rows import INT64_MAX, INT64_MIN, Rows
+from .violations import (
+    ExtraSetpoints,
+    MalformedSetpoint,
+    MalformedState,
+    MissingHold,
+    MissingSetpoint,
+    OutOfOrder,
+    OutsideLimits,
+    SecondHold,
+    SetpointOfRefusedPhase,
+    TrackingError,
+    UnexpectedHold,
+    ValueMismatch,
+    WrongHold,
+)
 
 # After a jump in the setpoints (the end of a run of refusals, a hold) the simulated winch
 # needs up to ~2 s, accel-limited, to settle on them again; measured on bags/: within
 # 1.5 mm after 2 s, 3 cm at 0.5 s.  Tracking is checked only in steady stretches.
 SETTLE = 2.0
-
-
-# -- violations ------------------------------------------------------------------------
-
-@dataclass(frozen=True)
-class MalformedSetpoint:
-    check = 'shape'
-    topic: str
-    index: int
-    problem: str
-
-    def __str__(self):
-        return f'shape: {self.topic}[{self.index}]: {self.problem}'
-
-
-@dataclass(frozen=True)
-class NotRecorded:
-    check = 'shape'
-    topic: str
-
-    def __str__(self):
-        return f'shape: {self.topic}: not recorded'
-
-
-@dataclass(frozen=True)
-class SetpointOfRefusedPhase:
-    check = 'refusals'
-    topic: str
-    index: int
-    stamp: int
-    phase: int
-    reason: str
-
-    def __str__(self):
-        return (f'refusals: {self.topic}[{self.index}] carries the stamp '
-                f'{format_stamp(self.stamp)} of phase {self.phase}, which the configuration '
-                f'refuses ({self.reason})')
-
-
-@dataclass(frozen=True)
-class MissingSetpoint:
-    check = 'one_per_phase'
-    topic: str
-    phase: int
-    stamp: int
-    alpha: float
-
-    def __str__(self):
-        return (f'one_per_phase: {self.topic}: no setpoint for accepted phase {self.phase} '
-                f'(stamp {format_stamp(self.stamp)}, alpha {self.alpha:.9f})')
-
-
-@dataclass(frozen=True)
-class ExtraSetpoints:
-    check = 'one_per_phase'
-    topic: str
-    count: int
-    phase: int
-    stamp: int
-
-    def __str__(self):
-        return (f'one_per_phase: {self.topic}: {self.count} setpoints for phase {self.phase} '
-                f'(stamp {format_stamp(self.stamp)})')
-
-
-@dataclass(frozen=True)
-class OutOfOrder:
-    check = 'stamps'
-    topic: str
-    index: int
-    stamp: int
-    phase: int
-    previous_index: int
-    previous_phase: int
-
-    def __str__(self):
-        return (f'stamps: {self.topic}[{self.index}] has the stamp {format_stamp(self.stamp)} '
-                f'of phase {self.phase} but comes after {self.topic}[{self.previous_index}] '
-                f'with the stamp of phase {self.previous_phase}: a setpoint stamp is not its '
-                f'phase\'s')
-
-
-@dataclass(frozen=True)
-class ValueMismatch:
-    check = 'values'
-    topic: str
-    index: int
-    phase: int
-    stamp: int
-    joint: str
-    quantity: str
-    recorded: float
-    model: float
-    difference: float
-    tolerance: float
-
-    def __str__(self):
-        return (f'values: {self.topic}[{self.index}] (phase {self.phase}, stamp '
-                f'{format_stamp(self.stamp)}): {self.joint} {self.quantity} '
-                f'{self.recorded:.12f} != model {self.model:.12f} (|diff| '
-                f'{self.difference:.3g} > {self.tolerance:g})')
-
-
-@dataclass(frozen=True)
-class OutsideLimits:
-    check = 'limits'
-    topic: str
-    index: int
-    reason: str
-
-    def __str__(self):
-        return f'limits: {self.topic}[{self.index}]: {self.reason}'
-
-
-@dataclass(frozen=True)
-class UnexpectedHold:
-    check = 'holds'
-    topic: str
-    index: int
-    stamp: int
-
-    def __str__(self):
-        return (f'holds: {self.topic}[{self.index}] (stamp {format_stamp(self.stamp)}) matches '
-                f'no phase and no watchdog hold: the input did not stop for input_timeout '
-                f'while moving before it')
-
-
-@dataclass(frozen=True)
-class SecondHold:
-    check = 'holds'
-    topic: str
-    index: int
-    phase: int
-    first: int
-
-    def __str__(self):
-        return (f'holds: {self.topic}[{self.index}]: a second hold after phase {self.phase} '
-                f'(first {self.topic}[{self.first}])')
-
-
-@dataclass(frozen=True)
-class WrongHold:
-    check = 'holds'
-    topic: str
-    index: int
-    phase: int
-    positions: object
-    velocities: object
-    accelerations: object
-    expected: object
-
-    def __str__(self):
-        return (f'holds: {self.topic}[{self.index}] after phase {self.phase}: positions '
-                f'{list(self.positions)}, velocities {list(self.velocities)}, accelerations '
-                f'{list(self.accelerations)}; expected the last lengths {list(self.expected)} '
-                f'at rest')
-
-
-@dataclass(frozen=True)
-class MissingHold:
-    check = 'holds'
-    topic: str
-    window: object        # the HoldWindow
-
-    def __str__(self):
-        w = self.window
-        return (f'holds: {self.topic}: no hold after phase {w.phase} (last accepted phase '
-                f'while moving, stamp {format_stamp(w.stamp)}); expected one between '
-                f'{format_stamp(w.earliest)} and {format_stamp(w.latest)}')
-
-
-@dataclass(frozen=True)
-class MalformedState:
-    check = 'tracking'
-    topic: str
-    index: int
-    problem: str
-    names: tuple
-
-    def __str__(self):
-        return f'tracking: {self.topic}[{self.index}]: {self.problem}, expected {list(self.names)}'
-
-
-@dataclass(frozen=True)
-class TrackingError:
-    check = 'tracking'
-    topic: str
-    index: int
-    stamp: int
-    measured: float
-    setpoint: float
-    error: float
-    tolerance: float
-
-    def __str__(self):
-        return (f'tracking: {self.topic}[{self.index}] (stamp {format_stamp(self.stamp)}): '
-                f'measured {self.measured:.6f} m, setpoint {self.setpoint:.6f} m (|error| '
-                f'{self.error:.4f} > {self.tolerance} m)')
 
 
 # -- checks of one setpoint topic -------------------------------------------------------

@@ -34,7 +34,6 @@ from ..contract import JOINT_NAMES, PHASE, SETPOINTS, STATES
 from .checks import (
     HoldsCheck,
     LimitsCheck,
-    NotRecorded,
     OnePerPhaseCheck,
     RefusalsCheck,
     ShapeCheck,
@@ -48,6 +47,7 @@ from .reader import WINDOW, Window, open_bag
 from .replay import replay_ik
 from .report import Report
 from .rows import INT64_MAX, Rows
+from .violations import NotRecorded
 
 TOLERANCE = 1e-9
 # Timing slack for the watchdog (s): the recorder's receipt times stand in for the IK

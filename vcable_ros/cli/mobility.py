@@ -18,8 +18,8 @@ def build_parser():
         description='Mobility of a mechanism from its geometry: every term of the modified '
                     'Grubler-Kutzbach formula, the platform twists and constraint wrenches, by '
                     'loop closure and by the constraint-screw method (docs/mobility.md). '
-                    f'MECHANISM is a YAML file (format: mechanisms.md) or a built-in name '
-                    f'({", ".join(BUILDERS)}) built from the geometry at --phase.')
+                    'MECHANISM is a YAML file (format: docs/design/mechanisms.md) or a built-in '
+                    f'name ({", ".join(BUILDERS)}) built from the geometry at --phase.')
     parser.add_argument('mechanism', metavar='MECHANISM',
                         help=f'mechanism file (.yaml) or {" | ".join(BUILDERS)}')
     parser.add_argument('--json', action='store_true', help='print the report as JSON')

@@ -25,7 +25,7 @@ class MobilityNode(VcableNode):
         self.create_service(Trigger, CHECK_MOBILITY, self._check_mobility)
 
     def _configure(self, values):
-        # interfaces.md: the rigid mechanism, platform rigid with the trammel rod.
+        # docs/design/interfaces.md: the rigid mechanism, platform rigid with the trammel rod.
         self._geometry = params.geometry_from(values).with_orientation('rod')
         self._expected_dof = values['expected_dof']
         self._start_phase = values['start_phase']

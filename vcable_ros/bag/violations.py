@@ -1,0 +1,202 @@
+"""The violations vcable_validate reports: one frozen record per kind, naming its check and
+topic, that formats itself when printed (the report keeps the first few of each)."""
+
+from dataclasses import dataclass
+
+from .report import format_stamp
+
+
+@dataclass(frozen=True)
+class MalformedSetpoint:
+    check = 'shape'
+    topic: str
+    index: int
+    problem: str
+
+    def __str__(self):
+        return f'shape: {self.topic}[{self.index}]: {self.problem}'
+
+
+@dataclass(frozen=True)
+class NotRecorded:
+    check = 'shape'
+    topic: str
+
+    def __str__(self):
+        return f'shape: {self.topic}: not recorded'
+
+
+@dataclass(frozen=True)
+class SetpointOfRefusedPhase:
+    check = 'refusals'
+    topic: str
+    index: int
+    stamp: int
+    phase: int
+    reason: str
+
+    def __str__(self):
+        return (f'refusals: {self.topic}[{self.index}] carries the stamp '
+                f'{format_stamp(self.stamp)} of phase {self.phase}, which the configuration '
+                f'refuses ({self.reason})')
+
+
+@dataclass(frozen=True)
+class MissingSetpoint:
+    check = 'one_per_phase'
+    topic: str
+    phase: int
+    stamp: int
+    alpha: float
+
+    def __str__(self):
+        return (f'one_per_phase: {self.topic}: no setpoint for accepted phase {self.phase} '
+                f'(stamp {format_stamp(self.stamp)}, alpha {self.alpha:.9f})')
+
+
+@dataclass(frozen=True)
+class ExtraSetpoints:
+    check = 'one_per_phase'
+    topic: str
+    count: int
+    phase: int
+    stamp: int
+
+    def __str__(self):
+        return (f'one_per_phase: {self.topic}: {self.count} setpoints for phase {self.phase} '
+                f'(stamp {format_stamp(self.stamp)})')
+
+
+@dataclass(frozen=True)
+class OutOfOrder:
+    check = 'stamps'
+    topic: str
+    index: int
+    stamp: int
+    phase: int
+    previous_index: int
+    previous_phase: int
+
+    def __str__(self):
+        return (f'stamps: {self.topic}[{self.index}] has the stamp {format_stamp(self.stamp)} '
+                f'of phase {self.phase} but comes after {self.topic}[{self.previous_index}] '
+                f'with the stamp of phase {self.previous_phase}: a setpoint stamp is not its '
+                f'phase\'s')
+
+
+@dataclass(frozen=True)
+class ValueMismatch:
+    check = 'values'
+    topic: str
+    index: int
+    phase: int
+    stamp: int
+    joint: str
+    quantity: str
+    recorded: float
+    model: float
+    difference: float
+    tolerance: float
+
+    def __str__(self):
+        return (f'values: {self.topic}[{self.index}] (phase {self.phase}, stamp '
+                f'{format_stamp(self.stamp)}): {self.joint} {self.quantity} '
+                f'{self.recorded:.12f} != model {self.model:.12f} (|diff| '
+                f'{self.difference:.3g} > {self.tolerance:g})')
+
+
+@dataclass(frozen=True)
+class OutsideLimits:
+    check = 'limits'
+    topic: str
+    index: int
+    reason: str
+
+    def __str__(self):
+        return f'limits: {self.topic}[{self.index}]: {self.reason}'
+
+
+@dataclass(frozen=True)
+class UnexpectedHold:
+    check = 'holds'
+    topic: str
+    index: int
+    stamp: int
+
+    def __str__(self):
+        return (f'holds: {self.topic}[{self.index}] (stamp {format_stamp(self.stamp)}) matches '
+                f'no phase and no watchdog hold: the input did not stop for input_timeout '
+                f'while moving before it')
+
+
+@dataclass(frozen=True)
+class SecondHold:
+    check = 'holds'
+    topic: str
+    index: int
+    phase: int
+    first: int
+
+    def __str__(self):
+        return (f'holds: {self.topic}[{self.index}]: a second hold after phase {self.phase} '
+                f'(first {self.topic}[{self.first}])')
+
+
+@dataclass(frozen=True)
+class WrongHold:
+    check = 'holds'
+    topic: str
+    index: int
+    phase: int
+    positions: object
+    velocities: object
+    accelerations: object
+    expected: object
+
+    def __str__(self):
+        return (f'holds: {self.topic}[{self.index}] after phase {self.phase}: positions '
+                f'{list(self.positions)}, velocities {list(self.velocities)}, accelerations '
+                f'{list(self.accelerations)}; expected the last lengths {list(self.expected)} '
+                f'at rest')
+
+
+@dataclass(frozen=True)
+class MissingHold:
+    check = 'holds'
+    topic: str
+    window: object        # the HoldWindow
+
+    def __str__(self):
+        w = self.window
+        return (f'holds: {self.topic}: no hold after phase {w.phase} (last accepted phase '
+                f'while moving, stamp {format_stamp(w.stamp)}); expected one between '
+                f'{format_stamp(w.earliest)} and {format_stamp(w.latest)}')
+
+
+@dataclass(frozen=True)
+class MalformedState:
+    check = 'tracking'
+    topic: str
+    index: int
+    problem: str
+    names: tuple
+
+    def __str__(self):
+        return f'tracking: {self.topic}[{self.index}]: {self.problem}, expected {list(self.names)}'
+
+
+@dataclass(frozen=True)
+class TrackingError:
+    check = 'tracking'
+    topic: str
+    index: int
+    stamp: int
+    measured: float
+    setpoint: float
+    error: float
+    tolerance: float
+
+    def __str__(self):
+        return (f'tracking: {self.topic}[{self.index}] (stamp {format_stamp(self.stamp)}): '
+                f'measured {self.measured:.6f} m, setpoint {self.setpoint:.6f} m (|error| '
+                f'{self.error:.4f} > {self.tolerance} m)')
