@@ -311,7 +311,7 @@ def _section_bag(results):
            'fastest any validator built on per-message deserialisation can be.\n']
     available, why = bag['validator']
     if not available:
-        out.append(f'The validator (`vcable_ros.bag.validate`) is not there yet ({why}): '
+        out.append(f'The validator (`vcable_ros.bag.validator`) is not there yet ({why}): '
                    'only the read floor is measured.\n')
     out += ['| bag | messages | MB | write s | validate msg/s | validate peak RSS MiB | '
             'read floor msg/s |', '|---|---|---|---|---|---|---|']

@@ -94,7 +94,7 @@ def test_bags_carry_what_the_windows_must_carry():
 
 def _boundary_cases(bag, tmp_path):
     """(doctored copy, window that puts the doctored message first in a window, the
-    message expected); the kinds of test_bag_validate's doctored copies."""
+    message expected); the kinds of test/cli/test_validate.py's doctored copies."""
     b = reader.read_bag(bag)
     k = len(b.trajectories[WINCH_SETPOINTS[0]]) // 2
 
