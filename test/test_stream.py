@@ -12,9 +12,21 @@ import pytest
 from vcable_ros.kinematics import CableModel, Geometry
 from vcable_ros.params import Limits
 from vcable_ros.profiles import PhaseProfile
-from vcable_ros.stream import (POSITION_ROUNDING, SPEED_SLACK, Approach, Point, Refusal,
-                               SetpointStream, State, StreamChecker, approach_duration,
-                               brake_from, phase_at, rule_violation, serve_model)
+from vcable_ros.stream import (
+    POSITION_ROUNDING,
+    SPEED_SLACK,
+    Approach,
+    Point,
+    Refusal,
+    SetpointStream,
+    State,
+    StreamChecker,
+    approach_duration,
+    brake_from,
+    phase_at,
+    rule_violation,
+    serve_model,
+)
 
 LIMITS = Limits()
 MODEL = CableModel(Geometry())

@@ -1,4 +1,4 @@
-"""The parameters of interfaces.md, ROS-free: names, defaults, ranges, validation.
+"""The parameters of docs/design/interfaces.md, ROS-free: names, defaults, ranges, validation.
 
 Nodes declare their parameters from `SPECS` (the ROS adapter turns each spec
 into a descriptor) and validate a proposed change by building the objects the
@@ -13,17 +13,11 @@ from dataclasses import dataclass
 
 import yaml
 
+from .contract import NAMESPACE
 from .kinematics import DEFAULT_PRESET, ORIENTATIONS, PRESETS, Geometry, GeometryError
 from .profiles import PROFILES, PhaseProfile, ProfileError
 
 CUSTOM_PRESET = 'custom'
-# Names of interfaces.md that nodes, recorder and validator share.
-NAMESPACE = 'vcable'
-PHASE_JOINT = 'ellipse_phase'
-CABLE_JOINTS = ('cable_1', 'cable_2')
-CONFIG_TOPIC = 'vcable_config'
-READY_TOPIC = 'ik_ready'         # std_msgs/Bool, latched: the IK node tracks the phases
-RESUME_SERVICE = 'resume'        # std_srvs/Trigger: rejoin after a hold (rejoin: manual)
 ROS_BUILTIN_PARAMETERS = ('use_sim_time',)
 
 

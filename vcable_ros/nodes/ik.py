@@ -16,11 +16,31 @@ from std_srvs.srv import Trigger
 from trajectory_msgs.msg import JointTrajectory
 
 from .. import params
+from ..contract import (
+    CABLE_JOINTS,
+    CABLE_SETPOINTS,
+    CONFIG,
+    PHASE,
+    READY,
+    RESUME,
+    STATES,
+    WINCH_SETPOINTS,
+    resolve,
+)
 from ..kinematics import CableModel
 from ..stream import Refusal, SetpointStream, State, serve_model
-from .common import (CABLE_JOINTS, CONFIG_TOPIC, LATCHED_QOS, READY_TOPIC, RESUME_SERVICE,
-                     STREAM_QOS, SchemaParameters, VcableNode, duration_msg, main_for,
-                     phase_of, stamp_ns, time_msg, trajectory_msg)
+from .common import (
+    LATCHED_QOS,
+    STREAM_QOS,
+    SchemaParameters,
+    VcableNode,
+    duration_msg,
+    main_for,
+    phase_of,
+    stamp_ns,
+    time_msg,
+    trajectory_msg,
+)
 
 # Every reason a phase is not served.  shape, non_finite, stamp_age and stale_stamp concern
 # the message alone and are dropped (the watchdog covers input that stops); limit and
@@ -33,11 +53,11 @@ class IkNode(VcableNode):
 
     def __init__(self, **kwargs):
         super().__init__(**kwargs)
-        self.winch_publishers = [self.create_publisher(JointTrajectory, f'winch_{i}/setpoint',
-                                                       STREAM_QOS) for i in (1, 2)]
-        self._both_pub = self.create_publisher(JointTrajectory, 'cable_setpoints', STREAM_QOS)
-        self._config_pub = self.create_publisher(String, CONFIG_TOPIC, LATCHED_QOS)
-        self._ready_pub = self.create_publisher(Bool, READY_TOPIC, LATCHED_QOS)
+        self.winch_publishers = [self.create_publisher(JointTrajectory, topic, STREAM_QOS)
+                                 for topic in WINCH_SETPOINTS]
+        self._both_pub = self.create_publisher(JointTrajectory, CABLE_SETPOINTS, STREAM_QOS)
+        self._config_pub = self.create_publisher(String, CONFIG, LATCHED_QOS)
+        self._ready_pub = self.create_publisher(Bool, READY, LATCHED_QOS)
         # phases: received; setpoints: points sent; held: valid phases not served (stopping,
         # held, or waiting for the winch states a driver publishes); holds: stops begun.
         self.counts = dict.fromkeys(('phases', 'setpoints', 'held', 'holds', *REFUSALS), 0)
@@ -49,11 +69,11 @@ class IkNode(VcableNode):
         self._shown = (None, None)     # (state, ready) last logged and published
         self.parameters = SchemaParameters(self, self.NODE_NAME, self._configure,
                                            check=self._holdable)
-        self.create_subscription(JointTrajectory, 'ellipse_phase', self._on_phase, STREAM_QOS)
-        for i in (1, 2):
-            self.create_subscription(JointState, f'winch_{i}/state',
+        self.create_subscription(JointTrajectory, PHASE, self._on_phase, STREAM_QOS)
+        for i, topic in enumerate(STATES, start=1):
+            self.create_subscription(JointState, topic,
                                      lambda msg, i=i: self._on_state(i, msg), STREAM_QOS)
-        self.create_service(Trigger, RESUME_SERVICE, self._on_resume)
+        self.create_service(Trigger, RESUME, self._on_resume)
         self._show()
 
     @property
@@ -115,9 +135,9 @@ class IkNode(VcableNode):
                     and math.isfinite(alpha_ddot)):
                 raise Refusal('non_finite', f'phase ({alpha}, {alpha_dot}, {alpha_ddot})')
             if self.stream.state is State.WAITING and not self.stream.recent:
+                namespace = self.get_namespace()
                 self.stream.expect_measured = any(
-                    self.count_publishers(f'{self.get_namespace().rstrip("/")}/winch_{i}/state')
-                    for i in (1, 2))
+                    self.count_publishers(resolve(topic, namespace)) for topic in STATES)
             points = self.stream.phase(now, stamp_ns(msg.header.stamp), alpha, alpha_dot,
                                        alpha_ddot)
         except Refusal as refusal:

@@ -8,6 +8,7 @@ from std_srvs.srv import Trigger
 from trajectory_msgs.msg import JointTrajectory
 
 from .. import params
+from ..contract import CHECK_MOBILITY, PHASE
 from ..mechanism import MechanismError, analyse, load_mechanism
 from ..paper_mechanisms import hybrid
 from .common import STREAM_QOS, SchemaParameters, VcableNode, main_for, phase_of
@@ -20,11 +21,11 @@ class MobilityNode(VcableNode):
         super().__init__(**kwargs)
         self.phase = None
         self.parameters = SchemaParameters(self, self.NODE_NAME, self._configure)
-        self.create_subscription(JointTrajectory, 'ellipse_phase', self._on_phase, STREAM_QOS)
-        self.create_service(Trigger, 'check_mobility', self._check_mobility)
+        self.create_subscription(JointTrajectory, PHASE, self._on_phase, STREAM_QOS)
+        self.create_service(Trigger, CHECK_MOBILITY, self._check_mobility)
 
     def _configure(self, values):
-        # interfaces.md: the rigid mechanism, platform rigid with the trammel rod.
+        # docs/design/interfaces.md: the rigid mechanism, platform rigid with the trammel rod.
         self._geometry = params.geometry_from(values).with_orientation('rod')
         self._expected_dof = values['expected_dof']
         self._start_phase = values['start_phase']

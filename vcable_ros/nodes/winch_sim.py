@@ -12,9 +12,10 @@ from diagnostic_msgs.msg import DiagnosticStatus
 from sensor_msgs.msg import JointState
 from trajectory_msgs.msg import JointTrajectory
 
+from ..contract import CABLE_JOINTS, STATES, WINCH_SETPOINTS
 from ..params import Limits
 from ..stream import Point, StreamChecker
-from .common import CABLE_JOINTS, STREAM_QOS, SchemaParameters, VcableNode, main_for, stamp_ns
+from .common import STREAM_QOS, SchemaParameters, VcableNode, main_for, stamp_ns
 
 # How quickly position error is closed on top of the setpoint's own speed (1/s).
 POSITION_GAIN = 20.0
@@ -45,14 +46,14 @@ class WinchSimNode(VcableNode):
         self.parameters = SchemaParameters(self, self.NODE_NAME, self._configure)
         winch = self.parameters.values['winch']   # read-only: fixes the topics
         self._joint = CABLE_JOINTS[winch - 1]
-        self._topic_prefix = f'winch_{winch}'
+        self._state_topic = STATES[winch - 1]
         self._checker = StreamChecker(self._stream_limits, cables=(winch,))
         initial = self.parameters.values['initial_length']
         self.position = None
         self._state_pub = None
         if initial >= 0.0:
             self._start_at(initial)
-        self.create_subscription(JointTrajectory, f'winch_{winch}/setpoint', self._on_setpoint,
+        self.create_subscription(JointTrajectory, WINCH_SETPOINTS[winch - 1], self._on_setpoint,
                                  STREAM_QOS)
 
     def _configure(self, values):
@@ -97,8 +98,7 @@ class WinchSimNode(VcableNode):
         created: the IK node waits for the state of a winch that publishes one."""
         self.position = length
         self._last_step_ns = self.get_clock().now().nanoseconds
-        self._state_pub = self.create_publisher(JointState, f'{self._topic_prefix}/state',
-                                                STREAM_QOS)
+        self._state_pub = self.create_publisher(JointState, self._state_topic, STREAM_QOS)
 
     def _step(self):
         if self.position is None:

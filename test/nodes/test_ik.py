@@ -1,0 +1,307 @@
+"""ik_node over real DDS (localhost): setpoints at their due time, each refusal, the stop,
+the hold and resume, parameter changes.  Every stream received is checked against the
+stream rules (support.ros.assert_stream_kept)."""
+
+import math
+
+import pytest
+from rclpy.parameter import Parameter
+from rclpy.parameter_client import AsyncParameterClient
+from std_msgs.msg import Bool
+from std_srvs.srv import Trigger
+
+from support.ros import Probe, RosSession, assert_stream_kept, setpoint_values, stamp_msg
+from vcable_ros.contract import (
+    CABLE_SETPOINTS,
+    PHASE_JOINT,
+    READY,
+    RESUME,
+    SETPOINTS,
+    WINCH_SETPOINTS,
+)
+from vcable_ros.kinematics import CableModel, Geometry
+from vcable_ros.nodes.common import LATCHED_QOS, stamp_ns, trajectory_msg
+from vcable_ros.nodes.ik import REFUSALS, IkNode
+from vcable_ros.stream import phase_at
+
+RATE = 2 * math.pi / 20
+LOOKAHEAD = 0.2
+
+
+@pytest.fixture
+def graph(request):
+    """ik_node and a probe; the watchdog only fires in the tests that mark a short timeout."""
+    marker = request.node.get_closest_marker('input_timeout')
+    timeout = marker.args[0] if marker else 60.0
+    session = RosSession()
+    ik = session.add(IkNode(context=session.context, parameter_overrides=[
+        Parameter('input_timeout', value=timeout)]))
+    probe = session.add(Probe(session.context))
+    probe.ready = []
+    probe.create_subscription(Bool, READY, lambda m: probe.ready.append(m.data),
+                              LATCHED_QOS)
+    session.spin_until(probe.matched, what='probe and ik_node to match')
+    yield session, ik, probe
+    session.close()
+
+
+def wait_setpoints(session, probe, count):
+    session.spin_until(lambda: all(len(probe.setpoints[t]) >= count for t in SETPOINTS),
+                       what=f'{count} setpoints on every topic')
+
+
+class Motion:
+    """Phases at a constant rate on the probe's clock: α = start + RATE·(stamp − first)."""
+
+    def __init__(self, probe, start=0.5, rate=RATE):
+        self.probe, self.start, self.rate, self.first = probe, start, rate, None
+
+    def publish(self):
+        stamp = self.probe.next_stamp()
+        self.first = stamp if self.first is None else self.first
+        alpha = self.start + self.rate * (stamp - self.first) * 1e-9
+        self.probe.publish_phase(alpha, self.rate, 0.0, stamp=stamp)
+        return stamp, alpha, self.rate, 0.0
+
+
+def paced(probe, publish, period_ns=10_000_000):
+    """Publish when a stream period has passed on the clock since the last phase (a phase
+    source runs at its rate; one faster than the IK node builds a backlog it drops)."""
+    if probe.get_clock().now().nanoseconds < probe._stamp + period_ns:
+        return 0
+    publish()
+    return 1
+
+
+def expected(model, alpha, alpha_dot, alpha_ddot):
+    """The timing contract: the model at the phase extrapolated by the lookahead."""
+    return model.sample(*phase_at(alpha, alpha_dot, alpha_ddot, LOOKAHEAD))
+
+
+def test_setpoints_are_the_model_at_their_due_time_with_stamps_preserved(graph):
+    session, ik, probe = graph
+    model = CableModel(Geometry())
+    motion = Motion(probe)
+    phases = [motion.publish() for _ in range(50)]
+    wait_setpoints(session, probe, len(phases))
+    for topic in SETPOINTS:
+        assert len(probe.setpoints[topic]) == len(phases), topic
+    for index, (stamp, *phase) in enumerate(phases):
+        values = expected(model, *phase)
+        both = probe.setpoints[CABLE_SETPOINTS][index]
+        assert stamp_ns(both.header.stamp) == stamp
+        assert stamp_ns(both.points[0].time_from_start) == LOOKAHEAD * 1e9
+        assert list(both.joint_names) == ['cable_1', 'cable_2']
+        assert setpoint_values(both) == pytest.approx(values, abs=1e-12)
+        for cable in (0, 1):
+            msg = probe.setpoints[WINCH_SETPOINTS[cable]][index]
+            assert stamp_ns(msg.header.stamp) == stamp
+            assert list(msg.joint_names) == [f'cable_{cable + 1}']
+            assert setpoint_values(msg) == pytest.approx(values[cable::2], abs=1e-12)
+    assert_stream_kept(probe)
+    session.spin_until(lambda: probe.ready and probe.ready[-1], what='ik_ready true')
+
+
+def msg_factory(probe):
+    def msg(joint_names=(PHASE_JOINT,), positions=(0.4,), velocities=(0.0,),
+            accelerations=(0.0,), points=1, stamp=None):
+        ns = probe.next_stamp() if stamp is None else stamp
+        m = trajectory_msg(stamp_msg(ns), list(joint_names), list(positions), list(velocities),
+                           list(accelerations))
+        m.points = m.points * points
+        return m
+    return msg
+
+
+# One malformed or mistimed phase per refusal kind that concerns the message alone: dropped,
+# nothing else changes.  (kind, keyword arguments of the message)
+BAD_MESSAGES = [
+    ('non_finite', dict(positions=(math.nan,))),
+    ('non_finite', dict(velocities=(math.inf,))),
+    ('non_finite', dict(accelerations=(-math.inf,))),
+    ('shape', dict(joint_names=('phase',))),
+    ('shape', dict(joint_names=(PHASE_JOINT, 'extra'))),
+    ('shape', dict(velocities=())),
+    ('shape', dict(accelerations=())),
+    ('shape', dict(points=2)),
+    ('shape', dict(points=0)),
+    ('stale_stamp', dict(stamp='older')),
+    ('stamp_age', dict(stamp='old')),
+    ('stamp_age', dict(stamp='future')),
+]
+
+
+@pytest.mark.parametrize('kind, fields', BAD_MESSAGES)
+def test_each_bad_message_is_refused_counted_and_the_next_phase_served(graph, kind, fields):
+    session, ik, probe = graph
+    good_before = probe.publish_phase(0.4)
+    wait_setpoints(session, probe, 1)
+    now = probe.get_clock().now().nanoseconds
+    stamps = {'older': good_before - 5_000_000, 'old': now - 500_000_000,
+              'future': now + 500_000_000}
+    if 'stamp' in fields:
+        fields = dict(stamp=stamps[fields['stamp']])
+    probe.publish_phase(None, msg=msg_factory(probe)(**fields))
+    good_after = probe.publish_phase(0.4)
+    # DDS keeps one publisher's order: a setpoint for the bad phase would come before this one.
+    wait_setpoints(session, probe, 2)
+    for topic in SETPOINTS:
+        assert [stamp_ns(m.header.stamp) for m in probe.setpoints[topic]] == [good_before,
+                                                                              good_after]
+    assert ik.counts[kind] == 1
+    assert sum(ik.counts[k] for k in REFUSALS) == 1 and ik.counts['holds'] == 0
+    session.spin_until(lambda: (probe.latest_diagnostic('ik_node') or {}).get(kind) == '1',
+                       timeout=5.0, what=f'/diagnostics to count the {kind} refusal')
+    assert probe.latest_diagnostic('ik_node')['refused'] == '1'
+
+
+def call_resume(session, probe):
+    client = probe.create_client(Trigger, RESUME)
+    session.spin_until(client.service_is_ready, what='resume service')
+    future = client.call_async(Trigger.Request())
+    session.spin_until(future.done, what='resume answer')
+    return future.result()
+
+
+@pytest.mark.parametrize('kind, fields', [('limit', dict(velocities=(50.0,))),
+                                          ('limit', dict(accelerations=(100.0,))),
+                                          ('discontinuous', dict(positions=(0.4 + math.pi,)))])
+def test_an_unservable_phase_stops_the_node_until_resume(graph, kind, fields):
+    """Manual rejoin (the default): held after the refusal, valid phases are not served
+    until `resume`, then the next one is."""
+    session, ik, probe = graph
+    probe.publish_phase(0.4)
+    wait_setpoints(session, probe, 1)
+    probe.publish_phase(None, msg=msg_factory(probe)(**fields))
+    # From rest the stop is one point at rest where the cables are.
+    wait_setpoints(session, probe, 2)
+    session.spin_until(lambda: ik.stream.state.value == 'held', what='held')
+    assert setpoint_values(probe.setpoints[CABLE_SETPOINTS][1]) == pytest.approx(
+        [*setpoint_values(probe.setpoints[CABLE_SETPOINTS][0])[0:2], 0, 0, 0, 0])
+    assert ik.counts[kind] == 1 and ik.counts['holds'] == 1
+    assert kind in ik.last_refusal or ik.last_refusal
+    probe.publish_phase(0.4)
+    session.spin_until(lambda: ik.counts['held'] == 1, what='a phase not served while held')
+    assert call_resume(session, probe).success
+    served = probe.publish_phase(0.4)
+    wait_setpoints(session, probe, 3)
+    assert stamp_ns(probe.setpoints[CABLE_SETPOINTS][2].header.stamp) == served
+    assert not call_resume(session, probe).success     # not held any more
+    assert_stream_kept(probe)
+
+
+@pytest.mark.input_timeout(0.1)
+def test_watchdog_stops_by_a_deceleration_within_accel_max(graph):
+    session, ik, probe = graph
+    motion = Motion(probe, rate=3 * RATE)
+    moving = 0
+    while moving < 30:
+        moving += paced(probe, motion.publish)
+        session.executor.spin_once(timeout_sec=0.002)
+    session.spin_until(lambda: ik.stream.state.value == 'held', what='the stop to end')
+    wait_setpoints(session, probe, ik.counts['setpoints'])
+    points = probe.setpoints[CABLE_SETPOINTS]
+    stop = points[moving:]
+    speeds = [max(abs(v) for v in setpoint_values(m)[2:4]) for m in stop]
+    assert len(stop) >= 3 and speeds[-1] == 0.0
+    assert all(b <= a for a, b in zip(speeds, speeds[1:]))     # slowing down, never faster
+    fastest = max(abs(v) for v in setpoint_values(points[moving - 1])[2:4])
+    # From ~0.16 m/s at 1 m/s^2: 0.16 s, one point per stream period (10 ms) at most.
+    assert len(stop) <= fastest / 1.0 / 0.01 + 2
+    assert_stream_kept(probe)
+    assert ik.counts['holds'] == 1 and ik.stale
+    session.spin_until(lambda: (probe.latest_diagnostic('ik_node') or {}).get('input') == 'stale',
+                       timeout=5.0, what='/diagnostics to report stale input')
+    assert probe.latest_diagnostic('ik_node')['state'] == 'held'
+
+
+@pytest.mark.input_timeout(0.1)
+def test_no_hold_when_the_platform_is_at_rest(graph):
+    session, ik, probe = graph
+    probe.publish_phase(0.5, 0.0, 0.0)
+    wait_setpoints(session, probe, 1)
+    # Wait past several timeouts on a diagnostics report, not a sleep.
+    first = len(probe.diagnostics)
+    session.spin_until(lambda: len(probe.diagnostics) > first + 1, timeout=5.0,
+                       what='two diagnostics reports')
+    assert ik.counts['holds'] == 0 and ik.stream.state.value == 'waiting'
+    assert all(len(probe.setpoints[t]) == 1 for t in SETPOINTS)
+
+
+@pytest.mark.input_timeout(0.3)
+def test_parameter_changes_refused_with_reason_or_approached_boundedly(graph):
+    session, ik, probe = graph
+    client = AsyncParameterClient(probe, 'ik_node')
+    session.spin_until(lambda: client.services_are_ready(), what='parameter services')
+    for bad, reason in ((Parameter('length_min', value=2.0), 'must be below length_max'),
+                        (Parameter('orientation', value='sideways'), 'orientation must be one of'),
+                        (Parameter('max_phase_age', value=0.5), 'must be below lookahead'),
+                        (Parameter('rejoin', value='sometimes'), 'rejoin must be one of'),
+                        (Parameter('m', value=-0.1), None),
+                        (Parameter('anchors', value=[0.0, 0.0, 1.0]), None)):
+        future = client.set_parameters([bad])
+        session.spin_until(future.done, what=f'set {bad.name}')
+        result = future.result().results[0]
+        assert not result.successful, bad.name
+        if reason:
+            assert reason in result.reason
+    assert ik.parameters.values['length_min'] == 0.05
+    probe.publish_phase(0.7)
+    wait_setpoints(session, probe, 1)
+    assert setpoint_values(probe.setpoints[CABLE_SETPOINTS][0]) == pytest.approx(
+        CableModel(Geometry()).sample(0.7, 0.0, 0.0), abs=1e-12)
+    # Accepted: a new trammel rod and the rod orientation.  The cables move there by an
+    # approach from where they are, not a step.
+    future = client.set_parameters([Parameter('m', value=0.3),
+                                    Parameter('orientation', value='rod')])
+    session.spin_until(future.done, what='accepted change')
+    assert all(r.successful for r in future.result().results)
+    target = CableModel(Geometry(m=0.3, orientation='rod')).sample(0.7, 0.0, 0.0)
+    session.spin_until(lambda: ik.stream.state.value == 'waiting', what='at rest, waiting')
+
+    def arrived():
+        paced(probe, lambda: probe.publish_phase(0.7))
+        last = probe.setpoints[CABLE_SETPOINTS][-1]
+        return setpoint_values(last) == pytest.approx(target, abs=1e-12)
+    session.spin_until(arrived, timeout=20.0, what='the approach to end on the new model')
+    assert ik.counts['holds'] == 0
+    assert len(probe.setpoints[CABLE_SETPOINTS]) > 3
+    assert_stream_kept(probe)
+
+
+def test_a_cable_of_zero_length_is_refused_and_the_node_serves_on(graph):
+    """A custom anchor where attachment 1 passes at phase 0 (tangent model: P = (a, 0),
+    γ = 90°, so B1 = P + R(γ) b1 = (0.5, −0.5)): no cable direction there."""
+    session, ik, probe = graph
+    client = AsyncParameterClient(probe, 'ik_node')
+    session.spin_until(client.services_are_ready, what='parameter services')
+    future = client.set_parameters([Parameter('preset', value='custom'),
+                                    Parameter('anchors', value=[0.5, -0.5, 0.05, 0.0])])
+    session.spin_until(future.done, what='custom anchors')
+    assert all(r.successful for r in future.result().results), future.result().results
+    probe.publish_phase(0.0)     # at rest: the due phase is 0 too
+    served = probe.publish_phase(2.0)
+    wait_setpoints(session, probe, 1)
+    assert ik.counts['limit'] == 1 and 'zero length' in ik.last_refusal
+    assert [stamp_ns(m.header.stamp) for m in probe.setpoints[CABLE_SETPOINTS]] == [served]
+
+
+def test_new_limits_must_let_the_cables_stop_where_they_are(graph):
+    session, ik, probe = graph
+    client = AsyncParameterClient(probe, 'ik_node')
+    session.spin_until(client.services_are_ready, what='parameter services')
+    motion = Motion(probe, start=0.7)   # cable 2 at 0.768 m, moving
+    motion.publish()
+    wait_setpoints(session, probe, 1)
+    speed = max(abs(v) for v in setpoint_values(probe.setpoints[CABLE_SETPOINTS][0])[2:4])
+    for change, reason in ((Parameter('length_max', value=0.7), 'above length_max'),
+                           (Parameter('speed_max', value=0.9 * speed), 'beyond speed_max')):
+        future = client.set_parameters([change])
+        session.spin_until(future.done, what=f'{change.name} change')
+        result = future.result().results[0]
+        assert not result.successful and reason in result.reason
+        assert 'a stop from there would break the new limits' in result.reason
+    assert ik.parameters.values['length_max'] == 1.5
+    future = client.set_parameters([Parameter('speed_max', value=1.1 * speed)])
+    session.spin_until(future.done, what='speed_max change above the speed')
+    assert future.result().results[0].successful
