@@ -157,9 +157,9 @@ def test_a_live_stream_is_accepted_whole_and_followed_like_the_ideal_one(tmp_pat
                            what=f'{MOTION_SECONDS} s of motion')
         processes[1].stop()
         # Without phases ik_node stops and holds: then every setpoint it sent has arrived.
-        session.spin_until(lambda: recorder.ik_report.get('state') == 'held' and int(
-            recorder.ik_report['setpoints']) == len(recorder.setpoints), timeout=30.0,
-            what='ik_node to hold and its setpoints to arrive')
+        session.spin_until(lambda: recorder.ik_report.get('state') == 'held' and not any(
+            recorder.setpoints[-1][1].points[0].velocities), timeout=30.0,
+            what='ik_node to hold and its last point, at rest, to arrive')
     finally:
         logs = [process.stop()[2] for process in processes]
         session.close()

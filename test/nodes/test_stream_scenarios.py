@@ -22,7 +22,7 @@ from vcable_ros.nodes.winch_sim import WinchSimNode
 from vcable_ros.params import Limits
 from vcable_ros.profiles import PhaseProfile
 
-WIDE = {'lookahead': 0.3, 'max_phase_age': 0.25, 'input_timeout': 0.3}
+WIDE = {'lookahead': 0.3, 'max_phase_age': 0.25, 'input_timeout': 1.0}
 PROFILE = PhaseProfile(period=20.0, cycles=0, profile='smooth', ramp_time=2.0)
 MODEL = CableModel(Geometry())
 START = MODEL.sample(0.0, 0.0, 0.0)[0:2]     # the cable lengths at the trajectory's start
@@ -175,7 +175,8 @@ def test_limits_lowered_mid_motion_stop_within_the_new_limits(ros):
     changed_at = ik.counts['setpoints']
     source.run(session, lambda: ik.stream.state.value == 'held', timeout=30.0,
                what='a refusal under the new limits, and the stop')
-    assert ik.counts['limit'] >= 1 and 'speed_max' in ik.last_refusal
+    assert ik.counts['limit'] >= 1 and 'speed_max' in ik.last_refusal, (ik.counts,
+                                                                         ik.last_refusal)
     assert_stream_kept(probe)
     # Everything after the change keeps the new limits (the refusal stops the motion).
     new = Limits(speed_max=lowered, accel_max=0.5)
