@@ -72,7 +72,12 @@ def rule_violation(limits, previous, point, cables=None):
         why = limits.violation(cable, length, v, a)
         if why is not None:
             return why
-    names = [f'cable_{cable}' for cable in cables]
+    return step_violation(limits, previous, point, cables)
+
+
+def step_violation(limits, previous, point, cables=None):
+    """The rules between points alone: why `point` cannot follow `previous`, or None."""
+    names = [f'cable_{cable}' for cable in (cables or range(1, len(point.lengths) + 1))]
     if not previous:
         return None
     last = previous[-1]

@@ -6,7 +6,7 @@ import io
 import pytest
 from rosbags.rosbag2 import Reader
 
-from support.bags import BAGS, rewrite
+from support.bags import BAGS, expected_report, rewrite
 from vcable_ros.bag import reader
 from vcable_ros.bag.config import load_config
 from vcable_ros.bag.report import print_report
@@ -64,7 +64,7 @@ def stream_position(bag, topic, index):
 @pytest.mark.parametrize('bag', BAGS, ids=[b.name for b in BAGS])
 def test_tiny_windows_give_the_report_of_one_window(bag):
     whole = report_text(bag, window=WHOLE)
-    assert 'OK: 0 violation(s)' in whole
+    assert expected_report(bag, whole)[0], whole
     # The in-memory API (read_bag + validate) is the same pass over one window.
     b = reader.read_bag(bag)
     report, summary = validate(b, load_config(b))

@@ -6,7 +6,7 @@ import subprocess
 import pytest
 from rosbags.rosbag2 import StoragePlugin
 
-from support.bags import BAGS, rewrite
+from support.bags import BAGS, STREAM_BREAKS, expected_report, rewrite
 from support.package_files import BIN, ROOT
 from vcable_ros.bag import reader
 from vcable_ros.bag.config import load_config
@@ -25,8 +25,8 @@ def run_validate(*args, capsys):
 @pytest.mark.parametrize('bag', BAGS, ids=[b.name for b in BAGS])
 def test_recorded_bags_validate(bag, capsys):
     code, out, err = run_validate(bag, capsys=capsys)
-    assert code == 0, out + err
-    assert 'OK: 0 violation(s)' in out
+    assert code == (1 if STREAM_BREAKS[bag.name] else 0), out + err
+    assert expected_report(bag, out)[0], out
 
 
 def test_bags_are_what_they_claim():
@@ -166,7 +166,10 @@ def test_usage_errors_exit_2(tmp_path):
 def test_params_file_instead_of_recorded_config(capsys):
     code, out, err = run_validate(ROOT / 'bags' / 'paper_eq20', '--params-file',
                                   ROOT / 'bags' / 'paper_eq20.yaml', capsys=capsys)
-    assert code == 0, out + err
+    assert 'configuration: params file' in out and 'paper_eq20 geometry' in out
+    # The params file brings today's lookahead (0.2 s): the committed bag, recorded when a
+    # setpoint was the model at its phase's stamp, fails values with it, as it should.
+    assert code == 1 and 'FAIL values: ' in out, out + err
     # The wrong configuration is caught: the default geometry explains none of the setpoints.
     code, out, _ = run_validate(ROOT / 'bags' / 'paper_eq20', '--params-file',
                                 ROOT / 'bags' / 'default.yaml', capsys=capsys)

@@ -11,6 +11,7 @@ import functools
 
 import numpy as np
 
+from ..stream import Point, step_violation
 from .rows import INT64_MAX, INT64_MIN, Rows
 from .violations import (
     ExtraSetpoints,
@@ -22,6 +23,7 @@ from .violations import (
     OutsideLimits,
     SecondHold,
     SetpointOfRefusedPhase,
+    StreamBreak,
     TrackingError,
     UnexpectedHold,
     ValueMismatch,
@@ -78,6 +80,33 @@ class LimitsCheck:
         return OutsideLimits(self.topic, index, self.limits.violation(
             self.columns[column] + 1, *(float(x[row, column]) for x in (
                 setpoints.positions, setpoints.velocities, setpoints.accelerations))))
+
+
+class StreamCheck:
+    """Consecutive setpoints, in the order they were sent, keep the stream rules between
+    points (vcable_ros.stream.step_violation: speed and implied acceleration between points
+    due at stamp + time_from_start; pointwise limits are the limits check).  Carries the
+    last two points."""
+
+    def __init__(self, report, topic, columns, limits):
+        self.report, self.topic, self.limits = report, topic, limits
+        self.cables = tuple(c + 1 for c in columns)
+        self.recent = []
+
+    def feed(self, setpoints, rows):
+        """`rows`: the well-formed rows of the window's setpoints, in receive order."""
+        due = setpoints.stamp_ns[rows] + setpoints.from_start_ns[rows]
+        positions, velocities, accelerations = (x[rows] for x in (
+            setpoints.positions, setpoints.velocities, setpoints.accelerations))
+        for m in range(len(rows)):
+            point = Point(int(due[m]), tuple(positions[m]), tuple(velocities[m]),
+                          tuple(accelerations[m]))
+            why = step_violation(self.limits, self.recent, point, self.cables)
+            if why is not None:
+                index = setpoints.first + int(rows[m])
+                self.report.fail(StreamBreak(self.topic, index, int(due[m]), why), (index,))
+            self.recent = [*self.recent[-1:], point]
+        self.report.checked('stream', self.topic, len(rows))
 
 
 class RefusalsCheck:

@@ -14,6 +14,9 @@ class Config:
         self.model = CableModel(geometry)
         self.limits = params.limits_from(values)
         self.timeout = float(values['input_timeout'])
+        # The timing contract: each setpoint is the model at stamp + lookahead (0 for a bag
+        # recorded before it, when a setpoint was the model at its phase's stamp).
+        self.lookahead = float(values.get('lookahead', 0.0))
         self.source = source
 
 

@@ -4,6 +4,7 @@ from typing import NamedTuple
 
 import numpy as np
 
+from ..stream import phase_at
 from .report import format_stamp
 from .rows import INT64_MIN
 
@@ -32,9 +33,12 @@ def replay_ik(phases, config, newest=None):
     running = np.maximum(running, carry)
     before = np.concatenate(([carry], running[:-1])) if n else running
     stale = well & (stamps < before)
-    lengths, speeds, accels = config.model.batch(np.where(well, alpha, 0.0),
-                                                 np.where(well, alpha_dot, 0.0),
-                                                 np.where(well, alpha_ddot, 0.0))
+    # The model at each setpoint's due time: the phase extrapolated by the lookahead
+    # (vcable_ros.stream.phase_at, as the IK node does).
+    lengths, speeds, accels = config.model.batch(*phase_at(np.where(well, alpha, 0.0),
+                                                           np.where(well, alpha_dot, 0.0),
+                                                           np.where(well, alpha_ddot, 0.0),
+                                                           config.lookahead))
     within = config.limits.within(lengths, speeds, accels).all(axis=1)
     accepted = well & ~stale & within
     reasons = {}

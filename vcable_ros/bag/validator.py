@@ -12,6 +12,9 @@ checks of checks.py:
   stamps         setpoints come in phase order, each with its phase's stamp
   values         l, l̇, l̈ equal the model's within the tolerance
   limits         every setpoint (holds too) inside the winch limits
+  stream         between consecutive setpoints (due at stamp + time_from_start) the step
+                 within speed_max and the implied acceleration within accel_max
+                 (vcable_ros.stream's rules): a winch following them never has to jump
   holds          a hold (last lengths, zero l̇, l̈) exactly where the input stopped for more
                  than input_timeout while moving, at most 1.25 timeouts after the last
                  accepted phase (± the timing slack); none elsewhere
@@ -38,6 +41,7 @@ from .checks import (
     RefusalsCheck,
     ShapeCheck,
     StampsCheck,
+    StreamCheck,
     TrackingCheck,
     ValuesCheck,
 )
@@ -83,6 +87,7 @@ class SetpointTopic:
         self.refusals = RefusalsCheck(report, name)
         self.stamps = StampsCheck(report, name)
         self.values = ValuesCheck(report, name, self.names, self.cols, tolerance)
+        self.stream = StreamCheck(report, name, self.cols, config.limits)
 
 
 class Validator:
@@ -183,6 +188,7 @@ class Validator:
         if not len(rows):
             return
         topic.limits.feed(setpoints, rows)
+        topic.stream.feed(setpoints, rows)
         recv = setpoints.recv_ns[rows]
         self.one_per_phase.recorded(topic.name, recv)
         topic.pending.add(j=setpoints.first + rows, recv=recv, stamp=setpoints.stamp_ns[rows],
@@ -291,6 +297,7 @@ class Validator:
             report.checked('stamps', name, 0)
             report.checked('values', name, 0, 0.0)
             report.checked('limits', name, 0)
+            report.checked('stream', name, 0)
             report.checked('holds', name, self.holds.required)
         summary = {'phases': self.n_phases, 'accepted': self.n_accepted,
                    'refused': self.n_refused, 'holds expected': self.holds.required}

@@ -18,6 +18,19 @@ class MalformedSetpoint:
 
 
 @dataclass(frozen=True)
+class StreamBreak:
+    check = 'stream'
+    topic: str
+    index: int
+    due: int
+    reason: str
+
+    def __str__(self):
+        return (f'stream: {self.topic}[{self.index}] (due {format_stamp(self.due)}): '
+                f'{self.reason}: a winch following the stream could not keep it')
+
+
+@dataclass(frozen=True)
 class NotRecorded:
     check = 'shape'
     topic: str
