@@ -1,73 +1,64 @@
-"""Live replay: the recorded phases of bags/ go into a running ik_node over DDS, and the
-setpoints it sends equal the recorded ones (1e-12): a regression guard on model and node."""
+"""Live replay: recorded phases of bags/ go into a running ik_node over DDS, re-stamped on
+the node clock and paced as recorded, and every setpoint it sends is the independent
+reference model (support.reference_model) at the phase extrapolated to its due time
+(1e-12), keeping the stream rules: a regression guard on model, timing contract and node.
 
+Two seconds of each bag's cruise are replayed (the IK node refuses a phase older than
+max_phase_age, so a bag's old stamps cannot be sent as recorded).
+"""
 
 import numpy as np
 import pytest
-from rclpy.node import Node
 from rclpy.parameter import Parameter
-from rosbags.rosbag2 import Reader
-from trajectory_msgs.msg import JointTrajectory
 
 from support.package_files import ROOT
+from support.reference_model import cables
+from support.ros import Probe, assert_stream_kept, setpoint_values
 from vcable_ros.bag import reader
-from vcable_ros.bag.cdr import decode_trajectory
-from vcable_ros.contract import (
-    NAMESPACE,
-    PHASE,
-    SETPOINTS,
-)
-from vcable_ros.nodes.common import STREAM_QOS
+from vcable_ros.contract import CABLE_SETPOINTS, PHASE
+from vcable_ros.nodes.common import stamp_ns
 from vcable_ros.nodes.ik import IkNode
+from vcable_ros.stream import phase_at
 
-BATCH = 50           # phases in flight at once: well inside the depth of 100 of STREAM_QOS
-
-
-class Replayer(Node):
-    def __init__(self, context):
-        super().__init__('bag_replayer', namespace=NAMESPACE, context=context)
-        self.pub = self.create_publisher(JointTrajectory, PHASE, STREAM_QOS)
-        self.received = {topic: [] for topic in SETPOINTS}
-        for topic in SETPOINTS:
-            self.create_subscription(JointTrajectory, topic,
-                                     lambda data, t=topic: self.received[t].append(data),
-                                     STREAM_QOS, raw=True)
-
-
-def _raw_phases(bag):
-    with Reader(bag) as r:
-        wanted = [c for c in r.connections if c.topic.endswith('/ellipse_phase')]
-        return [bytes(d) for _, _, d in r.messages(connections=wanted)]
+SECONDS = 2.0
+FROM = 5.0            # s into the recording: the cruise
 
 
 @pytest.mark.parametrize('name', ['default', 'paper_eq20'])
-def test_replayed_phases_give_the_recorded_setpoints(name, session):
-    bag = ROOT / 'bags' / name
-    recorded = reader.read_bag(bag)
-    phase_stamps = set(recorded.trajectories[PHASE].stamp_ns.tolist())
+def test_replayed_phases_give_the_reference_model_at_their_due_time(session, name):
+    recorded = reader.read_bag(ROOT / 'bags' / name)
+    phases = recorded.trajectories[PHASE]
     config = recorded.config['parameters']
+    stamps = phases.stamp_ns - phases.stamp_ns[0]
+    chosen = np.flatnonzero((stamps >= FROM * 1e9) & (stamps < (FROM + SECONDS) * 1e9))
+    wide = {'max_phase_age': 0.25, 'lookahead': 0.3, 'input_timeout': 1.0}
     ik = session.add(IkNode(context=session.context, parameter_overrides=[
-        Parameter(k, value=v) for k, v in config.items()]))
-    replayer = session.add(Replayer(session.context))
-    session.spin_until(lambda: replayer.pub.get_subscription_count() >= 1 and all(
-        p.get_subscription_count() >= 1 for p in ik.winch_publishers), 10.0,
-        'ik_node and the replayer to match')
-    phases = _raw_phases(bag)
-    for start in range(0, len(phases), BATCH):
-        for data in phases[start:start + BATCH]:
-            replayer.pub.publish(data)      # the recorded CDR bytes, as recorded
-        session.spin_until(lambda: ik.counts['phases'] >= min(start + BATCH, len(phases))
-                           and all(len(replayer.received[t]) >= ik.counts['setpoints'] +
-                                   ik.counts['holds'] for t in SETPOINTS),
-                           10.0, 'the batch to come back')
-    for topic in SETPOINTS:
-        want = recorded.trajectories[topic]
-        keep = np.isin(want.stamp_ns, list(phase_stamps))    # holds are timing, not model
-        got = [decode_trajectory(d) for d in replayer.received[topic]]
-        got = [g for g in got if g[0] in phase_stamps]
-        assert len(got) == keep.sum(), topic
-        assert [g[0] for g in got] == want.stamp_ns[keep].tolist(), topic
-        for field, column in (('positions', 0), ('velocities', 1), ('accelerations', 2)):
-            values = np.array([g[2][0][column] for g in got])
-            np.testing.assert_allclose(values, getattr(want, field)[keep], rtol=0, atol=1e-12,
-                                       err_msg=f'{topic} {field}')
+        Parameter(k, value=v) for k, v in {**config, **wide}.items()]))
+    probe = session.add(Probe(session.context))
+    session.spin_until(probe.matched, what='probe and ik_node')
+    t0, first = probe.get_clock().now().nanoseconds, int(phases.stamp_ns[chosen[0]])
+    sent = {}
+
+    def replay_due():
+        """Publish the recorded phases whose time (relative to the first) has come."""
+        now = probe.get_clock().now().nanoseconds
+        for k in chosen[len(sent):]:
+            stamp = t0 + int(phases.stamp_ns[k]) - first
+            if stamp > now:
+                break
+            sent[probe.publish_phase(phases.positions[k, 0], phases.velocities[k, 0],
+                                     phases.accelerations[k, 0], stamp=stamp)] = k
+        return len(sent) == len(chosen)
+    session.spin_until(replay_due, timeout=SECONDS + 20.0, what='the replay')
+    session.spin_until(lambda: len(probe.setpoints[CABLE_SETPOINTS]) >= len(chosen),
+                       what='a setpoint for every phase')
+    assert ik.counts['setpoints'] == len(chosen) and ik.stream.state.value == 'tracking'
+    geometry = recorded.config['geometry']
+    rows = np.array([sent[stamp_ns(m.header.stamp)] for m in probe.setpoints[CABLE_SETPOINTS]])
+    due = phase_at(phases.positions[rows, 0], phases.velocities[rows, 0],
+                   phases.accelerations[rows, 0], wide['lookahead'])
+    lengths, speeds, accels = cables(*due, geometry['anchors'], geometry['attachments'],
+                                     geometry['m'], geometry['n'], geometry['orientation'])
+    got = np.array([setpoint_values(m) for m in probe.setpoints[CABLE_SETPOINTS]])
+    np.testing.assert_allclose(got, np.hstack((lengths, speeds, accels)), rtol=0, atol=1e-12)
+    assert_stream_kept(probe)
