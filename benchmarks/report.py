@@ -207,11 +207,32 @@ def markdown(results, line):
     out.extend(_section_mobility(results))
     out.extend(_section_bag(results))
     out.extend(_section_memory(results))
+    out.extend(section_stream(results['stream']))
     notes = results.get('notes')
     if notes:
         w('## Findings and changes\n')
         w(notes)
     return '\n'.join(out) + '\n'
+
+
+def section_stream(r):
+    """The seeded stream fuzz (benchmarks/stream.py): what a stream of mixed phases made
+    the IK node's SetpointStream send, all of it checked against the stream rules."""
+    return ['## 7. Setpoint stream under a fuzz (issue 9)\n',
+            f'`benchmarks.stream`: {r["phases"]:,} phases (seed {r["seed"]}) of a running '
+            'trajectory mixed with random finite phases (10 %), stale stamps (5 %), stalls '
+            '(2 %) and jumps (3 %), a tick after each, fed to SetpointStream (ROS-free, the '
+            'IK node\'s stream logic, automatic rejoin); then 8 s of clean phases.\n',
+            '| figure | value |', '|---|---|',
+            f'| points sent | {r["points"]:,} |',
+            f'| refusals | {", ".join(f"{k} {v:,}" for k, v in r["refusals"].items())} |',
+            f'| stops (holds) | {r["holds"]:,} |',
+            f'| stream-rule violations (pointwise and between points) | {r["violations"]} |',
+            f'| worst step / (speed_max·Δt) | {r["worst_speed"]:.4f} |',
+            f'| worst implied acceleration / accel_max | {r["worst_accel"]:.12f} |',
+            f'| clean tail | {r["tail_points"]} points, ends {r["tail_state"]} |',
+            f'| fuzz time | {r["seconds"]:.1f} s ({r["phases"] / r["seconds"]:,.0f} phases/s) '
+            '|', '']
 
 
 def _load(load):

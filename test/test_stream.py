@@ -9,6 +9,7 @@ import math
 import numpy as np
 import pytest
 
+from benchmarks import stream as stream_bench
 from vcable_ros.kinematics import CableModel, Geometry
 from vcable_ros.params import Limits
 from vcable_ros.profiles import PhaseProfile
@@ -228,38 +229,13 @@ def test_lower_limits_mid_motion_are_admitted_only_if_a_stop_is_possible():
 
 
 def test_fuzz_ten_thousand_mixed_phases_keep_the_stream_and_end_serving():
-    """Sequential phases mixed with random ones, jumps, stalls, bursts, stale and old stamps
-    (seeded): every emitted point keeps the rules, and good phases are served at the end."""
-    rng = np.random.default_rng(9)
-    stream = machine(rejoin='auto')
-    stream.measured((0.6, 0.6))
-    points, kinds, t = [], {}, T0
-    profile = PhaseProfile(period=20.0, cycles=0, profile='smooth', ramp_time=2.0)
-    clock = 0.0
-    for _ in range(10_000):
-        t += PERIOD_NS
-        clock += 0.01
-        choice = rng.random()
-        stamp, phase = t, profile.at(clock)
-        if choice < 0.1:
-            phase = (rng.uniform(-10, 10), rng.uniform(-2, 2), rng.uniform(-5, 5))
-        elif choice < 0.15:
-            stamp = t - int(rng.uniform(0.1, 5.0) * 1e9)
-        elif choice < 0.17:
-            t += int(rng.uniform(0.1, 1.0) * 1e9)          # a stall
-            stamp = t
-        elif choice < 0.2:
-            clock += rng.uniform(-3, 3)                    # the trajectory jumps
-            phase = profile.at(clock)
-        try:
-            points += stream.phase(t + int(rng.uniform(0, 5e6)), stamp, *phase)
-        except Refusal as refusal:
-            kinds[refusal.kind] = kinds.get(refusal.kind, 0) + 1
-        points += stream.tick(t + 6_000_000)
-    assert independent_violations(points, LIMITS, first_at=(0.6, 0.6)) == []
-    assert len(points) > 3000 and set(kinds) >= {'stamp_age', 'discontinuous', 'limit'}
-    # A clean second of phases: the node rejoins (auto) and tracks.
-    tail, refusals = run(stream, [profile.at(clock + 1 + k * 0.01) for k in range(800)],
-                         start_ns=t + 10**9)
-    assert stream.state is State.TRACKING
+    """benchmarks.stream's seeded fuzz (sequential phases mixed with random ones, jumps,
+    stalls, stale stamps) at 10^4: every emitted point keeps the rules, checked by the
+    independent numpy restatement; then a clean run is rejoined and tracked."""
+    points, refusals, stream = stream_bench.fuzz(10_000)
+    assert independent_violations(points, LIMITS, first_at=stream_bench.MEASURED) == []
+    assert len(points) > 3000 and set(refusals) >= {'stamp_age', 'discontinuous', 'limit'}
+    assert stream.holds > 100
+    tail, state = stream_bench.clean_tail(stream)
+    assert state is State.TRACKING and len(tail) == 800
     assert independent_violations(points + tail, LIMITS) == []
