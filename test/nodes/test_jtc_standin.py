@@ -17,7 +17,7 @@ from trajectory_msgs.msg import JointTrajectory
 
 from support.jtc_standin import TrajectoryControllerStandIn
 from support.ros import NodeProcess, RosSession, write_params
-from vcable_ros.contract import CABLE_SETPOINTS, DIAGNOSTICS, PHASE
+from vcable_ros.contract import CABLE_SETPOINTS, DIAGNOSTICS, PHASE, resolve
 from vcable_ros.kinematics import CableModel, Geometry
 from vcable_ros.nodes.common import STREAM_QOS, stamp_ns
 from vcable_ros.profiles import PhaseProfile
@@ -120,11 +120,18 @@ def replay(stream, start_ns, model):
     return controller.rejected, ticks, worst
 
 
+# A message received later than this after its stamp is not the steady stream (s).
+STEADY_LATENCY_NS = 10_000_000
+
+
 def steady_prefix(stream, period_ns):
-    """The stream up to its first gap (a point due over 3 periods after the previous): a
-    loaded machine may drop a backlog of phases, and the end is a stop, not the model."""
+    """The stream while it arrives steadily: up to the first gap (a point stamped over 1.5
+    periods after the previous) or late arrival (STEADY_LATENCY_NS after its stamp).  A
+    loaded machine delays or drops phases (the IK node refuses a backlog), and the end is
+    a stop: the model is then not what the controller should follow."""
     for k in range(1, len(stream)):
-        if stream[k][1] - stream[k - 1][1] > 3 * period_ns:
+        if (stream[k][1] - stream[k - 1][1] > 1.5 * period_ns
+                or stream[k][0] - stream[k][1] > STEADY_LATENCY_NS):
             return stream[:k]
     return stream
 
@@ -150,9 +157,14 @@ def test_a_live_stream_is_accepted_whole_and_followed_like_the_ideal_one(tmp_pat
         'ik_node': {'rate_hz': rate_hz, 'lookahead': LOOKAHEAD, 'max_phase_age': 0.15}})
     session = RosSession()
     recorder = session.add(Recorder(session.context))
-    processes = [NodeProcess(name, '--params-file', str(params), log_dir=tmp_path)
-                 for name in ('ik_node', 'trajectory_node')]
+    processes = [NodeProcess('ik_node', '--params-file', str(params), log_dir=tmp_path)]
     try:
+        # The probe hears ik_node's setpoints before the trajectory starts (the motion
+        # waits for ellipse_phase subscribers only).
+        session.spin_until(lambda: recorder.count_publishers(resolve(CABLE_SETPOINTS)) >= 1,
+                           timeout=20.0, what='ik_node\'s cable_setpoints')
+        processes.append(NodeProcess('trajectory_node', '--params-file', str(params),
+                                     log_dir=tmp_path))
         session.spin_until(lambda: recorder.moved(MOTION_SECONDS), timeout=60.0,
                            what=f'{MOTION_SECONDS} s of motion')
         processes[1].stop()
@@ -176,7 +188,16 @@ def test_a_live_stream_is_accepted_whole_and_followed_like_the_ideal_one(tmp_pat
     print(f'JTC stand-in, live {rate_hz:g} Hz: {len(live)} messages, '
           f'{len(controller.rejected)} rejected; {ticks} ticks of steady stream, worst '
           f'|command - model| {worst:.3e} m')
-    # On a loaded machine ik_node may drop a backlog and hold early (its log says so): the
-    # steady stretch is then short, but every message must still be accepted.
-    assert live and controller.rejected == [], logs[0][-2000:]
+    assert live
+    # The controller's acceptance is the timing contract: every message received within
+    # lookahead of its stamp.  ik_node sends a phase's point within max_phase_age of its
+    # stamp, leaving lookahead - max_phase_age (50 ms) for the transport; a machine too
+    # loaded for that makes ik_node drop phases too (stamp_age, its log says so).  So: no
+    # message rejected unless the node itself reported such a backlog.
+    late = [m for m in live if m[0] > m[1] + m[2]]
+    assert [(m[0], m[1]) for m in late] == [(r[0], r[1]) for r in controller.rejected]
+    if 'stamp_age' not in logs[0]:
+        assert controller.rejected == [], logs[0][-2000:]
+    # While the stream arrives steadily the controller follows the model as on the ideal
+    # stream.
     assert worst <= TOLERANCE[rate_hz] + JITTER, logs[0][-2000:]
