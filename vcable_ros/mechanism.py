@@ -47,6 +47,8 @@ JOINT_KEYS = {
 OPTIONAL_KEYS = {('P', 'point'), ('R', 'name'), ('P', 'name'), ('H', 'name'), ('C', 'name'),
                  ('U', 'name'), ('S', 'name')}
 ZERO_AXIS = 1e-12
+# Two sphere centres closer than this (relative to the length scale) are one point.
+COINCIDENT_RTOL = 1e-9
 PARALLEL_SINE = 1e-9
 
 
@@ -529,6 +531,78 @@ def _constraint_method(mechanism, graph, twists, rtol):
     return limbs, union, platform_twists, gaps + [union_gap, platform_twists.gap]
 
 
+def _across(graph, joint, body):
+    """The body at the other end of `joint` from `body`."""
+    parent, child = graph.ends[joint]
+    return child if body == parent else parent
+
+
+def _spin_chains(mechanism, graph):
+    """Per maximal chain of two-joint bodies (not ground, not platform): its joints in order
+    along it, end to end, and its bodies, body k between joints k and k + 1."""
+    platform = graph.bodies.index(mechanism.platform)
+    degree = np.bincount(np.ravel(graph.ends), minlength=len(graph.bodies))
+    links = {b for b in range(len(graph.bodies)) if degree[b] == 2 and b not in (0, platform)}
+    touching = {b: [j for j, ends in enumerate(graph.ends) if b in ends] for b in links}
+    chains, seen = [], set()
+    for start in sorted(links):
+        if start in seen:
+            continue
+        # Walk to one end of the chain, then collect it from there to the other end.
+        body, joint = start, touching[start][0]
+        while True:
+            other = _across(graph, joint, body)
+            if other not in links or other == start:
+                break
+            body, joint = other, next(j for j in touching[other] if j != joint)
+        joints, bodies = [joint], []
+        while body in links and body not in bodies:
+            bodies.append(body)
+            joint = next(j for j in touching[body] if j != joint)
+            joints.append(joint)
+            body = _across(graph, joint, body)
+        seen |= set(bodies)
+        chains.append((joints, bodies))
+    return chains
+
+
+def _spin_twists(centre_a, centre_b, frame):
+    """Dimensionless twists of a spin about the line through two sphere centres; all
+    rotations about the point if the centres coincide (every line through it qualifies)."""
+    line = np.subtract(centre_b, centre_a)
+    if np.linalg.norm(line) <= COINCIDENT_RTOL * frame.scale:
+        return screws.dimensionless(screws.spherical(centre_a), frame.scale, frame.origin)
+    return screws.dimensionless(screws.revolute(centre_a, line), frame.scale, frame.origin)
+
+
+def _local_freedoms(mechanism, graph, closure, twists, frame, rtol):
+    """ζ (mechanisms.md): the dimension of the null-space motions in which every body is
+    still except bodies of a chain of two-joint bodies with S joints at both ends, each
+    spinning about the line through those two sphere centres.
+
+    Every run of consecutive bodies of a chain between two of its S joints is such a
+    chain (the S–S coupler of an R–S–S–R loop is one inside the R-ended chain), so a
+    body may spin about any of its runs' lines.  Returns (ζ, Gap).
+    """
+    spins = {}
+    for joints, bodies in _spin_chains(mechanism, graph):
+        spheres = [k for k, j in enumerate(joints) if mechanism.joints[j].type == 'S']
+        for i, first in enumerate(spheres):
+            for last in spheres[i + 1:]:
+                spin = _spin_twists(mechanism.joints[joints[first]].point,
+                                    mechanism.joints[joints[last]].point, frame)
+                for body in bodies[first:last]:
+                    spins.setdefault(body, []).append(spin)
+    # A body's twist must lie in the span of its spins: zero across their orthogonal
+    # complement (all six directions for a body with none, so it stays still).
+    conditions = []
+    for body in range(1, len(graph.bodies)):
+        across, _, _ = screws.null_space(np.vstack(spins.get(body, [np.zeros((0, 6))])), rtol)
+        conditions.append(across.T @ _body_twists(closure, twists, body))
+    _, rank, gap = screws.null_space(np.vstack(conditions), rtol, UNIT)
+    return closure.null.shape[1] - rank, gap
+
+
 def _same_span(a, b, rtol):
     if len(a) != len(b):
         return False
@@ -555,11 +629,7 @@ def analyse(mechanism, rtol=RANK_RTOL):
     closure = _closure(graph, twists, rtol=rtol)
     mobility_space = closure.null.shape[1]
     platform = graph.bodies.index(mechanism.platform)
-    degree = np.bincount(np.ravel(graph.ends), minlength=n)
-    observed = sorted({0, platform} | set(np.flatnonzero(degree >= 3).tolist()))
-    observed_twists = np.vstack([_body_twists(closure, twists, b) for b in observed])
-    _, observed_rank, observed_gap = screws.null_space(observed_twists, rtol, UNIT)
-    local = mobility_space - observed_rank
+    local, local_gap = _local_freedoms(mechanism, graph, closure, twists, frame, rtol)
     redundant = order * loops - closure.rank
     dof = mobility_space - local
 
@@ -575,7 +645,7 @@ def analyse(mechanism, rtol=RANK_RTOL):
     method_rows, method_rotations = _canonical(method_twists.basis, rtol)
 
     decisions = {'all_twists': all_gap, 'loop_closure': closure.gap,
-                 'observed_bodies': observed_gap, 'platform_twists': platform_gap,
+                 'local_freedoms': local_gap, 'platform_twists': platform_gap,
                  'constraint_wrenches': wrenches.gap}
     worst = _worst([*decisions.values(), *method_gaps])
     defect = _second_order_defect(closure, raw, rates)
@@ -586,6 +656,11 @@ def analyse(mechanism, rtol=RANK_RTOL):
     if defect > SECOND_ORDER_TOL:
         warnings.append(f'singular configuration: some first-order motions do not extend to '
                         f'second order (residual {defect:.3g}); dof counts instantaneous freedoms')
+    platform_still = dof > 0 and len(platform_basis) == 0
+    if platform_still:
+        warnings.append(f'platform instantaneously still: the mechanism moves (dof {dof}) but '
+                        f'the platform has no twist here, a singular configuration for it '
+                        f'(a toggle or dead-centre position)')
     if worst.largest_dropped is not None and worst.largest_dropped > ROUND_OFF_RTOL:
         warnings.append(f'a dropped singular value is {worst.largest_dropped:.3g} of the largest, '
                         f'above round-off: the loops close only approximately')
@@ -609,9 +684,10 @@ def analyse(mechanism, rtol=RANK_RTOL):
         'motion': motion,
         'axes': axes,
         'singular_values': worst._asdict(),
-        'singular': bool(defect > SECOND_ORDER_TOL
+        'singular': bool(defect > SECOND_ORDER_TOL or platform_still
                          or (worst.smallest_kept is not None
                              and worst.smallest_kept < NEAR_SINGULAR_RTOL)),
+        'platform_still': platform_still,
         'warnings': warnings,
         'rank_decisions': {k: v._asdict() for k, v in decisions.items()},
         'loop_closure_rank': closure.rank,

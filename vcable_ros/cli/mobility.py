@@ -55,10 +55,12 @@ def _screw(row):
 def format_report(report):
     """The readable table."""
     gap = report['singular_values']
+    still = '   (instantaneously still: a singular configuration)' if report['platform_still'] \
+        else ''
     lines = [
         f"mechanism            {report['name']}",
         f"dof (M)              {report['dof']}   motion {report['motion']}",
-        f"platform dof         {report['platform_dof']}",
+        f"platform dof         {report['platform_dof']}{still}",
         f"bodies n             {report['bodies']}",
         f"joints g             {report['joints']}",
         f"joint freedoms F     {report['joint_freedoms']}",
