@@ -21,6 +21,7 @@ KNOWN = {
     '6sps': (6, 0, 0, 6, 12, '3R3T', False),
     'four_bar_near_change_point': (1, 3, 0, 0, -2, '1R', True),
     'four_bar_change_point': (2, 4, 0, 0, -2, '1R1T', True),   # instantaneous count
+    'four_bar_toggle': (1, 3, 0, 0, -2, 'none', True),          # the platform is still
 }
 
 
@@ -81,10 +82,16 @@ def test_bennett_file_satisfies_bennetts_conditions():
 def test_four_bar_files_close_their_loop():
     for stem, lengths in (('four_bar', (0.1, 0.2, 0.12, 0.15)),
                           ('four_bar_near_change_point', (0.04, 0.09, 0.05, 0.1)),
-                          ('four_bar_change_point', (0.04, 0.09, 0.05, 0.1))):
+                          ('four_bar_change_point', (0.04, 0.09, 0.05, 0.1)),
+                          ('four_bar_toggle', (0.1, 0.35, 0.2, 0.4))):
         points = [np.array(j['point']) for j in _joints(stem)]
         sides = [np.linalg.norm(points[(i + 1) % 4] - points[i]) for i in range(4)]
         assert sides == pytest.approx(lengths, abs=1e-14)
+
+
+def test_the_toggle_file_has_crank_and_coupler_collinear():
+    a, b, c, _ = (np.array(j['point'][:2]) for j in _joints('four_bar_toggle'))
+    assert np.cross(b - a, c - b) == pytest.approx(0, abs=1e-15) and (b - a) @ (c - b) > 0
 
 
 def test_3rps_legs_lie_in_their_revolute_planes():
