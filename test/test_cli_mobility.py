@@ -33,6 +33,15 @@ def test_table_by_default(capsys):
     assert 'agrees with loop closure' in out
 
 
+def test_table_says_when_the_platform_is_instantaneously_still(capsys):
+    code, out, _ = run(capsys, str(ROOT / 'config' / 'mechanisms' / 'four_bar_toggle.yaml'))
+    assert code == 0 and 'dof (M)              1   motion none' in out
+    assert 'platform dof         0   (instantaneously still' in out
+    assert 'warning              platform instantaneously still' in out
+    code, out, _ = run(capsys, FOUR_BAR)
+    assert 'instantaneously still' not in out
+
+
 @pytest.mark.parametrize('name, bodies, joints', [('prrp', 4, 4), ('hybrid', 8, 10),
                                                   ('r_star', 6, 7)])
 def test_built_in_mechanisms_at_a_phase(capsys, name, bodies, joints):
