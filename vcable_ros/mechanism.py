@@ -548,15 +548,14 @@ def _spin_chains(mechanism, graph):
     for start in sorted(links):
         if start in seen:
             continue
-        # Walk to one end of the chain, then collect it from there to the other end.
+        # Walk to one end of the chain, then collect it from there to the other end (a
+        # chain cannot close on itself: it would not be connected to the ground).
         body, joint = start, touching[start][0]
-        while True:
-            other = _across(graph, joint, body)
-            if other not in links or other == start:
-                break
-            body, joint = other, next(j for j in touching[other] if j != joint)
+        while _across(graph, joint, body) in links:
+            body = _across(graph, joint, body)
+            joint = next(j for j in touching[body] if j != joint)
         joints, bodies = [joint], []
-        while body in links and body not in bodies:
+        while body in links:
             bodies.append(body)
             joint = next(j for j in touching[body] if j != joint)
             joints.append(joint)
