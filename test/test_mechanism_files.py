@@ -90,8 +90,8 @@ def test_four_bar_files_close_their_loop():
 
 
 def test_the_toggle_file_has_crank_and_coupler_collinear():
-    a, b, c, _ = (np.array(j['point'][:2]) for j in _joints('four_bar_toggle'))
-    assert np.cross(b - a, c - b) == pytest.approx(0, abs=1e-15) and (b - a) @ (c - b) > 0
+    a, b, c, _ = (np.array(j['point']) for j in _joints('four_bar_toggle'))
+    assert np.allclose(np.cross(b - a, c - b), 0, atol=1e-15) and (b - a) @ (c - b) > 0
 
 
 def test_3rps_legs_lie_in_their_revolute_planes():
