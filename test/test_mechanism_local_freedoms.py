@@ -136,8 +136,10 @@ def finite_rates(lengths, folded):
     """d(link angle)/d(crank angle) and the second difference, by central differences."""
     angle, branch = toggle_angle(*lengths, folded), toggle_branch(lengths, folded)
     here, up, down = (link_angles(lengths, angle + h, branch) for h in (0.0, STEP, -STEP))
-    return ({k: (up[k] - down[k]) / (2 * STEP) for k in here},
-            {k: (up[k] + down[k] - 2 * here[k]) / STEP ** 2 for k in here})
+    def turn(a, b):   # a − b, wrapped to (−π, π]
+        return np.angle(np.exp(1j * (a - b)))
+    return ({k: turn(up[k], down[k]) / (2 * STEP) for k in here},
+            {k: (turn(up[k], here[k]) - turn(here[k], down[k])) / STEP ** 2 for k in here})
 
 
 def toggle_four_bar(lengths, folded, platform):
