@@ -6,16 +6,24 @@ twists (each joint: the child's twist minus the parent's lies in the joint's spa
 spin lines written down by hand for each mechanism.
 """
 
-from pathlib import Path
-
 import numpy as np
 import pytest
 
-from test_mobility import GEOMETRIES, PHASES, four_bar, hexagon, hexapod, report, rotation
+from support.mechanisms import (
+    GEOMETRIES,
+    PHASES,
+    four_bar,
+    hexagon,
+    hexapod,
+    report,
+    revolute,
+    rotation,
+)
+from support.package_files import ROOT
 from vcable_ros import paper_mechanisms
 from vcable_ros.mechanism import load_mechanism
 
-LIBRARY = Path(__file__).resolve().parent.parent / 'config' / 'mechanisms'
+LIBRARY = ROOT / 'config' / 'mechanisms'
 CRANK_ROCKER = (0.4, 0.1, 0.35, 0.2)     # ground, crank, coupler, rocker (m)
 DOUBLE_ROCKER = (0.4, 0.3, 0.1, 0.35)    # Grashof with the coupler shortest
 STEP = 1e-4                              # rad, finite motions of the crank angle
@@ -136,6 +144,7 @@ def finite_rates(lengths, folded):
     """d(link angle)/d(crank angle) and the second difference, by central differences."""
     angle, branch = toggle_angle(*lengths, folded), toggle_branch(lengths, folded)
     here, up, down = (link_angles(lengths, angle + h, branch) for h in (0.0, STEP, -STEP))
+
     def turn(a, b):   # a − b, wrapped to (−π, π]
         return np.angle(np.exp(1j * (a - b)))
     return ({k: turn(up[k], down[k]) / (2 * STEP) for k in here},
@@ -235,10 +244,6 @@ def _s(parent, child, point):
     return {'type': 'S', 'from': parent, 'to': child, 'point': list(point)}
 
 
-def _r(parent, child, point, axis):
-    return {'type': 'R', 'from': parent, 'to': child, 'point': list(point), 'axis': list(axis)}
-
-
 HUB_A, HUB_B = (0.1, 0.02, 0.05), (-0.06, 0.09, -0.03)
 ROCKER_A, ROCKER_B = (0.42, 0.1, 0.2), (-0.3, 0.35, 0.1)
 
@@ -247,11 +252,11 @@ def hub_with_two_rods():
     """A hub (three joints: R to the ground, S to each rod) drives two R–S–S–R rockers; the
     S–S rods are binary links, rocker_a is the platform."""
     return {'name': 'hub', 'ground': 'ground', 'platform': 'rocker_a', 'joints': [
-        _r('ground', 'hub', (0, 0, 0), (0, 0, 1)),
+        revolute('ground', 'hub', (0, 0, 0), (0, 0, 1)),
         _s('hub', 'rod_a', HUB_A), _s('rod_a', 'rocker_a', ROCKER_A),
-        _r('rocker_a', 'ground', (0.4, -0.1, 0.0), (0.3, 1.0, 0.2)),
+        revolute('rocker_a', 'ground', (0.4, -0.1, 0.0), (0.3, 1.0, 0.2)),
         _s('hub', 'rod_b', HUB_B), _s('rod_b', 'rocker_b', ROCKER_B),
-        _r('rocker_b', 'ground', (-0.35, 0.2, -0.1), (1.0, -0.2, 0.4))]}
+        revolute('rocker_b', 'ground', (-0.35, 0.2, -0.1), (1.0, -0.2, 0.4))]}
 
 
 def _rocker_angle_after_hub_turn(turn, sphere, pivot, axis, hub_sphere):
@@ -292,7 +297,7 @@ def test_each_s_to_s_run_of_a_chain_spins_about_its_own_line():
     c1, c2, c3 = (0, 0, 0), (0.2, 0.1, 0.05), (0.35, -0.05, 0.1)
     mechanism = {'name': 'S-S-S', 'ground': 'ground', 'platform': 'platform', 'joints': [
         _s('ground', 'b1', c1), _s('b1', 'b2', c2), _s('b2', 'platform', c3),
-        _r('platform', 'ground', (0.5, 0.2, 0.0), (0, 0, 1))]}
+        revolute('platform', 'ground', (0.5, 0.2, 0.0), (0, 0, 1))]}
     lines = {'b1': [(c1, c2), (c1, c3)], 'b2': [(c2, c3), (c1, c3)]}
     result = check_against_independent_count(mechanism, lines, 1)
     assert result['local_dof'] == 3
@@ -310,7 +315,7 @@ def test_a_rod_between_coincident_spheres_turns_every_way_about_the_point():
 def test_a_pendulum_is_mobility_not_a_local_freedom():
     # A body on one R joint is no S–S spin: it counts in M even with the platform still.
     mechanism = toggle_four_bar(CRANK_ROCKER, False, 'coupler')
-    mechanism['joints'].append(_r('ground', 'pendulum', (0.2, -0.3, 0), (0, 0, 1)))
+    mechanism['joints'].append(revolute('ground', 'pendulum', (0.2, -0.3, 0), (0, 0, 1)))
     result = check_against_independent_count(mechanism, {}, 2)
     assert result['platform_dof'] == 1
 

@@ -1,4 +1,4 @@
-"""Mechanism files and the mobility report of ../shared/design/mechanisms.md.
+"""Mechanism files and the mobility report of docs/design/mechanisms.md.
 
 `load_mechanism` reads the YAML format strictly: any bad input raises one
 `MechanismError` whose one-line message names the joint (index and type) and
