@@ -4,7 +4,7 @@ sessions (and other users on the machine) never see each other's graphs.
 A caller that sets ROS_DOMAIN_ID keeps it.
 
 Helpers live in test/support/ (ros.py, bags.py, package_files.py, reference_model.py,
-finite_differences.py); pytest.ini puts test/ on sys.path so tests import them as
+finite_differences.py, mechanisms.py); pytest.ini puts test/ on sys.path so tests import them as
 `support.<module>`.
 """
 
