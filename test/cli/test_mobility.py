@@ -88,3 +88,17 @@ def test_the_console_script_runs_as_a_new_user_would(tmp_path):
     done = subprocess.run(command + ['nowhere.yaml'], cwd=tmp_path, capture_output=True, text=True,
                           timeout=60)
     assert done.returncode == 2 and done.stderr.startswith('vcable_mobility: error:')
+
+
+def test_a_reader_that_stops_early_is_not_an_error():
+    """`vcable_mobility FILE --json | head -1`: no traceback when the pipe closes."""
+    script = Path(sys.executable).parent / 'vcable_mobility'
+    command = ([str(script)] if script.exists()
+               else [sys.executable, '-m', 'vcable_ros.cli.mobility'])
+    proc = subprocess.Popen(command + [str(ROOT / 'config/mechanisms/6sps.yaml'), '--json'],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, cwd=ROOT)
+    assert proc.stdout.read(1) == b'{'
+    proc.stdout.close()
+    stderr = proc.stderr.read().decode()
+    assert proc.wait(timeout=60) == 0
+    assert 'Traceback' not in stderr and 'BrokenPipe' not in stderr, stderr

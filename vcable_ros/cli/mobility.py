@@ -10,6 +10,7 @@ from ..mechanism import MechanismError, analyse, load_mechanism
 from ..paper_mechanisms import BUILDERS, DEFAULT_PHASE, build
 from ..params import ParameterError, defaults, geometry_from, load_params_file
 from ..screws import RANK_RTOL
+from .pipe import write_to_pipe
 
 
 def build_parser():
@@ -113,7 +114,8 @@ def main(argv=None):
         parser.exit(2, f'{parser.prog}: error: {error}\n')
     if args.mechanism in BUILDERS:
         report['phase'] = args.phase
-    print(json.dumps(report, indent=2) if args.json else format_report(report))
+    text = json.dumps(report, indent=2) if args.json else format_report(report)
+    write_to_pipe(lambda: print(text))    # `vcable_mobility ... | head` is not an error
     return 0
 
 
