@@ -7,7 +7,8 @@ package_name = 'vcable_ros'
 # Every executable of interfaces.md: `ros2 run vcable_ros <name>` finds it in
 # <prefix>/lib/vcable_ros (setup.cfg), the venv finds it on PATH.
 EXECUTABLES = (
-    'trajectory_node', 'ik_node', 'mobility_node', 'winch_sim_node', 'vcable_bringup',
+    'trajectory_node', 'ik_node', 'mobility_node', 'winch_sim_node', 'markers_node',
+    'vcable_bringup',
     'vcable_record', 'vcable_ik', 'vcable_mobility', 'vcable_validate', 'vcable_plot',
 )
 

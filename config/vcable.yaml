@@ -37,6 +37,11 @@
   ros__parameters:
     expected_dof: 1
 
+/**/markers_node:
+  ros__parameters:
+    marker_rate_hz: 20.0          # the live view (RViz2, Foxglove), not the phase rate
+    frame_id: vcable_base         # the base frame O-XY
+
 # The simulated winch drivers, as vcable_bringup and the launch file name them;
 # run one alone with `-r __node:=winch_sim_2` to pick its section.
 /**/winch_sim_1:

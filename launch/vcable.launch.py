@@ -32,5 +32,6 @@ def generate_launch_description():
         node('mobility_node'),
         node('winch_sim_node', 'winch_sim_1'),
         node('winch_sim_node', 'winch_sim_2'),
+        node('markers_node'),
         node('trajectory_node'),
     ])

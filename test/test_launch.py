@@ -26,7 +26,7 @@ def launched_nodes():
 def test_every_launched_executable_is_a_console_script():
     nodes = launched_nodes()
     assert {n[0] for n in nodes} == {'ik_node', 'mobility_node', 'winch_sim_node',
-                                     'trajectory_node'}
+                                     'markers_node', 'trajectory_node'}
     assert {n[0] for n in nodes} <= set(executables())
 
 

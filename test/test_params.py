@@ -18,6 +18,7 @@ INSTANCES = {
     'ik_node': {'ik_node': {}},
     'mobility_node': {'mobility_node': {}},
     'winch_sim_node': {'winch_sim_1': {'winch': 1}, 'winch_sim_2': {'winch': 2}},
+    'markers_node': {'markers_node': {}},
 }
 
 

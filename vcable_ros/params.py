@@ -88,12 +88,19 @@ WINCH = {
     'rate_hz': Spec(100.0, 'state messages per second', (1.0, 10000.0)),
 }
 
+MARKERS = {
+    'marker_rate_hz': Spec(20.0, 'markers messages per second (the view, not the phase rate)',
+                           (0.1, 100.0)),
+    'frame_id': Spec('vcable_base', 'frame of the markers: the base frame O-XY'),
+}
+
 # The parameters each node declares.
 NODE_SPECS = {
     'trajectory_node': MOTION,
     'ik_node': {**GEOMETRY, **LIMITS},
     'mobility_node': {**GEOMETRY, 'start_phase': MOTION['start_phase'], **MOBILITY},
     'winch_sim_node': WINCH,
+    'markers_node': MARKERS,
 }
 
 

@@ -22,6 +22,7 @@ from trajectory_msgs.msg import JointTrajectory
 from .common import (CABLE_JOINTS, NAMESPACE, STREAM_QOS, USER_ERRORS, init_with_stop_signals,
                      spin_until)
 from .ik import REFUSALS, IkNode
+from .markers import MarkersNode
 from .mobility import MobilityNode
 from .trajectory import TrajectoryNode
 from .winch_sim import WinchSimNode
@@ -64,7 +65,8 @@ class Monitor(Node):
 def build_parser():
     return argparse.ArgumentParser(
         prog='vcable_bringup',
-        description='Run trajectory_node, ik_node, mobility_node and two winch_sim_node (named '
+        description='Run trajectory_node, ik_node, mobility_node, markers_node and two '
+                    'winch_sim_node (named '
                     'winch_sim_1, winch_sim_2) in one process over DDS, then print a summary. '
                     'ROS arguments follow --ros-args, e.g. '
                     '`vcable_bringup --ros-args --params-file config/vcable.yaml '
@@ -112,10 +114,10 @@ def run(args=None):
     executor = SingleThreadedExecutor()
     nodes = []
     try:
-        ik, mobility, monitor = IkNode(), MobilityNode(), Monitor()
+        ik, mobility, monitor, markers = IkNode(), MobilityNode(), Monitor(), MarkersNode()
         winches = [WinchSimNode(node_name=name, parameter_overrides=[Parameter('winch', value=i)])
                    for i, name in enumerate(WINCH_NODE_NAMES, start=1)]
-        nodes = [ik, mobility, monitor, *winches]
+        nodes = [ik, mobility, monitor, markers, *winches]
         for node in nodes:
             executor.add_node(node)
         # Start the motion only when every setpoint has its listeners: no phase is lost.

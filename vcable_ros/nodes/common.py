@@ -19,6 +19,7 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 
 from .. import params, stop
+from .health import RECENT_WINDOW, RecentCount, status_name
 from ..params import CABLE_JOINTS, CONFIG_TOPIC, NAMESPACE, PHASE_JOINT  # noqa: F401
 
 # interfaces.md: reliable, keep-last, depth >= 10.  A reliable keep-last writer drops what
@@ -135,8 +136,12 @@ class VcableNode(Node):
 
     def __init__(self, node_name=None, *, namespace=NAMESPACE, **kwargs):
         super().__init__(node_name or self.NODE_NAME, namespace=namespace, **kwargs)
+        # The device this node's statuses are about (health.py): the node itself by default.
+        self.hardware_id = self.get_fully_qualified_name()
         self._diagnostics_pub = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
         self._rate_marks = {}
+        self._recent = {}
+        self._started_ns = self.get_clock().now().nanoseconds
         self.create_timer(self.DIAGNOSTICS_PERIOD, self.report)
 
     def report(self):
@@ -152,9 +157,15 @@ class VcableNode(Node):
             return 0.0
         return (count - previous[0]) * 1e9 / (now - previous[1])
 
+    def recent(self, name, total):
+        """How much a running `total` grew in the last RECENT_WINDOW seconds (health.py)."""
+        if name not in self._recent:
+            self._recent[name] = RecentCount(RECENT_WINDOW, self._started_ns)
+        return self._recent[name].update(self.get_clock().now().nanoseconds, total)
+
     def publish_diagnostics(self, name, level, message, values):
-        status = DiagnosticStatus(level=level, name=f'{self.get_name()}: {name}',
-                                  message=message, hardware_id='vcable_ros')
+        status = DiagnosticStatus(level=level, name=status_name(self.get_name(), name),
+                                  message=message, hardware_id=self.hardware_id)
         status.values = [KeyValue(key=k, value=_format(v)) for k, v in values.items()]
         array = DiagnosticArray(status=[status])
         array.header.stamp = self.get_clock().now().to_msg()

@@ -12,6 +12,7 @@ from .. import params
 from ..kinematics import CableModel
 from .common import (CABLE_JOINTS, CONFIG_TOPIC, LATCHED_QOS, STREAM_QOS, SchemaParameters,
                      VcableNode, main_for, phase_of, stamp_ns, trajectory_msg)
+from .health import RECENT_WINDOW
 
 REFUSALS = ('shape', 'non_finite', 'stale_stamp', 'limit')
 
@@ -133,17 +134,20 @@ class IkNode(VcableNode):
 
     def report(self):
         refused = sum(self.counts[k] for k in REFUSALS)
+        # The level says what happens now: refusals in the last RECENT_WINDOW s, not ever.
+        recent = self.recent('refused', refused)
         values = {'phase_rate_hz': self.rate('phases', self.counts['phases']),
                   'setpoint_rate_hz': self.rate('setpoints', self.counts['setpoints']),
-                  **self.counts, 'refused': refused, 'input': 'stale' if self.stale else 'ok',
-                  'last_refusal': self.last_refusal}
+                  **self.counts, 'refused': refused, f'refused_last_{RECENT_WINDOW:g}s': recent,
+                  'input': 'stale' if self.stale else 'ok', 'last_refusal': self.last_refusal}
         if self._last_phase is not None:
             singular = np.linalg.svd(self._model.jacobian(self._last_phase), compute_uv=False)
             values.update(phase=self._last_phase, jacobian_sigma_min=float(singular[-1]),
                           jacobian_condition=float(singular[0] / singular[-1]))
-        level = DiagnosticStatus.WARN if self.stale or refused else DiagnosticStatus.OK
+        level = DiagnosticStatus.WARN if self.stale or recent else DiagnosticStatus.OK
         message = ('input stale: holding' if self.stale else
-                   f'{refused} phases refused' if refused else 'ok')
+                   f'{recent} phases refused in the last {RECENT_WINDOW:g} s' if recent else
+                   'ok')
         self.publish_diagnostics('setpoints', level, message, values)
 
 

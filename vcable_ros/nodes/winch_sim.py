@@ -15,6 +15,11 @@ HOLD_AFTER_STEPS = 5
 MAX_STEPS_PER_TICK = 5
 
 
+def setpoints_stale(age, dt):
+    """The setpoints stopped: none for HOLD_AFTER_STEPS periods (the winch holds)."""
+    return age > HOLD_AFTER_STEPS * dt
+
+
 def track(position, speed, target, target_speed, dt, speed_max, accel_max):
     """One step of a winch: feed-forward speed plus position feedback, within its limits."""
     wanted = target_speed + POSITION_GAIN * (target - position)
@@ -37,6 +42,7 @@ class WinchSimNode(VcableNode):
         self.parameters = SchemaParameters(self, self.NODE_NAME, self._configure)
         winch = self.parameters.values['winch']   # read-only: fixes the topics
         self._joint = CABLE_JOINTS[winch - 1]
+        self.hardware_id = self.resolve_topic_name(f'winch_{winch}')   # the winch it drives
         self._state_pub = self.create_publisher(JointState, f'winch_{winch}/state', STREAM_QOS)
         self.create_subscription(JointTrajectory, f'winch_{winch}/setpoint', self._on_setpoint,
                                  STREAM_QOS)
@@ -78,7 +84,7 @@ class WinchSimNode(VcableNode):
         self._last_step_ns = now
         target, target_speed, target_accel, received_ns = self._target
         age = (now - received_ns) * 1e-9
-        if age > HOLD_AFTER_STEPS * self._dt:
+        if setpoints_stale(age, self._dt):
             target_speed = 0.0   # the setpoints stopped: hold at the last length
         else:
             # Where the setpoint says the cable is by now (quadratic: right through a turn).
@@ -94,9 +100,20 @@ class WinchSimNode(VcableNode):
         values = {'setpoints': self.received,
                   'setpoint_rate_hz': self.rate('setpoints', self.received),
                   'position': self.position, 'speed': self.speed}
-        self.publish_diagnostics(
-            self._joint, DiagnosticStatus.OK,
-            'waiting for setpoints' if self.position is None else 'tracking', values)
+        level, message = DiagnosticStatus.OK, 'waiting for setpoints'
+        if self._target is not None:
+            target, target_speed, target_accel, received_ns = self._target
+            age = (self.get_clock().now().nanoseconds - received_ns) * 1e-9
+            values['setpoint_age'] = age
+            if not setpoints_stale(age, self._dt):
+                message = 'tracking'
+            elif target_speed or target_accel:
+                # The stream stopped mid-motion: whoever sends it is gone or stuck.
+                level = DiagnosticStatus.WARN
+                message = f'setpoints stale ({age:.3g} s) while moving: holding at {target:.6f} m'
+            else:
+                message = f'at rest: holding at {target:.6f} m'
+        self.publish_diagnostics(self._joint, level, message, values)
 
 
 def main(args=None):
