@@ -15,7 +15,8 @@ EXECUTABLES = (
 setup(
     name=package_name,
     version='0.1.0',
-    packages=find_packages(exclude=['test']),
+    # Only the package: bags/, benchmarks/ and test/ are the repository's, not an install's.
+    packages=find_packages(include=['vcable_ros', 'vcable_ros.*']),
     data_files=[
         ('share/ament_index/resource_index/packages', ['resource/' + package_name]),
         ('share/' + package_name, ['package.xml']),
