@@ -58,7 +58,7 @@ def test_the_gif_draws_the_platform_and_anchors_where_the_model_puts_them(tmp_pa
             assert colour_distance(frame, pixel, BLACK) < 60, k
     # The frames differ where the platform moved: frame 0 is not red where a later frame's
     # platform centre is, across the ellipse (frame 0's platform bar, near-vertical at
-    # α = 0.3, stays at x > 0.3 m).
+    # α = 0.3, stays at x > 0.2 m; no other part is red).
     moved = [k for k in range(len(frames)) if p[k][0] < -0.2]
     assert len(moved) > 5
     for k in moved:
