@@ -16,13 +16,19 @@ from std_msgs.msg import ColorRGBA, String
 from trajectory_msgs.msg import JointTrajectory
 from visualization_msgs.msg import Marker, MarkerArray
 
+from .. import contract
+from ..contract import CONFIG, MARKERS, PHASE
 from ..kinematics import CableModel, Geometry
 from ..scene import ellipse_path, scene
-from .common import (CONFIG_TOPIC, LATCHED_QOS, STREAM_QOS, SchemaParameters, VcableNode,
-                     main_for, phase_of)
-
-MARKERS_TOPIC = 'markers'
-MARKERS_DEPTH = 10
+from .common import (
+    LATCHED_QOS,
+    STREAM_QOS,
+    SchemaParameters,
+    VcableNode,
+    main_for,
+    phase_of,
+    qos_profile,
+)
 
 # (namespace, Marker type, Scene field, line width or point size (m), RGBA)
 PARTS = (
@@ -61,10 +67,11 @@ class MarkersNode(VcableNode):
         self._phase = None            # (α, header.stamp) of the latest phase
         self._timer = None
         self.published = 0
-        self._pub = self.create_publisher(MarkerArray, MARKERS_TOPIC, MARKERS_DEPTH)
+        self._pub = self.create_publisher(MarkerArray, MARKERS,
+                                          qos_profile(contract.MARKERS_QOS))
         self.parameters = SchemaParameters(self, self.NODE_NAME, self._configure)
-        self.create_subscription(String, CONFIG_TOPIC, self._on_config, LATCHED_QOS)
-        self.create_subscription(JointTrajectory, 'ellipse_phase', self._on_phase, STREAM_QOS)
+        self.create_subscription(String, CONFIG, self._on_config, LATCHED_QOS)
+        self.create_subscription(JointTrajectory, PHASE, self._on_phase, STREAM_QOS)
 
     def _configure(self, values):
         self._frame_id = values['frame_id']
@@ -76,7 +83,7 @@ class MarkersNode(VcableNode):
         try:
             geometry = Geometry.from_dict(json.loads(msg.data)['geometry'])
         except (ValueError, KeyError, TypeError) as error:   # GeometryError is a ValueError
-            self.get_logger().warning(f'ignored a {CONFIG_TOPIC} without a usable geometry: '
+            self.get_logger().warning(f'ignored a {CONFIG} without a usable geometry: '
                                       f'{error}')
             return
         self._model = CableModel(geometry)
@@ -100,8 +107,8 @@ class MarkersNode(VcableNode):
 
     def report(self):
         state = ('publishing' if self.published else
-                 f'waiting for {CONFIG_TOPIC}' if self._model is None else
-                 'waiting for ellipse_phase')
+                 f'waiting for {CONFIG}' if self._model is None else
+                 f'waiting for {PHASE}')
         values = {'published': self.published,
                   'rate_hz': self.rate('published', self.published),
                   'frame_id': self._frame_id}
