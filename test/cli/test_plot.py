@@ -1,6 +1,16 @@
-"""vcable_plot draws a recorded bag as a PNG, and a missing bag is a usage error."""
+"""vcable_plot draws a recorded bag as a PNG or its motion as a GIF; a missing or corrupt bag
+is one line and exit 2."""
+
+import shutil
+
+import numpy as np
+import pytest
+from PIL import Image
 
 from support.package_files import ROOT
+from vcable_ros.bag.animation import DPI, FIGURE_INCHES, animate
+from vcable_ros.bag.config import load_config
+from vcable_ros.bag.reader import read_bag
 from vcable_ros.cli import plot
 
 
@@ -9,3 +19,57 @@ def test_plot_writes_png(tmp_path):
     assert plot.main([str(ROOT / 'bags' / 'paper_eq20'), '-o', str(out)]) == 0
     assert out.read_bytes()[:8] == b'\x89PNG\r\n\x1a\n'
     assert plot.main([str(tmp_path / 'nowhere'), '-o', str(out)]) == 2
+
+
+def gif_frames(path):
+    with Image.open(path) as image:
+        assert image.format == 'GIF'
+        frames = []
+        for k in range(image.n_frames):
+            image.seek(k)
+            frames.append(np.asarray(image.convert('RGB')))
+        return image.size, frames
+
+
+def test_animate_writes_the_bags_motion_as_a_gif(tmp_path):
+    """A multi-frame GIF of the bag's motion; its first frame is the mechanism at the bag's
+    first phase, as bag/animation.py draws it (whose pixels bag/test_animation.py checks
+    against the model)."""
+    bag_path = ROOT / 'bags' / 'paper_eq20'
+    out = tmp_path / 'run.gif'
+    assert plot.main([str(bag_path), '--animate', str(out), '--frames', '8']) == 0
+    size, frames = gif_frames(out)
+    assert len(frames) == 8 and size == (FIGURE_INCHES[0] * DPI, FIGURE_INCHES[1] * DPI)
+    assert any(np.any(frames[k] != frames[0]) for k in range(1, 8))   # it moves
+    bag = read_bag(bag_path)
+    stamps, phases = plot.recorded_phases(bag)
+    assert len(stamps) > 1000 and np.all(np.diff(stamps) >= 0)
+    again = tmp_path / 'first.gif'
+    drawn = animate(load_config(bag).model, stamps, phases, again, frames=8,
+                    title=bag_path.name)
+    assert drawn.phases[0] == phases[0]
+    assert np.array_equal(gif_frames(again)[1][0], frames[0])
+
+
+@pytest.mark.parametrize('args, message', [
+    (['--animate', 'x.png'], 'writes a GIF'),
+    (['--animate', 'x.gif', '--frames', '1'], '--frames must be at least 2'),
+    ([], 'give -o FILE.png, --animate FILE.gif'),
+])
+def test_animate_usage_errors(tmp_path, capsys, args, message):
+    with pytest.raises(SystemExit) as exit_info:
+        plot.main([str(ROOT / 'bags' / 'paper_eq20'), *args])
+    assert exit_info.value.code == 2
+    assert message in capsys.readouterr().err
+
+
+def test_animate_refuses_a_corrupt_bag_in_one_line(tmp_path, capsys):
+    bag = tmp_path / 'corrupt'
+    shutil.copytree(ROOT / 'bags' / 'paper_eq20', bag)
+    mcap = next(bag.glob('*.mcap'))
+    mcap.write_bytes(mcap.read_bytes()[:mcap.stat().st_size // 2])
+    out = tmp_path / 'run.gif'
+    assert plot.main([str(bag), '--animate', str(out)]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith('vcable_plot: error: ') and err.count('\n') == 1
+    assert 'Traceback' not in err and not out.exists()
