@@ -1,9 +1,9 @@
 """Re-record the bags of bags/ from the real running graph: `make bags`, or
 `python -m bags.record_all [NAME ...]` from the repository root.
 
-For each bag: vcable_record starts first, then ik_node and the two winch_sim_node,
-each its own process with the bag's params file.  A probe node waits until the
-graph shows every recorder subscription and the node connections, then
+For each bag: vcable_record starts first, then ik_node, markers_node and the two
+winch_sim_node, each its own process with the bag's params file.  A probe node waits
+until the graph shows every recorder subscription and the node connections, then
 trajectory_node starts (it waits for its two ellipse_phase subscribers, ik_node
 and the recorder, so the bag holds every phase).  After the motion (or, for
 watchdog_fault, after trajectory_node is killed mid-cycle and the hold is out)
@@ -127,6 +127,7 @@ def record(name):
     with open(log_path, 'w', encoding='utf-8') as log:
         recorder = _start([str(BIN / 'vcable_record'), '-o', str(recording), '--quiet'], log)
         nodes = [_start([str(BIN / 'ik_node'), *ros], log),
+                 _start([str(BIN / 'markers_node'), *ros], log),
                  *(_start([str(BIN / 'winch_sim_node'), *ros, '-r', f'__node:=winch_sim_{i}'],
                           log) for i in (1, 2))]
         trajectory = None
