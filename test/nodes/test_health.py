@@ -19,7 +19,7 @@ from support.package_files import ROOT
 from support.ros import Probe, RosSession, stamp_msg
 from vcable_ros.contract import WINCH_SETPOINTS
 from vcable_ros.nodes.common import STREAM_QOS, stamp_ns, trajectory_msg
-from vcable_ros.nodes.health import RECENT_WINDOW, RecentCount
+from vcable_ros.nodes.health import RECENT_WINDOW, RecentCount, setpoint_input
 from vcable_ros.nodes.ik import IkNode
 from vcable_ros.nodes.markers import MarkersNode
 from vcable_ros.nodes.mobility import MobilityNode
@@ -50,6 +50,13 @@ def test_recent_count_keeps_an_event_for_one_window_then_drops_it():
     window = RecentCount(5.0, start_ns=0)
     assert [window.update(t * S, n) for t, n in ((1, 2), (1.5, 5), (6.2, 5), (7, 6))] == \
         [2, 5, 3, 1]
+
+
+def test_setpoint_input_warns_only_when_the_stream_stopped_mid_motion():
+    assert setpoint_input(0.04, 0.05, True, 0.6) == (False, 'tracking')
+    assert setpoint_input(0.06, 0.05, True, 0.6) == (
+        True, 'setpoints stale (0.06 s) while moving: holding at 0.600000 m')
+    assert setpoint_input(30.0, 0.05, False, 0.6) == (False, 'at rest: holding at 0.600000 m')
 
 
 def test_ik_node_warns_for_a_refusal_for_one_window_then_is_ok_again(session):

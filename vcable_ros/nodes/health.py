@@ -24,6 +24,17 @@ from collections import deque
 RECENT_WINDOW = 5.0
 
 
+def setpoint_input(age, stale_after, moving, length):
+    """(warn, message) of a winch driver's setpoint input: 'tracking' while setpoints come;
+    once none came for `stale_after` s, a WARN if the last one was still moving (whoever
+    sends them is gone or stuck), else at rest (a hold, or the end of a run)."""
+    if age <= stale_after:
+        return False, 'tracking'
+    if moving:
+        return True, f'setpoints stale ({age:.3g} s) while moving: holding at {length:.6f} m'
+    return False, f'at rest: holding at {length:.6f} m'
+
+
 def status_name(node_name, task):
     """The name diagnostic_updater gives a task's status: '<node name>: <task name>'."""
     return f'{node_name}: {task}'

@@ -8,17 +8,13 @@ from trajectory_msgs.msg import JointTrajectory
 
 from ..contract import CABLE_JOINTS, STATES, WINCH_SETPOINTS
 from .common import STREAM_QOS, SchemaParameters, VcableNode, main_for
+from .health import setpoint_input
 
 # How quickly position error is closed on top of the setpoint's own speed (1/s).
 POSITION_GAIN = 20.0
 HOLD_AFTER_STEPS = 5
 # A step after a stall integrates at most this many periods (a long stall is a hold).
 MAX_STEPS_PER_TICK = 5
-
-
-def setpoints_stale(age, dt):
-    """The setpoints stopped: none for HOLD_AFTER_STEPS periods (the winch holds)."""
-    return age > HOLD_AFTER_STEPS * dt
 
 
 def track(position, speed, target, target_speed, dt, speed_max, accel_max):
@@ -86,7 +82,7 @@ class WinchSimNode(VcableNode):
         self._last_step_ns = now
         target, target_speed, target_accel, received_ns = self._target
         age = (now - received_ns) * 1e-9
-        if setpoints_stale(age, self._dt):
+        if age > HOLD_AFTER_STEPS * self._dt:
             target_speed = 0.0   # the setpoints stopped: hold at the last length
         else:
             # Where the setpoint says the cable is by now (quadratic: right through a turn).
@@ -107,14 +103,9 @@ class WinchSimNode(VcableNode):
             target, target_speed, target_accel, received_ns = self._target
             age = (self.get_clock().now().nanoseconds - received_ns) * 1e-9
             values['setpoint_age'] = age
-            if not setpoints_stale(age, self._dt):
-                message = 'tracking'
-            elif target_speed or target_accel:
-                # The stream stopped mid-motion: whoever sends it is gone or stuck.
-                level = DiagnosticStatus.WARN
-                message = f'setpoints stale ({age:.3g} s) while moving: holding at {target:.6f} m'
-            else:
-                message = f'at rest: holding at {target:.6f} m'
+            warn, message = setpoint_input(age, HOLD_AFTER_STEPS * self._dt,
+                                           bool(target_speed or target_accel), target)
+            level = DiagnosticStatus.WARN if warn else DiagnosticStatus.OK
         self.publish_diagnostics(self._joint, level, message, values)
 
 
