@@ -22,12 +22,14 @@ STATES = ('winch_1/state', 'winch_2/state')
 CONFIG = 'vcable_config'
 DIAGNOSTICS = '/diagnostics'
 CHECK_MOBILITY = 'check_mobility'
+MARKERS = 'markers'
 
 # Message types, as rosbag2 names them.
 JOINT_TRAJECTORY = 'trajectory_msgs/msg/JointTrajectory'
 JOINT_STATE = 'sensor_msgs/msg/JointState'
 STRING = 'std_msgs/msg/String'
 DIAGNOSTIC_ARRAY = 'diagnostic_msgs/msg/DiagnosticArray'
+MARKER_ARRAY = 'visualization_msgs/msg/MarkerArray'
 
 # The joint names each JointTrajectory / JointState topic carries.
 JOINT_NAMES = {
@@ -46,6 +48,7 @@ CONTRACT = {
     **{name: JOINT_STATE for name in STATES},
     CONFIG: STRING,
     DIAGNOSTICS: DIAGNOSTIC_ARRAY,
+    MARKERS: MARKER_ARRAY,
 }
 # Topics whose publishers keep their last message for late joiners.
 LATCHED = (CONFIG,)
@@ -69,6 +72,8 @@ LATCHED_QOS = Qos(depth=1, durability='transient_local')
 # The contract's least: what /diagnostics is published with, and what a recorder notes
 # for a topic nobody offers yet.
 MINIMUM_QOS = Qos(depth=10)
+# The live view (markers_node): each message replaces the last, so a short queue.
+MARKERS_QOS = Qos(depth=10)
 
 
 def resolve(name, namespace=NAMESPACE):
