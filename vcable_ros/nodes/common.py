@@ -25,6 +25,7 @@ from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 from .. import contract, params, stop
 from ..contract import DIAGNOSTICS, NAMESPACE, PHASE_JOINT
 from ..stream import Point
+from .health import RECENT_WINDOW, RecentCount, status_name
 
 
 def qos_profile(qos):
@@ -151,9 +152,13 @@ class VcableNode(Node):
 
     def __init__(self, node_name=None, *, namespace=NAMESPACE, **kwargs):
         super().__init__(node_name or self.NODE_NAME, namespace=namespace, **kwargs)
+        # The device this node's statuses are about (health.py): the node itself by default.
+        self.hardware_id = self.get_fully_qualified_name()
         self._diagnostics_pub = self.create_publisher(DiagnosticArray, DIAGNOSTICS,
                                                        qos_profile(contract.MINIMUM_QOS))
         self._rate_marks = {}
+        self._recent = {}
+        self._started_ns = self.get_clock().now().nanoseconds
         self.create_timer(self.DIAGNOSTICS_PERIOD, self.report)
 
     def report(self):
@@ -169,9 +174,15 @@ class VcableNode(Node):
             return 0.0
         return (count - previous[0]) * 1e9 / (now - previous[1])
 
+    def recent(self, name, total):
+        """How much a running `total` grew in the last RECENT_WINDOW seconds (health.py)."""
+        if name not in self._recent:
+            self._recent[name] = RecentCount(RECENT_WINDOW, self._started_ns)
+        return self._recent[name].update(self.get_clock().now().nanoseconds, total)
+
     def publish_diagnostics(self, name, level, message, values):
-        status = DiagnosticStatus(level=level, name=f'{self.get_name()}: {name}',
-                                  message=message, hardware_id='vcable_ros')
+        status = DiagnosticStatus(level=level, name=status_name(self.get_name(), name),
+                                  message=message, hardware_id=self.hardware_id)
         status.values = [KeyValue(key=k, value=_format(v)) for k, v in values.items()]
         array = DiagnosticArray(status=[status])
         array.header.stamp = self.get_clock().now().to_msg()

@@ -41,6 +41,7 @@ from .common import (
     time_msg,
     trajectory_msg,
 )
+from .health import RECENT_WINDOW
 
 # Every reason a phase is not served.  shape, non_finite, stamp_age and stale_stamp concern
 # the message alone and are dropped (the watchdog covers input that stops); limit and
@@ -206,19 +207,23 @@ class IkNode(VcableNode):
 
     def report(self):
         refused = sum(self.counts[k] for k in REFUSALS)
+        # The level says what happens now: refusals in the last RECENT_WINDOW s, not ever.
+        recent = self.recent('refused', refused)
         state = self.stream.state
         values = {'phase_rate_hz': self.rate('phases', self.counts['phases']),
                   'setpoint_rate_hz': self.rate('setpoints', self.counts['setpoints']),
-                  **self.counts, 'refused': refused, 'state': state.value,
+                  **self.counts, 'refused': refused, f'refused_last_{RECENT_WINDOW:g}s': recent,
+                  'state': state.value,
                   'input': 'stale' if self.stale else 'ok', 'last_refusal': self.last_refusal}
         if self._last_phase is not None:
             singular = np.linalg.svd(self._model.jacobian(self._last_phase), compute_uv=False)
             values.update(phase=self._last_phase, jacobian_sigma_min=float(singular[-1]),
                           jacobian_condition=float(singular[0] / singular[-1]))
         holding = state in (State.STOPPING, State.HELD)
-        level = DiagnosticStatus.WARN if holding or self.stale or refused else DiagnosticStatus.OK
+        level = DiagnosticStatus.WARN if holding or self.stale or recent else DiagnosticStatus.OK
         message = ('input stale: holding' if self.stale else f'{state.value}' if holding else
-                   f'{refused} phases refused' if refused else 'ok')
+                   f'{recent} phases refused in the last {RECENT_WINDOW:g} s' if recent else
+                   'ok')
         self.publish_diagnostics('setpoints', level, message, values)
 
 

@@ -16,6 +16,7 @@ from ..contract import CABLE_JOINTS, STATES, WINCH_SETPOINTS
 from ..params import Limits
 from ..stream import Point, StreamChecker
 from .common import STREAM_QOS, SchemaParameters, VcableNode, main_for, stamp_ns
+from .health import setpoint_input
 
 # How quickly position error is closed on top of the setpoint's own speed (1/s).
 POSITION_GAIN = 20.0
@@ -46,6 +47,8 @@ class WinchSimNode(VcableNode):
         self.parameters = SchemaParameters(self, self.NODE_NAME, self._configure)
         winch = self.parameters.values['winch']   # read-only: fixes the topics
         self._joint = CABLE_JOINTS[winch - 1]
+        # The winch it drives: its topics' namespace (/vcable/winch_1).
+        self.hardware_id = self.resolve_topic_name(STATES[winch - 1]).rpartition('/')[0]
         self._state_topic = STATES[winch - 1]
         self._checker = StreamChecker(self._stream_limits, cables=(winch,))
         initial = self.parameters.values['initial_length']
@@ -134,12 +137,22 @@ class WinchSimNode(VcableNode):
                   'setpoint_rate_hz': self.rate('setpoints', self.received),
                   'position': self.position, 'speed': self.speed, 'stream_violations': broken,
                   'last_violation': self._checker.violations[-1] if broken else ''}
-        message = ('waiting for setpoints' if self.position is None and not self.received else
-                   'tracking' if self.received else 'at its initial length')
-        if broken:
-            message = f'{broken} setpoints beyond its limits'
-        self.publish_diagnostics(self._joint, DiagnosticStatus.WARN if broken else
-                                 DiagnosticStatus.OK, message, values)
+        level, message = DiagnosticStatus.OK, ('waiting for setpoints' if self.position is None
+                                               else 'at its initial length')
+        now = self.get_clock().now().nanoseconds
+        if self._due and self._due[0].due_ns <= now:
+            point = self._due[0]      # the point it follows
+            age = (now - point.due_ns) * 1e-9
+            values['setpoint_age'] = age
+            warn, message = setpoint_input(age, HOLD_AFTER_STEPS * self._dt,
+                                           bool(point.speeds[0] or point.accels[0]),
+                                           point.lengths[0])
+            level = DiagnosticStatus.WARN if warn else DiagnosticStatus.OK
+        # A stream beyond this winch's limits: WARN while recent (health.RECENT_WINDOW).
+        recent = self.recent('stream_violations', broken)
+        if recent:
+            level, message = DiagnosticStatus.WARN, f'{recent} setpoints beyond its limits'
+        self.publish_diagnostics(self._joint, level, message, values)
 
 
 def main(args=None):
