@@ -2,9 +2,10 @@
 
 A shortened cycle (2 s period at 200 Hz) with limits raised to let it through:
 every phase (the start phase at rest until ik_node is ready, then the motion)
-yields exactly one setpoint per topic, equal to the core model at that phase
-extrapolated by the lookahead, with the phase's stamp; the stream keeps its
-rules; the simulated winches follow.
+yields exactly one setpoint per topic (a phase that reached a loaded ik_node
+later than max_phase_age none, as its /diagnostics count), equal to the core
+model at that phase extrapolated by the lookahead, with the phase's stamp; the
+stream keeps its rules; the simulated winches follow.
 """
 
 import json
@@ -66,9 +67,18 @@ def motion_finished(probe, profile):
 def check_cycle(session, probe, profile):
     session.spin_until(lambda: motion_finished(probe, profile), timeout=30.0,
                        what='the end of the motion')
-    session.spin_until(lambda: all(len(probe.setpoints[t]) >= len(probe.phases)
-                                   for t in SETPOINTS), timeout=10.0,
-                       what='a setpoint for every phase')
+    # ik_node's own account (/diagnostics): every phase taken, every setpoint arrived.  On a
+    # loaded machine it may refuse a phase that reached it later than max_phase_age
+    # (stamp_age): it drops that one and serves on; nothing else may be refused.
+
+    def ik_done():
+        report = probe.latest_diagnostic('ik_node') or {}
+        return (report.get('phases') == str(len(probe.phases)) and all(
+            len(probe.setpoints[t]) == int(report['setpoints']) for t in SETPOINTS))
+    session.spin_until(ik_done, timeout=15.0, what='a setpoint for every phase ik_node served')
+    report = probe.latest_diagnostic('ik_node')
+    late = int(report['stamp_age'])
+    assert int(report['refused']) == late and report['holds'] == '0', report
     phases = probe.phases
     alpha, alpha_dot, alpha_ddot = (np.array([getattr(m.points[0], f)[0] for m in phases])
                                     for f in ('positions', 'velocities', 'accelerations'))
@@ -87,10 +97,12 @@ def check_cycle(session, probe, profile):
     # l1 l2 v1 v2 a1 a2 at the due time, stamp + lookahead
     expected = np.column_stack(model.batch(*phase_at(alpha, alpha_dot, alpha_ddot,
                                                      WIDE_TIMING['lookahead'])))
+    served = [stamps.index(stamp_ns(m.header.stamp)) for m in probe.setpoints[CABLE_SETPOINTS]]
+    assert len(served) == len(phases) - late and served == sorted(set(served))
     for topic in SETPOINTS:
         received = probe.setpoints[topic]
-        assert len(received) == len(phases), f'{topic}: one setpoint per phase'
-        assert [stamp_ns(m.header.stamp) for m in received] == stamps, topic
+        assert [stamp_ns(m.header.stamp) for m in received] == [stamps[k] for k in served], topic
+    expected = expected[served]
     both = np.array([setpoint_values(m) for m in probe.setpoints[CABLE_SETPOINTS]])
     np.testing.assert_allclose(both, expected, rtol=0, atol=1e-12)
     for cable in (0, 1):
