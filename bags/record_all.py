@@ -65,7 +65,6 @@ def _wait_for_graph(timeout=20.0):
         CONTRACT,
         PHASE,
         SETPOINTS,
-        STATES,
         WINCH_SETPOINTS,
         resolve,
     )
@@ -85,9 +84,10 @@ def _wait_for_graph(timeout=20.0):
             recorder = all('vcable_recorder' in subscribers(t) for t in CONTRACT)
             ik = 'ik_node' in subscribers(PHASE) and all(
                 'ik_node' in publishers(t) for t in (*SETPOINTS, CONFIG))
-            winches = all(f'winch_sim_{i}' in subscribers(setpoint) and
-                          f'winch_sim_{i}' in publishers(state)
-                          for i, setpoint, state in zip((1, 2), WINCH_SETPOINTS, STATES))
+            # A winch_sim without initial_length publishes its state once it has a length
+            # (its first setpoint): its subscription is what says it is up.
+            winches = all(f'winch_sim_{i}' in subscribers(setpoint)
+                          for i, setpoint in zip((1, 2), WINCH_SETPOINTS))
             if recorder and ik and winches:
                 # Endpoint discovery is done in the probe; give the others a moment to match.
                 time.sleep(1.0)

@@ -197,7 +197,11 @@ def test_a_malformed_first_phase_is_that_one_message(tmp_path, capsys):
     assert code == 1, out + err
     fails = [line for line in out.splitlines() if line.startswith('FAIL ')]
     assert len(fails) == 3, out
-    assert all(line.startswith('FAIL refusals: ') and '[0] carries the stamp' in line and
+    # (the first setpoint of phase 0: the recording may begin with setpoints of earlier
+    # phases, in flight when it started)
+    first = next(j for j, stamp in enumerate(b.trajectories[CABLE_SETPOINTS].stamp_ns)
+                 if stamp == phases.stamp_ns[0])
+    assert all(line.startswith('FAIL refusals: ') and f'[{first}] carries the stamp' in line and
                "of phase 0, which the configuration refuses (shape: joint_names ['wrong'])"
                in line for line in fails), out
     assert 'FAIL: 3 violation(s)' in out and 'refused 1' in out

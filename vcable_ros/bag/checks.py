@@ -372,7 +372,9 @@ class TrackingCheck:
 
     def add_setpoints(self, setpoints):
         ok = setpoints.well_formed
-        self.setpoints.add(stamp=setpoints.stamp_ns[ok], pos=setpoints.positions[ok, 0],
+        # A winch follows a setpoint at its due time, stamp + time_from_start.
+        due = setpoints.stamp_ns[ok] + setpoints.from_start_ns[ok]
+        self.setpoints.add(stamp=due, pos=setpoints.positions[ok, 0],
                            vel=setpoints.velocities[ok, 0], recv=setpoints.recv_ns[ok])
         order = np.argsort(self.setpoints.cols['stamp'], kind='stable')
         self.setpoints.cols = {k: v[order] for k, v in self.setpoints.cols.items()}

@@ -129,7 +129,10 @@ class Validator:
                                 self.slack * 1e9, self.tolerance)
         self.tracking = [TrackingCheck(self.report, STATES[c], SETPOINTS[c],
                                        JOINT_NAMES[STATES[c]], self.state_tolerance,
-                                       self.period_sample, self.horizon_ns)
+                                       self.period_sample,
+                                       # a state meets the setpoint due at its stamp, sent
+                                       # (and received) a lookahead earlier
+                                       self.horizon_ns + int(self.config.lookahead * 1e9))
                          for c in (0, 1) if STATES[c] in names and SETPOINTS[c] in names]
         return topics
 
