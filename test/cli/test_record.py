@@ -3,12 +3,18 @@
 import json
 import os
 import signal
+import struct
 import subprocess
 import threading
 import time
+import zlib
 
 import yaml
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from mcap.reader import make_reader
+from mcap.records import Chunk, DataEnd, Footer
+from mcap.stream_reader import StreamReader
+from mcap_ros2.decoder import DecoderFactory
 from rclpy.node import Node
 from rosbags.rosbag2 import Reader
 from sensor_msgs.msg import JointState
@@ -22,6 +28,7 @@ from vcable_ros.contract import (
     CABLE_JOINTS,
     CABLE_SETPOINTS,
     CONFIG,
+    CONTRACT,
     DIAGNOSTICS,
     NAMESPACE,
     PHASE,
@@ -35,6 +42,7 @@ from vcable_ros.nodes.common import LATCHED_QOS, STREAM_QOS, duration_msg, traje
 from vcable_ros.nodes.recorder import RECORD_DEPTH
 
 RATE = 1000.0
+MCAP_SECONDS = 2.0
 
 
 class LoadPublisher(Node):
@@ -175,6 +183,84 @@ def test_sigkill_loses_at_most_the_last_second(tmp_path, session):
             assert count >= before, (topic, count, before)
     # The validator's reader reads the split bag as well.
     assert len(read_bag(bag).trajectories[PHASE]) == len(phases)
+
+
+def _summary_crc(raw):
+    """CRC32 of the summary section through the footer's summary_offset_start field (MCAP
+    spec, Footer): the footer record is opcode, length, 8 + 8 + 4 bytes, then the magic."""
+    footer = len(raw) - 8 - (1 + 8 + 20)
+    summary_start, = struct.unpack_from('<Q', raw, footer + 9)
+    return zlib.crc32(raw[summary_start:footer + 9 + 16])
+
+
+def test_a_recorded_bag_decodes_with_the_official_mcap_libraries(tmp_path, session):
+    """Read as MCAP tools read it: the official `mcap` reader and the `mcap-ros2-support`
+    decoder, nothing of rosbags. Every message decodes with the schema embedded in the file;
+    the chunk, data-section and summary CRCs are there and hold."""
+    recorder, publisher = _start(session, tmp_path, 'bag')
+    _publish(session, publisher, MCAP_SECONDS)
+    recorder.send_signal(signal.SIGINT)
+    _, err = recorder.communicate(timeout=60)
+    assert recorder.returncode == 0, err
+    files = list((tmp_path / 'bag').glob('*.mcap'))
+    assert len(files) == 1
+    raw = files[0].read_bytes()
+
+    # Every record, CRCs validated by the reader where it can (chunks, data section); the
+    # summary CRC recomputed here. The chunks themselves are seen only when not broken up.
+    records = list(StreamReader(str(files[0]), validate_crcs=True).records)
+    chunks = [r for r in StreamReader(str(files[0]), emit_chunks=True).records
+              if isinstance(r, Chunk)]
+    data_end, = [r for r in records if isinstance(r, DataEnd)]
+    footer, = [r for r in records if isinstance(r, Footer)]
+    assert chunks and all(c.uncompressed_crc != 0 for c in chunks)
+    assert data_end.data_section_crc != 0
+    assert footer.summary_crc == _summary_crc(raw) != 0
+
+    types = {resolve(name): msgtype for name, msgtype in CONTRACT.items()}
+    with files[0].open('rb') as stream:
+        reader = make_reader(stream, decoder_factories=[DecoderFactory()], validate_crcs=True)
+        header, summary = reader.get_header(), reader.get_summary()
+        decoded = {}
+        stamps = []      # (log_time, publish_time, header stamp or None)
+        for schema, channel, message, msg in reader.iter_decoded_messages(log_time_order=False):
+            assert schema.encoding == 'ros2msg' and channel.message_encoding == 'cdr'
+            assert schema.name == types[channel.topic]
+            assert channel.metadata['topic_type_hash'].startswith('RIHS01_')
+            assert 'reliability:' in channel.metadata['offered_qos_profiles']
+            decoded.setdefault(channel.topic, []).append(msg)
+            stamp = getattr(msg, 'header', None)
+            stamps.append((message.log_time, message.publish_time, stamp and
+                           stamp.stamp.sec * 1_000_000_000 + stamp.stamp.nanosec))
+    assert header.profile == 'ros2'
+
+    # Counts: the file's statistics and the decoded messages, each equal to what was sent.
+    sent = {resolve(name): count for name, count in publisher.sent.items()}
+    assert {t: len(m) for t, m in decoded.items()} == sent
+    channels = {c.id: c.topic for c in summary.channels.values()}
+    assert {channels[i]: c for i, c in summary.statistics.channel_message_counts.items()} == sent
+
+    # Field values, as the load publisher wrote them: message n carries n.
+    phases = decoded[resolve(PHASE)]
+    assert [m.points[0].positions[0] for m in phases] == [float(n) for n in range(len(phases))]
+    assert all(m.joint_names == [PHASE_JOINT] for m in phases)
+    assert phases[5].points[0].time_from_start.nanosec == 5_000_000
+    both = decoded[resolve(CABLE_SETPOINTS)]
+    assert both[7].joint_names == list(CABLE_JOINTS)
+    assert both[7].points[0].positions == [7.0, 7.0]
+    state = decoded[resolve(STATES[1])][9]
+    assert state.name == [CABLE_JOINTS[1]] and state.position == [9.0] and state.velocity == [0.1]
+    diagnostics = decoded[DIAGNOSTICS]
+    assert [d.status[0].values[0].value for d in diagnostics[:3]] == ['0', '1', '2']
+    assert json.loads(decoded[resolve(CONFIG)][0].data)['node'] == 'load'
+
+    # Log time is the receive time, publish time the sender's (DDS source timestamp): on one
+    # host's clock a message is stamped, then sent, then received; the file is in log-time
+    # order across topics.
+    assert all(sent_ns <= received_ns for received_ns, sent_ns, _ in stamps)
+    assert all(stamp <= sent_ns for _, sent_ns, stamp in stamps if stamp is not None)
+    log_times = [received_ns for received_ns, _, _ in stamps]
+    assert log_times == sorted(log_times)
 
 
 def test_invalid_namespace_or_topic_is_a_usage_error(tmp_path):

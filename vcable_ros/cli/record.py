@@ -1,4 +1,4 @@
-"""vcable_record: record the project's topics, raw CDR, into a rosbag2 bag (rosbags writer).
+"""vcable_record: record the project's topics, raw CDR, into a rosbag2 bag.
 
 Durability: the bag is written as a sequence of splits.  Every `--split-seconds`
 (default 0.5 s) the current split file is closed (a complete mcap / sqlite3 file
@@ -24,7 +24,7 @@ from rclpy.validate_namespace import validate_namespace
 
 from ..bag.writer import STORAGES, SplitBag
 from ..contract import CONTRACT, NAMESPACE, resolve
-from ..nodes.common import init_with_stop_signals, spin_until
+from ..nodes.common import init_with_stop_signals
 from ..nodes.recorder import Recorder
 
 SPLIT_SECONDS = 0.5
@@ -106,8 +106,8 @@ def main(argv=None):
             print(f'vcable_record: recording {len(topics)} topics into {output} '
                   f'({args.storage}, split every {args.split_seconds} s)', file=sys.stderr,
                   flush=True)
-        spin_until(executor, stop, timeout=math.inf if args.duration is None else args.duration)
-        recorder.drain()
+        recorder.record(executor, stop,
+                        timeout=math.inf if args.duration is None else args.duration)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     finally:
