@@ -17,12 +17,16 @@ def plan(quick):
         return dict(runs=5, sizes=[10**3, 10**4], loop_n=2000, min_time=0.01, ticks=5000,
                     latency={100: 0.3, 1000: 0.3}, ladder=[1000, 2000], ladder_seconds=0.5,
                     mobility_calls=5, engine_calls=2, graph_seconds=1.5,
-                    bags={'1 min': 6.0, '10 min': 12.0}, bag_runs=1, read_runs=1)
+                    bags={'1 min': 6.0, '10 min': 12.0}, bag_runs=1, read_runs=1,
+                    recorder_rates=[1000], recorder_seconds=1.0, kill_seconds=1.5,
+                    recorder_runs=1)
     return dict(runs=5, sizes=[10**3, 10**4, 10**5, 10**6, 10**7], loop_n=20000, min_time=0.3,
                 ticks=200000, latency={100: 2.0, 1000: 3.0},
                 ladder=[1000, 1250, 1500, 1750, 2000, 2500, 3000, 4000], ladder_seconds=10.0,
                 mobility_calls=25, engine_calls=20, graph_seconds=5.0,
-                bags={'1 min': 60.0, '10 min': 600.0}, bag_runs=5, read_runs=3)
+                bags={'1 min': 60.0, '10 min': 600.0}, bag_runs=5, read_runs=3,
+                recorder_rates=[1000, 2000, 3000, 4000, 6000, 8000], recorder_seconds=10.0,
+                kill_seconds=3.0, recorder_runs=3)
 
 
 def main(argv=None):
@@ -39,7 +43,7 @@ def main(argv=None):
     os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
     os.environ['ROS_DOMAIN_ID'] = str(args.domain)
 
-    from . import bagbench, core, mobility, pipeline, report
+    from . import bagbench, core, mobility, pipeline, recorder, report
 
     p = plan(args.quick)
     started = time.perf_counter()
@@ -63,6 +67,10 @@ def main(argv=None):
         p['graph_seconds'], log)
     log('5. bag validation')
     results['bag'] = bag_section(bagbench, p, env, log)
+    log('7. recorder')
+    results['recorder'] = recorder.bench_recorder(
+        env, p['recorder_rates'], p['recorder_seconds'], p['kill_seconds'], p['recorder_runs'],
+        log)
     results['load_after'] = os.getloadavg()
     results['elapsed_s'] = time.perf_counter() - started
     results['notes'] = report.NOTES

@@ -29,8 +29,16 @@ import threading
 import time
 from pathlib import Path
 
-from vcable_ros.bag.topics import (CONFIG, CONTRACT, DIAGNOSTICS, JOINT_NAMES, PHASE,
-                                   SETPOINTS, STATES, resolve)
+from vcable_ros.contract import (
+    CONFIG,
+    CONTRACT,
+    DIAGNOSTICS,
+    JOINT_NAMES,
+    PHASE,
+    SETPOINTS,
+    STATES,
+    resolve,
+)
 
 from .stats import Runs, percentile
 
@@ -65,7 +73,7 @@ def _templates():
             serialize_message(config))
 
 
-def write_floor(seconds=2.0):
+def write_floor(seconds):
     """Messages per second the rosbags writer takes for this load (zstd MCAP)."""
     from rosbags.rosbag2 import StoragePlugin, Writer
     from rosbags.rosbag2.enums import CompressionFormat, CompressionMode
@@ -97,8 +105,8 @@ class _Load:
     def __init__(self, context):
         from rclpy.node import Node
 
-        from vcable_ros.bag.record import _message_class as message_class
         from vcable_ros.nodes.common import LATCHED_QOS, STREAM_QOS
+        from vcable_ros.nodes.recorder import message_class
 
         self.node = Node('bench_load', namespace='vcable', context=context)
         self.templates, config = _templates()
@@ -200,7 +208,7 @@ def record_once(env, rate, seconds, kill=False):
         times = _bag_times(bag)
     kept = {topic: len(received) for topic, (received, _) in times.items()}
     sent = {resolve(name): load.sent for name in STREAMS}
-    result = {'rate': rate, 'achieved_hz': achieved, 'ticks': load.sent,
+    result = {'rate': rate, 'achieved_hz': achieved, 'ticks': load.sent, 'streams': len(STREAMS),
               'sent': sum(sent.values()),
               'kept': sum(kept.get(topic, 0) for topic in sent),
               'lost': sum(max(0, sent[t] - kept.get(t, 0)) for t in sent)}
@@ -214,7 +222,7 @@ def record_once(env, rate, seconds, kill=False):
 
 def bench_recorder(env, rates, seconds, kill_seconds, runs, log):
     """The ladder (up to the first rate that loses a message), SIGKILL at 1 kHz, floor."""
-    out = {'floor': Runs(write_floor() for _ in range(runs)), 'ladder': []}
+    out = {'floor': Runs(write_floor(min(seconds, 2.0)) for _ in range(runs)), 'ladder': []}
     log(f'recorder: rosbags write floor {out["floor"].median:.0f} msg/s')
     for rate in rates:
         result = record_once(env, rate, seconds)

@@ -133,6 +133,9 @@ def figures(results):
         'rtt_ms': pipe['mobility_rtt_ms'].median,
         'validate_kmsgs': rate.median / 1e3 if rate is not None and len(rate) else math.nan,
         'rss_growth': (rss[-1] / rss[0]) if len(rss) >= 2 else math.nan,
+        'recorder_lost_1khz': next((r.get('lost', -1) for r in results['recorder']['ladder']
+                                    if r.get('rate') == 1000), -1),
+        'recorder_kill_s': results['recorder']['kill_lost_s'].max,
     }
 
 
@@ -197,6 +200,10 @@ def markdown(results, line):
          f['validate_kmsgs'] >= 50),
         ('validator peak RSS, 10-min / 1-min bag', f'{f["rss_growth"]:.2f}', 'flat (≤ 1.25)',
          f['rss_growth'] <= 1.25),
+        ('vcable_record lossless at 1 kHz on every contract topic',
+         f'{f["recorder_lost_1khz"]} lost', '0', f['recorder_lost_1khz'] == 0),
+        ('vcable_record SIGKILL loss at 1 kHz (worst run)', f'{f["recorder_kill_s"]:.2f} s',
+         '≤ 1 s', f['recorder_kill_s'] <= 1.0),
     ]
     for name, value, target, ok in rows:
         w(f'| {name} | {value} | {target} | {_met(ok)} |')
@@ -207,6 +214,7 @@ def markdown(results, line):
     out.extend(_section_mobility(results))
     out.extend(_section_bag(results))
     out.extend(_section_memory(results))
+    out.extend(_section_recorder(results))
     notes = results.get('notes')
     if notes:
         w('## Findings and changes\n')
@@ -344,4 +352,40 @@ def _section_memory(results):
     for name, kib in mem.items():
         out.append(f'| {name} | {kib / 1024:.1f} |' if kib else f'| {name} | n/a |')
     out.append('')
+    return out
+
+
+def _section_recorder(results):
+    rec = results['recorder']
+    floor = rec['floor']
+    out = ['## 7. vcable_record: highest lossless rate and the rosbags write floor\n',
+           'The recorder test\'s load (`benchmarks/recorder.py`): one message per tick on each '
+           'of the seven streaming contract topics plus the latched `vcable_config`, published '
+           'from this process as pre-serialised CDR with the stamp written in; `vcable_record` '
+           'in its own process, stopped with SIGINT; a rate is lossless when the bag holds every '
+           'message sent. The ladder stops at the first rate that loses. *Write floor*: the '
+           'same messages written by `rosbags.rosbag2.Writer.write` into a zstd MCAP bag in '
+           'this process, no DDS: no recorder that writes with rosbags can be faster.\n',
+           f'- rosbags write floor: {floor.fmt(".0f", "msg/s")}',
+           f'- highest lossless rate: **{rec["lossless_msg_s"]:.0f} msg/s** '
+           f'({rec["lossless_msg_s"] / floor.median:.2f} of the floor)',
+           f'- SIGKILL after {results["plan"]["kill_seconds"]} s at 1 kHz: '
+           f'{rec["kill_lost_s"].fmt(".2f", "s")} of phases lost (split every 0.5 s)\n',
+           '| ticks/s asked | ticks/s sent | msg/s | sent | kept | lost | receive gaps p50 / p99 '
+           '/ max ms | stamp gaps p50 / p99 / max ms |', '|---|---|---|---|---|---|---|---|']
+    for r in rec['ladder'] + rec['kills']:
+        if 'error' in r:
+            out.append(f'| {r.get("rate", "?")} | error: {r["error"]} |||||||')
+            continue
+        gaps, stamps = r['receive_gaps_ms'], r['stamp_gaps_ms']
+        kill = ' (SIGKILL)' if 'lost_s' in r else ''
+        out.append(f'| {r["rate"]:.0f}{kill} | {r["achieved_hz"]:.0f} | '
+                   f'{r["achieved_hz"] * r["streams"]:.0f} | {r["sent"]} | {r["kept"]} | '
+                   f'{r["lost"]} | '
+                   f'{gaps["p50"]:.2f} / {gaps["p99"]:.2f} / {gaps["max"]:.1f} | '
+                   f'{stamps["p50"]:.2f} / {stamps["p99"]:.2f} / {stamps["max"]:.1f} |')
+    out += ['', 'Receive gaps are those of the recorded receive times of `ellipse_phase` (the '
+            'bag\'s timestamps, the middleware\'s `received_timestamp`), stamp gaps those of '
+            'the same messages\' header stamps (the publisher\'s schedule): the first should '
+            'follow the second, with no freeze at the 0.5 s rotations.\n']
     return out

@@ -11,6 +11,7 @@ import os
 import shutil
 from pathlib import Path
 
+from .cdr import typestore
 from .storage import FILES, dump_yaml, messages, schema_of
 
 STORAGES = tuple(FILES)
@@ -21,8 +22,6 @@ class SplitBag:
     """A rosbag2 bag written as closed splits plus a metadata.yaml that lists them."""
 
     def __init__(self, path, storage, compress=True):
-        from rosbags.typesys import Stores, get_typestore
-
         self.path = Path(path)
         if self.path.exists():
             raise FileExistsError(f'{self.path} exists already, not overwriting')
@@ -32,7 +31,7 @@ class SplitBag:
         # mcap chunks compressed with zstd: standard mcap, read by ros2 bag and rosbags alike.
         self.compress = compress and storage == 'mcap'
         self._file, self._suffix = FILES[storage]
-        self.typestore = get_typestore(Stores.ROS2_JAZZY)
+        self.typestore = typestore()
         self.topics = {}          # topic -> [msgtype, [Qos], total count]
         self.files = []           # closed splits: dicts of the metadata 'files' entries
         self._writer = None
