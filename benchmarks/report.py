@@ -58,6 +58,23 @@ NOTES = """\
   grow with the bag; each validation runs in its own subprocess and reports its own
   peak resident set (VmHWM: `ru_maxrss` would include the parent's peak, inherited
   through the spawn).
+- **Recorder (section 7), what was changed and why.**  Measured here under the
+  recorder test's load (1 kHz on the seven streaming topics, 10 s) before the change:
+  an executor round per message (~36 us with eight subscriptions, against ~2 us for a
+  raw `take_message`), the receive time taken in the callback, and a rotation every
+  0.5 s costing 60-125 ms (ruamel YAML: ten dumps of ~23 ms per split, the RIHS01
+  hashes recomputed): the recorder used 10.3 CPU-s per 10 s run, lost messages from
+  2 000 ticks/s (14 k msg/s) on, and its recorded receive times froze at each rotation
+  (20 gaps over 30 ms, max 100 ms, while the publisher's never exceeded 16 ms).  Pinned
+  to one core with three busy loops (a quarter of a core, the slower machine of issue
+  #11) it kept 50 416 of 70 001 messages, and a SIGKILL lost 1.98 s.  Now: receive and
+  send times from the rmw message info (rosbag2's choice); a drain every 5 ms that
+  takes every queue dry, in receive-time order (unpaced, one round per wake-up, it used
+  8.8 CPU-s; paced at 2 ms 2.7, at 5 ms 2.2); MCAP splits through the official `mcap`
+  writer (CRCs, ~2 ms to open and close a split) and metadata through libyaml.  Same
+  quarter-core run: 70 001 of 70 001 kept, SIGKILL loses 0.49-0.54 s.  A writer thread
+  was tried and dropped: under the GIL it saved no CPU (2.33 vs 2.55 CPU-s), and with
+  the receive times from the middleware a rotation no longer shows in the bag.
 """
 
 
