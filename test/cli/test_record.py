@@ -41,8 +41,10 @@ from vcable_ros.contract import (
 from vcable_ros.nodes.common import LATCHED_QOS, STREAM_QOS, duration_msg, trajectory_msg
 from vcable_ros.nodes.recorder import RECORD_DEPTH
 
-RATE = 1000.0
-MCAP_SECONDS = 2.0
+RATE = 1000.0                # ticks/s: the contract's highest phase rate
+LOAD_TICKS = 10_000          # 10 s at RATE, within the recorder's RECORD_DEPTH
+KILL_TICKS = 3_000
+MCAP_TICKS = 2_000
 
 
 class LoadPublisher(Node):
@@ -97,17 +99,16 @@ def _record(bag, *extra):
                             env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
 
 
-def _publish(session, publisher, seconds, stop_early=None):
-    """Publish at RATE for `seconds` (the count is what matters, not the rate)."""
+def _publish(session, publisher, ticks):
+    """Publish `ticks` ticks on the contract's 1 kHz schedule, never ahead of it: the load is
+    a count, so a slower machine takes longer to send it rather than sending less."""
     start = time.monotonic()
     n = 0
-    while time.monotonic() - start < seconds:
-        due = int((time.monotonic() - start) * RATE)
-        while n <= due:
+    while n < ticks:
+        due = min(ticks, int((time.monotonic() - start) * RATE) + 1)
+        while n < due:
             publisher.tick(n)
             n += 1
-        if stop_early is not None and stop_early(n):
-            break
         session.executor.spin_once(timeout_sec=0.0005)
     return n
 
@@ -131,7 +132,7 @@ def _start(session, tmp_path, name, *extra):
 
 def test_counts_under_load_equal_counts_published(tmp_path, session):
     recorder, publisher = _start(session, tmp_path, 'load')
-    _publish(session, publisher, 10.0)
+    _publish(session, publisher, LOAD_TICKS)
     recorder.send_signal(signal.SIGINT)
     out, err = recorder.communicate(timeout=60)
     assert recorder.returncode == 0, err
@@ -141,8 +142,7 @@ def test_counts_under_load_equal_counts_published(tmp_path, session):
         qos = {c.topic: c.ext.offered_qos_profiles for c in r.connections}
     expected = {(n if n.startswith('/') else f'/vcable/{n}'): c for n, c in publisher.sent.items()}
     assert counts == expected
-    assert (publisher.sent[PHASE] >= 9000
-            and publisher.sent[PHASE] < RECORD_DEPTH)
+    assert publisher.sent[PHASE] == LOAD_TICKS < RECORD_DEPTH
     # Offered QoS as the graph reports it, in the Jazzy (v9) format.
     assert qos[resolve(CONFIG)][0].durability.name == 'TRANSIENT_LOCAL'
     assert qos['/vcable/ellipse_phase'][0].reliability.name == 'RELIABLE'
@@ -159,7 +159,7 @@ def test_counts_under_load_equal_counts_published(tmp_path, session):
 
 def test_sigkill_loses_at_most_the_last_second(tmp_path, session):
     recorder, publisher = _start(session, tmp_path, 'killed', '--no-merge')
-    _publish(session, publisher, 3.0)
+    _publish(session, publisher, KILL_TICKS)
     recorder.kill()
     killed_at = time.time_ns()
     recorder.communicate(timeout=30)
@@ -198,7 +198,7 @@ def test_a_recorded_bag_decodes_with_the_official_mcap_libraries(tmp_path, sessi
     decoder, nothing of rosbags. Every message decodes with the schema embedded in the file;
     the chunk, data-section and summary CRCs are there and hold."""
     recorder, publisher = _start(session, tmp_path, 'bag')
-    _publish(session, publisher, MCAP_SECONDS)
+    _publish(session, publisher, MCAP_TICKS)
     recorder.send_signal(signal.SIGINT)
     _, err = recorder.communicate(timeout=60)
     assert recorder.returncode == 0, err
