@@ -33,6 +33,15 @@ def test_table_by_default(capsys):
     assert 'agrees with loop closure' in out
 
 
+def test_table_says_when_the_platform_is_instantaneously_still(capsys):
+    code, out, _ = run(capsys, str(ROOT / 'config' / 'mechanisms' / 'four_bar_toggle.yaml'))
+    assert code == 0 and 'dof (M)              1   motion none' in out
+    assert 'platform dof         0   (instantaneously still' in out
+    assert 'warning              platform instantaneously still' in out
+    code, out, _ = run(capsys, FOUR_BAR)
+    assert 'instantaneously still' not in out
+
+
 @pytest.mark.parametrize('name, bodies, joints', [('prrp', 4, 4), ('hybrid', 8, 10),
                                                   ('r_star', 6, 7)])
 def test_built_in_mechanisms_at_a_phase(capsys, name, bodies, joints):
@@ -79,3 +88,17 @@ def test_the_console_script_runs_as_a_new_user_would(tmp_path):
     done = subprocess.run(command + ['nowhere.yaml'], cwd=tmp_path, capture_output=True, text=True,
                           timeout=60)
     assert done.returncode == 2 and done.stderr.startswith('vcable_mobility: error:')
+
+
+def test_a_reader_that_stops_early_is_not_an_error():
+    """`vcable_mobility FILE --json | head -1`: no traceback when the pipe closes."""
+    script = Path(sys.executable).parent / 'vcable_mobility'
+    command = ([str(script)] if script.exists()
+               else [sys.executable, '-m', 'vcable_ros.cli.mobility'])
+    proc = subprocess.Popen(command + [str(ROOT / 'config/mechanisms/6sps.yaml'), '--json'],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, cwd=ROOT)
+    assert proc.stdout.read(1) == b'{'
+    proc.stdout.close()
+    stderr = proc.stderr.read().decode()
+    assert proc.wait(timeout=60) == 0
+    assert 'Traceback' not in stderr and 'BrokenPipe' not in stderr, stderr

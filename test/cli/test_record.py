@@ -147,9 +147,11 @@ def test_counts_under_load_equal_counts_published(tmp_path, session):
     assert qos[resolve(CONFIG)][0].durability.name == 'TRANSIENT_LOCAL'
     assert qos['/vcable/ellipse_phase'][0].reliability.name == 'RELIABLE'
     assert qos['/vcable/ellipse_phase'][0].durability.name == 'VOLATILE'
-    # The printed per-topic counts; a clean stop leaves one merged file.
+    # The printed per-topic counts, every contract topic (0 for markers: this load has
+    # none); a clean stop leaves one merged file.
     printed = dict(line.split() for line in out.splitlines()[2:])
-    assert {t: int(c) for t, c in printed.items()} == expected
+    assert {t: int(c) for t, c in printed.items()} == \
+        {resolve(name): expected.get(resolve(name), 0) for name in CONTRACT}
     assert len(list(bag.glob('*.mcap'))) == 1 and not (bag / '.pending').exists()
     # The reader's arrays hold every message, in order.
     arrays = read_bag(bag)

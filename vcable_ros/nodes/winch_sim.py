@@ -8,6 +8,7 @@ from trajectory_msgs.msg import JointTrajectory
 
 from ..contract import CABLE_JOINTS, STATES, WINCH_SETPOINTS
 from .common import STREAM_QOS, SchemaParameters, VcableNode, main_for
+from .health import setpoint_input
 
 # How quickly position error is closed on top of the setpoint's own speed (1/s).
 POSITION_GAIN = 20.0
@@ -38,6 +39,8 @@ class WinchSimNode(VcableNode):
         self.parameters = SchemaParameters(self, self.NODE_NAME, self._configure)
         winch = self.parameters.values['winch']   # read-only: fixes the topics
         self._joint = CABLE_JOINTS[winch - 1]
+        # The winch it drives: its topics' namespace (/vcable/winch_1).
+        self.hardware_id = self.resolve_topic_name(STATES[winch - 1]).rpartition('/')[0]
         self._state_pub = self.create_publisher(JointState, STATES[winch - 1], STREAM_QOS)
         self.create_subscription(JointTrajectory, WINCH_SETPOINTS[winch - 1], self._on_setpoint,
                                  STREAM_QOS)
@@ -95,9 +98,15 @@ class WinchSimNode(VcableNode):
         values = {'setpoints': self.received,
                   'setpoint_rate_hz': self.rate('setpoints', self.received),
                   'position': self.position, 'speed': self.speed}
-        self.publish_diagnostics(
-            self._joint, DiagnosticStatus.OK,
-            'waiting for setpoints' if self.position is None else 'tracking', values)
+        level, message = DiagnosticStatus.OK, 'waiting for setpoints'
+        if self._target is not None:
+            target, target_speed, target_accel, received_ns = self._target
+            age = (self.get_clock().now().nanoseconds - received_ns) * 1e-9
+            values['setpoint_age'] = age
+            warn, message = setpoint_input(age, HOLD_AFTER_STEPS * self._dt,
+                                           bool(target_speed or target_accel), target)
+            level = DiagnosticStatus.WARN if warn else DiagnosticStatus.OK
+        self.publish_diagnostics(self._joint, level, message, values)
 
 
 def main(args=None):
