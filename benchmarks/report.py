@@ -72,7 +72,8 @@ NOTES = """\
   takes every queue dry, in receive-time order (unpaced, one round per wake-up, it used
   8.8 CPU-s; paced at 2 ms 2.7, at 5 ms 2.2); MCAP splits through the official `mcap`
   writer (CRCs, ~2 ms to open and close a split) and metadata through libyaml.  Same
-  quarter-core run: 70 001 of 70 001 kept, SIGKILL loses 0.49-0.54 s.  A writer thread
+  quarter-core run: 70 001 of 70 001 kept, SIGKILL loses 0.49-0.54 s; on the whole
+  machine, lossless to 4 000 ticks/s (28 k msg/s; 1 lost of 419 993 at 6 000).  A writer thread
   was tried and dropped: under the GIL it saved no CPU (2.33 vs 2.55 CPU-s), and with
   the receive times from the middleware a rotation no longer shows in the bag.
 """
