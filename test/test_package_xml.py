@@ -20,9 +20,11 @@ SOURCES = (ROOT / 'vcable_ros', ROOT / 'launch')
 PYTHON_KEYS = {
     'numpy': 'python3-numpy',
     'yaml': 'python3-yaml',
-    'ruamel': 'python3-ruamel.yaml',
     'matplotlib': 'python3-matplotlib',
     'rosbags': 'python3-rosbags-pip',   # pip-only in rosdistro: see the README
+    # rosdistro has no key for `mcap` alone; `mcap-ros2-support` (pip-only, rosdep/python.yaml)
+    # installs it as its dependency.
+    'mcap': 'mcap-ros2-support',
 }
 # ROS 2 Jazzy packages: the import name is the package name and its rosdep key.
 ROS_PACKAGES = {
@@ -72,9 +74,9 @@ def exec_depends():
 
 
 def test_the_import_scan_sees_imports_inside_functions():
-    # bag/ imports rosbags and matplotlib only where used: they must still be found.
+    # bag/ imports rosbags, mcap and matplotlib only where used: they must still be found.
     modules = imported_modules()
-    assert {'rosbags', 'ruamel', 'matplotlib', 'launch_ros', 'rclpy'} <= set(modules)
+    assert {'rosbags', 'mcap', 'matplotlib', 'launch_ros', 'rclpy'} <= set(modules)
 
 
 def test_every_import_is_an_exec_depend():
