@@ -1,0 +1,259 @@
+"""The dynamics and tension core (issue 13) against an independent Lagrangian, the
+constraint the tensions must satisfy, an independent segment projection, model.md's
+check values and the feasible fractions of the design note."""
+
+import math
+
+import numpy as np
+import pytest
+
+import reference_model as ref
+from fd import central
+from vcable_ros.dynamics import Dynamics, DynamicsError, TensionModel, same_sense_fraction
+from vcable_ros.kinematics import ORIENTATIONS, PRESETS, Geometry
+
+RATE = 2.0 * math.pi / 20.0
+CASES = [(p, o) for p in PRESETS for o in ORIENTATIONS]
+
+
+def tension_model(preset='paper_text', orientation='tangent', **dynamics):
+    return TensionModel(Geometry.from_preset(preset, orientation=orientation),
+                        Dynamics(**dynamics))
+
+
+# -- the equation of motion ----------------------------------------------------------
+
+def lagrangian(alpha, alpha_dot, mass, inertia, gravity, orientation):
+    """L = T − V from positions only: the platform velocity and spin are finite
+    differences of the reference model's p(α) and γ(α) along the path (ref.pose shares
+    no code with vcable_ros), T = ½ mass |ṗ|² + ½ inertia γ̇², V = −mass g·p."""
+    alpha, alpha_dot = np.broadcast_arrays(np.asarray(alpha, float), np.asarray(alpha_dot, float))
+    h = 1e-2
+
+    def p(x):
+        return ref.pose(x, orientation=orientation)[0]
+
+    def gamma_step(x):
+        # γ(x) − γ(α), wrapped: continuous along the stencil around α.
+        step = (ref.pose(x, orientation=orientation)[3]
+                - ref.pose(alpha, orientation=orientation)[3])
+        return np.angle(np.exp(1j * step))
+
+    dp, _ = central(p, alpha, h)
+    dgamma, _ = central(gamma_step, alpha, h)
+    v = dp * alpha_dot[..., None]
+    w = dgamma * alpha_dot
+    T = 0.5 * mass * np.sum(v * v, -1) + 0.5 * inertia * w * w
+    V = -mass * (p(alpha) @ np.asarray(gravity, float))
+    return T - V
+
+
+@pytest.mark.parametrize('orientation', ORIENTATIONS)
+def test_equation_of_motion_is_euler_lagrange(orientation):
+    """Q_req = d/dt ∂L/∂α̇ − ∂L/∂α along α(t) = α0 + ω t + ½ β t², every derivative a
+    finite difference of L."""
+    mass, inertia, gravity = 1.7, 0.05, (2.0, -9.81)
+    model = tension_model(orientation=orientation, mass=mass, inertia=inertia, gravity=gravity)
+    alpha0, omega, beta = 0.3, 0.9, -0.4
+    t = np.linspace(0.0, 6.0, 61)
+
+    def state(time):
+        return alpha0 + omega * time + 0.5 * beta * time**2, omega + beta * time
+
+    def dL_dalphadot(time):
+        a, ad = state(time)
+        return central(lambda x: lagrangian(a, x, mass, inertia, gravity, orientation),
+                       ad, 0.25, width=5)[0]
+
+    a, ad = state(t)
+    d_dt, _ = central(dL_dalphadot, t, 1e-2)
+    dL_dalpha, _ = central(lambda x: lagrangian(x, ad, mass, inertia, gravity, orientation),
+                           a, 1e-2)
+    expected = d_dt - dL_dalpha
+    Q = model.batch(a, ad, beta).Q
+    scale = np.max(np.abs(expected))
+    assert scale > 1.0
+    np.testing.assert_allclose(Q, expected, rtol=0, atol=1e-7 * scale)
+
+
+def test_sample_and_batch_are_one_implementation():
+    model = tension_model(mass=2.0, inertia=0.1, gravity=(0.5, -9.81), tension_min=2.0,
+                          tension_max=40.0)
+    alpha = np.linspace(0.0, 2 * np.pi, 257)
+    alpha_dot = 0.3 + np.sin(alpha)
+    alpha_ddot = np.cos(3 * alpha)
+    batch = model.batch(alpha, alpha_dot, alpha_ddot)
+    for k in range(0, alpha.size, 16):
+        one = model.sample(float(alpha[k]), float(alpha_dot[k]), float(alpha_ddot[k]))
+        for name, value in one._asdict().items():
+            assert isinstance(value, (float, bool)), name
+            np.testing.assert_allclose(value, getattr(batch, name)[k], rtol=1e-13, atol=1e-13,
+                                       err_msg=name)
+
+
+def test_J_is_the_derivative_of_the_lengths():
+    """J_i = ∂l_i/∂α, a finite difference of the reference model's lengths."""
+    for preset, orientation in CASES:
+        alpha = np.linspace(0.0, 2 * np.pi, 97)
+        points = ref.PRESET_POINTS[preset]
+        dl, _ = central(lambda x: ref.cables(x, 0.0, 0.0, orientation=orientation,
+                                             **points)[0], alpha, 1e-3)
+        out = tension_model(preset, orientation).batch(alpha, 0.0, 0.0)
+        np.testing.assert_allclose(np.stack((out.J1, out.J2), -1), dl, rtol=0, atol=1e-9)
+
+
+# -- the tensions --------------------------------------------------------------------
+
+def nearest_on_segment(J, F, lo, hi):
+    """Independent of the code: the feasible set is the segment where the line J·τ = F
+    crosses the box; its ends are where the line meets the box edges (τ_k = lo or hi).
+    The nearest point to the mid tensions is the segment projection.  None if empty."""
+    c = np.full(2, 0.5 * (lo + hi))
+    ends = []
+    for k in (0, 1):
+        other = 1 - k
+        if J[other] == 0:
+            continue
+        for value in (lo, hi):
+            tau = np.empty(2)
+            tau[k] = value
+            tau[other] = (F - J[k] * value) / J[other]
+            if lo - 1e-12 * hi <= tau[other] <= hi + 1e-12 * hi:
+                ends.append(tau)
+    if not ends:
+        return None
+    ends = np.array(ends)
+    direction = np.array([-J[1], J[0]])
+    along = ends @ direction
+    p, q = ends[np.argmin(along)], ends[np.argmax(along)]
+    span = q - p
+    s = 0.0 if not span.any() else np.clip((c - p) @ span / (span @ span), 0.0, 1.0)
+    return p + s * span
+
+
+@pytest.mark.parametrize('preset,orientation', CASES)
+def test_tensions_satisfy_the_constraint_and_the_box(preset, orientation):
+    rng = np.random.default_rng(13)
+    n = 4000
+    alpha = rng.uniform(0, 2 * np.pi, n)
+    alpha_dot = rng.uniform(-3.0, 3.0, n)
+    alpha_ddot = rng.uniform(-5.0, 5.0, n)
+    lo, hi = 1.0, 30.0
+    out = tension_model(preset, orientation, mass=1.3, inertia=0.04, gravity=(1.0, -9.81),
+                        tension_min=lo, tension_max=hi).batch(alpha, alpha_dot, alpha_ddot)
+    ok = out.feasible
+    assert 0.2 < ok.mean() < 0.95            # both kinds of sample are exercised
+    J = np.stack((out.J1, out.J2), -1)
+    tau = np.stack((out.tension1, out.tension2), -1)
+    scale = hi * np.abs(J).sum(-1)
+    residual = np.abs(np.sum(tau * J, -1) - out.F)
+    assert np.all(residual[ok] <= 1e-9 * scale[ok])
+    assert np.all(tau[ok] >= lo * (1 - 1e-9)) and np.all(tau[ok] <= hi * (1 + 1e-9))
+    assert np.all(np.isnan(tau[~ok]))
+    # Interval and margin, from their definition.
+    np.testing.assert_allclose(out.F_min, np.sum(np.minimum(lo * J, hi * J), -1))
+    np.testing.assert_allclose(out.F_max, np.sum(np.maximum(lo * J, hi * J), -1))
+    outside = np.maximum(out.F_min - out.F, out.F - out.F_max)
+    np.testing.assert_allclose(out.margin[~ok], -outside[~ok], rtol=1e-12)
+    assert np.all(out.margin[ok] >= 0)
+    # The nearest feasible pair to the mid tensions, against the segment projection.
+    for k in range(n):
+        expected = nearest_on_segment(J[k], out.F[k], lo, hi)
+        if ok[k]:
+            assert expected is not None
+            np.testing.assert_allclose(tau[k], expected, rtol=0, atol=1e-9 * hi)
+        elif out.margin[k] < -1e-9 * scale[k]:
+            assert expected is None
+
+
+def test_tensions_at_a_drive_singularity():
+    """Where J_2 = 0 (found by bisection), cable 2 has no authority: it stays at the mid
+    tension and cable 1 carries F alone, to rounding."""
+    model = tension_model(gravity=(3.0, -9.81), tension_min=2.0, tension_max=60.0)
+    alpha = np.linspace(0.0, 2 * np.pi, 4001)
+    J2 = model.batch(alpha, 0.0, 0.0).J2
+    k = np.flatnonzero(np.sign(J2[:-1]) != np.sign(J2[1:]))
+    assert k.size >= 2
+    for lo, hi in zip(alpha[k], alpha[k + 1]):
+        for _ in range(60):
+            middle = 0.5 * (lo + hi)
+            if np.sign(model.sample(middle, 0.0, 0.0).J2) == np.sign(
+                    model.sample(lo, 0.0, 0.0).J2):
+                lo = middle
+            else:
+                hi = middle
+        out = model.sample(lo, 0.3, 0.0)
+        assert abs(out.J2) < 1e-12
+        if out.feasible:
+            assert out.tension2 == pytest.approx(31.0, abs=1e-9)
+            assert out.tension1 * out.J1 + out.tension2 * out.J2 == pytest.approx(out.F,
+                                                                                abs=1e-12)
+
+
+# -- model.md's check values ---------------------------------------------------------
+
+CHECK = [  # α, gravity, J1, J2, F, F_min, F_max, feasible
+    (0.7, (0.0, 0.0), -0.19506758, -0.16442266, -0.007055273, -35.949023984, -0.359490240, False),
+    (0.7, (0.0, -9.81), -0.19506758, -0.16442266, 1.868720191, -35.949023984, -0.359490240,
+     False),
+    (2.0, (0.0, 0.0), 0.31659774, -0.14495119, 0.006577319, -14.178520860, 31.514823055, True),
+    (2.0, (0.0, -9.81), 0.31659774, -0.14495119, -1.014022798, -14.178520860, 31.514823055,
+     True),
+]
+
+
+@pytest.mark.parametrize('alpha,gravity,J1,J2,F,F_min,F_max,feasible', CHECK)
+def test_model_md_check_values(alpha, gravity, J1, J2, F, F_min, F_max, feasible):
+    out = tension_model(mass=1.0, inertia=0.02, gravity=gravity, tension_min=1.0,
+                        tension_max=100.0).sample(alpha, RATE, 0.0)
+    assert out.J1 == pytest.approx(J1, abs=5e-9)
+    assert out.J2 == pytest.approx(J2, abs=5e-9)
+    assert out.F == pytest.approx(F, abs=5e-10)
+    assert out.F_min == pytest.approx(F_min, abs=5e-10)
+    assert out.F_max == pytest.approx(F_max, abs=5e-10)
+    assert out.feasible is feasible
+    assert math.isnan(out.tension1) is not feasible
+
+
+# -- the fractions of the design note ------------------------------------------------
+
+@pytest.mark.parametrize('preset,orientation,fraction', [
+    ('paper_text', 'tangent', 0.238), ('paper_text', 'rod', 0.0365),
+    ('paper_eq20', 'tangent', 0.115), ('paper_eq20', 'rod', 0.0)])
+def test_same_sense_fractions(preset, orientation, fraction):
+    """J_1 J_2 > 0 on 23.8 %, 3.65 %, 11.5 % and 0 % of the cycle (model.md gives 3.7 % for
+    rod; the measured 3.646 % rounds to 3.6 %)."""
+    measured = same_sense_fraction(Geometry.from_preset(preset, orientation=orientation))
+    assert measured == pytest.approx(fraction, abs=5e-4)
+
+
+def test_slow_horizontal_motion_is_infeasible_where_both_cables_pull_one_way():
+    """The default run (α̇ = 2π/20, no gravity, τ_min 1 N): infeasible wherever J_1 J_2 > 0,
+    and elsewhere only next to a drive singularity (min |J_i| < 4 mm/rad), where a cable
+    at τ_min already pulls more than F asks."""
+    alpha = np.arange(20000) * (2 * np.pi / 20000)
+    out = tension_model().batch(alpha, RATE, 0.0)
+    same_sense = out.J1 * out.J2 > 0
+    assert np.all(~out.feasible[same_sense])
+    extra = ~out.feasible & ~same_sense
+    assert np.all(np.minimum(abs(out.J1), abs(out.J2))[extra] < 4e-3)
+    assert np.mean(~out.feasible) == pytest.approx(0.2423, abs=2e-4)
+
+
+# -- bad parameters ------------------------------------------------------------------
+
+@pytest.mark.parametrize('kwargs,words', [
+    (dict(mass=-1.0), 'mass must not be negative'),
+    (dict(inertia=-0.1), 'inertia must not be negative'),
+    (dict(tension_min=5.0, tension_max=1.0), 'tension_min (5.0) must not exceed tension_max'),
+    (dict(tension_min=-1.0), 'tension_min must not be negative'),
+    (dict(gravity=(math.nan, 0.0)), 'gravity x must be a finite number'),
+    (dict(gravity=(0.0,)), 'gravity must be a pair'),
+    (dict(mass=math.inf), 'mass must be a finite number'),
+    (dict(mass='1'), 'mass must be a finite number'),
+])
+def test_bad_parameters_are_one_clear_error(kwargs, words):
+    with pytest.raises(DynamicsError) as error:
+        Dynamics(**kwargs)
+    assert isinstance(error.value, ValueError)
+    assert words in str(error.value) and '\n' not in str(error.value)
