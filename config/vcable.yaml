@@ -32,6 +32,14 @@
     speed_max: 0.5
     accel_max: 1.0
     input_timeout: 0.1            # ten phase periods at 100 Hz
+    # Cable tensions (docs/model.md 6): platform dynamics and the taut-tension box.
+    mass: 1.0                     # kg, at the platform centre
+    inertia: 0.02                 # kg m^2 about the platform centre
+    gravity: [0.0, 0.0]           # m/s^2, base frame; [0.0, -9.81] for a vertical plane
+    tension_min: 1.0              # N: below it a cable is slack
+    tension_max: 100.0            # N
+    tension_check: warn           # off | warn | refuse; refuse stops the default run (24 %
+                                  # of its cycle has no taut pair), so warn is the default
 
 /**/mobility_node:
   ros__parameters:

@@ -138,3 +138,96 @@ def test_a_reader_that_stops_early_is_not_an_error():
     stderr = proc.stderr.read().decode()
     assert proc.wait(timeout=60) == 0
     assert 'Traceback' not in stderr and 'BrokenPipe' not in stderr, stderr
+
+
+# -- --tensions (issue 13, interfaces.md "Tensions from the command line") -------------
+
+TENSION_HEADER = HEADER + ',t1,t2,feasible'
+
+
+def parse_tensions(stdout):
+    lines = stdout.splitlines()
+    assert lines[0] == TENSION_HEADER
+    return np.genfromtxt(io.StringIO('\n'.join(lines[1:])), delimiter=',', ndmin=2)
+
+
+def reference_force(alpha, alpha_dot, alpha_ddot, mass, inertia, gravity, orientation):
+    """J (N, 2) and F = −(M α̈ + ½ M' α̇² − mass g·p') from model.md, with the reference
+    model's pose and cable speeds (no vcable_ros code)."""
+    _, dp, ddp, _, dgamma, ddgamma = ref.pose(alpha, orientation=orientation)
+    M = mass * np.sum(dp * dp, -1) + inertia * dgamma**2
+    dM = 2 * mass * np.sum(dp * ddp, -1) + 2 * inertia * dgamma * ddgamma
+    F = -(M * alpha_ddot + 0.5 * dM * alpha_dot**2 - mass * dp @ np.asarray(gravity))
+    _, J, _ = ref.cables(alpha, 1.0, 0.0, orientation=orientation, **ref.PAPER_TEXT)
+    return J, F
+
+
+@pytest.mark.parametrize('orientation', ['tangent', 'rod'])
+@pytest.mark.parametrize('options, mass, inertia, gravity, lo, hi', [
+    ((), 1.0, 0.02, (0.0, 0.0), 1.0, 100.0),
+    (('--mass', '2.5', '--inertia', '0.1', '--gravity=0.5,-9.81', '--tension-min', '0.5',
+      '--tension-max', '30'), 2.5, 0.1, (0.5, -9.81), 0.5, 30.0),
+])
+def test_tensions_satisfy_the_reference_constraint(orientation, options, mass, inertia,
+                                                   gravity, lo, hi):
+    result = run('--tensions', '--samples', '2001', '--orientation', orientation, *options)
+    assert result.returncode == 0, result.stderr
+    table = parse_tensions(result.stdout)
+    assert table.shape == (2001, 11)
+    np.testing.assert_allclose(table[:, :8],
+                               expected_table('paper_text', orientation, 'smooth', 2001),
+                               rtol=0, atol=1e-9)
+    t = table[:, 0]
+    alpha, alpha_dot, alpha_ddot = ref.smooth_profile(t, 20.0, 2.0)
+    J, F = reference_force(alpha, alpha_dot, alpha_ddot, mass, inertia, gravity, orientation)
+    tau, feasible = table[:, 8:10], table[:, 10]
+    F_min = np.sum(np.minimum(lo * J, hi * J), -1)
+    F_max = np.sum(np.maximum(lo * J, hi * J), -1)
+    inside = (F_min <= F) & (F <= F_max)
+    assert set(np.unique(feasible)) <= {0.0, 1.0}
+    clear = np.minimum(np.abs(F - F_min), np.abs(F_max - F)) > 1e-9 * hi
+    np.testing.assert_array_equal(feasible[clear] == 1, inside[clear])
+    ok = feasible == 1
+    assert 0 < ok.mean() < 1
+    assert np.all(np.isnan(tau[~ok]))
+    scale = hi * np.abs(J).sum(-1)
+    assert np.all(np.abs(np.sum(tau * J, -1) - F)[ok] <= 1e-9 * scale[ok])
+    assert np.all(tau[ok] >= lo * (1 - 1e-9)) and np.all(tau[ok] <= hi * (1 + 1e-9))
+
+
+@pytest.mark.parametrize('gravity', ['0,0', '0,-9.81'])
+def test_tensions_near_the_check_values(gravity):
+    """model.md's check table (constant rate 2π/20): infeasible at α = 0.7, feasible at
+    α = 2.0, with and without gravity; the rows there agree with the core."""
+    from vcable_ros.dynamics import Dynamics, TensionModel
+    from vcable_ros.kinematics import Geometry
+    result = run('--tensions', '--profile', 'constant', '--samples', '20001',
+                 f'--gravity={gravity}')
+    assert result.returncode == 0, result.stderr
+    table = parse_tensions(result.stdout)
+    alpha = table[:, 1]
+    g = tuple(float(v) for v in gravity.split(','))
+    core = TensionModel(Geometry(), Dynamics(gravity=g)).batch(alpha, 2 * math.pi / 20, 0.0)
+    np.testing.assert_allclose(table[:, 8], core.tension1, rtol=1e-12, equal_nan=True)
+    np.testing.assert_allclose(table[:, 9], core.tension2, rtol=1e-12, equal_nan=True)
+    np.testing.assert_array_equal(table[:, 10] == 1, core.feasible)
+    assert np.all(table[np.abs(alpha - 0.7) < 0.01, 10] == 0)
+    assert np.all(table[np.abs(alpha - 2.0) < 0.01, 10] == 1)
+
+
+def test_without_tensions_the_columns_are_unchanged():
+    plain = parse(run('--samples', '101').stdout)
+    with_tensions = parse_tensions(run('--samples', '101', '--tensions').stdout)
+    np.testing.assert_array_equal(plain, with_tensions[:, :8])
+
+
+@pytest.mark.parametrize('args, words', [
+    (('--tensions', '--mass', '-1'), ('mass', '-1')),
+    (('--tensions', '--tension-min', '5', '--tension-max', '2'), ('tension_min', 'tension_max')),
+    (('--tensions', '--gravity=nan,0'), ('gravity', 'finite')),
+    (('--tensions', '--gravity=1'), ('--gravity', 'GX,GY')),
+    (('--tensions', '--inertia', 'heavy'), ('--inertia',)),
+    (('--mass', '2'), ('--mass', '--tensions')),
+])
+def test_bad_tension_options_exit_2_with_one_error_line(args, words):
+    test_bad_options_exit_2_with_one_error_line(args, words)

@@ -7,6 +7,7 @@ import pytest
 import yaml
 
 from vcable_ros import params
+from vcable_ros.dynamics import Dynamics
 from vcable_ros.params import NODE_SPECS, Limits, ParameterError, load_params_file
 
 CONFIG = Path(__file__).resolve().parents[1] / 'config' / 'vcable.yaml'
@@ -91,6 +92,11 @@ def test_defaults_are_the_papers_and_interfaces_md():
     assert geometry['input_timeout'] == pytest.approx(10.0 / motion['rate_hz'])
     assert params.defaults('mobility_node')['expected_dof'] == 1
     assert Limits() == params.limits_from(geometry)
+    # interfaces.md "Tensions from the command line": the same defaults for the node.
+    assert params.dynamics_from(geometry) == Dynamics()
+    assert Dynamics() == Dynamics(mass=1.0, inertia=0.02, gravity=(0.0, 0.0), tension_min=1.0,
+                                  tension_max=100.0)
+    assert geometry['tension_check'] == 'warn'
 
 
 def test_every_spec_is_described_and_its_default_valid():
@@ -135,6 +141,12 @@ def section(node, **values):
     ('ik_node', dict(length_min=1.5, length_max=1.5), ('length_min', 'length_max')),
     ('ik_node', dict(length_min=2.0), ('length_min', 'length_max')),
     ('trajectory_node', dict(period=1.0, ramp_time=5.0), ('ramp_time',)),
+    # the tension parameters (issue 13)
+    ('ik_node', dict(mass=-1.0), ('mass', '-1.0')),
+    ('ik_node', dict(gravity=[float('nan'), 0.0]), ('gravity', 'finite')),
+    ('ik_node', dict(gravity=[0.0]), ('gravity', '2')),
+    ('ik_node', dict(tension_min=5.0, tension_max=2.0), ('tension_min', 'tension_max')),
+    ('ik_node', dict(tension_check='sometimes'), ('tension_check', 'sometimes')),
     # unknown parameter in a node's own section
     ('ik_node', dict(bogus=1), ('ik_node', 'bogus')),
     ('trajectory_node', dict(peroid=20.0), ('trajectory_node', 'peroid')),

@@ -13,6 +13,7 @@ from dataclasses import dataclass
 
 import yaml
 
+from .dynamics import Dynamics, DynamicsError
 from .kinematics import DEFAULT_PRESET, ORIENTATIONS, PRESETS, Geometry, GeometryError
 from .profiles import PROFILES, PhaseProfile, ProfileError
 
@@ -78,6 +79,18 @@ LIMITS = {
     'input_timeout': Spec(0.1, 'seconds without a valid phase, while moving, before the IK node '
                           'holds (ten phase periods at 100 Hz)', (1e-3, 3600.0)),
 }
+TENSION_CHECKS = ('off', 'warn', 'refuse')
+DYNAMICS = {
+    'mass': Spec(1.0, 'platform mass at its centre (kg), for the cable tensions', (0.0, 1e4)),
+    'inertia': Spec(0.02, 'platform moment of inertia about its centre (kg m^2)', (0.0, 1e4)),
+    'gravity': Spec([0.0, 0.0], 'gravity [gx, gy] in the base frame (m/s^2): [0, 0] for a '
+                    'horizontal mechanism plane, [0, -9.81] for a vertical one with +Y up'),
+    'tension_min': Spec(1.0, 'least tension that keeps a cable taut (N)', (0.0, 1e6)),
+    'tension_max': Spec(100.0, 'largest tension a winch may pull with (N)', (0.0, 1e6)),
+    'tension_check': Spec('warn', 'phases with no taut pair of cable tensions: off (ignore), '
+                          'warn (log and count, still send), refuse (send nothing, as for a '
+                          'limit)', choices=TENSION_CHECKS),
+}
 MOBILITY = {
     'expected_dof': Spec(1, 'DoF that check_mobility reports as success', (0, 6)),
 }
@@ -91,7 +104,7 @@ WINCH = {
 # The parameters each node declares.
 NODE_SPECS = {
     'trajectory_node': MOTION,
-    'ik_node': {**GEOMETRY, **LIMITS},
+    'ik_node': {**GEOMETRY, **LIMITS, **DYNAMICS},
     'mobility_node': {**GEOMETRY, 'start_phase': MOTION['start_phase'], **MOBILITY},
     'winch_sim_node': WINCH,
 }
@@ -198,6 +211,16 @@ def limits_from(values):
                                                 'accel_max')))
 
 
+def dynamics_from(values):
+    """The Dynamics (mass, inertia, gravity, tension box) that parameter values describe."""
+    try:
+        return Dynamics(mass=values['mass'], inertia=values['inertia'],
+                        gravity=tuple(values['gravity']), tension_min=values['tension_min'],
+                        tension_max=values['tension_max'])
+    except DynamicsError as error:
+        raise ParameterError(str(error)) from None
+
+
 def validate(node, values):
     """Check a node's full set of values; raises ParameterError with the first reason."""
     specs = NODE_SPECS[node]
@@ -208,6 +231,7 @@ def validate(node, values):
         geometry_from(checked)
     if node == 'ik_node':
         limits_from(checked)
+        dynamics_from(checked)
     return checked
 
 
