@@ -9,6 +9,7 @@ package_name = 'vcable_ros'
 EXECUTABLES = (
     'trajectory_node', 'ik_node', 'mobility_node', 'winch_sim_node', 'vcable_bringup',
     'vcable_record', 'vcable_ik', 'vcable_mobility', 'vcable_validate', 'vcable_plot',
+    'vcable_tension_map',
 )
 
 setup(

@@ -6,6 +6,7 @@ import sys
 
 import numpy as np
 
+from . import tension_options
 from ..dynamics import TensionModel
 from ..kinematics import CableModel, ORIENTATIONS, PRESETS
 from ..params import (ParameterError, defaults, dynamics_from, geometry_from, load_params_file,
@@ -14,18 +15,6 @@ from ..profiles import PROFILES
 
 HEADER = 't,phase,l1,l2,l1_dot,l2_dot,l1_ddot,l2_ddot'
 TENSION_HEADER = 't1,t2,feasible'
-# ik_node parameters with an option of their own (interfaces.md, "Tensions from the command
-# line"): --tension-min sets tension_min.
-TENSION_OPTIONS = ('mass', 'inertia', 'gravity', 'tension_min', 'tension_max')
-
-
-def _pair(text):
-    """GX,GY -> [gx, gy]; finiteness is the parameter check's."""
-    try:
-        gx, gy = (float(v) for v in text.split(','))
-    except ValueError:
-        raise argparse.ArgumentTypeError(f'expected GX,GY (two numbers), got {text!r}') from None
-    return [gx, gy]
 
 
 def build_parser():
@@ -44,20 +33,9 @@ def build_parser():
                         help='rows, evenly spaced over the cycle, endpoints included '
                              '(default 201)')
     parser.add_argument('--profile', choices=PROFILES, help='phase rate profile')
-    tensions = parser.add_argument_group(
-        'cable tensions', 'docs/model.md section 6; each option overrides the ik_node parameter '
-        'of the same name')
-    tensions.add_argument('--tensions', action='store_true',
-                          help='append ' + TENSION_HEADER + ': the taut tensions nearest the mid '
-                               'tensions (N, nan where none exists) and 1 or 0')
-    tensions.add_argument('--mass', type=float, metavar='KG', help='platform mass (default 1.0)')
-    tensions.add_argument('--inertia', type=float, metavar='KGM2',
-                          help='platform inertia about its centre (default 0.02)')
-    tensions.add_argument('--gravity', type=_pair, metavar='GX,GY',
-                          help='gravity in the base frame, m/s^2 (default 0,0); write '
-                               '--gravity=GX,GY, since a value may start with a minus')
-    tensions.add_argument('--tension-min', type=float, metavar='N', help='default 1.0')
-    tensions.add_argument('--tension-max', type=float, metavar='N', help='default 100.0')
+    tension_options.add_to(parser, (
+        '--tensions', 'append ' + TENSION_HEADER + ': the taut tensions nearest the mid '
+        'tensions (N, nan where none exists) and 1 or 0'))
     return parser
 
 
@@ -81,16 +59,16 @@ def main(argv=None):
     args = parser.parse_args(argv)
     if args.samples < 2:
         parser.error(f'--samples must be at least 2, got {args.samples}')
-    given = [f'--{o.replace("_", "-")}' for o in TENSION_OPTIONS if getattr(args, o) is not None]
-    if given and not args.tensions:
-        parser.error(f'{", ".join(given)} need --tensions')
+    if tension_options.given(args) and not args.tensions:
+        parser.error(f'{", ".join(tension_options.given(args))} need --tensions')
     try:
         if args.params_file:
             ik_values = load_params_file(args.params_file, 'ik_node')
             motion = load_params_file(args.params_file, 'trajectory_node')
         else:
             ik_values, motion = defaults('ik_node'), defaults('trajectory_node')
-        for name in ('preset', 'orientation', *TENSION_OPTIONS):
+        ik_values = tension_options.apply(args, ik_values)
+        for name in ('preset', 'orientation'):
             if getattr(args, name) is not None:
                 ik_values[name] = getattr(args, name)
         for name in ('period', 'profile'):
