@@ -213,6 +213,11 @@ def test_model_md_check_values(alpha, gravity, J1, J2, F, F_min, F_max, feasible
     assert out.F_max == pytest.approx(F_max, abs=5e-10)
     assert out.feasible is feasible
     assert math.isnan(out.tension1) is not feasible
+    if feasible:
+        assert out.violation() is None
+    else:
+        assert out.violation() == (f'no taut cable tensions: F = {F:.6g} N m/rad outside '
+                                   f'[{F_min:.6g}, {F_max:.6g}] (J = {J1:.4g}, {J2:.4g} m/rad)')
 
 
 # -- the fractions of the design note ------------------------------------------------

@@ -73,6 +73,13 @@ class Tensions(NamedTuple):
     feasible: object   # F inside [F_min, F_max]
     margin: object     # distance of F to the nearer end of the interval, negative outside
 
+    def violation(self):
+        """Why one sample has no taut pair of tensions (None when it has one)."""
+        if self.feasible:
+            return None
+        return (f'no taut cable tensions: F = {self.F:.6g} N m/rad outside '
+                f'[{self.F_min:.6g}, {self.F_max:.6g}] (J = {self.J1:.4g}, {self.J2:.4g} m/rad)')
+
 
 class _Ops(NamedTuple):
     cos: object
