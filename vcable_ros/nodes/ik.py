@@ -16,6 +16,7 @@ from std_srvs.srv import Trigger
 from trajectory_msgs.msg import JointTrajectory
 
 from .. import params
+from ..dynamics import TensionModel
 from ..kinematics import CableModel
 from ..stream import Refusal, SetpointStream, State, serve_model
 from .common import (CABLE_JOINTS, CONFIG_TOPIC, LATCHED_QOS, READY_TOPIC, RESUME_SERVICE,
@@ -23,9 +24,11 @@ from .common import (CABLE_JOINTS, CONFIG_TOPIC, LATCHED_QOS, READY_TOPIC, RESUM
                      phase_of, stamp_ns, time_msg, trajectory_msg)
 
 # Every reason a phase is not served.  shape, non_finite, stamp_age and stale_stamp concern
-# the message alone and are dropped (the watchdog covers input that stops); limit and
-# discontinuous mean the trajectory itself cannot be served: the node stops and holds.
-REFUSALS = ('shape', 'non_finite', 'stamp_age', 'stale_stamp', 'limit', 'discontinuous')
+# the message alone and are dropped (the watchdog covers input that stops); limit, tension
+# (tension_check refuse: no taut pair of cable tensions) and discontinuous mean the
+# trajectory itself cannot be served: the node stops and holds.
+REFUSALS = ('shape', 'non_finite', 'stamp_age', 'stale_stamp', 'limit', 'tension',
+            'discontinuous')
 
 
 class IkNode(VcableNode):
@@ -39,9 +42,13 @@ class IkNode(VcableNode):
         self._config_pub = self.create_publisher(String, CONFIG_TOPIC, LATCHED_QOS)
         self._ready_pub = self.create_publisher(Bool, READY_TOPIC, LATCHED_QOS)
         # phases: received; setpoints: points sent; held: valid phases not served while
-        # stopping or held; holds: stops begun.
-        self.counts = dict.fromkeys(('phases', 'setpoints', 'held', 'holds', *REFUSALS), 0)
+        # stopping or held; holds: stops begun; tension_infeasible: phases with no taut pair
+        # of tensions (warn or refuse).
+        self.counts = dict.fromkeys(('phases', 'setpoints', 'held', 'holds',
+                                     'tension_infeasible', *REFUSALS), 0)
         self.last_refusal = ''
+        self.tension_margin = None     # of the last phase checked (N m/rad)
+        self._slack = False            # the last phase checked had no taut pair
         self._last_phase = None        # α of the last served phase
         self._measured = [None, None]
         self._timer = None
@@ -65,6 +72,8 @@ class IkNode(VcableNode):
         self._geometry = params.geometry_from(values)
         self._model = CableModel(self._geometry)
         self._limits = params.limits_from(values)
+        self._tensions = TensionModel(self._geometry, params.dynamics_from(values))
+        self._tension_check = values['tension_check']
         settings = dict(lookahead=values['lookahead'], max_age=values['max_phase_age'],
                         timeout=values['input_timeout'], period=1.0 / values['rate_hz'],
                         rejoin=values['rejoin'])
@@ -81,11 +90,30 @@ class IkNode(VcableNode):
             f'{values["preset"]} geometry, {values["orientation"]} orientation; limits '
             f'length [{values["length_min"]}, {values["length_max"]}] m, speed '
             f'{values["speed_max"]} m/s, accel {values["accel_max"]} m/s^2; lookahead '
-            f'{values["lookahead"]} s, rejoin {values["rejoin"]}')
+            f'{values["lookahead"]} s, rejoin {values["rejoin"]}; tension_check '
+            f'{values["tension_check"]}')
 
     def _serve(self, alpha, alpha_dot, alpha_ddot, due_ns):
-        """The point of a phase at its due time (SetpointStream's `serve`)."""
-        return serve_model(self._model, self._limits, alpha, alpha_dot, alpha_ddot, due_ns)
+        """The point of a phase at its due time (SetpointStream's `serve`); the tension
+        check on that phase: refuse raises Refusal('tension') (the stream stops and holds,
+        as for a limit), warn logs and counts, off does nothing."""
+        point = serve_model(self._model, self._limits, alpha, alpha_dot, alpha_ddot, due_ns)
+        if self._tension_check == 'off':
+            return point
+        tensions = self._tensions.sample(alpha, alpha_dot, alpha_ddot)
+        self.tension_margin = tensions.margin
+        slack, self._slack = self._slack, not tensions.feasible
+        if tensions.feasible:
+            return point
+        self.counts['tension_infeasible'] += 1
+        reason = f'{tensions.violation()} at phase {alpha:.6f}'
+        if self._tension_check == 'refuse':
+            raise Refusal('tension', reason)
+        # Once per slack stretch: rclpy inspects the caller's frame on every logger call,
+        # throttled or not (measured 2.3 ms a call, against 9.5 us for the tension sample).
+        if not slack:
+            self.get_logger().warning(f'tension_check warn: {reason}; serving on')
+        return point
 
     def _holdable(self, values):
         """New limits must let the node stop from its last setpoint within them."""
@@ -186,15 +214,21 @@ class IkNode(VcableNode):
         values = {'phase_rate_hz': self.rate('phases', self.counts['phases']),
                   'setpoint_rate_hz': self.rate('setpoints', self.counts['setpoints']),
                   **self.counts, 'refused': refused, 'state': state.value,
-                  'input': 'stale' if self.stale else 'ok', 'last_refusal': self.last_refusal}
+                  'input': 'stale' if self.stale else 'ok', 'last_refusal': self.last_refusal,
+                  'tension_check': self._tension_check}
+        if self.tension_margin is not None:
+            values['tension_margin'] = self.tension_margin
         if self._last_phase is not None:
             singular = np.linalg.svd(self._model.jacobian(self._last_phase), compute_uv=False)
             values.update(phase=self._last_phase, jacobian_sigma_min=float(singular[-1]),
                           jacobian_condition=float(singular[0] / singular[-1]))
         holding = state in (State.STOPPING, State.HELD)
-        level = DiagnosticStatus.WARN if holding or self.stale or refused else DiagnosticStatus.OK
+        slack = self.counts['tension_infeasible']
+        level = (DiagnosticStatus.WARN if holding or self.stale or refused or slack
+                 else DiagnosticStatus.OK)
         message = ('input stale: holding' if self.stale else f'{state.value}' if holding else
-                   f'{refused} phases refused' if refused else 'ok')
+                   f'{refused} phases refused' if refused else
+                   f'{slack} phases without taut cable tensions' if slack else 'ok')
         self.publish_diagnostics('setpoints', level, message, values)
 
 

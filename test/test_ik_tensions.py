@@ -1,0 +1,146 @@
+"""ik_node's tension check over real DDS (issue 13): warn serves and counts, refuse stops
+and holds like a limit (the stream rules still hold), off does nothing; the margin and the
+count on /diagnostics; bad dynamics parameters refused with the reason."""
+
+import math
+
+import pytest
+from rclpy.parameter import Parameter
+from rclpy.parameter_client import AsyncParameterClient
+
+from ros_helpers import SETPOINT_TOPICS, Probe, RosSession, assert_stream_kept
+from vcable_ros.dynamics import Dynamics, TensionModel
+from vcable_ros.kinematics import Geometry
+from vcable_ros.nodes.common import stamp_ns
+from vcable_ros.nodes.ik import IkNode
+from vcable_ros.stream import phase_at
+
+RATE = 2 * math.pi / 20
+LOOKAHEAD = 0.2
+TENSIONS = TensionModel(Geometry(), Dynamics())
+# The default geometry at the default rate: taut tensions exist up to about α = 0.46 and
+# not from there to about 0.94 (J_1 J_2 > 0, docs/model.md section 6).
+START, END = 0.30, 0.60
+
+
+@pytest.fixture
+def graph(request):
+    check = request.node.get_closest_marker('tension_check').args[0]
+    session = RosSession()
+    ik = session.add(IkNode(context=session.context, parameter_overrides=[
+        Parameter('input_timeout', value=60.0), Parameter('tension_check', value=check)]))
+    probe = session.add(Probe(session.context))
+    session.spin_until(probe.matched, what='probe and ik_node to match')
+    yield session, ik, probe
+    session.close()
+
+
+def run_motion(session, probe, until):
+    """Phases at RATE from START, one per 10 ms of the probe clock, until `until()` or the
+    due phase passes END: {stamp: (α, α̇, α̈)}."""
+    published, first = {}, None
+    while not until():
+        now = probe.get_clock().now().nanoseconds
+        if now >= probe._stamp + 10_000_000:
+            stamp = probe.next_stamp()
+            first = stamp if first is None else first
+            alpha = START + RATE * (stamp - first) * 1e-9
+            if phase_at(alpha, RATE, 0.0, LOOKAHEAD)[0] > END:
+                break
+            probe.publish_phase(alpha, RATE, 0.0, stamp=stamp)
+            published[stamp] = (alpha, RATE, 0.0)
+        session.executor.spin_once(timeout_sec=0.002)
+    return published
+
+
+def due_tensions(phase):
+    """The tension analysis at the phase a setpoint is served for (the timing contract)."""
+    return TENSIONS.sample(*phase_at(*phase, LOOKAHEAD))
+
+
+def served(probe, published):
+    """The published phases the node served, by the stamps of its cable_setpoints."""
+    stamps = [stamp_ns(m.header.stamp) for m in probe.setpoints['cable_setpoints']]
+    return [published[s] for s in stamps if s in published]
+
+
+def diagnostic_with(session, probe, key):
+    session.spin_until(lambda: key in (probe.latest_diagnostic('ik_node') or {}), timeout=5.0,
+                       what=f'/diagnostics with {key}')
+    return probe.latest_diagnostic('ik_node')
+
+
+@pytest.mark.tension_check('warn')
+def test_warn_serves_every_phase_and_counts_the_slack_ones(graph):
+    session, ik, probe = graph
+    published = run_motion(session, probe, lambda: False)
+    session.spin_until(lambda: len(probe.setpoints['cable_setpoints']) >= ik.counts['setpoints'],
+                       what='every setpoint sent to arrive')
+    phases = served(probe, published)
+    infeasible = sum(not due_tensions(p).feasible for p in phases)
+    assert 10 < infeasible < len(phases) - 10      # the motion crossed into the slack stretch
+    assert ik.counts['tension_infeasible'] == infeasible
+    assert ik.counts['tension'] == 0 and ik.stream.state.value == 'tracking'
+    values = diagnostic_with(session, probe, 'tension_margin')
+    session.spin_until(lambda: probe.latest_diagnostic('ik_node')['tension_infeasible']
+                       == str(infeasible), timeout=5.0, what='the final count on /diagnostics')
+    values = probe.latest_diagnostic('ik_node')
+    assert float(values['tension_margin']) == pytest.approx(due_tensions(phases[-1]).margin,
+                                                            rel=1e-5)
+    assert float(values['tension_margin']) < 0
+    assert values['tension_check'] == 'warn'
+    assert_stream_kept(probe)
+
+
+@pytest.mark.tension_check('refuse')
+def test_refuse_stops_at_the_first_slack_phase_and_holds(graph):
+    session, ik, probe = graph
+    published = run_motion(session, probe, lambda: ik.counts['tension'] > 0)
+    assert ik.counts['tension'] == 1, 'the motion never reached the slack stretch'
+    session.spin_until(lambda: ik.stream.state.value == 'held', what='the stop to end')
+    session.spin_until(lambda: len(probe.setpoints['cable_setpoints']) >= ik.counts['setpoints'],
+                       what='every setpoint sent to arrive')
+    phases = served(probe, published)
+    assert len(phases) > 10
+    assert all(due_tensions(p).feasible for p in phases)     # nothing slack was sent
+    assert ik.counts['holds'] == 1 and ik.counts['tension_infeasible'] == 1
+    assert ik.last_refusal.startswith('no taut cable tensions')
+    assert_stream_kept(probe)          # the stop keeps the stream rules
+    values = diagnostic_with(session, probe, 'tension')
+    session.spin_until(lambda: probe.latest_diagnostic('ik_node')['state'] == 'held',
+                       timeout=5.0, what='/diagnostics to report the hold')
+    values = probe.latest_diagnostic('ik_node')
+    assert values['tension'] == '1' and values['refused'] == '1'
+
+
+@pytest.mark.tension_check('off')
+def test_off_does_nothing(graph):
+    session, ik, probe = graph
+    published = run_motion(session, probe, lambda: False)
+    session.spin_until(lambda: len(probe.setpoints['cable_setpoints']) >= ik.counts['setpoints'],
+                       what='every setpoint sent to arrive')
+    phases = served(probe, published)
+    assert any(not due_tensions(p).feasible for p in phases)
+    assert ik.counts['tension_infeasible'] == 0 and ik.counts['tension'] == 0
+    values = diagnostic_with(session, probe, 'tension_check')
+    assert values['tension_check'] == 'off' and 'tension_margin' not in values
+
+
+@pytest.mark.tension_check('warn')
+@pytest.mark.parametrize('changes, words', [
+    ([Parameter('mass', value=-1.0)], 'mass'),
+    ([Parameter('tension_min', value=200.0)], 'tension_max'),
+    ([Parameter('gravity', value=[math.nan, 0.0])], 'gravity'),
+    ([Parameter('tension_check', value='sometimes')], 'tension_check'),
+])
+def test_bad_dynamics_parameters_are_refused_with_the_reason(graph, changes, words):
+    session, ik, probe = graph
+    client = AsyncParameterClient(probe, 'ik_node')
+    session.spin_until(client.services_are_ready, what='parameter services')
+    before = dict(ik.parameters.values)
+    future = client.set_parameters(changes)
+    session.spin_until(future.done, what='the change')
+    result = future.result().results[0]
+    assert not result.successful and words in result.reason, result.reason
+    assert ik.parameters.values == before
+    assert all(len(probe.setpoints[t]) == 0 for t in SETPOINT_TOPICS)
