@@ -7,8 +7,8 @@ import math
 import numpy as np
 import pytest
 
-import reference_model as ref
-from fd import central
+from support import reference_model as ref
+from support.finite_differences import central
 from vcable_ros.dynamics import Dynamics, DynamicsError, TensionModel, same_sense_fraction
 from vcable_ros.kinematics import ORIENTATIONS, PRESETS, Geometry
 

@@ -77,7 +77,7 @@ class Tensions(NamedTuple):
         """Why one sample has no taut pair of tensions (None when it has one)."""
         if self.feasible:
             return None
-        return (f'no taut cable tensions: F = {self.F:.6g} N m/rad outside '
+        return (f'no taut cable tensions: F = {self.F + 0.0:.6g} N m/rad outside '
                 f'[{self.F_min:.6g}, {self.F_max:.6g}] (J = {self.J1:.4g}, {self.J2:.4g} m/rad)')
 
 

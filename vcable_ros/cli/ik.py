@@ -1,17 +1,24 @@
 """vcable_ik: setpoints of both cables over one cycle, as CSV on standard output."""
 
 import argparse
-import os
 import sys
 
 import numpy as np
 
-from . import tension_options
 from ..dynamics import TensionModel
-from ..kinematics import CableModel, ORIENTATIONS, PRESETS
-from ..params import (ParameterError, defaults, dynamics_from, geometry_from, load_params_file,
-                      profile_from, validate)
+from ..kinematics import ORIENTATIONS, PRESETS, CableModel
+from ..params import (
+    ParameterError,
+    defaults,
+    dynamics_from,
+    geometry_from,
+    load_params_file,
+    profile_from,
+    validate,
+)
 from ..profiles import PROFILES
+from . import tension_options
+from .pipe import write_to_pipe
 
 HEADER = 't,phase,l1,l2,l1_dot,l2_dot,l1_ddot,l2_ddot'
 TENSION_HEADER = 't1,t2,feasible'
@@ -77,14 +84,12 @@ def main(argv=None):
         table = cycle_table(validate('ik_node', ik_values), motion, args.samples, args.tensions)
     except ParameterError as error:
         parser.error(str(error))
-    out = sys.stdout
-    try:
-        out.write(HEADER + (',' + TENSION_HEADER if args.tensions else '') + '\n')
-        np.savetxt(out, table, delimiter=',', fmt='%.17g')
-        out.flush()
-    except BrokenPipeError:
-        # The reader left early (`vcable_ik | head`): not an error, and no traceback at exit.
-        os.dup2(os.open(os.devnull, os.O_WRONLY), out.fileno())
+
+    def write():
+        sys.stdout.write(HEADER + (',' + TENSION_HEADER if args.tensions else '') + '\n')
+        np.savetxt(sys.stdout, table, delimiter=',', fmt='%.17g')
+
+    write_to_pipe(write)       # `vcable_ik | head` is not an error
     return 0
 
 

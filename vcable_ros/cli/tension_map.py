@@ -12,11 +12,17 @@ import sys
 
 import numpy as np
 
-from . import tension_options
 from ..dynamics import TensionModel, same_sense_fraction
 from ..kinematics import ORIENTATIONS, PRESETS
-from ..params import (ParameterError, defaults, dynamics_from, geometry_from, load_params_file,
-                      validate)
+from ..params import (
+    ParameterError,
+    defaults,
+    dynamics_from,
+    geometry_from,
+    load_params_file,
+    validate,
+)
+from . import tension_options
 
 PHASES = 721           # map columns
 FINE = 20000           # phases for the fractions in the titles

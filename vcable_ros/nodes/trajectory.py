@@ -14,8 +14,16 @@ from std_msgs.msg import Bool
 from trajectory_msgs.msg import JointTrajectory
 
 from .. import params
-from .common import (LATCHED_QOS, PHASE_JOINT, READY_TOPIC, STREAM_QOS, SchemaParameters,
-                     VcableNode, duration_msg, main_for, trajectory_msg)
+from ..contract import PHASE, PHASE_JOINT, READY
+from .common import (
+    LATCHED_QOS,
+    STREAM_QOS,
+    SchemaParameters,
+    VcableNode,
+    duration_msg,
+    main_for,
+    trajectory_msg,
+)
 
 # After start_delay, how long to wait for the ellipse_phase subscribers that the graph
 # shows to match this publisher (s).
@@ -27,13 +35,13 @@ class TrajectoryNode(VcableNode):
 
     def __init__(self, **kwargs):
         super().__init__(**kwargs)
-        self._pub = self.create_publisher(JointTrajectory, 'ellipse_phase', STREAM_QOS)
+        self._pub = self.create_publisher(JointTrajectory, PHASE, STREAM_QOS)
         self._timer = None
         self._profile = None
         self.published = 0
         self.done = False
         self.ik_ready = False
-        self.create_subscription(Bool, READY_TOPIC, self._on_ready, LATCHED_QOS)
+        self.create_subscription(Bool, READY, self._on_ready, LATCHED_QOS)
         self.parameters = SchemaParameters(self, self.NODE_NAME, self._configure)
 
     def _configure(self, values):

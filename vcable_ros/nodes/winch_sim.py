@@ -12,9 +12,10 @@ from diagnostic_msgs.msg import DiagnosticStatus
 from sensor_msgs.msg import JointState
 from trajectory_msgs.msg import JointTrajectory
 
+from ..contract import CABLE_JOINTS, STATES, WINCH_SETPOINTS
 from ..params import Limits
 from ..stream import Point, StreamChecker
-from .common import CABLE_JOINTS, STREAM_QOS, SchemaParameters, VcableNode, main_for, stamp_ns
+from .common import STREAM_QOS, SchemaParameters, VcableNode, main_for, stamp_ns
 
 # How quickly position error is closed on top of the setpoint's own speed (1/s).
 POSITION_GAIN = 20.0
@@ -49,8 +50,8 @@ class WinchSimNode(VcableNode):
         initial = self.parameters.values['initial_length']
         self.position = initial if initial >= 0.0 else None   # None: at the first setpoint
         self._last_step_ns = self.get_clock().now().nanoseconds
-        self._state_pub = self.create_publisher(JointState, f'winch_{winch}/state', STREAM_QOS)
-        self.create_subscription(JointTrajectory, f'winch_{winch}/setpoint', self._on_setpoint,
+        self._state_pub = self.create_publisher(JointState, STATES[winch - 1], STREAM_QOS)
+        self.create_subscription(JointTrajectory, WINCH_SETPOINTS[winch - 1], self._on_setpoint,
                                  STREAM_QOS)
 
     def _configure(self, values):

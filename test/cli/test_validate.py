@@ -1,0 +1,227 @@
+"""vcable_validate on the bags of bags/, on doctored copies of them, and on broken bags."""
+
+import shutil
+import subprocess
+
+import pytest
+from rosbags.rosbag2 import StoragePlugin
+
+from support.bags import BAGS, rewrite
+from support.package_files import BIN, ROOT
+from vcable_ros.bag import reader
+from vcable_ros.bag.config import load_config
+from vcable_ros.bag.replay import replay_ik
+from vcable_ros.bag.validator import validate
+from vcable_ros.cli import validate as validate_cli
+from vcable_ros.contract import CABLE_SETPOINTS, CONFIG, PHASE, STATES, WINCH_SETPOINTS, resolve
+
+
+def run_validate(*args, capsys):
+    code = validate_cli.main([str(a) for a in args])
+    out = capsys.readouterr()
+    return code, out.out, out.err
+
+
+@pytest.mark.parametrize('bag', BAGS, ids=[b.name for b in BAGS])
+def test_recorded_bags_validate(bag, capsys):
+    code, out, err = run_validate(bag, capsys=capsys)
+    assert code == 0, out + err
+    assert 'OK: 0 violation(s)' in out
+
+
+def test_bags_are_what_they_claim():
+    summaries = {}
+    for bag in BAGS:
+        b = reader.read_bag(bag)
+        _, summary = validate(b, load_config(b))
+        summaries[bag.name] = summary
+    assert summaries['default']['refused'] == 0 and summaries['default']['phases'] > 2000
+    assert summaries['paper_eq20']['refused'] > 0
+    assert summaries['watchdog_fault']['holds expected'] == 1
+
+
+def test_sqlite3_copy_validates(tmp_path, capsys):
+    copy = rewrite(ROOT / 'bags' / 'default', tmp_path / 'sqlite', storage=StoragePlugin.SQLITE3)
+    assert any(copy.glob('*.db3'))
+    code, out, err = run_validate(copy, capsys=capsys)
+    assert code == 0, out + err
+
+
+def _middle(bag, topic):
+    return len(reader.read_bag(bag).trajectories[topic]) // 2
+
+
+@pytest.mark.parametrize('bag', BAGS, ids=[b.name for b in BAGS])
+def test_doctored_copies_fail_with_the_right_message(bag, tmp_path, capsys):
+    k = _middle(bag, WINCH_SETPOINTS[0])
+    # Pick setpoints of accepted phases (not a hold): the middle of the run is moving.
+
+    def nudge(topic, index, msg):
+        if topic == WINCH_SETPOINTS[0] and index == k:
+            positions = msg.points[0].positions.copy()
+            positions[0] += 1e-6
+            msg.points[0].positions = positions
+
+    code, out, _ = run_validate(rewrite(bag, tmp_path / 'nudged', nudge), capsys=capsys)
+    assert code == 1
+    assert f'values: winch_1/setpoint[{k}]' in out and 'position' in out
+
+    def drop(topic, index, msg):
+        return not (topic == WINCH_SETPOINTS[1] and index == k)
+
+    code, out, _ = run_validate(rewrite(bag, tmp_path / 'dropped', drop), capsys=capsys)
+    assert code == 1
+    assert 'one_per_phase: winch_2/setpoint: no setpoint for accepted phase' in out
+
+    sp = reader.read_bag(bag).trajectories[CABLE_SETPOINTS].stamp_ns
+    swapped = {k: int(sp[k + 1]), k + 1: int(sp[k])}
+
+    def swap(topic, index, msg):
+        if topic == CABLE_SETPOINTS and index in swapped:
+            msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(swapped[index],
+                                                                    1_000_000_000)
+
+    code, out, _ = run_validate(rewrite(bag, tmp_path / 'swapped', swap), capsys=capsys)
+    assert code == 1
+    assert 'stamps: cable_setpoints' in out
+
+
+def test_missing_hold_and_refusal_broken(tmp_path, capsys):
+    fault = ROOT / 'bags' / 'watchdog_fault'
+    b = reader.read_bag(fault)
+    holds = [i for i, v in enumerate(b.trajectories[WINCH_SETPOINTS[0]].velocities[:, 0])
+             if v == 0.0 and i > 10]
+    last = holds[-1]
+    code, out, _ = run_validate(rewrite(fault, tmp_path / 'nohold', lambda t, i, m: not (
+        t == WINCH_SETPOINTS[0] and i == last)), capsys=capsys)
+    assert code == 1 and 'holds: winch_1/setpoint: no hold after phase' in out
+
+    eq20 = ROOT / 'bags' / 'paper_eq20'
+    b = reader.read_bag(eq20)
+    config = load_config(b)
+    reasons = replay_ik(b.trajectories[PHASE], config).reasons
+    refused = sorted(reasons)[len(reasons) // 2]
+    stamp = b.trajectories[PHASE].stamp_ns[refused]
+    k = _middle(eq20, WINCH_SETPOINTS[0])
+
+    def restamp(topic, index, msg):
+        if topic == WINCH_SETPOINTS[0] and index == k:
+            msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(int(stamp), 1_000_000_000)
+
+    code, out, _ = run_validate(rewrite(eq20, tmp_path / 'refused', restamp), capsys=capsys)
+    assert code == 1 and f'refusals: winch_1/setpoint[{k}]' in out and 'limit' in out
+
+
+def _storage_file(bag):
+    return next(p for p in bag.iterdir() if p.suffix in ('.mcap', '.db3'))
+
+
+def _cli(*args):
+    """The console script as a user runs it: one line on stderr, no traceback."""
+    result = subprocess.run([str(BIN / 'vcable_validate'), *map(str, args)],
+                            capture_output=True, text=True, timeout=60)
+    return result.returncode, result.stdout, result.stderr
+
+
+@pytest.mark.parametrize('damage', ['corrupt', 'truncated', 'no_metadata', 'missing',
+                                    'not_a_bag', 'missing_topics'])
+def test_broken_bags_exit_2_with_one_line(damage, tmp_path):
+    bag = tmp_path / 'bag'
+    if damage == 'missing_topics':
+        rewrite(ROOT / 'bags' / 'default', bag,
+                keep=(resolve(STATES[0]), resolve(CONFIG)))
+    elif damage == 'missing':
+        bag = tmp_path / 'nowhere'
+    elif damage == 'not_a_bag':
+        bag.mkdir()
+        (bag / 'notes.txt').write_text('hello')
+    else:
+        shutil.copytree(ROOT / 'bags' / 'default', bag)
+        data = _storage_file(bag)
+        raw = bytearray(data.read_bytes())
+        if damage == 'corrupt':
+            # Garbage over the middle half: chunks, indexes and all.
+            quarter = len(raw) // 4
+            raw[quarter:3 * quarter] = bytes(range(256)) * (2 * quarter // 256) + bytes(
+                2 * quarter % 256)
+            data.write_bytes(bytes(raw))
+        elif damage == 'truncated':
+            data.write_bytes(bytes(raw[:len(raw) // 2]))
+        else:
+            (bag / 'metadata.yaml').unlink()
+    code, out, err = _cli(bag)
+    assert code == 2, out + err
+    assert 'Traceback' not in err and err.count('\n') == 1, err
+    assert err.startswith('vcable_validate: error: ')
+    if damage == 'missing_topics':
+        assert 'lacks the topics' in err and PHASE in err
+
+
+def test_usage_errors_exit_2(tmp_path):
+    assert _cli()[0] == 2
+    code, _, err = _cli(ROOT / 'bags' / 'default', '--params-file', tmp_path / 'none.yaml')
+    assert code == 2 and 'Traceback' not in err and err.count('\n') == 1
+
+
+def test_params_file_instead_of_recorded_config(capsys):
+    code, out, err = run_validate(ROOT / 'bags' / 'paper_eq20', '--params-file',
+                                  ROOT / 'bags' / 'paper_eq20.yaml', capsys=capsys)
+    assert code == 0, out + err
+    # The wrong configuration is caught: the default geometry explains none of the setpoints.
+    code, out, _ = run_validate(ROOT / 'bags' / 'paper_eq20', '--params-file',
+                                ROOT / 'bags' / 'default.yaml', capsys=capsys)
+    assert code == 1
+
+
+def test_a_malformed_first_phase_is_that_one_message(tmp_path, capsys):
+    """The contract's joint names are the reference, not the first message's: a first
+    phase with wrong joint names is refused (shape) and every later one checked as usual."""
+    def rename(topic, index, msg):
+        if topic == PHASE and index == 0:
+            msg.joint_names = ['wrong']
+
+    copy = rewrite(ROOT / 'bags' / 'default', tmp_path / 'renamed', rename)
+    b = reader.read_bag(copy)
+    phases = b.trajectories[PHASE]
+    assert phases.names == (PHASE,)
+    assert list(phases.problems) == [0] and not phases.well_formed[0]
+    assert phases.well_formed[1:].all()
+    _, summary = validate(b, load_config(b))
+    assert summary['refused'] == 1
+    code, out, err = run_validate(copy, capsys=capsys)
+    # The IK node accepted the original phase 0: its setpoints now carry a refused
+    # phase's stamp, on each setpoint topic; nothing else is wrong.
+    assert code == 1, out + err
+    fails = [line for line in out.splitlines() if line.startswith('FAIL ')]
+    assert len(fails) == 3, out
+    assert all(line.startswith('FAIL refusals: ') and '[0] carries the stamp' in line and
+               "of phase 0, which the configuration refuses (shape: joint_names ['wrong'])"
+               in line for line in fails), out
+    assert 'FAIL: 3 violation(s)' in out and 'refused 1' in out
+
+
+def test_a_state_with_wrong_joint_names_is_reported(tmp_path, capsys):
+    def rename(topic, index, msg):
+        if topic == STATES[0] and index == 0:
+            msg.name = ['wrong']
+
+    copy = rewrite(ROOT / 'bags' / 'default', tmp_path / 'renamed', rename)
+    states = reader.read_bag(copy).states[STATES[0]]
+    assert states.names == ('cable_1',) and list(states.problems) == [0]
+    code, out, _ = run_validate(copy, capsys=capsys)
+    assert code == 1
+    assert "tracking: winch_1/state[0]: joint_names ['wrong'], expected ['cable_1']" in out
+    assert 'FAIL: 1 violation(s)' in out
+
+
+@pytest.mark.parametrize('args', [
+    ('--tolerance', 'nan'), ('--tolerance', '-0.001'), ('--tolerance', 'inf'),
+    ('--state-tolerance', 'nan'), ('--state-tolerance', '-0.1'),
+    ('--timing-slack', 'nan'), ('--timing-slack', '-0.01'),
+    ('--window', '0'), ('--window', '-5')])
+def test_bad_numeric_options_are_usage_errors(args, capsys):
+    """With NaN every `diff > tol` is false: the checks would silently pass."""
+    code, out, err = run_validate(ROOT / 'bags' / 'default', *args, capsys=capsys)
+    assert code == 2 and not out
+    lines = err.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith(f'vcable_validate: error: {args[0]} '), err
