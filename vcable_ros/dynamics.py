@@ -73,6 +73,10 @@ class Tensions(NamedTuple):
     feasible: object   # F inside [F_min, F_max]
     margin: object     # distance of F to the nearer end of the interval, negative outside
 
+    def row(self, i):
+        """Sample i of a batch, as a Tensions of scalars."""
+        return Tensions(*(field[i] for field in self))
+
     def violation(self):
         """Why one sample has no taut pair of tensions (None when it has one)."""
         if self.feasible:

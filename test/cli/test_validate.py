@@ -225,3 +225,48 @@ def test_bad_numeric_options_are_usage_errors(args, capsys):
     assert code == 2 and not out
     lines = err.strip().splitlines()
     assert len(lines) == 1 and lines[0].startswith(f'vcable_validate: error: {args[0]} '), err
+
+
+# -- --tensions (issue 13) --------------------------------------------------------------
+
+def _slack_phases(bag_path, **dynamics):
+    """The recorded phases without a taut pair of tensions, from the core directly."""
+    from vcable_ros.dynamics import Dynamics, TensionModel
+    from vcable_ros.kinematics import Geometry
+    phases = reader.read_bag(bag_path).trajectories[PHASE]
+    out = TensionModel(Geometry(), Dynamics(**dynamics)).batch(
+        phases.positions[:, 0], phases.velocities[:, 0], phases.accelerations[:, 0])
+    return int((~out.feasible).sum()), int(out.feasible.size)
+
+
+@pytest.mark.parametrize('options, dynamics', [
+    ((), {}),
+    (('--gravity=0,-9.81',), {'gravity': (0.0, -9.81)}),
+    (('--tension-min', '0.2', '--mass', '3'), {'tension_min': 0.2, 'mass': 3.0}),
+])
+def test_tensions_counts_every_slack_phase_sent(options, dynamics, capsys):
+    default = ROOT / 'bags' / 'default'
+    slack, phases = _slack_phases(default, **dynamics)
+    code, out, err = run_validate(default, '--tensions', *options, capsys=capsys)
+    assert code == 1, err
+    row = next(line.split() for line in out.splitlines() if line.startswith('tensions '))
+    assert row[1:4] == [PHASE, str(phases), str(slack)] and row[-1] == 'FAIL'
+    assert 'is sent to the winches but has no taut cable tensions' in out
+    assert f'FAIL: {slack} violation(s)' in out
+
+
+def test_without_tensions_there_is_no_tension_row(capsys):
+    code, out, _ = run_validate(ROOT / 'bags' / 'default', capsys=capsys)
+    assert code == 0 and not any(line.startswith('tensions ') for line in out.splitlines())
+
+
+@pytest.mark.parametrize('args, words', [
+    (('--tensions', '--mass', '-1'), 'mass must be in'),
+    (('--tensions', '--tension-min', '200'), 'tension_min (200.0) must not exceed'),
+    (('--tensions', '--gravity=nan,0'), 'gravity must hold finite numbers'),
+    (('--inertia', '0.1'), '--inertia need --tensions'),
+])
+def test_bad_tension_options_are_one_usage_error(args, words, capsys):
+    code, out, err = run_validate(ROOT / 'bags' / 'default', *args, capsys=capsys)
+    assert code == 2 and out == ''
+    assert err.count('\n') == 1 and err.startswith('vcable_validate: error:') and words in err

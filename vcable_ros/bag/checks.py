@@ -18,6 +18,7 @@ from .violations import (
     MalformedState,
     MissingHold,
     MissingSetpoint,
+    NoTautTensions,
     OutOfOrder,
     OutsideLimits,
     SecondHold,
@@ -423,3 +424,26 @@ class TrackingCheck:
                               self.tolerance)), key=lambda r: (int(indices[r]),))
         self.checked_to = int(t.max()) if self.checked_to is None else max(self.checked_to,
                                                                            int(t.max()))
+
+
+# -- the phases ------------------------------------------------------------------------
+
+class TensionsCheck:
+    """Opt-in (vcable_validate --tensions): every phase the IK node sends to the winches
+    has a pair of taut cable tensions (docs/model.md section 6)."""
+
+    def __init__(self, report, topic):
+        self.report, self.topic = report, topic
+
+    def feed(self, phases, accepted, tensions):
+        """A window's phases, the accepted mask and the Tensions of every row."""
+        rows = np.flatnonzero(accepted)
+        deficit = -tensions.margin[rows]
+        self.report.checked('tensions', self.topic, len(rows),
+                            float(deficit.max()) if len(rows) else None)
+        self.report.fail_all(
+            'tensions', self.topic, list(rows[~tensions.feasible[rows]]),
+            lambda r: NoTautTensions(self.topic, phases.first + int(r), int(phases.stamp_ns[r]),
+                                     float(phases.positions[r, 0]),
+                                     tensions.row(r).violation()),
+            key=lambda r: (phases.first + int(r),))

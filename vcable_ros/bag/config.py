@@ -1,12 +1,14 @@
 """The configuration a bag is checked and drawn with: its vcable_config, or a params file."""
 
 from .. import params
+from ..dynamics import TensionModel
 from ..kinematics import CableModel, Geometry, GeometryError
 from .errors import UsageError
 
 
 class Config:
-    """What the validator needs: model, limits and input timeout, and where they came from."""
+    """What the validator needs: model, limits, input timeout and the tension model, and
+    where they came from."""
 
     def __init__(self, values, geometry, source):
         self.values = values
@@ -15,6 +17,9 @@ class Config:
         self.limits = params.limits_from(values)
         self.timeout = float(values['input_timeout'])
         self.source = source
+        # A bag recorded before the tension parameters existed: their defaults.
+        self.tensions = TensionModel(geometry, params.dynamics_from(
+            {**params.defaults('ik_node'), **values}))
 
 
 def load_config(bag, params_file=None):
@@ -34,3 +39,15 @@ def load_config(bag, params_file=None):
     except (KeyError, TypeError, ValueError, GeometryError, params.ParameterError) as error:
         raise UsageError(f'{bag.path}: the bag\'s vcable_config is unusable ({error}); give '
                          f'--params-file') from None
+
+
+def with_overrides(config, overrides):
+    """`config` with some ik_node values replaced (the tension options of the commands),
+    each checked like a parameter."""
+    specs = params.NODE_SPECS['ik_node']
+    try:
+        checked = {name: params.check_value(name, specs[name], value)
+                   for name, value in overrides.items()}
+        return Config({**config.values, **checked}, config.geometry, config.source)
+    except params.ParameterError as error:
+        raise UsageError(str(error)) from None

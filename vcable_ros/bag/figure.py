@@ -4,7 +4,9 @@ Three rows (cable length, velocity, acceleration) against time, both cables;
 the recorded setpoints (solid) over the model recomputed from the recorded
 phases with the bag's configuration (dashed); the measured winch lengths where
 recorded; outside the winch limits shaded.  Phases the configuration refuses
-show as gaps in the recorded curves.
+show as gaps in the recorded curves.  With `tensions`, a fourth row: the cable tensions
+the model asks for at the recorded phases (docs/model.md section 6), the tension box
+shaded outside, the phases without a taut pair marked.
 """
 
 import numpy as np
@@ -15,7 +17,7 @@ from .errors import BagError
 COLORS = ('tab:blue', 'tab:red')
 
 
-def plot(bag, config, output, title=None):
+def plot(bag, config, output, title=None, tensions=False):
     import matplotlib
     matplotlib.use('Agg')
     import matplotlib.pyplot as plt
@@ -33,7 +35,8 @@ def plot(bag, config, output, title=None):
     bands = (('length (m)', limits.length_min, limits.length_max),
              ('velocity (m/s)', -limits.speed_max, limits.speed_max),
              ('acceleration (m/s$^2$)', -limits.accel_max, limits.accel_max))
-    fig, axes = plt.subplots(3, 1, sharex=True, figsize=(8, 9), constrained_layout=True)
+    fig, axes = plt.subplots(4 if tensions else 3, 1, sharex=True,
+                             figsize=(8, 12 if tensions else 9), constrained_layout=True)
     for row, (ax, (label, low, high)) in enumerate(zip(axes, bands)):
         for c in (0, 1):
             ax.plot(t_model, model[row][:, c], '--', color=COLORS[c], lw=1.0, alpha=0.8,
@@ -64,9 +67,36 @@ def plot(bag, config, output, title=None):
         ax.set_ylim(bottom, top)
         ax.set_ylabel(label)
         ax.grid(True, alpha=0.3)
+    if tensions:
+        _tension_row(axes[3], config, t_model, phases, ok)
     axes[0].legend(loc='upper right', fontsize=7, ncol=2)
     axes[-1].set_xlabel('time (s)')
     fig.suptitle(title or f'{bag.path.name}: cable setpoints, recorded vs model '
                           f'({config.values.get("preset", "?")}, {config.geometry.orientation})')
     fig.savefig(output, dpi=110)
     plt.close(fig)
+
+
+def _tension_row(ax, config, t, phases, ok):
+    """The model's reported tensions at the recorded phases; slack phases marked."""
+    out = config.tensions.batch(phases.positions[ok, 0], phases.velocities[ok, 0],
+                                phases.accelerations[ok, 0])
+    dynamics = config.tensions.dynamics
+    for c, tension in enumerate((out.tension1, out.tension2)):
+        ax.plot(t, tension, '-', color=COLORS[c], lw=1.4, label=f'cable {c + 1} tension')
+    slack = ~out.feasible
+    ax.fill_between(t, 0, 1, where=slack, color='tab:red', alpha=0.25, lw=0,
+                    transform=ax.get_xaxis_transform(),
+                    label=f'no taut pair ({100 * slack.mean():.1f} % of the phases)')
+    low, high = dynamics.tension_min, dynamics.tension_max
+    span = high - low
+    ax.axhspan(high, high + 0.05 * span, color='0.6', alpha=0.3, lw=0)
+    ax.axhspan(low - 0.05 * span, low, color='0.6', alpha=0.3, lw=0,
+               label='outside the tension box')
+    ax.set_ylim(low - 0.05 * span, high + 0.05 * span)
+    gx, gy = dynamics.gravity
+    ax.set_ylabel('tension (N)')
+    ax.set_title(f'model tensions: mass {dynamics.mass:g} kg, inertia {dynamics.inertia:g} '
+                 f'kg m$^2$, gravity ({gx:g}, {gy:g}) m/s$^2$', fontsize=9)
+    ax.legend(loc='upper right', fontsize=7, ncol=2)
+    ax.grid(True, alpha=0.3)

@@ -14,11 +14,15 @@ class Replay(NamedTuple):
     model: tuple           # (lengths, speeds, accels), (n, 2) each
     moving: np.ndarray     # per row: α̇ or α̈ nonzero
     newest: int            # the newest stamp of a well-formed phase so far (or None)
+    tensions: object       # the Tensions of every row (dynamics.py) when asked for or
+                           # tension_check is refuse, else None
 
 
-def replay_ik(phases, config, newest=None):
+def replay_ik(phases, config, newest=None, tensions=False):
     """The Replay of recorded phases under `config`.  `newest`: the newest stamp of a
-    well-formed phase before these rows (a window's carry-over)."""
+    well-formed phase before these rows (a window's carry-over); `tensions`: analyse the
+    cable tensions too.  With tension_check refuse, a phase without taut tensions is
+    refused like a limit."""
     n = len(phases)
     alpha, alpha_dot, alpha_ddot = (phases.positions[:, 0], phases.velocities[:, 0],
                                     phases.accelerations[:, 0]) if n else (np.empty(0),) * 3
@@ -32,11 +36,13 @@ def replay_ik(phases, config, newest=None):
     running = np.maximum(running, carry)
     before = np.concatenate(([carry], running[:-1])) if n else running
     stale = well & (stamps < before)
-    lengths, speeds, accels = config.model.batch(np.where(well, alpha, 0.0),
-                                                 np.where(well, alpha_dot, 0.0),
-                                                 np.where(well, alpha_ddot, 0.0))
+    phase = tuple(np.where(well, x, 0.0) for x in (alpha, alpha_dot, alpha_ddot))
+    lengths, speeds, accels = config.model.batch(*phase)
     within = config.limits.within(lengths, speeds, accels).all(axis=1)
-    accepted = well & ~stale & within
+    refuse = config.values.get('tension_check') == 'refuse'
+    analysis = config.tensions.batch(*phase) if tensions or refuse else None
+    taut = analysis.feasible if refuse else True
+    accepted = well & ~stale & within & taut
     reasons = {}
     for i in np.flatnonzero(~accepted):
         if not shape_ok[i]:
@@ -45,6 +51,8 @@ def replay_ik(phases, config, newest=None):
             reasons[i] = 'non-finite phase'
         elif stale[i]:
             reasons[i] = f'stale stamp {format_stamp(stamps[i])} < {format_stamp(before[i])}'
+        elif within[i]:
+            reasons[i] = 'tension: ' + analysis.row(i).violation()
         else:
             model = (lengths, speeds, accels)
             reasons[i] = 'limit: ' + (
@@ -52,4 +60,4 @@ def replay_ik(phases, config, newest=None):
                 config.limits.violation(2, *(float(x[i, 1]) for x in model)))
     moving = (alpha_dot != 0.0) | (alpha_ddot != 0.0)
     newest = int(running[-1]) if n and running[-1] != INT64_MIN else newest
-    return Replay(accepted, reasons, (lengths, speeds, accels), moving, newest)
+    return Replay(accepted, reasons, (lengths, speeds, accels), moving, newest, analysis)

@@ -18,7 +18,9 @@ checks of checks.py:
 
 and, where winch_i/state is recorded, `tracking`: the measured length against the
 setpoint (extrapolated to the state's stamp with its l̇) while the setpoints run
-steadily, within the state tolerance.
+steadily, within the state tolerance.  Opt-in (`tensions=True`, vcable_validate
+--tensions), on the phases: `tensions`, every phase the IK node sends to the winches has a
+pair of taut cable tensions under the run's (or the given) dynamics.
 
 The bag is streamed, not loaded whole: read in receive-time order in windows
 (reader.open_bag), each window checked vectorised with what the checks need carried over
@@ -38,10 +40,11 @@ from .checks import (
     RefusalsCheck,
     ShapeCheck,
     StampsCheck,
+    TensionsCheck,
     TrackingCheck,
     ValuesCheck,
 )
-from .config import load_config
+from .config import load_config, with_overrides
 from .errors import BagError
 from .reader import WINDOW, Window, open_bag
 from .replay import replay_ik
@@ -100,12 +103,13 @@ class Validator:
 
     def __init__(self, config, tolerance=TOLERANCE, state_tolerance=STATE_TOLERANCE,
                  slack=TIMING_SLACK, horizon=HORIZON, period_sample=PERIOD_SAMPLE,
-                 topics=None):
+                 topics=None, tensions=False):
         self.config, self.tolerance = config, tolerance
         self.period_sample = period_sample
         self.state_tolerance, self.slack = state_tolerance, slack
         self.horizon_ns = int(max(horizon, 2 * slack) * 1e9)
         self.report = Report()
+        self.tensions = TensionsCheck(self.report, PHASE) if tensions else None
         self.topics = None if topics is None else self._setup(topics)
         self.n_phases = self.n_accepted = self.n_refused = 0
         self.newest = None
@@ -150,7 +154,9 @@ class Validator:
 
     def _phases(self, phases):
         n = len(phases)
-        replay = replay_ik(phases, self.config, self.newest)
+        replay = replay_ik(phases, self.config, self.newest, self.tensions is not None)
+        if self.tensions is not None:
+            self.tensions.feed(phases, replay.accepted, replay.tensions)
         self.newest = replay.newest
         accepted, (lengths, speeds, accels) = replay.accepted, replay.model
         first = phases.first
@@ -292,6 +298,8 @@ class Validator:
             report.checked('values', name, 0, 0.0)
             report.checked('limits', name, 0)
             report.checked('holds', name, self.holds.required)
+        if self.tensions is not None:
+            report.checked('tensions', PHASE, 0)
         summary = {'phases': self.n_phases, 'accepted': self.n_accepted,
                    'refused': self.n_refused, 'holds expected': self.holds.required}
         return report, summary
@@ -318,11 +326,13 @@ def validate_stream(stream, config, tolerance=TOLERANCE, state_tolerance=STATE_T
 
 
 def check_bag(path, params_file=None, namespace=None, tolerance=TOLERANCE,
-              state_tolerance=STATE_TOLERANCE, slack=TIMING_SLACK, window=WINDOW, **options):
+              state_tolerance=STATE_TOLERANCE, slack=TIMING_SLACK, window=WINDOW,
+              overrides=None, **options):
     """What `vcable_validate BAG` does, without printing: (stream, config, report, summary).
-    Raises BagError or UsageError."""
+    `overrides`: ik_node values that replace the run's (the tension options).  Raises
+    BagError or UsageError."""
     with open_bag(path, namespace=namespace) as stream:
-        config = load_config(stream, params_file)
+        config = with_overrides(load_config(stream, params_file), overrides or {})
         report, summary = validate_stream(stream, config, tolerance, state_tolerance, slack,
                                           window, **options)
     return stream, config, report, summary

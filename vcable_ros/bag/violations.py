@@ -200,3 +200,17 @@ class TrackingError:
         return (f'tracking: {self.topic}[{self.index}] (stamp {format_stamp(self.stamp)}): '
                 f'measured {self.measured:.6f} m, setpoint {self.setpoint:.6f} m (|error| '
                 f'{self.error:.4f} > {self.tolerance} m)')
+
+
+@dataclass(frozen=True)
+class NoTautTensions:
+    check = 'tensions'
+    topic: str
+    index: int
+    stamp: int
+    alpha: float
+    reason: str
+
+    def __str__(self):
+        return (f'tensions: {self.topic}[{self.index}] (stamp {format_stamp(self.stamp)}, '
+                f'alpha {self.alpha:.6f}) is sent to the winches but has {self.reason}')

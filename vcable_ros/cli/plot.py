@@ -3,10 +3,11 @@
 import argparse
 import sys
 
-from ..bag.config import load_config
+from ..bag.config import load_config, with_overrides
 from ..bag.errors import BagError, UsageError
 from ..bag.figure import plot
 from ..bag.reader import read_bag
+from . import tension_options
 
 
 def build_parser():
@@ -21,15 +22,21 @@ def build_parser():
                         'vcable_config')
     parser.add_argument('--namespace', help='namespace of the topics (default: from the bag)')
     parser.add_argument('--title', help='figure title')
+    tension_options.add_to(parser, (
+        '--tensions', 'add a row with the cable tensions the model asks for at the recorded '
+        'phases (docs/model.md section 6), with the run\'s dynamics or the options below'))
     return parser
 
 
 def main(argv=None):
     args = build_parser().parse_args(argv)
     try:
+        if tension_options.given(args) and not args.tensions:
+            raise UsageError(f'{", ".join(tension_options.given(args))} need --tensions')
         bag = read_bag(args.bag, namespace=args.namespace)
-        config = load_config(bag, args.params_file)
-        plot(bag, config, args.output, args.title)
+        config = with_overrides(load_config(bag, args.params_file),
+                                tension_options.apply(args, {}))
+        plot(bag, config, args.output, args.title, args.tensions)
     except (BagError, UsageError) as error:
         print(f'vcable_plot: error: {error}', file=sys.stderr)
         return 2

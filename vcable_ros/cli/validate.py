@@ -15,6 +15,7 @@ from ..bag.errors import BagError, UsageError
 from ..bag.reader import WINDOW
 from ..bag.report import print_report
 from ..bag.validator import STATE_TOLERANCE, TIMING_SLACK, TOLERANCE, check_bag
+from . import tension_options
 from .pipe import write_to_pipe
 
 EXIT_OK, EXIT_VIOLATION, EXIT_ERROR = 0, 1, 2
@@ -41,6 +42,10 @@ def build_parser():
     parser.add_argument('--window', type=int, default=WINDOW,
                         help='messages read and checked at a time (bounds the memory; '
                              'default %(default)d)')
+    tension_options.add_to(parser, (
+        '--tensions', 'also check that every phase sent to the winches has a pair of taut '
+        'cable tensions (docs/model.md section 6), with the run\'s dynamics parameters or '
+        'the options below'))
     return parser
 
 
@@ -48,6 +53,8 @@ def main(argv=None):
     args = build_parser().parse_args(argv)
     started = time.perf_counter()
     try:
+        if tension_options.given(args) and not args.tensions:
+            raise UsageError(f'{", ".join(tension_options.given(args))} need --tensions')
         if args.window < 1:
             raise UsageError(f'--window {args.window}: give at least 1 message')
         for option in ('tolerance', 'state_tolerance', 'timing_slack'):
@@ -57,7 +64,8 @@ def main(argv=None):
                                  f'number >= 0')
         bag, config, report, summary = check_bag(
             args.bag, args.params_file, args.namespace, args.tolerance, args.state_tolerance,
-            args.timing_slack, args.window)
+            args.timing_slack, args.window, overrides=tension_options.apply(args, {}),
+            tensions=args.tensions)
     except (BagError, UsageError) as error:
         print(f'vcable_validate: error: {error}', file=sys.stderr)
         return EXIT_ERROR
