@@ -7,7 +7,8 @@ package_name = 'vcable_ros'
 # Every executable of interfaces.md: `ros2 run vcable_ros <name>` finds it in
 # <prefix>/lib/vcable_ros (setup.cfg), the venv finds it on PATH.
 EXECUTABLES = (
-    'trajectory_node', 'ik_node', 'mobility_node', 'winch_sim_node', 'vcable_bringup',
+    'trajectory_node', 'ik_node', 'mobility_node', 'winch_sim_node', 'markers_node',
+    'vcable_bringup',
     'vcable_record', 'vcable_ik', 'vcable_mobility', 'vcable_validate', 'vcable_plot',
     'vcable_tension_map',
 )
@@ -15,7 +16,8 @@ EXECUTABLES = (
 setup(
     name=package_name,
     version='0.1.0',
-    packages=find_packages(exclude=['test']),
+    # Only the package: bags/, benchmarks/ and test/ are the repository's, not an install's.
+    packages=find_packages(include=['vcable_ros', 'vcable_ros.*']),
     data_files=[
         ('share/ament_index/resource_index/packages', ['resource/' + package_name]),
         ('share/' + package_name, ['package.xml']),

@@ -10,6 +10,7 @@ from ..mechanism import MechanismError, analyse, load_mechanism
 from ..paper_mechanisms import BUILDERS, DEFAULT_PHASE, build
 from ..params import ParameterError, defaults, geometry_from, load_params_file
 from ..screws import RANK_RTOL
+from .pipe import write_to_pipe
 
 
 def build_parser():
@@ -53,10 +54,12 @@ def _screw(row):
 def format_report(report):
     """The readable table."""
     gap = report['singular_values']
+    still = '   (instantaneously still: a singular configuration)' if report['platform_still'] \
+        else ''
     lines = [
         f"mechanism            {report['name']}",
         f"dof (M)              {report['dof']}   motion {report['motion']}",
-        f"platform dof         {report['platform_dof']}",
+        f"platform dof         {report['platform_dof']}{still}",
         f"bodies n             {report['bodies']}",
         f"joints g             {report['joints']}",
         f"joint freedoms F     {report['joint_freedoms']}",
@@ -111,7 +114,8 @@ def main(argv=None):
         parser.exit(2, f'{parser.prog}: error: {error}\n')
     if args.mechanism in BUILDERS:
         report['phase'] = args.phase
-    print(json.dumps(report, indent=2) if args.json else format_report(report))
+    text = json.dumps(report, indent=2) if args.json else format_report(report)
+    write_to_pipe(lambda: print(text))    # `vcable_mobility ... | head` is not an error
     return 0
 
 

@@ -41,6 +41,7 @@ from .common import (
     time_msg,
     trajectory_msg,
 )
+from .health import RECENT_WINDOW
 
 # Every reason a phase is not served.  shape, non_finite, stamp_age and stale_stamp concern
 # the message alone and are dropped (the watchdog covers input that stops); limit, tension
@@ -229,12 +230,16 @@ class IkNode(VcableNode):
 
     def report(self):
         refused = sum(self.counts[k] for k in REFUSALS)
+        # The level says what happens now: refusals (and, under warn, slack phases) in the
+        # last RECENT_WINDOW s, not ever.
+        recent = self.recent('refused', refused)
+        slack = self.recent('tension_infeasible', self.counts['tension_infeasible'])
         state = self.stream.state
         values = {'phase_rate_hz': self.rate('phases', self.counts['phases']),
                   'setpoint_rate_hz': self.rate('setpoints', self.counts['setpoints']),
-                  **self.counts, 'refused': refused, 'state': state.value,
-                  'input': 'stale' if self.stale else 'ok', 'last_refusal': self.last_refusal,
-                  'tension_check': self._tension_check}
+                  **self.counts, 'refused': refused, f'refused_last_{RECENT_WINDOW:g}s': recent,
+                  'state': state.value, 'input': 'stale' if self.stale else 'ok',
+                  'last_refusal': self.last_refusal, 'tension_check': self._tension_check}
         if self.tension_margin is not None:
             values['tension_margin'] = self.tension_margin
         if self._last_phase is not None:
@@ -242,12 +247,12 @@ class IkNode(VcableNode):
             values.update(phase=self._last_phase, jacobian_sigma_min=float(singular[-1]),
                           jacobian_condition=float(singular[0] / singular[-1]))
         holding = state in (State.STOPPING, State.HELD)
-        slack = self.counts['tension_infeasible']
-        level = (DiagnosticStatus.WARN if holding or self.stale or refused or slack
+        level = (DiagnosticStatus.WARN if holding or self.stale or recent or slack
                  else DiagnosticStatus.OK)
         message = ('input stale: holding' if self.stale else f'{state.value}' if holding else
-                   f'{refused} phases refused' if refused else
-                   f'{slack} phases without taut cable tensions' if slack else 'ok')
+                   f'{recent} phases refused in the last {RECENT_WINDOW:g} s' if recent else
+                   f'{slack} phases without taut cable tensions in the last '
+                   f'{RECENT_WINDOW:g} s' if slack else 'ok')
         self.publish_diagnostics('setpoints', level, message, values)
 
 

@@ -16,6 +16,7 @@ from ..contract import CABLE_JOINTS, STATES, WINCH_SETPOINTS
 from ..params import Limits
 from ..stream import Point, StreamChecker
 from .common import STREAM_QOS, SchemaParameters, VcableNode, main_for, stamp_ns
+from .health import setpoint_input
 
 # How quickly position error is closed on top of the setpoint's own speed (1/s).
 POSITION_GAIN = 20.0
@@ -50,6 +51,8 @@ class WinchSimNode(VcableNode):
         initial = self.parameters.values['initial_length']
         self.position = initial if initial >= 0.0 else None   # None: at the first setpoint
         self._last_step_ns = self.get_clock().now().nanoseconds
+        # The winch it drives: its topics' namespace (/vcable/winch_1).
+        self.hardware_id = self.resolve_topic_name(STATES[winch - 1]).rpartition('/')[0]
         self._state_pub = self.create_publisher(JointState, STATES[winch - 1], STREAM_QOS)
         self.create_subscription(JointTrajectory, WINCH_SETPOINTS[winch - 1], self._on_setpoint,
                                  STREAM_QOS)
@@ -126,12 +129,18 @@ class WinchSimNode(VcableNode):
                   'setpoint_rate_hz': self.rate('setpoints', self.received),
                   'position': self.position, 'speed': self.speed, 'stream_violations': broken,
                   'last_violation': self._checker.violations[-1] if broken else ''}
-        message = ('waiting for setpoints' if self.position is None and not self.received else
-                   'tracking' if self.received else 'at its initial length')
+        level = DiagnosticStatus.OK
+        message = 'waiting for setpoints' if self.position is None else 'at its initial length'
+        if self._due:
+            last = self._due[-1]
+            age = (self.get_clock().now().nanoseconds - last.due_ns) * 1e-9   # past its due time
+            values['setpoint_age'] = age
+            warn, message = setpoint_input(age, HOLD_AFTER_STEPS * self._dt, not last.at_rest,
+                                           last.lengths[0])
+            level = DiagnosticStatus.WARN if warn else DiagnosticStatus.OK
         if broken:
-            message = f'{broken} setpoints beyond its limits'
-        self.publish_diagnostics(self._joint, DiagnosticStatus.WARN if broken else
-                                 DiagnosticStatus.OK, message, values)
+            level, message = DiagnosticStatus.WARN, f'{broken} setpoints beyond its limits'
+        self.publish_diagnostics(self._joint, level, message, values)
 
 
 def main(args=None):
