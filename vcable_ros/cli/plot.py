@@ -7,11 +7,12 @@ import sys
 import numpy as np
 
 from ..bag.animation import animate
-from ..bag.config import load_config
+from ..bag.config import load_config, with_overrides
 from ..bag.errors import BagError, UsageError
 from ..bag.figure import plot
 from ..bag.reader import read_bag
 from ..contract import PHASE
+from . import tension_options
 
 
 def build_parser():
@@ -32,6 +33,9 @@ def build_parser():
                         'vcable_config')
     parser.add_argument('--namespace', help='namespace of the topics (default: from the bag)')
     parser.add_argument('--title', help='figure title')
+    tension_options.add_to(parser, (
+        '--tensions', 'add a row with the cable tensions the model asks for at the recorded '
+        'phases (docs/model.md section 6), with the run\'s dynamics or the options below'))
     return parser
 
 
@@ -59,11 +63,14 @@ def main(argv=None):
         parser.error('--frames must be at least 2 and --fps in (0, 100]')
     written = None
     try:
+        if tension_options.given(args) and not args.tensions:
+            raise UsageError(f'{", ".join(tension_options.given(args))} need --tensions')
         bag = read_bag(args.bag, namespace=args.namespace)
-        config = load_config(bag, args.params_file)
+        config = with_overrides(load_config(bag, args.params_file),
+                                tension_options.apply(args, {}))
         if args.output is not None:
             written = args.output
-            plot(bag, config, args.output, args.title)
+            plot(bag, config, args.output, args.title, args.tensions)
         if args.animate is not None:
             written = args.animate
             animate(config.model, *recorded_phases(bag), args.animate, frames=args.frames,
