@@ -1,5 +1,7 @@
 # bags/paper_eq20: preset paper_eq20 (anchors ±0.5 m, attachments ±0.05 m) with the default
-# limits, which refuse the phases that bring a cable within length_min of its anchor;
+# limits, which refuse the phases that bring a cable within length_min of its anchor: the
+# first refusal stops the cables and holds them; rejoin auto (the default is manual) lets
+# the next valid phase rejoin by an approach, so the bag shows stop, hold and rejoin;
 # the motion waits for two subscribers of ellipse_phase (ik_node and vcable_record).
 # Node sections carry the namespace: rcl matches them against /vcable/<node>.
 /**:
@@ -21,6 +23,7 @@
     speed_max: 0.5
     accel_max: 1.0
     input_timeout: 0.1
+    rejoin: auto
 /vcable/winch_sim_1:
   ros__parameters:
     winch: 1

@@ -6,35 +6,46 @@ that formats itself when printed.  The validator (validator.py) matches setpoint
 phases and hands each check its part.
 """
 
-import bisect
 import functools
 
 import numpy as np
 
 from ..stream import Point, step_violation
-from .rows import INT64_MAX, INT64_MIN, Rows
+from .rows import INT64_MAX, Rows
 from .violations import (
+    BadApproach,
     ExtraSetpoints,
+    HeldTooLong,
     MalformedSetpoint,
     MalformedState,
-    MissingHold,
     MissingSetpoint,
+    MissingStop,
     NoTautTensions,
     OutOfOrder,
     OutsideLimits,
-    SecondHold,
+    ServedWhileHeld,
     SetpointOfRefusedPhase,
+    StopNotDecelerating,
     StreamBreak,
     TrackingError,
-    UnexpectedHold,
+    UnexpectedStop,
     ValueMismatch,
-    WrongHold,
 )
 
 # After a jump in the setpoints (the end of a run of refusals, a hold) the simulated winch
 # needs up to ~2 s, accel-limited, to settle on them again; measured on bags/: within
 # 1.5 mm after 2 s, 3 cm at 0.5 s.  Tracking is checked only in steady stretches.
 SETTLE = 2.0
+# A stop's first speed is the one the stream implies (stream.brake_from: the chord of the
+# last two points), not the last point's l̇; they differ by O(l⃛·Δt²) (m/s).
+STOP_SPEED_SLACK = 1e-3
+# An approach point against c = o + σ·(m − o) and its derivatives: the node's model and the
+# validator's agree to ~1e-12, σ is rounded to ~1e-16 (m, m/s, m/s²; per unit of the
+# ratio of a cable's gap to the largest).
+BLEND_SLACK = 1e-8
+# An approach at the start begins at the winch lengths the node measured; the validator
+# has the recorded states before the first point, the node perhaps a later one (m).
+STATE_MATCH = 1e-6
 
 
 # -- checks of one setpoint topic -------------------------------------------------------
@@ -203,8 +214,9 @@ class OnePerPhaseCheck:
         previous = self.recorded_from[topic]
         self.recorded_from[topic] = low if previous is None else min(previous, low)
 
-    def settle(self, rows, columns, start_ns, end_ns, final):
-        """The phases leaving the table: `rows` of it, `columns` topic -> its count column."""
+    def settle(self, rows, columns, start_ns, end_ns, final, exempt):
+        """The phases leaving the table: `rows` of it, `columns` topic -> its count column;
+        `exempt(topic, phase)`: an accepted phase the node rightly left unserved."""
         if not rows or not len(rows['index']):
             return
         accepted, counts = rows['accepted'], rows['counts']
@@ -221,129 +233,273 @@ class OnePerPhaseCheck:
                     late_start = recv < recorded_from and recv < start
                     if (tail_from is not None and recv >= tail_from) or late_start:
                         continue     # in flight when the recording started or stopped
+                    if exempt(topic, phase):
+                        continue     # stopping or held
                     self.report.fail(MissingSetpoint(topic, phase, stamp, rows['alpha'][m]),
                                      (phase,))
                 else:
                     self.report.fail(ExtraSetpoints(topic, count, phase, stamp), (phase,))
 
 
-class HoldWindow:
-    """When a watchdog hold may come after accepted phase `phase` (see the validator's doc)."""
+class PhaseLog:
+    """The recent phases as the stop rules need them: receipt, accepted by the replay, and
+    refused for a kind that stops (limit, tension under refuse).  Rows in phase order;
+    the validator drops those a horizon old."""
 
-    __slots__ = ('phase', 'stamp', 'earliest', 'latest', 'required', 'lengths')
+    def __init__(self, lookahead_ns):
+        self.lookahead_ns = lookahead_ns   # a stop point's stamp is its due time less this
+        self.index = np.empty(0, np.int64)
+        self.recv = np.empty(0, np.int64)
+        self.accepted = np.empty(0, bool)
+        self.stopping = np.empty(0, bool)
 
-    def __init__(self, phase, stamp, earliest, latest, required, lengths):
-        self.phase, self.stamp, self.earliest, self.latest = phase, stamp, earliest, latest
-        self.required, self.lengths = required, lengths
+    def add(self, index, recv, accepted, stopping):
+        self.index = np.concatenate((self.index, index))
+        self.recv = np.concatenate((self.recv, recv))
+        self.accepted = np.concatenate((self.accepted, accepted))
+        self.stopping = np.concatenate((self.stopping, stopping))
+
+    def drop_before(self, recv_ns):
+        keep = self.recv >= recv_ns
+        self.index, self.recv = self.index[keep], self.recv[keep]
+        self.accepted, self.stopping = self.accepted[keep], self.stopping[keep]
+
+    def _after(self, phase, upto_phase=None, received_by=None):
+        rows = self.index > phase
+        if upto_phase is not None:
+            rows &= self.index < upto_phase
+        if received_by is not None:
+            rows &= self.recv <= received_by
+        return rows
+
+    def stopping_after(self, phase, upto_phase=None, received_by=None):
+        """The first phase after `phase` (before `upto_phase`, received by `received_by`)
+        refused for a kind that stops, or None."""
+        hits = np.flatnonzero(self._after(phase, upto_phase, received_by) & self.stopping)
+        return int(self.index[hits[0]]) if len(hits) else None
+
+    def accepted_after(self, phase, upto_phase=None, received_by=None, received_after=None):
+        """The first phase the replay accepts after `phase` (and the other bounds), or None."""
+        rows = self._after(phase, upto_phase, received_by) & self.accepted
+        if received_after is not None:
+            rows &= self.recv > received_after
+        hits = np.flatnonzero(rows)
+        return int(self.index[hits[0]]) if len(hits) else None
+
+    def longest_gap(self, from_ns, to_ns):
+        """The longest stretch of [from_ns, to_ns] (receipt) without an accepted phase."""
+        recv = self.recv[self.accepted & (self.recv > from_ns) & (self.recv < to_ns)]
+        return int(np.diff(np.concatenate(([from_ns], recv, [to_ns]))).max())
 
 
-class HoldsCheck:
-    """A hold (last lengths, zero l̇, l̈) exactly where the input stopped for more than
-    input_timeout while moving, at most 1.25 timeouts after the last accepted phase (±
-    slack); none elsewhere.  Carries the hold windows not settled yet, the last accepted
-    phase, and per topic the hold candidates not yet placed and the holds found."""
+def _equal(point, other, tolerance):
+    return all(abs(a - b) <= tolerance for x, y in (
+        (point.lengths, other.lengths), (point.speeds, other.speeds),
+        (point.accels, other.accels)) for a, b in zip(x, y))
 
-    def __init__(self, report, topics, timeout_ns, slack_ns, tolerance):
-        self.report, self.tolerance = report, tolerance
-        self.timeout_ns, self.slack_ns = timeout_ns, slack_ns
-        self.windows, self.window_starts = [], []
-        self.last_accepted = None      # (phase, stamp, moving, lengths)
-        self.required = 0              # hold windows that must hold a hold
-        self.candidates = {topic: [] for topic in topics}   # (row, stamp, pos, vel, acc)
-        self.found = {topic: {} for topic in topics}        # phase -> row of its hold
 
-    def accepted(self, phases, stamps, moving, lengths, end_ns=None):
-        """Hold windows of the accepted phases before each of these (and of the last one,
-        given the end of the bag)."""
-        if self.last_accepted is not None:
-            phase0, stamp0, moving0, lengths0 = self.last_accepted
-            phases, stamps = np.concatenate(([phase0], phases)), np.concatenate(([stamp0],
-                                                                                 stamps))
-            moving = np.concatenate(([moving0], moving))
-            lengths = np.concatenate(([lengths0], lengths))
-        if not len(phases):
+class StopsCheck:
+    """The stream's stops, holds and approaches on one topic, point by point in the order
+    sent (vcable_ros.stream.SetpointStream; the validator's doc says what is checked).
+    Carries the topic's mode (run, stopping, held), its last point, the last served phase,
+    the approach under way and the held stretches of phases (for one_per_phase)."""
+
+    def __init__(self, report, topic, limits, phases, *, timeout_ns, slack_ns, rejoin,
+                 tolerance, first_at=None):
+        self.report, self.topic, self.limits, self.phases = report, topic, limits, phases
+        self.timeout_ns, self.slack_ns, self.rejoin = timeout_ns, slack_ns, rejoin
+        self.tolerance = tolerance
+        self.first_at = first_at       # where the winches were measured before the first point
+        self.mode = 'run'
+        self.last = None               # the last Point
+        self.served = None             # (phase, receipt) of the last phase point
+        self.origin = None             # lengths the approach under way started from
+        self.rest_ns = None            # stamp of the stop's point at rest (held)
+        self.held = []                 # (after phase, rejoin phase or None): held phases
+        self.stops = self.approaches = 0
+
+    def exempt(self, phase):
+        """Phase `phase` may go unserved: it came while stopping or held."""
+        return any(after < phase and (until is None or phase < until)
+                   for after, until in self.held)
+
+    def feed(self, index, point, phase, model, recv):
+        """One setpoint: its row index, Point, its accepted phase (or None: a stop point)
+        and that phase's model Point, its receipt.  True when it is an approach point (not
+        the model; the values check skips it)."""
+        approach = False
+        if phase is None:
+            self._stop_point(index, point)
+        else:
+            approach = self._phase_point(index, point, phase, model, recv)
+        self.last = point
+        return approach
+
+    # -- stops -------------------------------------------------------------------------
+
+    def _stop_point(self, index, point):
+        stamp = point.due_ns - self.phases.lookahead_ns
+        if self.mode == 'held' or self.last is None:
+            why = ('the stop before it had come to rest' if self.last is not None
+                   else 'no point before it to stop from')
+            self.report.fail(UnexpectedStop(self.topic, index, stamp, why), (index,))
             return
-        timeout, slack = self.timeout_ns, self.slack_ns
-        gaps = np.diff(stamps)
-        hits = list(np.flatnonzero(moving[:-1] & (gaps > timeout - slack)))
-        if end_ns is not None and moving[-1] and end_ns - stamps[-1] > timeout - slack:
-            hits.append(len(phases) - 1)
-        for h in hits:
-            following = stamps[h + 1] if h + 1 < len(phases) else None
-            gap = (following if following is not None else end_ns) - stamps[h]
-            earliest = stamps[h] + timeout - slack
-            latest = stamps[h] + 1.25 * timeout + slack
-            if following is not None:
-                latest = min(latest, following + slack)
-            required = bool(gap > 1.25 * timeout + slack)
-            self.windows.append(HoldWindow(int(phases[h]), int(stamps[h]), int(earliest),
-                                           int(latest), required, lengths[h]))
-            self.window_starts.append(int(earliest))
-            self.required += required
-        self.last_accepted = (phases[-1], stamps[-1], moving[-1], lengths[-1])
+        if self.mode == 'run':
+            cause = self._cause(stamp)
+            if cause is None:
+                self.report.fail(UnexpectedStop(self.topic, index, stamp, (
+                    f'no refusal that stops after phase {self.served[0]} and the input was '
+                    f'not quiet for input_timeout ({self.timeout_ns * 1e-9:g} s) while '
+                    f'moving')), (index,))
+            self.mode, self.origin = 'stopping', None
+            self.stops += 1
+            self.held.append((self.served[0] if self.served else -1, None))
+        why = self._deceleration(self.last, point)
+        if why is not None:
+            self.report.fail(StopNotDecelerating(self.topic, index, stamp, why), (index,))
+        if point.at_rest:
+            self.mode, self.rest_ns = 'held', stamp
+
+    def _cause(self, tick_ns):
+        """Why a stop may begin at the node-clock time `tick_ns`, or None."""
+        phase, recv = self.served if self.served else (-1, None)
+        by = tick_ns + self.slack_ns
+        if self.phases.stopping_after(phase, received_by=by) is not None:
+            return 'refusal'
+        # A valid phase after the last served one and not served itself: refused as
+        # discontinuous (or stamp_age, which the receipt times cannot tell apart).
+        if self.phases.accepted_after(phase, received_by=by) is not None:
+            return 'discontinuous'
+        if recv is not None and not self.last.at_rest and \
+                tick_ns - recv >= self.timeout_ns - self.slack_ns:
+            return 'watchdog'
+        return None
+
+    def _deceleration(self, last, point):
+        """Why `point` is not the next point of a stop from `last`, or None: every cable's
+        l̇ keeps its sign, shrinks by at most accel_max·Δt, and l̈ opposes it."""
+        dt = (point.due_ns - last.due_ns) * 1e-9
+        for cable, (v0, v1, a1) in enumerate(zip(last.speeds, point.speeds, point.accels),
+                                             start=1):
+            if abs(v1) > abs(v0) + STOP_SPEED_SLACK or v0 * v1 < -STOP_SPEED_SLACK ** 2:
+                return f'cable {cable}: speed {v0:.6f} -> {v1:.6f} m/s does not slow down'
+            if abs(v1 - v0) > self.limits.accel_max * dt + STOP_SPEED_SLACK:
+                return (f'cable {cable}: speed {v0:.6f} -> {v1:.6f} m/s in {dt * 1e3:.3f} ms, '
+                        f'{abs(v1 - v0) / max(dt, 1e-12):.4f} m/s^2 beyond accel_max '
+                        f'{self.limits.accel_max} m/s^2')
+            if a1 * v1 > STOP_SPEED_SLACK ** 2:
+                return f'cable {cable}: acceleration {a1:.6f} m/s^2 speeds it up'
+        return None
+
+    # -- phase points ------------------------------------------------------------------
+
+    def _phase_point(self, index, point, phase, model, recv):
+        joins = _equal(point, model, self.tolerance)
+        starts = point.at_rest and not joins and self._at_start(point)
+        if self.mode == 'stopping':
+            self.report.fail(ServedWhileHeld(self.topic, index, phase,
+                                             'before its stop came to rest'), (index,))
+            self.mode = 'run'
+        elif self.mode == 'held':
+            at_held = self.last is not None and _same_place(point, self.last, self.tolerance)
+            if not (starts or (joins and point.at_rest and at_held)):
+                self.report.fail(ServedWhileHeld(self.topic, index, phase, (
+                    'while held, not by an approach from rest at the held lengths')),
+                    (index,))
+            elif self.rejoin == 'auto':
+                after = self.held[-1][0]
+                missed = self.phases.accepted_after(after, upto_phase=phase,
+                                                    received_after=self.rest_ns + self.slack_ns)
+                if missed is not None:
+                    self.report.fail(HeldTooLong(self.topic, missed, phase), (1, missed))
+            self.held[-1] = (self.held[-1][0], phase)
+            self.mode = 'run'
+        elif self.served is not None and self.origin is None:
+            self._missing_stop(phase, recv)
+        self.served = (phase, recv)
+        if self.origin is None and starts:
+            self.origin = point.lengths
+            self.approaches += 1
+        if self.origin is None:
+            return False
+        why = self._blend(point, model)
+        if why is not None:
+            self.report.fail(BadApproach(self.topic, index, phase, why), (index,))
+        if joins:
+            self.origin = None
+        return not joins
+
+    def _at_start(self, point):
+        """An approach may start here: from rest at the last point, or at the winch lengths
+        measured before the first point."""
+        if self.last is None:
+            return self.first_at is not None and all(
+                abs(a - b) <= STATE_MATCH for a, b in zip(point.lengths, self.first_at))
+        return self.last.at_rest and _same_place(point, self.last, self.tolerance)
+
+    def _missing_stop(self, phase, recv):
+        """Between two phase points of a run, no refusal that stops and no quiet input while
+        moving longer than the watchdog's latest (1.25·input_timeout + slack)."""
+        served, served_recv = self.served
+        refused = self.phases.stopping_after(served, upto_phase=phase)
+        if refused is not None:
+            self.report.fail(MissingStop(self.topic, served, (
+                f'phase {refused} is refused for a kind that stops, yet phase {phase} is '
+                f'served next')), (0, served))
+        elif not self.last.at_rest:
+            self._quiet(served_recv, recv)
+
+    def _quiet(self, from_ns, to_ns):
+        gap = self.phases.longest_gap(from_ns, to_ns)
+        if gap > 1.25 * self.timeout_ns + self.slack_ns:
+            self.report.fail(MissingStop(self.topic, self.served[0], (
+                f'no valid phase for {gap * 1e-9:.3f} s while moving, beyond 1.25 x '
+                f'input_timeout ({self.timeout_ns * 1e-9:g} s) + slack')), (0, self.served[0]))
 
     def end(self, end_ns):
-        """The hold window of the last accepted phase, now that the bag's end is known."""
-        if self.last_accepted is not None:
-            phase, stamp, moving, lengths = self.last_accepted
-            self.last_accepted = None
-            self.accepted(np.array([phase]), np.array([stamp]), np.array([moving]),
-                          np.array([lengths]), end_ns=end_ns)
-
-    def candidate(self, topic, index, stamp, positions, velocities, accelerations):
-        """A setpoint that matches no phase: a hold, or a violation."""
-        self.candidates[topic].append((index, stamp, positions, velocities, accelerations))
-
-    def place(self, topic, columns, final):
-        """Hold candidates in row order, as far as the hold windows before them are known."""
-        candidates = self.candidates[topic]
-        if not candidates:
+        """The bag ends: a run that was moving must have stopped if the input went quiet,
+        and a refusal that stops must have been followed by a stop."""
+        if self.mode != 'run' or self.served is None:
             return
-        known = INT64_MAX if final else (self.last_accepted[1] if self.last_accepted is not None
-                                         else INT64_MIN)
-        found, columns = self.found[topic], list(columns)
-        placed = 0
-        for index, stamp, positions, velocities, accelerations in candidates:
-            if stamp >= known:
-                break
-            placed += 1
-            w = bisect.bisect_right(self.window_starts, stamp) - 1
-            window = self.windows[w] if w >= 0 else None
-            if window is None or not stamp <= window.latest:
-                self.report.fail(UnexpectedHold(topic, index, stamp), (0, index))
-                continue
-            phase = window.phase
-            if phase in found:
-                self.report.fail(SecondHold(topic, index, phase, found[phase]), (0, index))
-                continue
-            found[phase] = index
-            expected = window.lengths[columns]
-            error = np.abs(positions - expected)
-            if not (error <= self.tolerance).all() or np.any(velocities != 0.0) or \
-                    np.any(accelerations != 0.0):
-                self.report.fail(WrongHold(topic, index, phase, positions, velocities,
-                                           accelerations, expected), (0, index))
-        del candidates[:placed]
+        served, recv = self.served
+        refused = self.phases.stopping_after(served, received_by=end_ns - self.slack_ns)
+        if refused is not None:
+            self.report.fail(MissingStop(self.topic, served, (
+                f'phase {refused} is refused for a kind that stops and no stop follows')),
+                (0, served))
+        elif not self.last.at_rest:
+            self._quiet(recv, end_ns)
 
-    def prune(self, horizon, final):
-        """Settle the hold windows no hold can come for any more (those before `horizon`):
-        `required` ones without a hold are violations."""
-        if not self.windows or (not final and any(self.candidates.values())):
-            return
-        if final:
-            horizon = INT64_MAX
-        elif horizon is None:
-            return
-        drop = 0
-        for window in self.windows:
-            if not window.latest < horizon:
-                break
-            drop += 1
-            for topic, found in self.found.items():
-                if window.required and window.phase not in found:
-                    self.report.fail(MissingHold(topic, window), (1, window.phase))
-                found.pop(window.phase, None)
-        del self.windows[:drop], self.window_starts[:drop]
+    def _blend(self, point, model):
+        """Why `point` is not c = o + σ·(m − o) (with ċ = σ'·g + σ·ṁ, c̈ = σ''·g + 2σ'·ṁ + σ·m̈,
+        g = m − o) for one σ, σ', σ'' common to every cable, σ in [0, 1], or None.  σ is
+        read off the cable with the largest gap; with every gap below the tolerance any σ
+        fits."""
+        gaps = [m - o for m, o in zip(model.lengths, self.origin)]
+        ref = max(range(len(gaps)), key=lambda i: abs(gaps[i]))
+        g = gaps[ref]
+        if abs(g) <= self.tolerance:
+            return None
+        s = (point.lengths[ref] - self.origin[ref]) / g
+        ds = (point.speeds[ref] - s * model.speeds[ref]) / g
+        dds = (point.accels[ref] - 2.0 * ds * model.speeds[ref] - s * model.accels[ref]) / g
+        if not -BLEND_SLACK <= s <= 1.0 + BLEND_SLACK:
+            return f'sigma {s:.9f} outside [0, 1]'
+        for i, gi in enumerate(gaps):
+            expected = (self.origin[i] + s * gi,
+                        ds * gi + s * model.speeds[i],
+                        dds * gi + 2.0 * ds * model.speeds[i] + s * model.accels[i])
+            actual = (point.lengths[i], point.speeds[i], point.accels[i])
+            scale = 1.0 + abs(gi) / abs(g)
+            for quantity, e, a in zip(('length', 'speed', 'acceleration'), expected, actual):
+                if abs(e - a) > BLEND_SLACK * scale:
+                    return (f'cable {i + 1} {quantity} {a:.9f}, expected {e:.9f} for the '
+                            f'sigma of cable {ref + 1} ({s:.6f})')
+        return None
+
+
+def _same_place(point, other, tolerance):
+    return all(abs(a - b) <= tolerance for a, b in zip(point.lengths, other.lengths))
 
 
 class TrackingCheck:

@@ -7,7 +7,7 @@ from ..contract import SETPOINTS, STATES
 
 # The checks in the order the report lists them (validator.py says what each checks).
 CHECKS = ('shape', 'refusals', 'one_per_phase', 'stamps', 'values', 'limits', 'stream',
-          'holds', 'tracking', 'tensions')
+          'stops', 'held', 'approaches', 'tracking', 'tensions')
 SHOW = 5             # violations shown per check and topic
 
 _TOPIC_ORDER = {t: i for i, t in enumerate((*SETPOINTS, *STATES))}

@@ -36,13 +36,15 @@ import collections
 import numpy as np
 
 from ..contract import JOINT_NAMES, PHASE, SETPOINTS, STATES
+from ..stream import Point
 from .checks import (
-    HoldsCheck,
     LimitsCheck,
     OnePerPhaseCheck,
+    PhaseLog,
     RefusalsCheck,
     ShapeCheck,
     StampsCheck,
+    StopsCheck,
     StreamCheck,
     TensionsCheck,
     TrackingCheck,
@@ -53,7 +55,7 @@ from .errors import BagError
 from .reader import WINDOW, Window, open_bag
 from .replay import replay_ik
 from .report import Report
-from .rows import INT64_MAX, Rows
+from .rows import INT64_MAX, INT64_MIN, Rows
 from .violations import NotRecorded
 
 TOLERANCE = 1e-9
@@ -79,7 +81,7 @@ COLUMNS = {name: cols for name, cols in zip(SETPOINTS, ((0,), (1,), (0, 1)))}
 class SetpointTopic:
     """One setpoint topic: what it has brought so far, and its checks."""
 
-    def __init__(self, report, name, column, config, tolerance):
+    def __init__(self, report, name, column, config, tolerance, phase_log, slack):
         self.name, self.column = name, column
         self.names, self.cols = JOINT_NAMES[name], COLUMNS[name]
         self.count = 0                 # messages seen
@@ -91,6 +93,10 @@ class SetpointTopic:
         self.stamps = StampsCheck(report, name)
         self.values = ValuesCheck(report, name, self.names, self.cols, tolerance)
         self.stream = StreamCheck(report, name, self.cols, config.limits)
+        self.stops = StopsCheck(report, name, config.limits, phase_log,
+                                timeout_ns=int(config.timeout * 1e9), slack_ns=int(slack * 1e9),
+                                rejoin=config.values.get('rejoin', 'manual'),
+                                tolerance=tolerance)
 
 
 class Validator:
@@ -114,6 +120,9 @@ class Validator:
         self.state_tolerance, self.slack = state_tolerance, slack
         self.horizon_ns = int(max(horizon, 2 * slack) * 1e9)
         self.report = Report()
+        self.phase_log = PhaseLog(int(round(config.lookahead * 1e9)))
+        self.measured = [None, None]   # the last winch states received before any setpoint
+        self.uncertain = set()         # accepted phases the node may have refused (stamp_age)
         self.tensions = TensionsCheck(self.report, PHASE) if tensions else None
         self.topics = None if topics is None else self._setup(topics)
         self.n_phases = self.n_accepted = self.n_refused = 0
@@ -126,11 +135,10 @@ class Validator:
 
     def _setup(self, names):
         """names: the contract names of the JointTrajectory/JointState topics of the bag."""
-        topics = {t: SetpointTopic(self.report, t, c, self.config, self.tolerance)
+        topics = {t: SetpointTopic(self.report, t, c, self.config, self.tolerance,
+                                   self.phase_log, self.slack)
                   for c, t in enumerate(SETPOINTS) if t in names}
         self.one_per_phase = OnePerPhaseCheck(self.report, topics, self.slack)
-        self.holds = HoldsCheck(self.report, topics, self.config.timeout * 1e9,
-                                self.slack * 1e9, self.tolerance)
         self.tracking = [TrackingCheck(self.report, STATES[c], SETPOINTS[c],
                                        JOINT_NAMES[STATES[c]], self.state_tolerance,
                                        self.period_sample,
@@ -150,6 +158,7 @@ class Validator:
         phases = window.trajectories.get(PHASE)
         if phases is not None and len(phases):
             self._phases(phases)
+        self._measure(window)
         for topic in self.topics.values():
             setpoints = window.trajectories.get(topic.name)
             if setpoints is not None and len(setpoints):
@@ -162,7 +171,8 @@ class Validator:
 
     def _phases(self, phases):
         n = len(phases)
-        replay = replay_ik(phases, self.config, self.newest, self.tensions is not None)
+        replay = replay_ik(phases, self.config, self.newest, self.tensions is not None,
+                           self.slack)
         if self.tensions is not None:
             self.tensions.feed(phases, replay.accepted, replay.tensions)
         self.newest = replay.newest
@@ -184,8 +194,27 @@ class Validator:
                        accepted=accepted, alpha=phases.positions[:, 0], lengths=lengths,
                        speeds=speeds, accels=accels,
                        counts=np.zeros((n, len(SETPOINTS)), np.int64))
-        self.holds.accepted(first + np.flatnonzero(accepted), stamps[accepted],
-                            replay.moving[accepted], lengths[accepted])
+        self.phase_log.add(first + np.arange(n), phases.recv_ns, accepted, replay.stopping)
+        self.uncertain.update(int(i) for i in first + np.flatnonzero(replay.uncertain))
+
+    def _measure(self, window):
+        """The winch lengths recorded before the first setpoint (where an approach at the
+        start must begin)."""
+        if any(t.count for t in self.topics.values()):
+            return
+        firsts = [int(s.recv_ns.min()) for name, s in window.trajectories.items()
+                  if name in self.topics and len(s)]
+        before = min(firsts) if firsts else INT64_MAX
+        for c, name in enumerate(STATES):
+            states = window.states.get(name)
+            if states is None or not len(states):
+                continue
+            rows = np.flatnonzero((states.recv_ns < before) & np.isfinite(states.positions[:, 0]))
+            if len(rows):
+                self.measured[c] = float(states.positions[rows[-1], 0])
+        if None not in self.measured:
+            for topic in self.topics.values():
+                topic.stops.first_at = tuple(self.measured[c] for c in topic.cols)
 
     def _setpoints(self, topic, setpoints):
         topic.count += len(setpoints)
@@ -213,12 +242,10 @@ class Validator:
         for topic in self.topics.values():
             self._match(topic, topic.pending.take(topic.pending.until('recv', cutoff)),
                         accepted)
-        for topic in self.topics.values():
-            self.holds.place(topic.name, topic.cols, final)
+        if final:
+            for topic in self.topics.values():
+                topic.stops.end(self.end_ns)
         self._settle_phases(INT64_MAX if final else cutoff - self.horizon_ns, final)
-        newest = [t.newest for t in self.topics.values()]
-        self.holds.prune(None if not newest or None in newest
-                         else min(newest) - self.horizon_ns, final)
         for tracking in self.tracking:
             tracking.check(cutoff, final)
 
@@ -231,8 +258,10 @@ class Validator:
         return rows, table['stamp'][rows]
 
     def _match(self, topic, rows, accepted):
-        """Each setpoint to the accepted phase of its stamp: refusals and hold candidates
-        for those without one, stamps and values for the others."""
+        """Each setpoint to the accepted phase of its stamp: refusals for those with a
+        refused phase's stamp; every other one, in the order received, to the stops check
+        (stop points: no phase); stamps for the phase points, values for those that are
+        not approach points."""
         if not rows or not len(rows['j']):
             return
         table = self.table.cols
@@ -251,17 +280,31 @@ class Validator:
             table_row = phase_of = np.full(len(stamps), -1)
         first_phase = INT64_MAX if self.first_phase_stamp is None else self.first_phase_stamp
         head = ~is_phase & (stamps < first_phase)
-        for m in np.flatnonzero(~is_phase & ~head):
+        approach = np.zeros(len(stamps), bool)
+        lookahead = self.phase_log.lookahead_ns
+        for m in np.flatnonzero(~head):
             j, stamp = int(js[m]), int(stamps[m])
-            if not topic.refusals.feed(j, stamp, self.refused.get(stamp)):
-                self.holds.candidate(topic.name, j, stamp, rows['pos'][m], rows['vel'][m],
-                                     rows['acc'][m])
+            if not is_phase[m] and topic.refusals.feed(j, stamp, self.refused.get(stamp)):
+                continue
+            point = Point(stamp + lookahead, tuple(rows['pos'][m]), tuple(rows['vel'][m]),
+                          tuple(rows['acc'][m]))
+            model = None
+            if is_phase[m]:
+                r = table_row[m]
+                model = Point(stamp + lookahead, *(tuple(table[k][r][list(topic.cols)])
+                                                   for k in ('lengths', 'speeds', 'accels')))
+            approach[m] = topic.stops.feed(j, point, int(phase_of[m]) if is_phase[m] else None,
+                                           model, int(rows['recv'][m]))
         matched = np.flatnonzero(is_phase)
         if not len(matched):
             return
         np.add.at(table['counts'][:, topic.column], table_row[matched], 1)
         phases, indices, matched_stamps = phase_of[matched], js[matched], stamps[matched]
         topic.stamps.feed(phases, indices, matched_stamps)
+        matched = matched[~approach[matched]]
+        if not len(matched):
+            return
+        phases, indices, matched_stamps = phase_of[matched], js[matched], stamps[matched]
         phase_rows, cols = table_row[matched], topic.cols
         topic.values.feed(
             tuple(rows[k][matched] for k in ('pos', 'vel', 'acc')),
@@ -272,12 +315,20 @@ class Validator:
         """one_per_phase of the phases received before `before`, which leave the table."""
         rows = self.table.take(self.table.until('recv', before))
         self.one_per_phase.settle(rows, {t.name: t.column for t in self.topics.values()},
-                                  self.start_ns, self.end_ns, final)
+                                  self.start_ns, self.end_ns, final, self._exempt)
+        if len(rows) if rows else 0:
+            self.uncertain.difference_update(int(i) for i in rows['index'])
+        self.phase_log.drop_before(before - self.horizon_ns if not final else INT64_MIN)
         oldest = self.table.cols['index'][0] if len(self.table) else INT64_MAX
         while self.refused_order and (final or self.refused_order[0][0] < oldest):
             i, stamp = self.refused_order.popleft()
             if self.refused.get(stamp, (None,))[0] == i:
                 del self.refused[stamp]
+
+    def _exempt(self, topic, phase):
+        """Accepted phase `phase` may go without a setpoint on `topic`: it came while the
+        stream stopped or was held, or the node may have found it too old."""
+        return phase in self.uncertain or self.topics[topic].stops.exempt(phase)
 
     # -- the end -------------------------------------------------------------------------
 
@@ -293,7 +344,6 @@ class Validator:
             raise BagError(f'{bag.path}: the bag lacks the topics the validator needs: '
                            f'{", ".join(missing)} (namespace /{bag.namespace})')
         self.start_ns, self.end_ns = bag.start_ns, bag.end_ns
-        self.holds.end(self.end_ns)
         self._settle(INT64_MAX, final=True)
         report = self.report
         for name in SETPOINTS:
@@ -307,11 +357,17 @@ class Validator:
             report.checked('values', name, 0, 0.0)
             report.checked('limits', name, 0)
             report.checked('stream', name, 0)
-            report.checked('holds', name, self.holds.required)
+            stops = topics[name].stops
+            report.checked('stops', name, stops.stops)
+            report.checked('held', name, len(stops.held))
+            report.checked('approaches', name, stops.approaches)
         if self.tensions is not None:
             report.checked('tensions', PHASE, 0)
         summary = {'phases': self.n_phases, 'accepted': self.n_accepted,
-                   'refused': self.n_refused, 'holds expected': self.holds.required}
+                   'refused': self.n_refused,
+                   'stops': max((t.stops.stops for t in topics.values()), default=0),
+                   'approaches': max((t.stops.approaches for t in topics.values()),
+                                     default=0)}
         return report, summary
 
 

@@ -130,60 +130,79 @@ class OutsideLimits:
 
 
 @dataclass(frozen=True)
-class UnexpectedHold:
-    check = 'holds'
+class UnexpectedStop:
+    check = 'stops'
     topic: str
     index: int
     stamp: int
+    why: str
 
     def __str__(self):
-        return (f'holds: {self.topic}[{self.index}] (stamp {format_stamp(self.stamp)}) matches '
-                f'no phase and no watchdog hold: the input did not stop for input_timeout '
-                f'while moving before it')
+        return (f'stops: {self.topic}[{self.index}] (stamp {format_stamp(self.stamp)}) matches '
+                f'no phase and is no stop the node makes: {self.why}')
 
 
 @dataclass(frozen=True)
-class SecondHold:
-    check = 'holds'
+class StopNotDecelerating:
+    check = 'stops'
+    topic: str
+    index: int
+    stamp: int
+    why: str
+
+    def __str__(self):
+        return (f'stops: {self.topic}[{self.index}] (stamp {format_stamp(self.stamp)}) is no '
+                f'deceleration to rest: {self.why}')
+
+
+@dataclass(frozen=True)
+class MissingStop:
+    check = 'stops'
+    topic: str
+    phase: int
+    why: str
+
+    def __str__(self):
+        return f'stops: {self.topic}: missing stop after phase {self.phase}: {self.why}'
+
+
+@dataclass(frozen=True)
+class ServedWhileHeld:
+    check = 'held'
     topic: str
     index: int
     phase: int
-    first: int
+    why: str
 
     def __str__(self):
-        return (f'holds: {self.topic}[{self.index}]: a second hold after phase {self.phase} '
-                f'(first {self.topic}[{self.first}])')
+        return (f'held: {self.topic}[{self.index}] serves phase {self.phase} {self.why}; '
+                f'after a stop the node stays at rest until it rejoins by an approach')
 
 
 @dataclass(frozen=True)
-class WrongHold:
-    check = 'holds'
+class HeldTooLong:
+    check = 'held'
+    topic: str
+    phase: int
+    rejoined: int
+
+    def __str__(self):
+        return (f'held: {self.topic}: rejoin auto, but valid phase {self.phase} after the stop '
+                f'came to rest was not served (the rejoin came at phase {self.rejoined})')
+
+
+@dataclass(frozen=True)
+class BadApproach:
+    check = 'approaches'
     topic: str
     index: int
     phase: int
-    positions: object
-    velocities: object
-    accelerations: object
-    expected: object
+    why: str
 
     def __str__(self):
-        return (f'holds: {self.topic}[{self.index}] after phase {self.phase}: positions '
-                f'{list(self.positions)}, velocities {list(self.velocities)}, accelerations '
-                f'{list(self.accelerations)}; expected the last lengths {list(self.expected)} '
-                f'at rest')
-
-
-@dataclass(frozen=True)
-class MissingHold:
-    check = 'holds'
-    topic: str
-    window: object        # the HoldWindow
-
-    def __str__(self):
-        w = self.window
-        return (f'holds: {self.topic}: no hold after phase {w.phase} (last accepted phase '
-                f'while moving, stamp {format_stamp(w.stamp)}); expected one between '
-                f'{format_stamp(w.earliest)} and {format_stamp(w.latest)}')
+        return (f'approaches: {self.topic}[{self.index}] (phase {self.phase}) is no '
+                f'synchronised blend c = l0 + sigma(m - l0) from rest into the model: '
+                f'{self.why}')
 
 
 @dataclass(frozen=True)
