@@ -3,10 +3,11 @@ window over the whole bag, and a violation at a window boundary is still found."
 
 import io
 
+import numpy as np
 import pytest
 from rosbags.rosbag2 import Reader
 
-from support.bags import BAGS, expected_report, rewrite
+from support.bags import BAGS, rewrite
 from vcable_ros.bag import reader
 from vcable_ros.bag.config import load_config
 from vcable_ros.bag.report import print_report
@@ -64,7 +65,7 @@ def stream_position(bag, topic, index):
 @pytest.mark.parametrize('bag', BAGS, ids=[b.name for b in BAGS])
 def test_tiny_windows_give_the_report_of_one_window(bag):
     whole = report_text(bag, window=WHOLE)
-    assert expected_report(bag, whole)[0], whole
+    assert 'OK: 0 violation(s)' in whole, whole
     # The in-memory API (read_bag + validate) is the same pass over one window.
     b = reader.read_bag(bag)
     report, summary = validate(b, load_config(b))
@@ -84,12 +85,14 @@ def test_tiny_windows_give_the_report_of_one_window(bag):
 
 
 def test_bags_carry_what_the_windows_must_carry():
-    """paper_eq20 has refusals and watchdog_fault a hold: both cross windows of 200."""
+    """paper_eq20 has refusals, stops and approaches, watchdog_fault a stop: they cross
+    windows of 200."""
     summaries = {}
     for bag in BAGS:
         _, _, _, summaries[bag.name] = check_bag(bag, window=200)
     assert summaries['paper_eq20']['refused'] > 0
-    assert summaries['watchdog_fault']['holds expected'] == 1
+    assert summaries['paper_eq20']['stops'] >= 1 and summaries['paper_eq20']['approaches'] >= 1
+    assert summaries['watchdog_fault']['stops'] == 1
 
 
 def _boundary_cases(bag, tmp_path):
@@ -132,15 +135,16 @@ def _boundary_cases(bag, tmp_path):
                                                                     1_000_000_000)
 
     yield (rewrite(bag, tmp_path / 'stale', stale), stream_position(bag, PHASE, p),
-           'matches no phase and no watchdog hold')
+           'matches no phase and is no stop the node makes')
     if bag.name == 'watchdog_fault':
-        holds = [i for i, v in enumerate(b.trajectories[WINCH_SETPOINTS[0]].velocities[:, 0])
-                 if v == 0.0 and i > 10]
-        last = holds[-1]
-        nohold = rewrite(bag, tmp_path / 'nohold', lambda t, i, m: not (
-            t == WINCH_SETPOINTS[0] and i == last))
-        yield (nohold, stream_position(bag, WINCH_SETPOINTS[0], last),
-               'holds: winch_1/setpoint: no hold after phase')
+        # The stop: the setpoints after the last phase point.
+        served = set(phases.tolist())
+        stop = [i for i, stamp in enumerate(b.trajectories[WINCH_SETPOINTS[0]].stamp_ns)
+                if int(stamp) not in served]
+        nostop = rewrite(bag, tmp_path / 'nostop', lambda t, i, m: not (
+            t == WINCH_SETPOINTS[0] and i in stop))
+        yield (nostop, stream_position(bag, WINCH_SETPOINTS[0], stop[0]),
+               'stops: winch_1/setpoint: missing stop after phase')
 
 
 @pytest.mark.parametrize('bag', BAGS, ids=[b.name for b in BAGS])
@@ -148,7 +152,7 @@ def test_violation_at_a_window_boundary_is_found(bag, tmp_path):
     k = len(reader.read_bag(bag).trajectories[WINCH_SETPOINTS[0]]) // 2
     # The message whose match must see the one before it, or the phase's other setpoints.
     target = {'nudged': (WINCH_SETPOINTS[0], k), 'dropped': (WINCH_SETPOINTS[1], k),
-              'swapped': (CABLE_SETPOINTS, k + 1), 'nohold': (WINCH_SETPOINTS[0], 1),
+              'swapped': (CABLE_SETPOINTS, k + 1), 'nostop': (WINCH_SETPOINTS[0], 1),
               'stale': (WINCH_SETPOINTS[0], k)}
     for doctored, position, expected in _boundary_cases(bag, tmp_path):
         whole = report_text(doctored, window=WHOLE)
@@ -162,3 +166,52 @@ def test_violation_at_a_window_boundary_is_found(bag, tmp_path):
             window = matching_window(doctored, *target[doctored.name], horizon)
             assert report_text(doctored, window=window, horizon=horizon) == whole, (
                 doctored.name, horizon)
+
+
+def _stream_rule_cases(tmp_path):
+    """Doctored copies of paper_eq20 (stops, a hold, rejoins by approach) breaking one rule
+    of the stops, held and approaches checks on cable_setpoints: (copy, expected)."""
+    bag = next(b for b in BAGS if b.name == 'paper_eq20')
+    b = reader.read_bag(bag)
+    setpoints = b.trajectories[CABLE_SETPOINTS]
+    served = set(b.trajectories[PHASE].stamp_ns.tolist())
+    stop = [i for i, stamp in enumerate(setpoints.stamp_ns) if int(stamp) not in served]
+    moving = next(i for i in stop if np.abs(setpoints.velocities[i]).max() > 0.02)
+    rest = next(i for i in stop if i > moving and not np.abs(setpoints.velocities[i]).any())
+    rejoin = rest + 1      # the first point of the approach after the hold
+
+    def edit(index, change):
+        def doctor(topic, i, msg):
+            if topic == CABLE_SETPOINTS and i == index:
+                point = msg.points[0]
+                point.positions, point.velocities = change(point.positions.copy(),
+                                                           point.velocities.copy())
+        return doctor
+
+    def to_rest(positions, velocities):
+        return positions, velocities * 0.0
+
+    def nudge_first(positions, velocities):
+        positions[0] += 1e-3
+        return positions, velocities
+
+    def nudge_second(positions, velocities):
+        positions[1] += 1e-5
+        return positions, velocities
+
+    yield (rewrite(bag, tmp_path / 'step_stop', edit(moving, to_rest)),
+           f'stops: cable_setpoints[{moving}]')
+    yield (rewrite(bag, tmp_path / 'served_held', edit(rejoin, nudge_first)),
+           f'held: cable_setpoints[{rejoin}] serves phase')
+    yield (rewrite(bag, tmp_path / 'unsynchronised', edit(rejoin + 5, nudge_second)),
+           f'approaches: cable_setpoints[{rejoin + 5}]')
+
+
+def test_stream_rule_breaks_are_found(tmp_path):
+    """A stop that steps to zero speed, a phase served while held (not from the held
+    lengths), an approach point off the common sigma: each fails its check, whatever the
+    window."""
+    for doctored, expected in _stream_rule_cases(tmp_path):
+        whole = report_text(doctored, window=WHOLE)
+        assert expected in whole and 'FAIL: ' in whole, (doctored.name, whole)
+        assert report_text(doctored, window=97, horizon=0.3) == whole, doctored.name

@@ -6,7 +6,7 @@ import subprocess
 import pytest
 from rosbags.rosbag2 import StoragePlugin
 
-from support.bags import BAGS, STREAM_BREAKS, expected_report, rewrite
+from support.bags import BAGS, rewrite
 from support.package_files import BIN, ROOT
 from vcable_ros.bag import reader
 from vcable_ros.bag.config import load_config
@@ -25,8 +25,7 @@ def run_validate(*args, capsys):
 @pytest.mark.parametrize('bag', BAGS, ids=[b.name for b in BAGS])
 def test_recorded_bags_validate(bag, capsys):
     code, out, err = run_validate(bag, capsys=capsys)
-    assert code == (1 if STREAM_BREAKS[bag.name] else 0), out + err
-    assert expected_report(bag, out)[0], out
+    assert code == 0 and 'OK: 0 violation(s)' in out, out + err
 
 
 def test_bags_are_what_they_claim():
@@ -37,7 +36,10 @@ def test_bags_are_what_they_claim():
         summaries[bag.name] = summary
     assert summaries['default']['refused'] == 0 and summaries['default']['phases'] > 2000
     assert summaries['paper_eq20']['refused'] > 0
-    assert summaries['watchdog_fault']['holds expected'] == 1
+    # paper_eq20 (rejoin auto): the first refusal stops, the next valid phase rejoins.
+    assert summaries['paper_eq20']['stops'] >= 1 and summaries['paper_eq20']['approaches'] >= 1
+    assert summaries['watchdog_fault']['stops'] == 1 and \
+        summaries['watchdog_fault']['approaches'] == 0
 
 
 def test_sqlite3_copy_validates(tmp_path, capsys):
@@ -86,15 +88,15 @@ def test_doctored_copies_fail_with_the_right_message(bag, tmp_path, capsys):
     assert 'stamps: cable_setpoints' in out
 
 
-def test_missing_hold_and_refusal_broken(tmp_path, capsys):
+def test_missing_stop_and_refusal_broken(tmp_path, capsys):
     fault = ROOT / 'bags' / 'watchdog_fault'
     b = reader.read_bag(fault)
-    holds = [i for i, v in enumerate(b.trajectories[WINCH_SETPOINTS[0]].velocities[:, 0])
-             if v == 0.0 and i > 10]
-    last = holds[-1]
-    code, out, _ = run_validate(rewrite(fault, tmp_path / 'nohold', lambda t, i, m: not (
-        t == WINCH_SETPOINTS[0] and i == last)), capsys=capsys)
-    assert code == 1 and 'holds: winch_1/setpoint: no hold after phase' in out
+    served = set(b.trajectories[PHASE].stamp_ns.tolist())
+    stop = [i for i, stamp in enumerate(b.trajectories[WINCH_SETPOINTS[0]].stamp_ns)
+            if int(stamp) not in served]
+    code, out, _ = run_validate(rewrite(fault, tmp_path / 'nostop', lambda t, i, m: not (
+        t == WINCH_SETPOINTS[0] and i in stop)), capsys=capsys)
+    assert code == 1 and 'stops: winch_1/setpoint: missing stop after phase' in out
 
     eq20 = ROOT / 'bags' / 'paper_eq20'
     b = reader.read_bag(eq20)

@@ -7,24 +7,6 @@ from vcable_ros.bag.cdr import typestore
 from .package_files import ROOT
 
 BAGS = sorted(p for p in (ROOT / 'bags').iterdir() if (p / 'metadata.yaml').is_file())
-# The committed bags were recorded before the stream rules (issue 9): the setpoint after
-# paper_eq20's run of refusals jumps (an implied 1.57 m/s^2), and watchdog_fault's hold is
-# a step to zero speed (1.78 m/s^2).  The stream check reports exactly these, on each
-# setpoint topic; every other check passes.  Re-recorded bags have none.
-STREAM_BREAKS = {'default': [], 'paper_eq20': [768], 'watchdog_fault': [704]}
-
-
-def expected_report(bag, out):
-    """The report `out` of `bag` is what STREAM_BREAKS says: (ok, why not)."""
-    breaks = STREAM_BREAKS.get(bag.name, [])
-    failures = [line for line in out.splitlines() if line.startswith('FAIL ')]
-    if not breaks:
-        return 'OK: 0 violation(s)' in out, out
-    if not all(line.startswith('FAIL stream: ') for line in failures):
-        return False, out
-    found = sorted({int(line.split('[')[1].split(']')[0]) for line in failures})
-    return (found == breaks
-            and f'FAIL: {3 * len(breaks)} violation(s)' in out), out
 
 
 def rewrite(src, dst, edit=None, storage=StoragePlugin.MCAP, keep=None):

@@ -250,37 +250,43 @@ class PhaseLog:
         self.lookahead_ns = lookahead_ns   # a stop point's stamp is its due time less this
         self.index = np.empty(0, np.int64)
         self.recv = np.empty(0, np.int64)
+        self.stamp = np.empty(0, np.int64)
         self.accepted = np.empty(0, bool)
         self.stopping = np.empty(0, bool)
 
-    def add(self, index, recv, accepted, stopping):
+    def add(self, index, recv, stamp, accepted, stopping):
         self.index = np.concatenate((self.index, index))
         self.recv = np.concatenate((self.recv, recv))
+        self.stamp = np.concatenate((self.stamp, stamp))
         self.accepted = np.concatenate((self.accepted, accepted))
         self.stopping = np.concatenate((self.stopping, stopping))
 
     def drop_before(self, recv_ns):
         keep = self.recv >= recv_ns
-        self.index, self.recv = self.index[keep], self.recv[keep]
+        self.index, self.recv, self.stamp = self.index[keep], self.recv[keep], self.stamp[keep]
         self.accepted, self.stopping = self.accepted[keep], self.stopping[keep]
 
-    def _after(self, phase, upto_phase=None, received_by=None):
+    def _after(self, phase, upto_phase=None, received_by=None, stamped_by=None):
         rows = self.index > phase
         if upto_phase is not None:
             rows &= self.index < upto_phase
         if received_by is not None:
             rows &= self.recv <= received_by
+        if stamped_by is not None:
+            rows &= self.stamp <= stamped_by
         return rows
 
-    def stopping_after(self, phase, upto_phase=None, received_by=None):
-        """The first phase after `phase` (before `upto_phase`, received by `received_by`)
-        refused for a kind that stops, or None."""
-        hits = np.flatnonzero(self._after(phase, upto_phase, received_by) & self.stopping)
+    def stopping_after(self, phase, upto_phase=None, received_by=None, stamped_by=None):
+        """The first phase after `phase` (before `upto_phase`, received or stamped by the
+        given times) refused for a kind that stops, or None."""
+        hits = np.flatnonzero(self._after(phase, upto_phase, received_by, stamped_by)
+                              & self.stopping)
         return int(self.index[hits[0]]) if len(hits) else None
 
-    def accepted_after(self, phase, upto_phase=None, received_by=None, received_after=None):
+    def accepted_after(self, phase, upto_phase=None, received_by=None, received_after=None,
+                       stamped_by=None):
         """The first phase the replay accepts after `phase` (and the other bounds), or None."""
-        rows = self._after(phase, upto_phase, received_by) & self.accepted
+        rows = self._after(phase, upto_phase, received_by, stamped_by) & self.accepted
         if received_after is not None:
             rows &= self.recv > received_after
         hits = np.flatnonzero(rows)
@@ -345,12 +351,12 @@ class StopsCheck:
             self.report.fail(UnexpectedStop(self.topic, index, stamp, why), (index,))
             return
         if self.mode == 'run':
-            cause = self._cause(stamp)
-            if cause is None:
+            if self._cause(stamp) is None:
                 self.report.fail(UnexpectedStop(self.topic, index, stamp, (
                     f'no refusal that stops after phase {self.served[0]} and the input was '
                     f'not quiet for input_timeout ({self.timeout_ns * 1e-9:g} s) while '
                     f'moving')), (index,))
+                return
             self.mode, self.origin = 'stopping', None
             self.stops += 1
             self.held.append((self.served[0] if self.served else -1, None))
@@ -361,14 +367,16 @@ class StopsCheck:
             self.mode, self.rest_ns = 'held', stamp
 
     def _cause(self, tick_ns):
-        """Why a stop may begin at the node-clock time `tick_ns`, or None."""
+        """Why a stop may begin at the node-clock time `tick_ns`, or None.  A refused
+        phase that causes it was received (by the node) before the tick, and its stamp is
+        earlier still: exact on one clock, where the recorder's receipt is ms late."""
         phase, recv = self.served if self.served else (-1, None)
-        by = tick_ns + self.slack_ns
-        if self.phases.stopping_after(phase, received_by=by) is not None:
+        by = dict(received_by=tick_ns + self.slack_ns, stamped_by=tick_ns)
+        if self.phases.stopping_after(phase, **by) is not None:
             return 'refusal'
         # A valid phase after the last served one and not served itself: refused as
         # discontinuous (or stamp_age, which the receipt times cannot tell apart).
-        if self.phases.accepted_after(phase, received_by=by) is not None:
+        if self.phases.accepted_after(phase, **by) is not None:
             return 'discontinuous'
         if recv is not None and not self.last.at_rest and \
                 tick_ns - recv >= self.timeout_ns - self.slack_ns:

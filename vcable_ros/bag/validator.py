@@ -194,7 +194,8 @@ class Validator:
                        accepted=accepted, alpha=phases.positions[:, 0], lengths=lengths,
                        speeds=speeds, accels=accels,
                        counts=np.zeros((n, len(SETPOINTS)), np.int64))
-        self.phase_log.add(first + np.arange(n), phases.recv_ns, accepted, replay.stopping)
+        self.phase_log.add(first + np.arange(n), phases.recv_ns, stamps, accepted,
+                           replay.stopping)
         self.uncertain.update(int(i) for i in first + np.flatnonzero(replay.uncertain))
 
     def _measure(self, window):
