@@ -23,10 +23,11 @@ def recorded():
     return bag, bag.trajectories[PHASE]
 
 
-def slack_rows(phases, **dynamics):
-    out = TensionModel(Geometry(), Dynamics(**dynamics)).batch(
-        phases.positions[:, 0], phases.velocities[:, 0], phases.accelerations[:, 0])
-    return ~out.feasible
+def slack_rows(phases, lookahead, **dynamics):
+    """The phases whose due phase (stamp + lookahead, at constant α̈) has no taut pair."""
+    a, v, acc = phases.positions[:, 0], phases.velocities[:, 0], phases.accelerations[:, 0]
+    due = (a + (v + 0.5 * acc * lookahead) * lookahead, v + acc * lookahead, acc)
+    return ~TensionModel(Geometry(), Dynamics(**dynamics)).batch(*due).feasible
 
 
 @pytest.mark.parametrize('gravity', [(0.0, 0.0), (0.0, -9.81)])
@@ -35,7 +36,7 @@ def test_refuse_refuses_exactly_the_slack_phases(recorded, gravity):
     config = with_overrides(load_config(bag), {'tension_check': 'refuse',
                                                'gravity': list(gravity)})
     replay = replay_ik(phases, config)
-    slack = slack_rows(phases, gravity=gravity)
+    slack = slack_rows(phases, config.lookahead, gravity=gravity)
     assert 0.1 < slack.mean() < 0.3
     np.testing.assert_array_equal(replay.accepted, ~slack)
     assert sorted(replay.reasons) == list(np.flatnonzero(slack))

@@ -169,9 +169,8 @@ def test_params_file_instead_of_recorded_config(capsys):
     code, out, err = run_validate(ROOT / 'bags' / 'paper_eq20', '--params-file',
                                   ROOT / 'bags' / 'paper_eq20.yaml', capsys=capsys)
     assert 'configuration: params file' in out and 'paper_eq20 geometry' in out
-    # The params file brings today's lookahead (0.2 s): the committed bag, recorded when a
-    # setpoint was the model at its phase's stamp, fails values with it, as it should.
-    assert code == 1 and 'FAIL values: ' in out, out + err
+    # The run's params file gives the same configuration as the recorded vcable_config.
+    assert code == 0 and 'OK: 0 violation(s)' in out, out + err
     # The wrong configuration is caught: the default geometry explains none of the setpoints.
     code, out, _ = run_validate(ROOT / 'bags' / 'paper_eq20', '--params-file',
                                 ROOT / 'bags' / 'default.yaml', capsys=capsys)
