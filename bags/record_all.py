@@ -6,7 +6,7 @@ winch_sim_node, each its own process with the bag's params file.  A probe node w
 until the graph shows every recorder subscription and the node connections, then
 trajectory_node starts (it waits for its two ellipse_phase subscribers, ik_node
 and the recorder, so the bag holds every phase).  After the motion (or, for
-watchdog_fault, after trajectory_node is killed mid-cycle and the hold is out)
+watchdog_fault, after trajectory_node is killed mid-cycle and the stop is out)
 the recorder stops with SIGINT and closes the bag, then the nodes stop.
 """
 
@@ -21,7 +21,7 @@ from pathlib import Path
 HERE = Path(__file__).resolve().parent
 BIN = Path(sys.executable).parent
 FAULT_AFTER = 7.0      # s into the motion, trajectory_node is SIGKILLed (watchdog_fault)
-AFTER_FAULT = 1.0      # s of recording after the kill: the hold comes 0.1..0.125 s in
+AFTER_FAULT = 1.0      # s of recording after the kill: the stop comes 0.1..0.125 s in
 
 BAGS = {
     # name: (params file, kill trajectory_node mid-cycle)

@@ -1,5 +1,6 @@
-# bags/watchdog_fault: the default cycle, but trajectory_node is killed (SIGKILL) 8 s
-# into it, while moving; ik_node holds once input_timeout (0.1 s) later. The motion
+# bags/watchdog_fault: the default cycle, but trajectory_node is killed (SIGKILL) 7 s
+# into it, while moving; ik_node stops and holds once the input is quiet for
+# input_timeout (0.1 s). The motion
 # waits for two subscribers of ellipse_phase (ik_node and vcable_record).
 # Node sections carry the namespace: rcl matches them against /vcable/<node>.
 /**:

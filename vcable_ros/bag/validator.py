@@ -2,8 +2,8 @@
 
 From the recorded phases and the run's configuration (config.py) the validator replays
 the IK node's decisions with the vectorised model (replay.py): which phases are refused
-(shape, non-finite, stale stamp, limits), which are accepted, and where the watchdog must
-hold.  Then, on each of winch_1/setpoint, winch_2/setpoint and cable_setpoints, the
+(shape, non-finite, stale stamp, stamp age, limits, tensions under refuse) and which
+refusals stop the stream.  Then, on each of winch_1/setpoint, winch_2/setpoint and cable_setpoints, the
 checks of checks.py:
 
   shape          one point, the right joint names, l, l̇, l̈ for each
@@ -15,9 +15,16 @@ checks of checks.py:
   stream         between consecutive setpoints (due at stamp + time_from_start) the step
                  within speed_max and the implied acceleration within accel_max
                  (vcable_ros.stream's rules): a winch following them never has to jump
-  holds          a hold (last lengths, zero l̇, l̈) exactly where the input stopped for more
-                 than input_timeout while moving, at most 1.25 timeouts after the last
-                 accepted phase (± the timing slack); none elsewhere
+  stops          a setpoint matching no phase is a stop point: it has a cause (a
+                 refusal that stops or a valid phase left unserved, stamped before the
+                 stop, or no valid phase for input_timeout while moving), decelerates
+                 (|l̇| shrinks by at most accel_max·Δt, l̈ opposes l̇) and ends at rest;
+                 a stopping refusal or a quiet input (1.25·input_timeout + slack) while
+                 moving is followed by a stop
+  held           after a stop no phase is served until a rejoin by an approach from rest
+                 at the held lengths (rejoin auto: the first valid phase after rest)
+  approaches     a phase point off the model is c = l0 + σ(m − l0) with one σ, σ', σ''
+                 for every cable, σ in [0, 1], until the first point on the model
 
 and, where winch_i/state is recorded, `tracking`: the measured length against the
 setpoint (extrapolated to the state's stamp with its l̇) while the setpoints run
