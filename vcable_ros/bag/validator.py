@@ -3,8 +3,8 @@
 From the recorded phases and the run's configuration (config.py) the validator replays
 the IK node's decisions with the vectorised model (replay.py): which phases are refused
 (shape, non-finite, stale stamp, stamp age, limits, tensions under refuse) and which
-refusals stop the stream.  Then, on each of winch_1/setpoint, winch_2/setpoint and cable_setpoints, the
-checks of checks.py:
+refusals stop the stream.  Then, on each of winch_1/setpoint, winch_2/setpoint and
+cable_setpoints, the checks of checks.py:
 
   shape          one point, the right joint names, l, l̇, l̈ for each
   refusals       no setpoint carries the stamp of a phase the configuration refuses
