@@ -292,6 +292,9 @@ class PhaseLog:
         hits = np.flatnonzero(rows)
         return int(self.index[hits[0]]) if len(hits) else None
 
+    def received(self, phase):
+        return int(self.recv[np.searchsorted(self.index, phase)])
+
     def longest_gap(self, from_ns, to_ns):
         """The longest stretch of [from_ns, to_ns] (receipt) without an accepted phase."""
         recv = self.recv[self.accepted & (self.recv > from_ns) & (self.recv < to_ns)]
@@ -450,12 +453,18 @@ class StopsCheck:
         moving longer than the watchdog's latest (1.25·input_timeout + slack)."""
         served, served_recv = self.served
         refused = self.phases.stopping_after(served, upto_phase=phase)
-        if refused is not None:
+        if refused is not None and not self._waiting(refused):
             self.report.fail(MissingStop(self.topic, served, (
                 f'phase {refused} is refused for a kind that stops, yet phase {phase} is '
                 f'served next')), (0, served))
         elif not self.last.at_rest:
             self._quiet(served_recv, recv)
+
+    def _waiting(self, refused):
+        """At rest with the input quiet for input_timeout before phase `refused`: the node
+        was waiting, not tracking, and a refusal then stops nothing."""
+        return self.last.at_rest and self.phases.longest_gap(
+            self.served[1], self.phases.received(refused)) > self.timeout_ns + self.slack_ns
 
     def _quiet(self, from_ns, to_ns):
         gap = self.phases.longest_gap(from_ns, to_ns)
@@ -471,7 +480,7 @@ class StopsCheck:
             return
         served, recv = self.served
         refused = self.phases.stopping_after(served, received_by=end_ns - self.slack_ns)
-        if refused is not None:
+        if refused is not None and not self._waiting(refused):
             self.report.fail(MissingStop(self.topic, served, (
                 f'phase {refused} is refused for a kind that stops and no stop follows')),
                 (0, served))

@@ -13,7 +13,6 @@ class Replay(NamedTuple):
     accepted: np.ndarray   # per phase row: the IK node sends setpoints for it
     reasons: dict          # row -> why the IK node refuses it
     model: tuple           # (lengths, speeds, accels), (n, 2) each
-    moving: np.ndarray     # per row: α̇ or α̈ nonzero
     newest: int            # the newest stamp of a well-formed phase so far (or None)
     tensions: object       # the Tensions of every row (dynamics.py) when asked for or
                            # tension_check is refuse, else None
@@ -81,8 +80,7 @@ def replay_ik(phases, config, newest=None, tensions=False, slack=0.0):
             reasons[i] = 'limit: ' + (
                 config.limits.violation(1, *(float(x[i, 0]) for x in model)) or
                 config.limits.violation(2, *(float(x[i, 1]) for x in model)))
-    moving = (alpha_dot != 0.0) | (alpha_ddot != 0.0)
     newest = int(running[-1]) if n and running[-1] != INT64_MIN else newest
     stopping = well & ~stale & ~too_old & ~(within & taut)
-    return Replay(accepted, reasons, (lengths, speeds, accels), moving, newest, analysis,
-                  stopping, uncertain & accepted)
+    return Replay(accepted, reasons, (lengths, speeds, accels), newest, analysis, stopping,
+                  uncertain & accepted)
