@@ -452,6 +452,11 @@ class StopsCheck:
         """Between two phase points of a run, no refusal that stops and no quiet input while
         moving longer than the watchdog's latest (1.25·input_timeout + slack)."""
         served, served_recv = self.served
+        if phase == served + 1:     # the common case, without a look at the phase log
+            if not self.last.at_rest and recv - served_recv > 1.25 * self.timeout_ns + \
+                    self.slack_ns:
+                self._quiet(served_recv, recv)
+            return
         refused = self.phases.stopping_after(served, upto_phase=phase)
         if refused is not None and not self._waiting(refused):
             self.report.fail(MissingStop(self.topic, served, (

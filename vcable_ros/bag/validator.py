@@ -289,20 +289,21 @@ class Validator:
         first_phase = INT64_MAX if self.first_phase_stamp is None else self.first_phase_stamp
         head = ~is_phase & (stamps < first_phase)
         approach = np.zeros(len(stamps), bool)
-        lookahead = self.phase_log.lookahead_ns
-        for m in np.flatnonzero(~head):
-            j, stamp = int(js[m]), int(stamps[m])
-            if not is_phase[m] and topic.refusals.feed(j, stamp, self.refused.get(stamp)):
+        due = (stamps + self.phase_log.lookahead_ns).tolist()
+        # Python lists, read once: the stops check goes point by point.
+        recorded = [rows[k].tolist() for k in ('pos', 'vel', 'acc')]
+        model = ([table[k][table_row][:, list(topic.cols)].tolist()
+                  for k in ('lengths', 'speeds', 'accels')] if len(accepted_stamps) else None)
+        recv, phase_list, js_list = rows['recv'].tolist(), phase_of.tolist(), js.tolist()
+        for m in np.flatnonzero(~head).tolist():
+            j = js_list[m]
+            if not is_phase[m] and topic.refusals.feed(j, int(stamps[m]),
+                                                       self.refused.get(int(stamps[m]))):
                 continue
-            point = Point(stamp + lookahead, tuple(rows['pos'][m]), tuple(rows['vel'][m]),
-                          tuple(rows['acc'][m]))
-            model = None
-            if is_phase[m]:
-                r = table_row[m]
-                model = Point(stamp + lookahead, *(tuple(table[k][r][list(topic.cols)])
-                                                   for k in ('lengths', 'speeds', 'accels')))
-            approach[m] = topic.stops.feed(j, point, int(phase_of[m]) if is_phase[m] else None,
-                                           model, int(rows['recv'][m]))
+            point = Point(due[m], *(tuple(x[m]) for x in recorded))
+            target = Point(due[m], *(tuple(x[m]) for x in model)) if is_phase[m] else None
+            approach[m] = topic.stops.feed(j, point, phase_list[m] if is_phase[m] else None,
+                                           target, recv[m])
         matched = np.flatnonzero(is_phase)
         if not len(matched):
             return
