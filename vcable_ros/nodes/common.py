@@ -95,9 +95,14 @@ def stamp_ns(stamp):
     return stamp.sec * 1_000_000_000 + stamp.nanosec
 
 
+def duration_parts(seconds):
+    """(sec, nanosec) of a duration in seconds, to the nearest nanosecond."""
+    return divmod(int(round(seconds * 1e9)), 1_000_000_000)
+
+
 def duration_msg(seconds):
-    nanoseconds = int(round(seconds * 1e9))
-    return Duration(sec=nanoseconds // 1_000_000_000, nanosec=nanoseconds % 1_000_000_000)
+    sec, nanosec = duration_parts(seconds)
+    return Duration(sec=sec, nanosec=nanosec)
 
 
 def trajectory_msg(stamp, joint_names, positions, velocities, accelerations, from_start=None):

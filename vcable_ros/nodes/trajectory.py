@@ -6,8 +6,8 @@ from diagnostic_msgs.msg import DiagnosticStatus
 from trajectory_msgs.msg import JointTrajectory
 
 from .. import params
-from .common import (PHASE_JOINT, STREAM_QOS, SchemaParameters, VcableNode, duration_msg,
-                     main_for, trajectory_msg)
+from .common import STREAM_QOS, SchemaParameters, VcableNode, duration_parts, main_for
+from .wire import PHASE, time_parts
 
 # After start_delay, how long to wait for the ellipse_phase subscribers that the graph
 # shows to match this publisher (s).
@@ -55,8 +55,8 @@ class TrajectoryNode(VcableNode):
                                    f'ellipse_phase subscriber(s)')
         t = (now.nanoseconds - self._start_ns) * 1e-9
         alpha, alpha_dot, alpha_ddot = self._profile.at(t)
-        self._pub.publish(trajectory_msg(now.to_msg(), [PHASE_JOINT], [alpha], [alpha_dot],
-                                         [alpha_ddot], duration_msg(t)))
+        self._pub.publish(PHASE.pack(*time_parts(now.nanoseconds), (alpha,), (alpha_dot,),
+                                     (alpha_ddot,), *duration_parts(t)))
         self.published += 1
         if t > self._profile.duration:
             # That sample was the rest after the last cycle: the motion is over.

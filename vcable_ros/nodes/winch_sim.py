@@ -3,10 +3,12 @@
 import math
 
 from diagnostic_msgs.msg import DiagnosticStatus
+from rclpy.serialization import deserialize_message
 from sensor_msgs.msg import JointState
 from trajectory_msgs.msg import JointTrajectory
 
 from .common import CABLE_JOINTS, STREAM_QOS, SchemaParameters, VcableNode, main_for
+from .wire import WINCH_SETPOINTS, WINCH_STATES, subscribe_raw, time_parts
 
 # How quickly position error is closed on top of the setpoint's own speed (1/s).
 POSITION_GAIN = 20.0
@@ -37,9 +39,10 @@ class WinchSimNode(VcableNode):
         self.parameters = SchemaParameters(self, self.NODE_NAME, self._configure)
         winch = self.parameters.values['winch']   # read-only: fixes the topics
         self._joint = CABLE_JOINTS[winch - 1]
+        self._setpoint_layout = WINCH_SETPOINTS[winch - 1]
+        self._state_layout = WINCH_STATES[winch - 1]
         self._state_pub = self.create_publisher(JointState, f'winch_{winch}/state', STREAM_QOS)
-        self.create_subscription(JointTrajectory, f'winch_{winch}/setpoint', self._on_setpoint,
-                                 STREAM_QOS)
+        subscribe_raw(self, JointTrajectory, f'winch_{winch}/setpoint', self._on_setpoint)
 
     def _configure(self, values):
         self._limits = values['speed_max'], values['accel_max']
@@ -48,15 +51,20 @@ class WinchSimNode(VcableNode):
             self.destroy_timer(self._timer)
         self._timer = self.create_timer(self._dt, self._step)
 
-    def _on_setpoint(self, msg):
-        if list(msg.joint_names) != [self._joint] or len(msg.points) != 1:
-            self.get_logger().warning(f'ignored a setpoint for {list(msg.joint_names)}',
-                                      throttle_duration_sec=1.0)
-            return
-        point = msg.points[0]
-        target = point.positions[0] if point.positions else math.nan
-        target_speed = point.velocities[0] if point.velocities else 0.0
-        target_accel = point.accelerations[0] if point.accelerations else 0.0
+    def _on_setpoint(self, data):
+        fields = self._setpoint_layout.unpack(data)
+        if fields is not None:
+            _, _, (target,), (target_speed,), (target_accel,), _, _ = fields
+        else:
+            msg = deserialize_message(data, JointTrajectory)
+            if list(msg.joint_names) != [self._joint] or len(msg.points) != 1:
+                self.get_logger().warning(f'ignored a setpoint for {list(msg.joint_names)}',
+                                          throttle_duration_sec=1.0)
+                return
+            point = msg.points[0]
+            target = point.positions[0] if point.positions else math.nan
+            target_speed = point.velocities[0] if point.velocities else 0.0
+            target_accel = point.accelerations[0] if point.accelerations else 0.0
         if not (math.isfinite(target) and math.isfinite(target_speed)
                 and math.isfinite(target_accel)):
             self.get_logger().warning('ignored a non-finite setpoint', throttle_duration_sec=1.0)
@@ -86,9 +94,8 @@ class WinchSimNode(VcableNode):
             target_speed += target_accel * age
         self.position, self.speed = track(self.position, self.speed, target, target_speed,
                                           dt, *self._limits)
-        state = JointState(name=[self._joint], position=[self.position], velocity=[self.speed])
-        state.header.stamp = self.get_clock().now().to_msg()
-        self._state_pub.publish(state)
+        self._state_pub.publish(self._state_layout.pack(
+            *time_parts(self.get_clock().now().nanoseconds), (self.position,), (self.speed,)))
 
     def report(self):
         values = {'setpoints': self.received,

@@ -1,0 +1,50 @@
+"""winch_sim_node over DDS: setpoints taken raw, the same ones ignored by either path, its state
+published as pre-serialised bytes that read back as the JointState it describes."""
+
+import math
+
+from rclpy.node import Node
+from sensor_msgs.msg import JointState
+from trajectory_msgs.msg import JointTrajectory
+
+from ros_helpers import RosSession, stamp_msg
+from vcable_ros.nodes.common import STREAM_QOS, trajectory_msg
+from vcable_ros.nodes.winch_sim import WinchSimNode
+
+
+def setpoint(joint_names=('cable_1',), positions=(0.6,), velocities=(0.0,),
+             accelerations=(0.0,), points=1):
+    msg = trajectory_msg(stamp_msg(5_000_000_000), list(joint_names), list(positions),
+                         list(velocities), list(accelerations))
+    msg.points = msg.points * points
+    return msg
+
+
+def test_setpoints_ignored_or_taken_as_by_the_message_and_states_read_back():
+    session = RosSession()
+    try:
+        winch = session.add(WinchSimNode(context=session.context))
+        probe = session.add(Node('winch_probe', namespace='vcable', context=session.context))
+        publisher = probe.create_publisher(JointTrajectory, 'winch_1/setpoint', STREAM_QOS)
+        states = []
+        probe.create_subscription(JointState, 'winch_1/state', states.append, STREAM_QOS)
+        session.spin_until(lambda: publisher.get_subscription_count() == 1, what='the match')
+        # Ignored, each of them: another joint, two joints, no point, two points, NaN, inf.
+        for msg in (setpoint(joint_names=('cable_2',)), setpoint(('cable_1', 'cable_2')),
+                    setpoint(points=0), setpoint(points=2), setpoint(positions=(math.nan,)),
+                    setpoint(velocities=(math.inf,))):
+            publisher.publish(msg)
+        # Taken: the fixed layout, then missing velocities and accelerations (zero).
+        publisher.publish(setpoint(positions=(0.6,), velocities=(0.01,)))
+        publisher.publish(setpoint(positions=(0.61,), velocities=(), accelerations=()))
+        # One publisher's messages arrive in order: the two taken ones come last.
+        session.spin_until(lambda: winch.received == 2, what='the two valid setpoints')
+        assert winch._target[:3] == (0.61, 0.0, 0.0)
+        count = len(states)
+        session.spin_until(lambda: len(states) >= count + 3, what='three more states')
+        for state in states[count:]:
+            assert list(state.name) == ['cable_1'] and len(state.effort) == 0
+            assert 0.59 < state.position[0] < 0.62 and abs(state.velocity[0]) <= 0.5
+        assert states[-1].header.stamp.sec > 0
+    finally:
+        session.close()

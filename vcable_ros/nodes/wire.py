@@ -1,0 +1,35 @@
+"""The hot path's messages as bytes: phases taken raw, setpoints and states published as
+pre-serialised CDR (vcable_ros.cdr); any message of another shape is deserialised in full
+and judged as before, so that refusals and their reasons do not depend on the path."""
+
+from rclpy.serialization import deserialize_message
+from trajectory_msgs.msg import JointTrajectory
+
+from ..cdr import StateLayout, TrajectoryLayout
+from .common import CABLE_JOINTS, PHASE_JOINT, STREAM_QOS, phase_of
+
+PHASE = TrajectoryLayout([PHASE_JOINT])
+WINCH_SETPOINTS = tuple(TrajectoryLayout([joint]) for joint in CABLE_JOINTS)
+CABLE_SETPOINTS = TrajectoryLayout(CABLE_JOINTS)
+WINCH_STATES = tuple(StateLayout([joint]) for joint in CABLE_JOINTS)
+
+
+def time_parts(nanoseconds):
+    """(sec, nanosec) of a time in ns, as rclpy's Time.to_msg() splits it."""
+    return divmod(nanoseconds, 1_000_000_000)
+
+
+def phase_from_bytes(data):
+    """(stamp_sec, stamp_nanosec, α, α̇, α̈) of a raw `ellipse_phase` message, or raise
+    ValueError saying what is wrong with its shape (phase_of's reasons)."""
+    fields = PHASE.unpack(data)
+    if fields is not None:
+        stamp_sec, stamp_nanosec, (alpha,), (alpha_dot,), (alpha_ddot,), _, _ = fields
+        return stamp_sec, stamp_nanosec, alpha, alpha_dot, alpha_ddot
+    msg = deserialize_message(data, JointTrajectory)
+    return (msg.header.stamp.sec, msg.header.stamp.nanosec, *phase_of(msg))
+
+
+def subscribe_raw(node, msg_type, topic, callback):
+    """A stream subscription whose callback receives the message's CDR bytes."""
+    return node.create_subscription(msg_type, topic, callback, STREAM_QOS, raw=True)
