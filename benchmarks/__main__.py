@@ -14,13 +14,14 @@ DEFAULT_DOMAIN = 73
 def plan(quick):
     if quick:
         return dict(runs=5, sizes=[10**3, 10**4], loop_n=2000, min_time=0.01, ticks=5000,
-                    latency={100: 0.3, 1000: 0.3}, ladder=[1000, 2000], ladder_seconds=0.5,
-                    mobility_calls=5, engine_calls=2, graph_seconds=1.5,
+                    latency={250: 0.3, 1000: 0.3}, ladder=[1000, 2000], ladder_seconds=0.5,
+                    mobility_calls=5, engine_calls=2, graph={100: 1.5, 1000: 1.5},
                     bags={'1 min': 6.0, '10 min': 12.0}, bag_runs=1, read_runs=1)
     return dict(runs=5, sizes=[10**3, 10**4, 10**5, 10**6, 10**7], loop_n=20000, min_time=0.3,
-                ticks=200000, latency={100: 2.0, 1000: 3.0},
-                ladder=[1000, 1250, 1500, 1750, 2000, 2500, 3000, 4000], ladder_seconds=10.0,
-                mobility_calls=25, engine_calls=20, graph_seconds=5.0,
+                ticks=200000, latency={250: 3.0, 1000: 3.0},
+                ladder=[1000, 1500, 2000, 2500, 3000, 3500, 4000, 5000, 6000, 7000, 8000],
+                ladder_seconds=8.0, mobility_calls=25, engine_calls=20,
+                graph={100: 10.0, 1000: 10.0},
                 bags={'1 min': 60.0, '10 min': 600.0}, bag_runs=5, read_runs=3)
 
 
@@ -59,7 +60,7 @@ def main(argv=None):
     log(f'3/4/6. DDS pipeline (domain {args.domain})')
     results['pipeline'] = pipeline.bench_pipeline(
         env, p['runs'], p['latency'], p['ladder'], p['ladder_seconds'], p['mobility_calls'],
-        p['graph_seconds'], log)
+        p['graph'], log)
     log('5. bag validation')
     results['bag'] = bag_section(bagbench, p, env, log)
     results['load_after'] = os.getloadavg()

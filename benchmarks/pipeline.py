@@ -7,9 +7,13 @@ takes the wall clock at the callback's entry.  The node under test (`ik_node`,
 or `benchmarks.relay`) runs in its own process and echoes the stamp, so one
 hop's latency is receipt time − stamp, on one clock.  The IK node and the relay
 run side by side in their own namespaces and their runs alternate, so that
-drift of the machine falls on both.
+drift of the machine falls on both.  Both ends here deal in CDR bytes
+(`vcable_ros.cdr`: phases packed, setpoints taken raw and only their stamp read),
+so that this process costs little next to the node it loads.  Each node's CPU time
+is its process's utime + stime (every thread, /proc/<pid>/stat) over a run.
 """
 
+import math
 import os
 import subprocess
 import sys
@@ -19,6 +23,7 @@ import time
 from pathlib import Path
 
 from .core import ALPHA_DOT  # a constant cruise rate, inside every winch limit
+from .stats import cpu_seconds
 
 ROOT = Path(__file__).resolve().parent.parent
 
@@ -75,6 +80,7 @@ class Harness:
 
     def __init__(self, namespaces):
         import rclpy
+        from diagnostic_msgs.msg import DiagnosticArray
         from rclpy.executors import SingleThreadedExecutor
         from rclpy.node import Node
         from trajectory_msgs.msg import JointTrajectory
@@ -91,7 +97,10 @@ class Harness:
             self.received[ns] = []
             self.subs[ns] = self.node.create_subscription(
                 JointTrajectory, f'{ns}/winch_1/setpoint',
-                lambda msg, ns=ns: self._on_setpoint(ns, msg), STREAM_QOS)
+                lambda data, ns=ns: self._on_setpoint(ns, data), STREAM_QOS, raw=True)
+        self.diagnostics = []     # (status name, {key: value}, watched CPU s, receipt s)
+        self._watched_pid = None
+        self.node.create_subscription(DiagnosticArray, '/diagnostics', self._on_diagnostics, 50)
         self.executor = SingleThreadedExecutor()
         self.executor.add_node(self.node)
         self._thread = threading.Thread(target=self._spin, daemon=True)
@@ -103,10 +112,23 @@ class Harness:
         except Exception:   # shutdown while spinning
             pass
 
-    def _on_setpoint(self, ns, msg):
+    def _on_setpoint(self, ns, data):
+        from vcable_ros.cdr import stamp_of
+
         now = time.time_ns()
-        stamp = msg.header.stamp
-        self.received[ns].append((now, stamp.sec * 1_000_000_000 + stamp.nanosec))
+        sec, nanosec = stamp_of(data)
+        self.received[ns].append((now, sec * 1_000_000_000 + nanosec))
+
+    def _on_diagnostics(self, msg):
+        cpu = cpu_seconds(self._watched_pid) if self._watched_pid else None
+        now = time.perf_counter()
+        for status in msg.status:
+            self.diagnostics.append((status.name, {kv.key: kv.value for kv in status.values},
+                                     cpu, now))
+
+    def watch_cpu(self, pid):
+        """Read this process's CPU time at each /diagnostics message, the moment it arrives."""
+        self._watched_pid = pid
 
     def wait_matched(self, ns, timeout=20.0):
         deadline = time.monotonic() + timeout
@@ -119,24 +141,21 @@ class Harness:
 
     def run(self, ns, rate_hz, duration, drain=1.0):
         """Publish phases to `ns` at rate_hz for `duration` s; latencies (µs) and counts."""
-        from vcable_ros.nodes.common import PHASE_JOINT, trajectory_msg
-        from builtin_interfaces.msg import Time
+        from vcable_ros.nodes.wire import PHASE
 
         n = max(1, int(round(rate_hz * duration)))
         period = 1.0 / rate_hz
-        messages = [trajectory_msg(Time(), [PHASE_JOINT], [ALPHA_DOT * k * period],
-                                   [ALPHA_DOT], [0.0]) for k in range(n)]
-        pub = self.pubs[ns]
+        phases = [((ALPHA_DOT * k * period,), (ALPHA_DOT,), (0.0,)) for k in range(n)]
+        pub, pack = self.pubs[ns], PHASE.pack
         received = self.received[ns] = []
         sent = []
         start = time.perf_counter()
-        for k, msg in enumerate(messages):
+        for k, phase in enumerate(phases):
             delay = start + k * period - time.perf_counter()
             if delay > 0:
                 time.sleep(delay)
             stamp = time.time_ns()
-            msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(stamp, 1_000_000_000)
-            pub.publish(msg)
+            pub.publish(pack(*divmod(stamp, 1_000_000_000), *phase))
             sent.append(stamp)
         elapsed = time.perf_counter() - start
         deadline = time.monotonic() + drain
@@ -192,12 +211,23 @@ def _summary(result):
     lat = result['latencies_us']
     return {'p50': percentile(lat, 50), 'p99': percentile(lat, 99),
             'max': lat[-1] if lat else float('nan'), 'lost': result['lost'],
-            'sent': result['sent'], 'achieved_hz': result['achieved_hz']}
+            'sent': result['sent'], 'received': result['received'],
+            'achieved_hz': result['achieved_hz']}
+
+
+def _measured_run(harness, kind, pid, rate, seconds):
+    """One run's summary plus the node's CPU time over it, per phase it served."""
+    before = cpu_seconds(pid)
+    s = _summary(harness.run(f'/bench_{kind}', rate, seconds))
+    s['cpu_s'] = cpu_seconds(pid) - before
+    s['cpu_per_phase_us'] = s['cpu_s'] / s['received'] * 1e6 if s['received'] else math.nan
+    return s
 
 
 def bench_pipeline(env, runs, latency_plan, ladder, ladder_seconds, mobility_calls,
-                   graph_seconds, log):
-    """Sections 3, 4 (round trip) and 6.  latency_plan: {rate_hz: seconds per run}."""
+                   graph_plan, log):
+    """Sections 3, 4 (round trip) and 6.  latency_plan: {rate_hz: seconds per run};
+    graph_plan: {rate_hz: seconds measured}."""
     from std_srvs.srv import Trigger
 
     from .stats import Runs, vm_hwm_kib
@@ -206,7 +236,8 @@ def bench_pipeline(env, runs, latency_plan, ladder, ladder_seconds, mobility_cal
     procs = {kind: start_node(kind, f'/bench_{kind}', env) for kind in kinds}
     procs['mobility'] = start_node('mobility', '/bench_mob', env)
     harness = Harness([f'/bench_{k}' for k in kinds])
-    out = {'latency': {}, 'ladder': {k: [] for k in kinds}, 'memory_kib': {}, 'exit': {}}
+    out = {'latency': {}, 'ladder': {k: [] for k in kinds}, 'memory_kib': {}, 'exit': {},
+           'graph': {}}
     try:
         for kind in kinds:
             if not harness.wait_matched(f'/bench_{kind}'):
@@ -219,18 +250,26 @@ def bench_pipeline(env, runs, latency_plan, ladder, ladder_seconds, mobility_cal
             per = {k: [] for k in kinds}
             for i in range(runs):
                 for kind in (kinds if i % 2 == 0 else kinds[::-1]):
-                    per[kind].append(_summary(harness.run(f'/bench_{kind}', rate, seconds)))
+                    per[kind].append(_measured_run(harness, kind, procs[kind].pid, rate,
+                                                   seconds))
             out['latency'][rate] = {
-                kind: {key: Runs(r[key] for r in rs) for key in ('p50', 'p99', 'max', 'lost')}
-                | {'seconds': seconds, 'runs': rs} for kind, rs in per.items()}
+                kind: {key: Runs(r[key] for r in rs)
+                       for key in ('p50', 'p99', 'max', 'lost', 'cpu_per_phase_us')}
+                | {'seconds': seconds, 'runs': rs,
+                   # All runs' CPU over all their phases: more clock ticks than one run.
+                   'cpu_per_phase_all_us': sum(r['cpu_s'] for r in rs) /
+                   max(1, sum(r['received'] for r in rs)) * 1e6}
+                for kind, rs in per.items()}
             log(f'latency {rate} Hz: ' + ', '.join(
-                f'{k} p50 {out["latency"][rate][k]["p50"].median:.0f} us' for k in kinds))
+                f'{k} p50 {out["latency"][rate][k]["p50"].median:.0f} us, CPU '
+                f'{out["latency"][rate][k]["cpu_per_phase_all_us"]:.0f} us/phase'
+                for k in kinds))
         passing = dict.fromkeys(kinds, True)
         for rate in ladder:
             for kind in kinds:
                 if not passing[kind]:
                     continue
-                s = _summary(harness.run(f'/bench_{kind}', rate, ladder_seconds))
+                s = _measured_run(harness, kind, procs[kind].pid, rate, ladder_seconds)
                 s['rate_hz'] = rate
                 s['zero_loss'] = s['lost'] == 0 and s['achieved_hz'] >= 0.97 * rate
                 out['ladder'][kind].append(s)
@@ -247,23 +286,70 @@ def bench_pipeline(env, runs, latency_plan, ladder, ladder_seconds, mobility_cal
         for kind, proc in procs.items():
             out['memory_kib'][f'{kind}_node' if kind != 'relay' else 'relay_node'] = \
                 vm_hwm_kib(proc.pid)
+        for kind, proc in procs.items():
+            out['exit'][kind] = stop_node(proc)
+        # Section 6: the graph's three nodes, each in its own process.
+        for rate, seconds in graph_plan.items():
+            out['graph'][rate] = bench_graph(harness, env, rate, seconds, out['exit'])
+            out['memory_kib'].update(out['graph'][rate].pop('memory_kib'))   # the last rate's
+            log(f'graph {rate} Hz: total CPU {out["graph"][rate]["total_cpu"]:.1%} of a core, '
+                f'trajectory_node {out["graph"][rate]["phases_per_cpu_s"]:.0f} phases/CPU-s')
     finally:
         harness.close()
         for kind, proc in procs.items():
-            out['exit'][kind] = stop_node(proc)
-    # Section 6: the graph's other nodes, each in its own process, at 1 kHz.
-    graph = {
-        'ik_node (graph)': start_node('ik', '/bench_graph', env),
-        'winch_sim_node': start_node('winch_sim', '/bench_graph', env,
-                                     ('-p', 'winch:=1', '-p', 'rate_hz:=1000.0')),
-        'trajectory_node': start_node('trajectory', '/bench_graph', env,
-                                      ('-p', 'rate_hz:=1000.0', '-p', 'cycles:=0')),
-    }
-    try:
-        time.sleep(graph_seconds)
-        for name, proc in graph.items():
-            out['memory_kib'][name] = vm_hwm_kib(proc.pid)
-    finally:
-        for name, proc in graph.items():
-            out['exit'][name] = stop_node(proc)
+            if kind not in out['exit']:
+                out['exit'][kind] = stop_node(proc)
     return out
+
+
+GRAPH_NODES = ('trajectory_node', 'ik_node (graph)', 'winch_sim_node')
+TRAJECTORY_STATUS = 'trajectory_node: phase'
+
+
+def bench_graph(harness, env, rate, seconds, exits, timeout=20.0):
+    """trajectory_node at `rate` -> ik_node -> winch_sim_node (states at `rate`), each in its
+    own process, measured over `seconds` once the motion runs: each process's CPU as a
+    share of one core, and trajectory_node's phases per CPU-second (its `published` count
+    on /diagnostics against its CPU time read as each report arrives)."""
+    from .stats import vm_hwm_kib
+
+    ns = f'/bench_graph_{int(rate)}'
+    rate_arg = f'rate_hz:={float(rate)}'
+    graph = {
+        'ik_node (graph)': start_node('ik', ns, env),
+        'winch_sim_node': start_node('winch_sim', ns, env, ('-p', 'winch:=1', '-p', rate_arg)),
+        'trajectory_node': start_node('trajectory', ns, env,
+                                      ('-p', rate_arg, '-p', 'cycles:=0')),
+    }
+    harness.watch_cpu(graph['trajectory_node'].pid)
+    harness.diagnostics.clear()
+
+    def reports():
+        return [(int(v['published']), cpu, at) for name, v, cpu, at in list(harness.diagnostics)
+                if name == TRAJECTORY_STATUS and cpu is not None]
+
+    try:
+        deadline = time.monotonic() + timeout
+        while not any(report[0] > 0 for report in reports()):
+            if time.monotonic() > deadline or any(p.poll() is not None for p in graph.values()):
+                raise RuntimeError(f'graph at {rate} Hz: the motion did not start; '
+                                   f'trajectory_node stderr ends:\n'
+                                   f'{stderr_tail(graph["trajectory_node"])}')
+            time.sleep(0.05)
+        first = reports()[-1]
+        cpu0 = {name: cpu_seconds(p.pid) for name, p in graph.items()}
+        wall0 = time.perf_counter()
+        time.sleep(seconds)
+        cpu1 = {name: cpu_seconds(p.pid) for name, p in graph.items()}
+        wall = time.perf_counter() - wall0
+        last = reports()[-1]
+        share = {name: (cpu1[name] - cpu0[name]) / wall for name in graph}
+        memory = {name: vm_hwm_kib(proc.pid) for name, proc in graph.items()}
+    finally:
+        harness.watch_cpu(None)
+        for name, proc in graph.items():
+            exits[f'{name} {rate:g} Hz'] = stop_node(proc)
+    phases, cpu, span = last[0] - first[0], last[1] - first[1], last[2] - first[2]
+    return {'seconds': wall, 'cpu_share': share, 'total_cpu': sum(share.values()),
+            'phases': phases, 'phases_per_cpu_s': phases / cpu if cpu > 0 else math.nan,
+            'published_hz': phases / span if span > 0 else math.nan, 'memory_kib': memory}

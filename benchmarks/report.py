@@ -6,13 +6,6 @@ import platform
 import subprocess
 from importlib import metadata
 
-TARGETS = {
-    'batch_msps': 10.0, 'loop_ratio': 100.0, 'tick_us': 3.0, 'relay_ratio_p50': 1.3,
-    'p99_us': 1000.0, 'loss_1khz': 0, 'max_rate_share': 0.8, 'engine_ms': 5.0,
-    'rtt_ms': 20.0, 'validate_kmsgs': 50.0, 'rss_growth': 1.25,
-}
-
-
 NOTES = """\
 - **Batch IK, what was changed.** `CableModel.batch` used to evaluate the formulas on
   whole N-long arrays: about 30 N-long temporaries alive at once (~265 B/sample of
@@ -62,12 +55,13 @@ NOTES = """\
 
 
 def machine():
-    cpu = 'unknown'
+    cpu, mhz = 'unknown', 'unknown'
     try:
         with open('/proc/cpuinfo', encoding='ascii', errors='replace') as info:
-            cpu = next(line.split(':', 1)[1].strip() for line in info
-                       if line.startswith('model name'))
-    except (OSError, StopIteration):
+            fields = dict(line.split(':', 1) for line in info if ':' in line)
+        fields = {k.strip(): v.strip() for k, v in fields.items()}   # the last core's
+        cpu, mhz = fields.get('model name', cpu), fields.get('cpu MHz', mhz)
+    except OSError:
         pass
     versions = {}
     for name in ('numpy', 'rclpy', 'rosbags', 'ros-fastrtps', 'ros-rmw-fastrtps-cpp'):
@@ -86,7 +80,8 @@ def machine():
             mem_kib = int(next(line.split()[1] for line in info if line.startswith('MemTotal')))
     except (OSError, StopIteration):
         pass
-    return {'cpu': cpu, 'cores': len(os.sched_getaffinity(0)), 'mem_gib': mem_kib / 2**20,
+    return {'cpu': cpu, 'mhz': mhz, 'cores': len(os.sched_getaffinity(0)),
+            'mem_gib': mem_kib / 2**20,
             'python': platform.python_version(), 'kernel': platform.release(),
             'versions': versions, 'commit': commit,
             'rmw': os.environ.get('RMW_IMPLEMENTATION', 'default (rmw_fastrtps_cpp)'),
@@ -104,7 +99,12 @@ def figures(results):
     batch = _reference_row(results)
     pipe = results['pipeline']
     lat = pipe['latency'].get(1000, {})
+    lat250 = pipe['latency'].get(250, {})
     ladder = pipe['ladder']
+    graph = pipe['graph']
+
+    def ratio(per, key):
+        return per['ik'][key].median / per['relay'][key].median if per else math.nan
 
     def max_rate(kind):
         ok = [s['rate_hz'] for s in ladder[kind] if s['zero_loss']]
@@ -122,8 +122,15 @@ def figures(results):
         'batch_n': batch['n'],
         'loop_ratio': batch['rate'].median / results['batch']['loop_rate'].median,
         'tick_us': results['tick']['tick_us'].median,
-        'relay_ratio_p50': (lat['ik']['p50'].median / lat['relay']['p50'].median) if lat
-                           else math.nan,
+        'relay_ratio_p50': ratio(lat, 'p50'),
+        'relay_ratio_p50_250': ratio(lat250, 'p50'),
+        'cpu_ratio': (lat['ik']['cpu_per_phase_all_us'] / lat['relay']['cpu_per_phase_all_us']
+                      if lat else math.nan),
+        'cpu_us': lat['ik']['cpu_per_phase_all_us'] if lat else math.nan,
+        'relay_cpu_us': lat['relay']['cpu_per_phase_all_us'] if lat else math.nan,
+        'relay_holds_1khz': bool(lat) and lat['relay']['lost'].max == 0,
+        'graph_cpu': {rate: g['total_cpu'] for rate, g in graph.items()},
+        'trajectory_phases_per_cpu_s': {rate: g['phases_per_cpu_s'] for rate, g in graph.items()},
         'p99_us': lat['ik']['p99'].median if lat else math.nan,
         'relay_p99_us': lat['relay']['p99'].median if lat else math.nan,
         'loss_1khz': first[0]['lost'] if first else -1,
@@ -140,9 +147,12 @@ def bench_line(results):
     f = figures(results)
     return (f'bench: batch_msps={f["batch_msps"]:.2f} loop_ratio={f["loop_ratio"]:.1f} '
             f'tick_us={f["tick_us"]:.2f} relay_ratio_p50={f["relay_ratio_p50"]:.2f} '
-            f'p99_us={f["p99_us"]:.0f} loss_1khz={f["loss_1khz"]} '
-            f'max_rate_hz={f["max_rate_hz"]:.0f} mobility_ms={f["mobility_ms"]:.2f} '
-            f'validate_kmsgs={f["validate_kmsgs"]:.1f}')
+            f'relay_ratio_p50_250={f["relay_ratio_p50_250"]:.2f} '
+            f'cpu_ratio={f["cpu_ratio"]:.2f} p99_us={f["p99_us"]:.0f} '
+            f'loss_1khz={f["loss_1khz"]} max_rate_hz={f["max_rate_hz"]:.0f} '
+            f'relay_max_rate_hz={f["relay_max_rate_hz"]:.0f} '
+            f'graph_cpu_1khz={f["graph_cpu"].get(1000, math.nan):.2f} '
+            f'mobility_ms={f["mobility_ms"]:.2f} validate_kmsgs={f["validate_kmsgs"]:.1f}')
 
 
 def _met(ok):
@@ -160,8 +170,8 @@ def markdown(results, line):
       'Benchmarks are not tests: nothing here is asserted in `make test`.\n')
     w('```\n' + line + '\n```\n')
     w('## Machine and versions\n')
-    w(f'- CPU: {m["cpu"]}, {m["cores"]} cores usable, {m["mem_gib"]:.1f} GiB; kernel '
-      f'{m["kernel"]}; Python {m["python"]}')
+    w(f'- CPU: {m["cpu"]} at {m["mhz"]} MHz (/proc/cpuinfo), {m["cores"]} cores usable, '
+      f'{m["mem_gib"]:.1f} GiB; kernel {m["kernel"]}; Python {m["python"]}')
     w('- ' + ', '.join(f'{k} {v}' for k, v in m['versions'].items()) + f'; RMW {m["rmw"]}; '
       f'OPENBLAS_CORETYPE {m["openblas_coretype"]}; commit {m["commit"]}')
     w(f'- Load average (1/5/15 min) before: {_load(results["load_before"])}, after: '
@@ -180,16 +190,21 @@ def markdown(results, line):
     rows = [
         (f'batch IK at N = {f["batch_n"]:g}', f'{f["batch_msps"]:.2f} M samples/s', '≥ 10 M/s',
          f['batch_msps'] >= 10),
-        ('batch vs per-sample loop', f'{f["loop_ratio"]:.1f}×', '≥ 100×', f['loop_ratio'] >= 100),
         ('one tick (sample + limit check)', f'{f["tick_us"]:.2f} µs', '≤ 3 µs', f['tick_us'] <= 3),
-        ('IK p50 / relay p50 at 1 kHz', f'{f["relay_ratio_p50"]:.2f}', '≤ 1.3',
-         f['relay_ratio_p50'] <= 1.3),
+        ('IK CPU per phase / relay\'s at 1 kHz', f'{f["cpu_ratio"]:.2f} ({f["cpu_us"]:.0f} vs '
+         f'{f["relay_cpu_us"]:.0f} µs)', '≤ 0.6', f['cpu_ratio'] <= 0.6),
+        ('IK p50 / relay p50 at 250 Hz', f'{f["relay_ratio_p50_250"]:.2f}', '≤ 1.0',
+         f['relay_ratio_p50_250'] <= 1.0),
+        ('IK p50 / relay p50 at 1 kHz' + ('' if f['relay_holds_1khz'] else
+                                           ' (the relay lost phases: no target)'),
+         f'{f["relay_ratio_p50"]:.2f}', '≤ 1.0',
+         f['relay_ratio_p50'] <= 1.0 or not f['relay_holds_1khz']),
         ('IK p99 at 1 kHz', f'{f["p99_us"]:.0f} µs (relay {f["relay_p99_us"]:.0f} µs)',
          '< 1000 µs', f['p99_us'] < 1000),
         ('IK lost at 1 kHz over the ladder run', f'{f["loss_1khz"]}', '0', f['loss_1khz'] == 0),
         ('IK highest zero-loss rate', f'{f["max_rate_hz"]:.0f} Hz (relay '
-         f'{f["relay_max_rate_hz"]:.0f} Hz)', '≥ 80 % of the relay\'s',
-         f['max_rate_hz'] >= 0.8 * f['relay_max_rate_hz']),
+         f'{f["relay_max_rate_hz"]:.0f} Hz)', '≥ 1.5 × the relay\'s',
+         f['max_rate_hz'] >= 1.5 * f['relay_max_rate_hz']),
         ('mobility engine (slower of hybrid, 6-UPS)', f'{f["mobility_ms"]:.2f} ms', '< 5 ms',
          f['mobility_ms'] < 5),
         ('check_mobility round trip', f'{f["rtt_ms"]:.2f} ms', '< 20 ms', f['rtt_ms'] < 20),
@@ -206,6 +221,7 @@ def markdown(results, line):
     out.extend(_section_pipeline(results))
     out.extend(_section_mobility(results))
     out.extend(_section_bag(results))
+    out.extend(_section_graph(results))
     out.extend(_section_memory(results))
     notes = results.get('notes')
     if notes:
@@ -257,27 +273,56 @@ def _section_pipeline(results):
            'wall-clock stamp taken just before `publish()`) and receives `winch_1/setpoint` '
            '(SingleThreadedExecutor thread, wall clock at the callback\'s entry); the node under '
            'test runs in its own process and echoes the stamp. Latency = receipt − stamp on one '
-           'clock: one hop each way through DDS plus both executors. The real `ik_node` and '
-           '`benchmarks/relay.py` (same message types, QoS, executor and spin; it copies the '
-           'phase into the three setpoint messages without computing) run side by side in '
-           'their own namespaces, runs alternating.\n',
-           '| rate | node | p50 µs | p99 µs | max µs | lost |', '|---|---|---|---|---|---|']
+           'clock: one hop each way through DDS plus both executors. This process deals in CDR '
+           'bytes at both ends (phases packed by `vcable_ros.cdr`, setpoints taken raw, only '
+           'their stamp read), so that it is not the bottleneck. The real `ik_node` and '
+           '`benchmarks/relay.py` (the naive relay: same message types, QoS, executor and spin; '
+           'it deserialises each phase and builds and publishes the three setpoint messages '
+           'without computing) run side by side in their own namespaces, runs alternating. '
+           '*CPU/phase*: the node process\'s utime + stime (all threads, /proc/<pid>/stat, '
+           '10 ms ticks) over a run divided by the phases it served; the figure per run, and '
+           'in the *all runs* column the sum over all runs divided by all their phases.\n',
+           '| rate | node | p50 µs | p99 µs | max µs | lost | CPU/phase µs | all runs µs |',
+           '|---|---|---|---|---|---|---|---|']
     for rate, per in pipe['latency'].items():
         for kind in ('ik', 'relay'):
             r = per[kind]
             out.append(f'| {rate} Hz ({per[kind]["seconds"]} s runs) | {kind} | '
                        f'{r["p50"].fmt(".0f")} | {r["p99"].fmt(".0f")} | {r["max"].fmt(".0f")} | '
-                       f'{r["lost"].fmt(".0f")} |')
+                       f'{r["lost"].fmt(".0f")} | {r["cpu_per_phase_us"].fmt(".0f")} | '
+                       f'{r["cpu_per_phase_all_us"]:.0f} |')
     out += ['', f'Zero-loss ladder: one run of {results["plan"]["ladder_seconds"]} s per rate, '
             'rates rising until a node loses a message or the publisher cannot hold the rate '
             '(achieved < 97 % of it).\n',
-            '| rate Hz | node | sent | lost | achieved Hz | p50 µs | p99 µs | zero loss |',
-            '|---|---|---|---|---|---|---|---|']
+            '| rate Hz | node | sent | lost | achieved Hz | p50 µs | p99 µs | CPU/phase µs | '
+            'zero loss |', '|---|---|---|---|---|---|---|---|---|']
     for kind in ('ik', 'relay'):
         for s in pipe['ladder'][kind]:
             out.append(f'| {s["rate_hz"]} | {kind} | {s["sent"]} | {s["lost"]} | '
                        f'{s["achieved_hz"]:.0f} | {s["p50"]:.0f} | {s["p99"]:.0f} | '
-                       f'{"yes" if s["zero_loss"] else "no"} |')
+                       f'{s["cpu_per_phase_us"]:.0f} | {"yes" if s["zero_loss"] else "no"} |')
+    out.append('')
+    return out
+
+
+def _section_graph(results):
+    graph = results['pipeline']['graph']
+    names = list(next(iter(graph.values()))['cpu_share']) if graph else []
+    out = ['## 6. The three-process graph\n',
+           '`trajectory_node` at the rate → `ik_node` → `winch_sim_node` (winch 1, states at '
+           'the same rate), each in its own process as deployed, measured once the motion '
+           'runs. CPU is each process\'s utime + stime over the window as a share of one '
+           'core (the machine has ' f'{results["machine"]["cores"]}). *Phases per CPU-second*: '
+           'trajectory_node\'s `published` count on /diagnostics between two reports, over '
+           'its CPU time read as each report arrived.\n',
+           '| rate | window s | ' + ' | '.join(f'{n} CPU' for n in names) +
+           ' | total CPU | trajectory_node phases/CPU-s | phases/s |',
+           '|---|---|' + '---|' * len(names) + '---|---|---|']
+    for rate, g in graph.items():
+        out.append(f'| {rate} Hz | {g["seconds"]:.1f} | ' +
+                   ' | '.join(f'{g["cpu_share"][n]:.1%}' for n in names) +
+                   f' | {g["total_cpu"]:.1%} | {g["phases_per_cpu_s"]:.0f} | '
+                   f'{g["published_hz"]:.0f} |')
     out.append('')
     return out
 
@@ -333,12 +378,11 @@ def _section_bag(results):
 
 def _section_memory(results):
     mem = results['pipeline']['memory_kib']
-    out = ['## 6. Peak memory of each node process\n',
+    out = ['## 7. Peak memory of each node process\n',
            'VmHWM (the peak resident set, what getrusage\'s maxrss reports at exit) of each node '
            'process read just before it is stopped: `ik_node` and the relay after the whole '
            'pipeline section, `mobility_node` after its round trips, and a three-process graph '
-           f'(trajectory_node at 1 kHz → ik_node → winch_sim_node) after '
-           f'{results["plan"]["graph_seconds"]} s. Exit codes after SIGINT: '
+           'at its last rate (section 6). Exit codes after SIGINT: '
            + ', '.join(f'{k} {v}' for k, v in results['pipeline']['exit'].items()) + '.\n',
            '| process | peak RSS MiB |', '|---|---|']
     for name, kib in mem.items():

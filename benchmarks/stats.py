@@ -1,5 +1,6 @@
 """Small helpers: medians with min–max over repeated runs, percentiles, memory readings."""
 
+import os
 import statistics
 
 
@@ -53,3 +54,14 @@ def vm_hwm_kib(pid):
     except OSError:
         return None
     return None
+
+
+def cpu_seconds(pid):
+    """utime + stime of a live process, all its threads (/proc/<pid>/stat fields 14 and 15),
+    in seconds; None when it cannot be read.  Resolution: one clock tick (10 ms)."""
+    try:
+        with open(f'/proc/{pid}/stat', encoding='ascii') as stat:
+            fields = stat.read().rsplit(')', 1)[1].split()   # after the command name
+    except OSError:
+        return None
+    return (int(fields[11]) + int(fields[12])) / os.sysconf('SC_CLK_TCK')

@@ -10,7 +10,8 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parent.parent
 LINE = re.compile(r'bench: batch_msps=\S+ loop_ratio=\S+ tick_us=\S+ relay_ratio_p50=\S+ '
-                  r'p99_us=\S+ loss_1khz=-?\d+ max_rate_hz=\S+ mobility_ms=\S+ '
+                  r'relay_ratio_p50_250=\S+ cpu_ratio=\S+ p99_us=\S+ loss_1khz=-?\d+ '
+                  r'max_rate_hz=\S+ relay_max_rate_hz=\S+ graph_cpu_1khz=\S+ mobility_ms=\S+ '
                   r'validate_kmsgs=\S+')
 
 

@@ -13,7 +13,7 @@ from rclpy.serialization import deserialize_message, serialize_message
 from sensor_msgs.msg import JointState
 from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 
-from vcable_ros.cdr import StateLayout, TrajectoryLayout
+from vcable_ros.cdr import StateLayout, TrajectoryLayout, stamp_of
 from vcable_ros.nodes.common import CABLE_JOINTS, PHASE_JOINT
 
 JOINT_SETS = ([PHASE_JOINT], [CABLE_JOINTS[0]], [CABLE_JOINTS[1]], list(CABLE_JOINTS))
@@ -176,3 +176,15 @@ def test_unpack_refuses_short_big_endian_and_empty_bytes():
     state = StateLayout([CABLE_JOINTS[0]])
     assert state.unpack(data) is None                              # another type's bytes
     assert state.unpack(state.pack(3, 4, (1.5,), (-0.25,))) == (3, 4, (1.5,), (-0.25,))
+
+
+def test_stamp_of_any_header_message():
+    rng = random.Random(300)
+    for _ in range(100):
+        stamp = random_time(rng)
+        for msg in (random_trajectory(rng), JointState(name=['x'], position=[1.0])):
+            msg.header.stamp = Time(sec=stamp[0], nanosec=stamp[1])
+            msg.header.frame_id = rng.choice(FRAMES)
+            assert stamp_of(serialize_message(msg)) == stamp
+    with pytest.raises(ValueError, match='not little-endian'):
+        stamp_of(b'\x00\x00\x00\x00' + bytes(8))

@@ -22,6 +22,15 @@ import operator
 import struct
 
 ENCAPSULATION = b'\x00\x01\x00\x00'   # CDR_LE, no options
+_STAMP = struct.Struct('<iI')
+
+
+def stamp_of(data):
+    """(sec, nanosec) of header.stamp in the little-endian CDR of any message whose first
+    field is a std_msgs/Header (both are the first 8 bytes after the encapsulation)."""
+    if data[:4] != ENCAPSULATION:
+        raise ValueError('not little-endian CDR')
+    return _STAMP.unpack_from(data, len(ENCAPSULATION))
 
 
 class _Writer:

@@ -186,10 +186,19 @@ def init_with_stop_signals(args=None):
 
 
 def spin_until(executor, stop, condition=lambda: False, timeout=math.inf):
-    """Spin until `condition()`, the timeout, or a stop request; returns `condition()`."""
+    """Spin until `condition()`, the timeout, or a stop request; returns `condition()`.
+
+    A timer on the executor's first node wakes the wait every STOP_LATENCY, so that the
+    loop sees a stop: spin_once(timeout_sec=...) would do the same by creating a timer
+    for every wait, which at 1 kHz costs a node a measurable share of its time."""
+    node = executor.get_nodes()[0]
+    wake = node.create_timer(STOP_LATENCY, lambda: None)
     deadline = time.monotonic() + timeout
-    while not stop.is_set() and not condition() and time.monotonic() < deadline:
-        executor.spin_once(timeout_sec=STOP_LATENCY)
+    try:
+        while not stop.is_set() and not condition() and time.monotonic() < deadline:
+            executor.spin_once()
+    finally:
+        node.destroy_timer(wake)
     return condition()
 
 
