@@ -49,7 +49,8 @@ def subscribe_raw(node, msg_type, topic, callback, drain=False):
 
     def take_queued(data):
         callback(data)
-        with subscription.handle as handle:
+        handle = subscription.handle
+        with handle:
             for _ in range(DRAIN_MAX):
                 taken = handle.take_message(msg_type, True)
                 if taken is None:
