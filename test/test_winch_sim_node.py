@@ -8,14 +8,14 @@ from sensor_msgs.msg import JointState
 from trajectory_msgs.msg import JointTrajectory
 
 from ros_helpers import RosSession, stamp_msg
-from vcable_ros.nodes.common import STREAM_QOS, trajectory_msg
+from vcable_ros.nodes.common import STREAM_QOS, duration_msg, trajectory_msg
 from vcable_ros.nodes.winch_sim import WinchSimNode
 
 
 def setpoint(joint_names=('cable_1',), positions=(0.6,), velocities=(0.0,),
-             accelerations=(0.0,), points=1):
-    msg = trajectory_msg(stamp_msg(5_000_000_000), list(joint_names), list(positions),
-                         list(velocities), list(accelerations))
+             accelerations=(0.0,), points=1, stamp=5_000_000_000, from_start=0.0):
+    msg = trajectory_msg(stamp_msg(stamp), list(joint_names), list(positions),
+                         list(velocities), list(accelerations), duration_msg(from_start))
     msg.points = msg.points * points
     return msg
 
@@ -34,12 +34,15 @@ def test_setpoints_ignored_or_taken_as_by_the_message_and_states_read_back():
                     setpoint(points=0), setpoint(points=2), setpoint(positions=(math.nan,)),
                     setpoint(velocities=(math.inf,))):
             publisher.publish(msg)
-        # Taken: the fixed layout, then missing velocities and accelerations (zero).
-        publisher.publish(setpoint(positions=(0.6,), velocities=(0.01,)))
-        publisher.publish(setpoint(positions=(0.61,), velocities=(), accelerations=()))
+        # Taken, each due at stamp + time_from_start: the fixed layout, then missing
+        # velocities and accelerations (zero, through full deserialisation).
+        publisher.publish(setpoint(positions=(0.6,), velocities=(0.01,), from_start=0.25))
+        publisher.publish(setpoint(positions=(0.61,), velocities=(), accelerations=(),
+                                   stamp=5_010_000_000, from_start=0.5))
         # One publisher's messages arrive in order: the two taken ones come last.
         session.spin_until(lambda: winch.received == 2, what='the two valid setpoints')
-        assert winch._target[:3] == (0.61, 0.0, 0.0)
+        assert [(p.due_ns, p.lengths, p.speeds, p.accels) for p in winch._due] == [
+            (5_250_000_000, (0.6,), (0.01,), (0.0,)), (5_510_000_000, (0.61,), (0.0,), (0.0,))]
         count = len(states)
         session.spin_until(lambda: len(states) >= count + 3, what='three more states')
         for state in states[count:]:
