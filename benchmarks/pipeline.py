@@ -27,6 +27,12 @@ from .stats import cpu_seconds
 
 ROOT = Path(__file__).resolve().parent.parent
 
+# ik_node's stream timing for the harness, whose phases pause between runs (while the other
+# node's run goes on, up to a ladder run): no stop in a pause (input_timeout), and a phase
+# is served up to 1 s late (max_phase_age) before it is refused as a backlog.
+IK_TIMING = ('-p', 'lookahead:=10.0', '-p', 'input_timeout:=9.5', '-p', 'max_phase_age:=1.0',
+             '-p', 'rejoin:=auto')
+
 NODE_COMMANDS = {
     'ik': 'import sys; from vcable_ros.nodes.ik import main; sys.exit(main())',
     'relay': 'import sys; from benchmarks.relay import main; sys.exit(main())',
@@ -98,9 +104,12 @@ class Harness:
             self.subs[ns] = self.node.create_subscription(
                 JointTrajectory, f'{ns}/winch_1/setpoint',
                 lambda data, ns=ns: self._on_setpoint(ns, data), STREAM_QOS, raw=True)
-        self.diagnostics = []     # (status name, {key: value}, watched CPU s, receipt s)
+        self.diagnostics = []     # (status name, message, {key: value}, watched CPU s, at s)
         self._watched_pid = None
         self.node.create_subscription(DiagnosticArray, '/diagnostics', self._on_diagnostics, 50)
+        # The phase is one motion at the cruise rate on the wall clock, whatever the pauses
+        # between runs: the IK node's continuity guard sees no jump.
+        self._origin_ns = time.time_ns()
         self.executor = SingleThreadedExecutor()
         self.executor.add_node(self.node)
         self._thread = threading.Thread(target=self._spin, daemon=True)
@@ -123,8 +132,8 @@ class Harness:
         cpu = cpu_seconds(self._watched_pid) if self._watched_pid else None
         now = time.perf_counter()
         for status in msg.status:
-            self.diagnostics.append((status.name, {kv.key: kv.value for kv in status.values},
-                                     cpu, now))
+            self.diagnostics.append((status.name, status.message,
+                                     {kv.key: kv.value for kv in status.values}, cpu, now))
 
     def watch_cpu(self, pid):
         """Read this process's CPU time at each /diagnostics message, the moment it arrives."""
@@ -145,17 +154,18 @@ class Harness:
 
         n = max(1, int(round(rate_hz * duration)))
         period = 1.0 / rate_hz
-        phases = [((ALPHA_DOT * k * period,), (ALPHA_DOT,), (0.0,)) for k in range(n)]
-        pub, pack = self.pubs[ns], PHASE.pack
+        pub, pack, origin = self.pubs[ns], PHASE.pack, self._origin_ns
+        rate, rest = (ALPHA_DOT,), (0.0,)
         received = self.received[ns] = []
         sent = []
         start = time.perf_counter()
-        for k, phase in enumerate(phases):
+        for k in range(n):
             delay = start + k * period - time.perf_counter()
             if delay > 0:
                 time.sleep(delay)
             stamp = time.time_ns()
-            pub.publish(pack(*divmod(stamp, 1_000_000_000), *phase))
+            pub.publish(pack(*divmod(stamp, 1_000_000_000),
+                             (ALPHA_DOT * (stamp - origin) * 1e-9,), rate, rest))
             sent.append(stamp)
         elapsed = time.perf_counter() - start
         deadline = time.monotonic() + drain
@@ -233,7 +243,8 @@ def bench_pipeline(env, runs, latency_plan, ladder, ladder_seconds, mobility_cal
     from .stats import Runs, vm_hwm_kib
 
     kinds = ('ik', 'relay')
-    procs = {kind: start_node(kind, f'/bench_{kind}', env) for kind in kinds}
+    procs = {kind: start_node(kind, f'/bench_{kind}', env, IK_TIMING if kind == 'ik' else ())
+             for kind in kinds}
     procs['mobility'] = start_node('mobility', '/bench_mob', env)
     harness = Harness([f'/bench_{k}' for k in kinds])
     out = {'latency': {}, 'ladder': {k: [] for k in kinds}, 'memory_kib': {}, 'exit': {},
@@ -302,35 +313,38 @@ def bench_pipeline(env, runs, latency_plan, ladder, ladder_seconds, mobility_cal
     return out
 
 
-GRAPH_NODES = ('trajectory_node', 'ik_node (graph)', 'winch_sim_node')
 TRAJECTORY_STATUS = 'trajectory_node: phase'
 
 
-def bench_graph(harness, env, rate, seconds, exits, timeout=20.0):
-    """trajectory_node at `rate` -> ik_node -> winch_sim_node (states at `rate`), each in its
-    own process, measured over `seconds` once the motion runs: each process's CPU as a
-    share of one core, and trajectory_node's phases per CPU-second (its `published` count
-    on /diagnostics against its CPU time read as each report arrives)."""
+def bench_graph(harness, env, rate, seconds, exits, timeout=30.0):
+    """The node graph as deployed, each node in its own process: trajectory_node at `rate`
+    -> ik_node (stream period 1/rate) -> winch_sim_node 1 and 2 (states at `rate`; the IK
+    node waits for both winches' states before it is ready).  Measured over `seconds` once
+    the motion runs: each process's CPU as a share of one core, and trajectory_node's
+    phases per CPU-second (its `published` count on /diagnostics against its CPU time
+    read as each report arrives)."""
     from .stats import vm_hwm_kib
 
     ns = f'/bench_graph_{int(rate)}'
-    rate_arg = f'rate_hz:={float(rate)}'
+    rate_arg = ('-p', f'rate_hz:={float(rate)}')
     graph = {
-        'ik_node (graph)': start_node('ik', ns, env),
-        'winch_sim_node': start_node('winch_sim', ns, env, ('-p', 'winch:=1', '-p', rate_arg)),
-        'trajectory_node': start_node('trajectory', ns, env,
-                                      ('-p', rate_arg, '-p', 'cycles:=0')),
+        'ik_node (graph)': start_node('ik', ns, env, rate_arg),
+        **{f'winch_sim_node {i}': start_node('winch_sim', ns, env, ('-p', f'winch:={i}',
+                                                                   *rate_arg))
+           for i in (1, 2)},
+        'trajectory_node': start_node('trajectory', ns, env, (*rate_arg, '-p', 'cycles:=0')),
     }
     harness.watch_cpu(graph['trajectory_node'].pid)
     harness.diagnostics.clear()
 
     def reports():
-        return [(int(v['published']), cpu, at) for name, v, cpu, at in list(harness.diagnostics)
-                if name == TRAJECTORY_STATUS and cpu is not None]
+        return [(int(values['published']), cpu, at)
+                for name, message, values, cpu, at in list(harness.diagnostics)
+                if name == TRAJECTORY_STATUS and message == 'running' and cpu is not None]
 
     try:
         deadline = time.monotonic() + timeout
-        while not any(report[0] > 0 for report in reports()):
+        while len(reports()) < 1:
             if time.monotonic() > deadline or any(p.poll() is not None for p in graph.values()):
                 raise RuntimeError(f'graph at {rate} Hz: the motion did not start; '
                                    f'trajectory_node stderr ends:\n'

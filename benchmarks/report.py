@@ -308,11 +308,13 @@ def _section_pipeline(results):
 def _section_graph(results):
     graph = results['pipeline']['graph']
     names = list(next(iter(graph.values()))['cpu_share']) if graph else []
-    out = ['## 6. The three-process graph\n',
-           '`trajectory_node` at the rate → `ik_node` → `winch_sim_node` (winch 1, states at '
-           'the same rate), each in its own process as deployed, measured once the motion '
-           'runs. CPU is each process\'s utime + stime over the window as a share of one '
-           'core (the machine has ' f'{results["machine"]["cores"]}). *Phases per CPU-second*: '
+    out = ['## 6. The node graph\n',
+           '`trajectory_node` at the rate → `ik_node` (stream period 1/rate) → `winch_sim_node` '
+           '1 and 2 (states at the same rate), each in its own process as deployed (both '
+           'winches: the IK node is ready only once it knows both lengths), measured once '
+           'trajectory_node reports the motion running. CPU is each process\'s utime + stime '
+           'over the window as a share of one core (the machine has '
+           f'{results["machine"]["cores"]}). *Phases per CPU-second*: '
            'trajectory_node\'s `published` count on /diagnostics between two reports, over '
            'its CPU time read as each report arrived.\n',
            '| rate | window s | ' + ' | '.join(f'{n} CPU' for n in names) +
@@ -381,7 +383,7 @@ def _section_memory(results):
     out = ['## 7. Peak memory of each node process\n',
            'VmHWM (the peak resident set, what getrusage\'s maxrss reports at exit) of each node '
            'process read just before it is stopped: `ik_node` and the relay after the whole '
-           'pipeline section, `mobility_node` after its round trips, and a three-process graph '
+           'pipeline section, `mobility_node` after its round trips, and the graph\'s processes '
            'at its last rate (section 6). Exit codes after SIGINT: '
            + ', '.join(f'{k} {v}' for k, v in results['pipeline']['exit'].items()) + '.\n',
            '| process | peak RSS MiB |', '|---|---|']
