@@ -8,7 +8,7 @@ or `benchmarks.relay`) runs in its own process and echoes the stamp, so one
 hop's latency is receipt time − stamp, on one clock.  The IK node and the relay
 run side by side in their own namespaces and their runs alternate, so that
 drift of the machine falls on both.  Both ends here deal in CDR bytes
-(`vcable_ros.cdr`: phases packed, setpoints taken raw and only their stamp read),
+(`vcable_ros.cdr_layout`: phases packed, setpoints taken raw and only their stamp read),
 so that this process costs little next to the node it loads.  Each node's CPU time
 is its process's utime + stime (every thread, /proc/<pid>/stat) over a run.
 """
@@ -20,12 +20,10 @@ import sys
 import tempfile
 import threading
 import time
-from pathlib import Path
 
+from . import ROOT
 from .core import ALPHA_DOT  # a constant cruise rate, inside every winch limit
 from .stats import cpu_seconds
-
-ROOT = Path(__file__).resolve().parent.parent
 
 # ik_node's stream timing for the harness, whose phases pause between runs (while the other
 # node's run goes on, up to a ladder run): no stop in a pause (input_timeout), and a phase
@@ -91,6 +89,7 @@ class Harness:
         from rclpy.node import Node
         from trajectory_msgs.msg import JointTrajectory
 
+        from vcable_ros.contract import DIAGNOSTICS, PHASE, WINCH_SETPOINTS
         from vcable_ros.nodes.common import STREAM_QOS
 
         self._rclpy = rclpy
@@ -98,15 +97,15 @@ class Harness:
         self.node = Node('bench_harness')
         self.pubs, self.subs, self.received = {}, {}, {}
         for ns in namespaces:
-            self.pubs[ns] = self.node.create_publisher(JointTrajectory, f'{ns}/ellipse_phase',
+            self.pubs[ns] = self.node.create_publisher(JointTrajectory, f'{ns}/{PHASE}',
                                                        STREAM_QOS)
             self.received[ns] = []
             self.subs[ns] = self.node.create_subscription(
-                JointTrajectory, f'{ns}/winch_1/setpoint',
+                JointTrajectory, f'{ns}/{WINCH_SETPOINTS[0]}',
                 lambda data, ns=ns: self._on_setpoint(ns, data), STREAM_QOS, raw=True)
         self.diagnostics = []     # (status name, message, {key: value}, watched CPU s, at s)
         self._watched_pid = None
-        self.node.create_subscription(DiagnosticArray, '/diagnostics', self._on_diagnostics, 50)
+        self.node.create_subscription(DiagnosticArray, DIAGNOSTICS, self._on_diagnostics, 50)
         # The phase is one motion at the cruise rate on the wall clock, whatever the pauses
         # between runs: the IK node's continuity guard sees no jump.
         self._origin_ns = time.time_ns()
@@ -122,7 +121,7 @@ class Harness:
             pass
 
     def _on_setpoint(self, ns, data):
-        from vcable_ros.cdr import stamp_of
+        from vcable_ros.cdr_layout import stamp_of
 
         now = time.time_ns()
         sec, nanosec = stamp_of(data)
@@ -150,11 +149,11 @@ class Harness:
 
     def run(self, ns, rate_hz, duration, drain=1.0):
         """Publish phases to `ns` at rate_hz for `duration` s; latencies (µs) and counts."""
-        from vcable_ros.nodes.wire import PHASE
+        from vcable_ros.nodes.wire import PHASE_LAYOUT
 
         n = max(1, int(round(rate_hz * duration)))
         period = 1.0 / rate_hz
-        pub, pack, origin = self.pubs[ns], PHASE.pack, self._origin_ns
+        pub, pack, origin = self.pubs[ns], PHASE_LAYOUT.pack, self._origin_ns
         rate, rest = (ALPHA_DOT,), (0.0,)
         received = self.received[ns] = []
         sent = []

@@ -274,8 +274,8 @@ def _section_pipeline(results):
            '(SingleThreadedExecutor thread, wall clock at the callback\'s entry); the node under '
            'test runs in its own process and echoes the stamp. Latency = receipt − stamp on one '
            'clock: one hop each way through DDS plus both executors. This process deals in CDR '
-           'bytes at both ends (phases packed by `vcable_ros.cdr`, setpoints taken raw, only '
-           'their stamp read), so that it is not the bottleneck. The real `ik_node` and '
+           'bytes at both ends (phases packed by `vcable_ros.cdr_layout`, setpoints taken '
+           'raw, only their stamp read), so that it is not the bottleneck. The real `ik_node` and '
            '`benchmarks/relay.py` (the naive relay: same message types, QoS, executor and spin; '
            'it deserialises each phase and builds and publishes the three setpoint messages '
            'without computing) run side by side in their own namespaces, runs alternating. '
@@ -358,7 +358,7 @@ def _section_bag(results):
            'fastest any validator built on per-message deserialisation can be.\n']
     available, why = bag['validator']
     if not available:
-        out.append(f'The validator (`vcable_ros.bag.validate`) is not there yet ({why}): '
+        out.append(f'The validator (`vcable_ros.bag.validator`) is not there yet ({why}): '
                    'only the read floor is measured.\n')
     out += ['| bag | messages | MB | write s | validate msg/s | validate peak RSS MiB | '
             'read floor msg/s |', '|---|---|---|---|---|---|---|']

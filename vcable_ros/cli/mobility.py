@@ -5,13 +5,11 @@ import json
 import math
 import sys
 
-from ..mechanism import MechanismError, analyse, load_mechanism
-from ..paper_mechanisms import BUILDERS, build
-from ..params import ParameterError, defaults, geometry_from, load_params_file
 from ..kinematics import PRESETS
+from ..mechanism import MechanismError, analyse, load_mechanism
+from ..paper_mechanisms import BUILDERS, DEFAULT_PHASE, build
+from ..params import ParameterError, defaults, geometry_from, load_params_file
 from ..screws import RANK_RTOL
-
-DEFAULT_PHASE = 0.7
 
 
 def build_parser():
@@ -20,8 +18,8 @@ def build_parser():
         description='Mobility of a mechanism from its geometry: every term of the modified '
                     'Grubler-Kutzbach formula, the platform twists and constraint wrenches, by '
                     'loop closure and by the constraint-screw method (docs/mobility.md). '
-                    f'MECHANISM is a YAML file (format: mechanisms.md) or a built-in name '
-                    f'({", ".join(BUILDERS)}) built from the geometry at --phase.')
+                    'MECHANISM is a YAML file (format: docs/design/mechanisms.md) or a built-in '
+                    f'name ({", ".join(BUILDERS)}) built from the geometry at --phase.')
     parser.add_argument('mechanism', metavar='MECHANISM',
                         help=f'mechanism file (.yaml) or {" | ".join(BUILDERS)}')
     parser.add_argument('--json', action='store_true', help='print the report as JSON')
@@ -55,10 +53,12 @@ def _screw(row):
 def format_report(report):
     """The readable table."""
     gap = report['singular_values']
+    still = '   (instantaneously still: a singular configuration)' if report['platform_still'] \
+        else ''
     lines = [
         f"mechanism            {report['name']}",
         f"dof (M)              {report['dof']}   motion {report['motion']}",
-        f"platform dof         {report['platform_dof']}",
+        f"platform dof         {report['platform_dof']}{still}",
         f"bodies n             {report['bodies']}",
         f"joints g             {report['joints']}",
         f"joint freedoms F     {report['joint_freedoms']}",

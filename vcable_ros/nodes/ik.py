@@ -17,12 +17,27 @@ from std_srvs.srv import Trigger
 from trajectory_msgs.msg import JointTrajectory
 
 from .. import params
+from ..contract import (
+    CABLE_SETPOINTS,
+    CONFIG,
+    PHASE,
+    READY,
+    RESUME,
+    STATES,
+    WINCH_SETPOINTS,
+    resolve,
+)
 from ..kinematics import CableModel
 from ..stream import Refusal, SetpointStream, State, serve_model
-from .common import (CONFIG_TOPIC, LATCHED_QOS, READY_TOPIC, RESUME_SERVICE, STREAM_QOS,
-                     SchemaParameters, VcableNode, main_for)
-from .wire import (CABLE_SETPOINTS, WINCH_SETPOINTS, WINCH_STATES, phase_from_bytes,
-                   subscribe_raw, time_parts)
+from .common import LATCHED_QOS, STREAM_QOS, SchemaParameters, VcableNode, main_for
+from .wire import (
+    CABLE_SETPOINTS_LAYOUT,
+    WINCH_SETPOINT_LAYOUTS,
+    WINCH_STATE_LAYOUTS,
+    phase_from_bytes,
+    subscribe_raw,
+    time_parts,
+)
 
 # Every reason a phase is not served.  shape, non_finite, stamp_age and stale_stamp concern
 # the message alone and are dropped (the watchdog covers input that stops); limit and
@@ -35,11 +50,11 @@ class IkNode(VcableNode):
 
     def __init__(self, **kwargs):
         super().__init__(**kwargs)
-        self.winch_publishers = [self.create_publisher(JointTrajectory, f'winch_{i}/setpoint',
-                                                       STREAM_QOS) for i in (1, 2)]
-        self._both_pub = self.create_publisher(JointTrajectory, 'cable_setpoints', STREAM_QOS)
-        self._config_pub = self.create_publisher(String, CONFIG_TOPIC, LATCHED_QOS)
-        self._ready_pub = self.create_publisher(Bool, READY_TOPIC, LATCHED_QOS)
+        self.winch_publishers = [self.create_publisher(JointTrajectory, topic, STREAM_QOS)
+                                 for topic in WINCH_SETPOINTS]
+        self._both_pub = self.create_publisher(JointTrajectory, CABLE_SETPOINTS, STREAM_QOS)
+        self._config_pub = self.create_publisher(String, CONFIG, LATCHED_QOS)
+        self._ready_pub = self.create_publisher(Bool, READY, LATCHED_QOS)
         # phases: received; setpoints: points sent; held: valid phases not served (stopping,
         # held, or waiting for the winch states a driver publishes); holds: stops begun.
         self.counts = dict.fromkeys(('phases', 'setpoints', 'held', 'holds', *REFUSALS), 0)
@@ -52,11 +67,10 @@ class IkNode(VcableNode):
         self.parameters = SchemaParameters(self, self.NODE_NAME, self._configure,
                                            check=self._holdable)
         # Phases and states arrive as CDR bytes (nodes.wire); a phase queue is drained.
-        subscribe_raw(self, JointTrajectory, 'ellipse_phase', self._on_phase, drain=True)
-        for i in (1, 2):
-            subscribe_raw(self, JointState, f'winch_{i}/state',
-                          lambda data, i=i: self._on_state(i, data))
-        self.create_service(Trigger, RESUME_SERVICE, self._on_resume)
+        subscribe_raw(self, JointTrajectory, PHASE, self._on_phase, drain=True)
+        for i, topic in enumerate(STATES, start=1):
+            subscribe_raw(self, JointState, topic, lambda data, i=i: self._on_state(i, data))
+        self.create_service(Trigger, RESUME, self._on_resume)
         self._show()
 
     @property
@@ -118,9 +132,9 @@ class IkNode(VcableNode):
                     and math.isfinite(alpha_ddot)):
                 raise Refusal('non_finite', f'phase ({alpha}, {alpha_dot}, {alpha_ddot})')
             if self.stream.state is State.WAITING and not self.stream.recent:
+                namespace = self.get_namespace()
                 self.stream.expect_measured = any(
-                    self.count_publishers(f'{self.get_namespace().rstrip("/")}/winch_{i}/state')
-                    for i in (1, 2))
+                    self.count_publishers(resolve(topic, namespace)) for topic in STATES)
             points = self.stream.phase(now, stamp_sec * 1_000_000_000 + stamp_nanosec, alpha,
                                        alpha_dot, alpha_ddot)
         except Refusal as refusal:
@@ -134,7 +148,7 @@ class IkNode(VcableNode):
         self._show()
 
     def _on_state(self, winch, data):
-        fields = WINCH_STATES[winch - 1].unpack(data)
+        fields = WINCH_STATE_LAYOUTS[winch - 1].unpack(data)
         positions = (fields[2] if fields is not None else
                      deserialize_message(data, JointState).position)
         if len(positions) == 1 and math.isfinite(positions[0]):
@@ -160,11 +174,12 @@ class IkNode(VcableNode):
             stamp = time_parts(point.due_ns - lookahead)
             # Winch topics first: they are what a driver waits for.
             for i, pub in enumerate(self.winch_publishers):
-                pub.publish(WINCH_SETPOINTS[i].pack(*stamp, (point.lengths[i],),
+                pub.publish(WINCH_SETPOINT_LAYOUTS[i].pack(*stamp, (point.lengths[i],),
                                                     (point.speeds[i],), (point.accels[i],),
                                                     *from_start))
-            self._both_pub.publish(CABLE_SETPOINTS.pack(*stamp, point.lengths, point.speeds,
-                                                        point.accels, *from_start))
+            self._both_pub.publish(CABLE_SETPOINTS_LAYOUT.pack(*stamp, point.lengths,
+                                                               point.speeds, point.accels,
+                                                               *from_start))
             self.counts['setpoints'] += 1
 
     def _show(self):

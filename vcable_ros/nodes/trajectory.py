@@ -14,9 +14,16 @@ from std_msgs.msg import Bool
 from trajectory_msgs.msg import JointTrajectory
 
 from .. import params
-from .common import (LATCHED_QOS, READY_TOPIC, STREAM_QOS, SchemaParameters, VcableNode,
-                     duration_parts, main_for)
-from .wire import PHASE, time_parts
+from ..contract import PHASE, READY
+from .common import (
+    LATCHED_QOS,
+    STREAM_QOS,
+    SchemaParameters,
+    VcableNode,
+    duration_parts,
+    main_for,
+)
+from .wire import PHASE_LAYOUT, time_parts
 
 # After start_delay, how long to wait for the ellipse_phase subscribers that the graph
 # shows to match this publisher (s).
@@ -28,13 +35,13 @@ class TrajectoryNode(VcableNode):
 
     def __init__(self, **kwargs):
         super().__init__(**kwargs)
-        self._pub = self.create_publisher(JointTrajectory, 'ellipse_phase', STREAM_QOS)
+        self._pub = self.create_publisher(JointTrajectory, PHASE, STREAM_QOS)
         self._timer = None
         self._profile = None
         self.published = 0
         self.done = False
         self.ik_ready = False
-        self.create_subscription(Bool, READY_TOPIC, self._on_ready, LATCHED_QOS)
+        self.create_subscription(Bool, READY, self._on_ready, LATCHED_QOS)
         self.parameters = SchemaParameters(self, self.NODE_NAME, self._configure)
 
     def _configure(self, values):
@@ -86,7 +93,7 @@ class TrajectoryNode(VcableNode):
     def _publish(self, now, t, phase):
         """A phase t s into the motion, stamped now."""
         alpha, alpha_dot, alpha_ddot = phase
-        self._pub.publish(PHASE.pack(*time_parts(now.nanoseconds), (alpha,), (alpha_dot,),
+        self._pub.publish(PHASE_LAYOUT.pack(*time_parts(now.nanoseconds), (alpha,), (alpha_dot,),
                                      (alpha_ddot,), *duration_parts(t)))
         self.published += 1
         return alpha

@@ -13,10 +13,11 @@ from rclpy.serialization import deserialize_message
 from sensor_msgs.msg import JointState
 from trajectory_msgs.msg import JointTrajectory
 
+from ..contract import CABLE_JOINTS, STATES, WINCH_SETPOINTS
 from ..params import Limits
 from ..stream import Point, StreamChecker
-from .common import CABLE_JOINTS, STREAM_QOS, SchemaParameters, VcableNode, main_for, stamp_ns
-from .wire import WINCH_SETPOINTS, WINCH_STATES, subscribe_raw, time_parts
+from .common import STREAM_QOS, SchemaParameters, VcableNode, main_for, stamp_ns
+from .wire import WINCH_SETPOINT_LAYOUTS, WINCH_STATE_LAYOUTS, subscribe_raw, time_parts
 
 # How quickly position error is closed on top of the setpoint's own speed (1/s).
 POSITION_GAIN = 20.0
@@ -47,16 +48,16 @@ class WinchSimNode(VcableNode):
         self.parameters = SchemaParameters(self, self.NODE_NAME, self._configure)
         winch = self.parameters.values['winch']   # read-only: fixes the topics
         self._joint = CABLE_JOINTS[winch - 1]
-        self._setpoint_layout = WINCH_SETPOINTS[winch - 1]
-        self._state_layout = WINCH_STATES[winch - 1]
-        self._topic_prefix = f'winch_{winch}'
+        self._setpoint_layout = WINCH_SETPOINT_LAYOUTS[winch - 1]
+        self._state_layout = WINCH_STATE_LAYOUTS[winch - 1]
+        self._state_topic = STATES[winch - 1]
         self._checker = StreamChecker(self._stream_limits, cables=(winch,))
         initial = self.parameters.values['initial_length']
         self.position = None
         self._state_pub = None
         if initial >= 0.0:
             self._start_at(initial)
-        subscribe_raw(self, JointTrajectory, f'winch_{winch}/setpoint', self._on_setpoint)
+        subscribe_raw(self, JointTrajectory, WINCH_SETPOINTS[winch - 1], self._on_setpoint)
 
     def _configure(self, values):
         self._limits = values['speed_max'], values['accel_max']
@@ -106,8 +107,7 @@ class WinchSimNode(VcableNode):
         created: the IK node waits for the state of a winch that publishes one."""
         self.position = length
         self._last_step_ns = self.get_clock().now().nanoseconds
-        self._state_pub = self.create_publisher(JointState, f'{self._topic_prefix}/state',
-                                                STREAM_QOS)
+        self._state_pub = self.create_publisher(JointState, self._state_topic, STREAM_QOS)
 
     def _step(self):
         if self.position is None:

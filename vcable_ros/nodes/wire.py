@@ -1,17 +1,19 @@
 """The hot path's messages as bytes: phases taken raw, setpoints and states published as
-pre-serialised CDR (vcable_ros.cdr); any message of another shape is deserialised in full
+pre-serialised CDR (vcable_ros.cdr_layout); any message of another shape is deserialised in full
 and judged as before, so that refusals and their reasons do not depend on the path."""
 
 from rclpy.serialization import deserialize_message
 from trajectory_msgs.msg import JointTrajectory
 
-from ..cdr import StateLayout, TrajectoryLayout
-from .common import CABLE_JOINTS, PHASE_JOINT, STREAM_QOS, phase_of
+from ..cdr_layout import StateLayout, TrajectoryLayout
+from ..contract import CABLE_JOINTS, PHASE_JOINT
+from .common import STREAM_QOS, phase_of
 
-PHASE = TrajectoryLayout([PHASE_JOINT])
-WINCH_SETPOINTS = tuple(TrajectoryLayout([joint]) for joint in CABLE_JOINTS)
-CABLE_SETPOINTS = TrajectoryLayout(CABLE_JOINTS)
-WINCH_STATES = tuple(StateLayout([joint]) for joint in CABLE_JOINTS)
+# The layouts of the contract topics (contract.JOINT_NAMES): one per topic.
+PHASE_LAYOUT = TrajectoryLayout([PHASE_JOINT])
+WINCH_SETPOINT_LAYOUTS = tuple(TrajectoryLayout([joint]) for joint in CABLE_JOINTS)
+CABLE_SETPOINTS_LAYOUT = TrajectoryLayout(CABLE_JOINTS)
+WINCH_STATE_LAYOUTS = tuple(StateLayout([joint]) for joint in CABLE_JOINTS)
 
 
 def time_parts(nanoseconds):
@@ -22,7 +24,7 @@ def time_parts(nanoseconds):
 def phase_from_bytes(data):
     """(stamp_sec, stamp_nanosec, α, α̇, α̈) of a raw `ellipse_phase` message, or raise
     ValueError saying what is wrong with its shape (phase_of's reasons)."""
-    fields = PHASE.unpack(data)
+    fields = PHASE_LAYOUT.unpack(data)
     if fields is not None:
         stamp_sec, stamp_nanosec, (alpha,), (alpha_dot,), (alpha_ddot,), _, _ = fields
         return stamp_sec, stamp_nanosec, alpha, alpha_dot, alpha_ddot
