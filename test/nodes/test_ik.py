@@ -24,7 +24,11 @@ from vcable_ros.nodes.ik import REFUSALS, IkNode
 from vcable_ros.stream import phase_at
 
 RATE = 2 * math.pi / 20
-LOOKAHEAD = 0.2
+# Timing windows wide enough for a slow or busy machine: the node and this probe share one
+# process, and a phase waits for the executor; the defaults (0.1 s, 0.2 s) are for a node
+# of its own.  The stamp_age tests stamp their phases 2 MAX_AGE away.
+MAX_AGE = 1.9
+LOOKAHEAD = 2.0
 
 
 @pytest.fixture
@@ -33,7 +37,8 @@ def graph(request, session):
     marker = request.node.get_closest_marker('input_timeout')
     timeout = marker.args[0] if marker else 60.0
     ik = session.add(IkNode(context=session.context, parameter_overrides=[
-        Parameter('input_timeout', value=timeout)]))
+        Parameter('input_timeout', value=timeout), Parameter('lookahead', value=LOOKAHEAD),
+        Parameter('max_phase_age', value=MAX_AGE)]))
     probe = session.add(Probe(session.context))
     probe.ready = []
     probe.create_subscription(Bool, READY, lambda m: probe.ready.append(m.data),
@@ -134,8 +139,8 @@ def test_each_bad_message_is_refused_counted_and_the_next_phase_served(graph, ki
     good_before = probe.publish_phase(0.4)
     wait_setpoints(session, probe, 1)
     now = probe.get_clock().now().nanoseconds
-    stamps = {'older': good_before - 5_000_000, 'old': now - 500_000_000,
-              'future': now + 500_000_000}
+    away = int(2 * MAX_AGE * 1e9)
+    stamps = {'older': good_before - 5_000_000, 'old': now - away, 'future': now + away}
     if 'stamp' in fields:
         fields = dict(stamp=stamps[fields['stamp']])
     probe.publish_phase(None, msg=msg_factory(probe)(**fields))
@@ -191,13 +196,16 @@ def test_an_unservable_phase_stops_the_node_until_resume(graph, kind, fields):
 def test_watchdog_stops_by_a_deceleration_within_accel_max(graph):
     session, ik, probe = graph
     motion = Motion(probe, rate=3 * RATE)
-    moving = 0
-    while moving < 30:
-        moving += paced(probe, motion.publish)
+    sent = set()
+    while len(sent) < 30:
+        paced(probe, lambda: sent.add(motion.publish()[0]))
         session.executor.spin_once(timeout_sec=0.002)
     session.spin_until(lambda: ik.stream.state.value == 'held', what='the stop to end')
     wait_setpoints(session, probe, ik.counts['setpoints'])
     points = probe.setpoints[CABLE_SETPOINTS]
+    # The stop follows the last phase served (a stall of this process longer than the
+    # timeout may begin it before the 30th: what is checked is the stop itself).
+    moving = 1 + max(i for i, m in enumerate(points) if stamp_ns(m.header.stamp) in sent)
     stop = points[moving:]
     speeds = [max(abs(v) for v in setpoint_values(m)[2:4]) for m in stop]
     assert len(stop) >= 3 and speeds[-1] == 0.0
@@ -232,7 +240,8 @@ def test_parameter_changes_refused_with_reason_or_approached_boundedly(graph):
     session.spin_until(lambda: client.services_are_ready(), what='parameter services')
     for bad, reason in ((Parameter('length_min', value=2.0), 'must be below length_max'),
                         (Parameter('orientation', value='sideways'), 'orientation must be one of'),
-                        (Parameter('max_phase_age', value=0.5), 'must be below lookahead'),
+                        (Parameter('max_phase_age', value=LOOKAHEAD + 0.5),
+                         'must be below lookahead'),
                         (Parameter('rejoin', value='sometimes'), 'rejoin must be one of'),
                         (Parameter('m', value=-0.1), None),
                         (Parameter('anchors', value=[0.0, 0.0, 1.0]), None)):
@@ -286,7 +295,8 @@ def test_new_limits_must_let_the_cables_stop_where_they_are(graph):
     session, ik, probe = graph
     client = AsyncParameterClient(probe, 'ik_node')
     session.spin_until(client.services_are_ready, what='parameter services')
-    motion = Motion(probe, start=0.7)   # cable 2 at 0.768 m, moving
+    # Due LOOKAHEAD later at phase 0.7: cable 2 at 0.768 m, moving.
+    motion = Motion(probe, start=0.7 - RATE * LOOKAHEAD)
     motion.publish()
     wait_setpoints(session, probe, 1)
     speed = max(abs(v) for v in setpoint_values(probe.setpoints[CABLE_SETPOINTS][0])[2:4])
