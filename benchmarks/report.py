@@ -36,16 +36,30 @@ NOTES = """\
   tuple overhead, not the arithmetic (sample alone ~2.2 us, the two `within` calls
   ~0.4 us).  An unrolled scalar `sample()` would give about 2x, at the cost of a
   second copy of the formulas.
-- **DDS pipeline.** The IK node's p50 is within a few tens of us of the relay's: the
-  IK's own work per phase (~3 us model, a few us checks) is small against rclpy's
-  per-message cost (profile of the callback: ~19 us per `publish` x 3 topics and ~10
-  us per message construction, the same in the relay).  p99 and the highest zero-loss
-  rate are set by the Python executor and by the processes sharing the two cores:
-  the relay misses them as the IK node does, so they are a limit of rclpy's
-  SingleThreadedExecutor on this machine, not of the IK.  rclpy's experimental
-  EventsExecutor (Jazzy 7.1.6) was tried briefly for the relay: idle, it kept a core
-  75 % busy, and it was not pursued.  What would reach more: a C++ (rclcpp) node, and
-  a core of its own.
+- **DDS pipeline, the hot path in bytes (issue 11).** Every node on the hot path
+  publishes CDR bytes packed into a fixed layout (`vcable_ros/cdr_layout.py`: one
+  `struct.pack`, ~0.5 us, where building a one-point JointTrajectory costs ~25 us and
+  rclpy's typed `publish` converts and serialises it) and takes its input raw, read by
+  the same layout, with full deserialisation for any other shape.  What remains per
+  phase in `ik_node` (cProfile at 1 kHz, 5000 phases, when this was written): the
+  three DDS writes (`publish_raw`, ~50 us each on the loaded 2-core machine, the
+  floor of any Python node publishing three topics), one wait of rclpy's
+  SingleThreadedExecutor per wake (~100-150 us: the wait set is rebuilt from every
+  entity at each wait, a third of it the QoS event handlers of the node's ~20
+  waitables), and the stream logic (issue 9: guard, state machine, ~40 us).  The relay
+  pays the same executor and writes, plus deserialisation and three typed publishes;
+  side by side at 1 kHz on the busy machine the two came out within noise of each
+  other (CPU/phase ratio 0.9-1.05), so the 0.6 target is not met by the codec alone.
+  Under overload the IK node drains its phase queue (`wire.subscribe_raw(drain=True)`:
+  up to 100 queued phases per wake), so one executor wait serves many phases: its CPU
+  per phase falls to ~150-180 us at 3-4 kHz and it stayed lossless at 4 kHz where the
+  relay lost phases from 2 kHz.  Tried and not kept: `spin_once(timeout_sec=...)`
+  creates an rclpy Timer per wait (spin_until now wakes on one persistent timer, for
+  every node and the relay alike); dropping the default QoS event handlers of the hot
+  topics (no measurable gain side by side, and it silences the incompatible-QoS
+  warning); rclpy's experimental EventsExecutor (7.1.5: a core 100 % busy idle, and no
+  stop on SIGINT).  What would reach 0.6: a wait set of the phase subscription alone on
+  its own thread (the executor left to timers and services), or an rclcpp node.
 - **Bag validation** streams the bag in windows of at most 65 536 messages (receive
   order) with the checks' state carried between windows, so its peak memory does not
   grow with the bag; each validation runs in its own subprocess and reports its own
