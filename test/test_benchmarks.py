@@ -17,10 +17,11 @@ LINE = re.compile(r'bench: batch_msps=\S+ loop_ratio=\S+ tick_us=\S+ relay_ratio
 
 def test_quick_bench_prints_the_bench_line(tmp_path):
     env = dict(os.environ, ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST')
+    # ~45 s on a busy 2-core machine; the timeout only catches a hang, not a slow machine.
     done = subprocess.run(
         [sys.executable, '-m', 'benchmarks', '--quick', '--out', str(tmp_path / 'bench.md'),
          '--domain', env['ROS_DOMAIN_ID']],
-        cwd=ROOT, env=env, capture_output=True, text=True, timeout=120)
+        cwd=ROOT, env=env, capture_output=True, text=True, timeout=600)
     assert done.returncode == 0, done.stderr[-2000:]
     last = done.stdout.strip().splitlines()[-1]
     assert LINE.fullmatch(last), last
