@@ -30,6 +30,7 @@ from ..contract import (
 from ..kinematics import CableModel
 from ..stream import Refusal, SetpointStream, State, serve_model
 from .common import LATCHED_QOS, STREAM_QOS, SchemaParameters, VcableNode, main_for
+from .health import RECENT_WINDOW
 from .wire import (
     CABLE_SETPOINTS_LAYOUT,
     WINCH_SETPOINT_LAYOUTS,
@@ -208,18 +209,22 @@ class IkNode(VcableNode):
     def report(self):
         refused = sum(self.counts[k] for k in REFUSALS)
         state = self.stream.state
+        # The level says what happens now: refusals in the last RECENT_WINDOW s, not ever.
+        recent = self.recent('refused', refused)
         values = {'phase_rate_hz': self.rate('phases', self.counts['phases']),
                   'setpoint_rate_hz': self.rate('setpoints', self.counts['setpoints']),
-                  **self.counts, 'refused': refused, 'state': state.value,
+                  **self.counts, 'refused': refused, f'refused_last_{RECENT_WINDOW:g}s': recent,
+                  'state': state.value,
                   'input': 'stale' if self.stale else 'ok', 'last_refusal': self.last_refusal}
         if self._last_phase is not None:
             singular = np.linalg.svd(self._model.jacobian(self._last_phase), compute_uv=False)
             values.update(phase=self._last_phase, jacobian_sigma_min=float(singular[-1]),
                           jacobian_condition=float(singular[0] / singular[-1]))
         holding = state in (State.STOPPING, State.HELD)
-        level = DiagnosticStatus.WARN if holding or self.stale or refused else DiagnosticStatus.OK
+        level = DiagnosticStatus.WARN if holding or self.stale or recent else DiagnosticStatus.OK
         message = ('input stale: holding' if self.stale else f'{state.value}' if holding else
-                   f'{refused} phases refused' if refused else 'ok')
+                   f'{recent} phases refused in the last {RECENT_WINDOW:g} s' if recent else
+                   'ok')
         self.publish_diagnostics('setpoints', level, message, values)
 
 

@@ -17,6 +17,7 @@ from ..contract import CABLE_JOINTS, STATES, WINCH_SETPOINTS
 from ..params import Limits
 from ..stream import Point, StreamChecker
 from .common import STREAM_QOS, SchemaParameters, VcableNode, main_for, stamp_ns
+from .health import setpoint_input
 from .wire import WINCH_SETPOINT_LAYOUTS, WINCH_STATE_LAYOUTS, subscribe_raw, time_parts
 
 # How quickly position error is closed on top of the setpoint's own speed (1/s).
@@ -48,6 +49,8 @@ class WinchSimNode(VcableNode):
         self.parameters = SchemaParameters(self, self.NODE_NAME, self._configure)
         winch = self.parameters.values['winch']   # read-only: fixes the topics
         self._joint = CABLE_JOINTS[winch - 1]
+        # The winch it drives: its topics' namespace (/vcable/winch_1).
+        self.hardware_id = self.resolve_topic_name(STATES[winch - 1]).rpartition('/')[0]
         self._setpoint_layout = WINCH_SETPOINT_LAYOUTS[winch - 1]
         self._state_layout = WINCH_STATE_LAYOUTS[winch - 1]
         self._state_topic = STATES[winch - 1]
@@ -142,12 +145,18 @@ class WinchSimNode(VcableNode):
                   'setpoint_rate_hz': self.rate('setpoints', self.received),
                   'position': self.position, 'speed': self.speed, 'stream_violations': broken,
                   'last_violation': self._checker.violations[-1] if broken else ''}
-        message = ('waiting for setpoints' if self.position is None and not self.received else
-                   'tracking' if self.received else 'at its initial length')
+        level, message = DiagnosticStatus.OK, ('waiting for setpoints' if self.position is None
+                                               else 'at its initial length')
+        if self._due:
+            last = self._due[-1]     # the newest point received
+            age = (self.get_clock().now().nanoseconds - last.due_ns) * 1e-9
+            values['setpoint_age'] = age
+            warn, message = setpoint_input(age, HOLD_AFTER_STEPS * self._dt, not last.at_rest,
+                                           last.lengths[0])
+            level = DiagnosticStatus.WARN if warn else DiagnosticStatus.OK
         if broken:
-            message = f'{broken} setpoints beyond its limits'
-        self.publish_diagnostics(self._joint, DiagnosticStatus.WARN if broken else
-                                 DiagnosticStatus.OK, message, values)
+            level, message = DiagnosticStatus.WARN, f'{broken} setpoints beyond its limits'
+        self.publish_diagnostics(self._joint, level, message, values)
 
 
 def main(args=None):
