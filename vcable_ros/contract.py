@@ -22,8 +22,10 @@ STATES = ('winch_1/state', 'winch_2/state')
 CONFIG = 'vcable_config'
 DIAGNOSTICS = '/diagnostics'
 CHECK_MOBILITY = 'check_mobility'
-READY = 'ik_ready'               # std_msgs/Bool, latched: the IK node tracks the phases
-RESUME = 'resume'                # std_srvs/Trigger: rejoin after a hold (rejoin: manual)
+# The IK node: std_msgs/Bool, latched, true while it tracks the phases (a trajectory may
+# start moving); std_srvs/Trigger, rejoin after a hold (rejoin: manual).
+READY = 'ik_ready'
+RESUME = 'resume'
 MARKERS = 'markers'
 
 # Message types, as rosbag2 names them.

@@ -92,18 +92,19 @@ def test_winch_sim_reports_setpoints_that_stopped_mid_motion(session):
     winch = session.add(WinchSimNode(context=session.context))
     probe = session.add(Probe(session.context))
     pub = probe.create_publisher(JointTrajectory, WINCH_SETPOINTS[0], STREAM_QOS)
-    stream = {'speed': 0.05, 'on': True, 'length': 0.6, 'stamp': None}
+    stream = {'speed': 0.05, 'on': True, 'length': 0.6, 'stamp': None, 'sent': 0}
 
     def send():
+        # The length moves with the stamps at the stated speed: a stream within the
+        # winch's limits (winch_sim checks the stream rules on what it receives).
         if stream['on']:
-            # The length moves with the stamp, so the stream keeps the winch's limits
-            # however late the timer fires (the winch checks every step it receives).
             stamp = probe.next_stamp()
             if stream['stamp'] is not None:
                 stream['length'] += stream['speed'] * (stamp - stream['stamp']) * 1e-9
             stream['stamp'] = stamp
-            pub.publish(trajectory_msg(stamp_msg(stamp), ['cable_1'],
-                                       [stream['length']], [stream['speed']], [0.0]))
+            pub.publish(trajectory_msg(stamp_msg(stamp), ['cable_1'], [stream['length']],
+                                       [stream['speed']], [0.0]))
+            stream['sent'] += 1
     probe.create_timer(0.01, send)
 
     def latest():
@@ -114,13 +115,13 @@ def test_winch_sim_reports_setpoints_that_stopped_mid_motion(session):
     assert latest().level == DiagnosticStatus.OK
     assert latest().hardware_id == '/vcable/winch_1'
     stream['on'] = False
-    stopped = winch.received
+    sent = stream['sent']
     session.spin_until(lambda: latest().level == DiagnosticStatus.WARN,
                        what='a WARN for the stale setpoints')
     assert latest().message.startswith('setpoints stale (')
     assert 'while moving: holding at' in latest().message
     age = float(values(latest())['setpoint_age'])
-    assert age > HOLD_AFTER_STEPS * 0.01 and winch.received == stopped
+    assert age > HOLD_AFTER_STEPS * 0.01 and winch.received == sent
     # A last setpoint at rest (a hold, the end of a run) is not a fault.
     stream.update(speed=0.0, on=True)
     send()

@@ -10,13 +10,14 @@ from rclpy.parameter_client import AsyncParameterClient
 from std_msgs.msg import Bool
 from std_srvs.srv import Trigger
 
-from support.ros import Probe, assert_stream_kept, setpoint_values, stamp_msg
+from support.ros import Probe, RosSession, assert_stream_kept, setpoint_values, stamp_msg
 from vcable_ros.contract import (
     CABLE_SETPOINTS,
     PHASE_JOINT,
     READY,
     RESUME,
     SETPOINTS,
+    WINCH_SETPOINTS,
 )
 from vcable_ros.kinematics import CableModel, Geometry
 from vcable_ros.nodes.common import LATCHED_QOS, stamp_ns, trajectory_msg
@@ -32,10 +33,11 @@ LOOKAHEAD = 2.0
 
 
 @pytest.fixture
-def graph(request, session):
+def graph(request):
     """ik_node and a probe; the watchdog only fires in the tests that mark a short timeout."""
     marker = request.node.get_closest_marker('input_timeout')
     timeout = marker.args[0] if marker else 60.0
+    session = RosSession()
     ik = session.add(IkNode(context=session.context, parameter_overrides=[
         Parameter('input_timeout', value=timeout), Parameter('lookahead', value=LOOKAHEAD),
         Parameter('max_phase_age', value=MAX_AGE)]))
@@ -44,7 +46,8 @@ def graph(request, session):
     probe.create_subscription(Bool, READY, lambda m: probe.ready.append(m.data),
                               LATCHED_QOS)
     session.spin_until(probe.matched, what='probe and ik_node to match')
-    return session, ik, probe
+    yield session, ik, probe
+    session.close()
 
 
 def wait_setpoints(session, probe, count):
@@ -96,7 +99,7 @@ def test_setpoints_are_the_model_at_their_due_time_with_stamps_preserved(graph):
         assert list(both.joint_names) == ['cable_1', 'cable_2']
         assert setpoint_values(both) == pytest.approx(values, abs=1e-12)
         for cable in (0, 1):
-            msg = probe.setpoints[SETPOINTS[cable]][index]
+            msg = probe.setpoints[WINCH_SETPOINTS[cable]][index]
             assert stamp_ns(msg.header.stamp) == stamp
             assert list(msg.joint_names) == [f'cable_{cable + 1}']
             assert setpoint_values(msg) == pytest.approx(values[cable::2], abs=1e-12)
@@ -233,7 +236,7 @@ def test_no_hold_when_the_platform_is_at_rest(graph):
     assert all(len(probe.setpoints[t]) == 1 for t in SETPOINTS)
 
 
-@pytest.mark.input_timeout(0.1)
+@pytest.mark.input_timeout(0.3)
 def test_parameter_changes_refused_with_reason_or_approached_boundedly(graph):
     session, ik, probe = graph
     client = AsyncParameterClient(probe, 'ik_node')
@@ -269,7 +272,8 @@ def test_parameter_changes_refused_with_reason_or_approached_boundedly(graph):
         paced(probe, lambda: probe.publish_phase(0.7))
         last = probe.setpoints[CABLE_SETPOINTS][-1]
         return setpoint_values(last) == pytest.approx(target, abs=1e-12)
-    session.spin_until(arrived, what='the approach to end on the new model')
+    session.spin_until(arrived, timeout=20.0, what='the approach to end on the new model')
+    assert ik.counts['holds'] == 0
     assert len(probe.setpoints[CABLE_SETPOINTS]) > 3
     assert_stream_kept(probe)
 

@@ -20,12 +20,14 @@ from sensor_msgs.msg import JointState
 from trajectory_msgs.msg import JointTrajectory
 
 from vcable_ros.contract import (
+    CABLE_SETPOINTS,
     DIAGNOSTICS,
     NAMESPACE,
     PHASE,
     PHASE_JOINT,
     SETPOINTS,
     STATES,
+    WINCH_SETPOINTS,
 )
 from vcable_ros.nodes.common import (
     STREAM_QOS,
@@ -120,7 +122,7 @@ def stream_checkers(probe, limits=Limits(), first_at=None):
     (vcable_ros.stream.StreamChecker): {topic: checker}."""
     checkers = {}
     for topic in SETPOINTS:
-        cables = (1, 2) if topic == 'cable_setpoints' else (int(topic[6]),)
+        cables = (1, 2) if topic == CABLE_SETPOINTS else (WINCH_SETPOINTS.index(topic) + 1,)
         start = None if first_at is None else tuple(first_at[c - 1] for c in cables)
         checker = checkers[topic] = StreamChecker(limits, cables=cables, first_at=start)
         for msg in probe.setpoints[topic]:

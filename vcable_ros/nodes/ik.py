@@ -176,8 +176,8 @@ class IkNode(VcableNode):
             # Winch topics first: they are what a driver waits for.
             for i, pub in enumerate(self.winch_publishers):
                 pub.publish(WINCH_SETPOINT_LAYOUTS[i].pack(*stamp, (point.lengths[i],),
-                                                    (point.speeds[i],), (point.accels[i],),
-                                                    *from_start))
+                                                           (point.speeds[i],), (point.accels[i],),
+                                                           *from_start))
             self._both_pub.publish(CABLE_SETPOINTS_LAYOUT.pack(*stamp, point.lengths,
                                                                point.speeds, point.accels,
                                                                *from_start))
@@ -208,9 +208,9 @@ class IkNode(VcableNode):
 
     def report(self):
         refused = sum(self.counts[k] for k in REFUSALS)
-        state = self.stream.state
         # The level says what happens now: refusals in the last RECENT_WINDOW s, not ever.
         recent = self.recent('refused', refused)
+        state = self.stream.state
         values = {'phase_rate_hz': self.rate('phases', self.counts['phases']),
                   'setpoint_rate_hz': self.rate('setpoints', self.counts['setpoints']),
                   **self.counts, 'refused': refused, f'refused_last_{RECENT_WINDOW:g}s': recent,

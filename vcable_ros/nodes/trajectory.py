@@ -94,7 +94,7 @@ class TrajectoryNode(VcableNode):
         """A phase t s into the motion, stamped now."""
         alpha, alpha_dot, alpha_ddot = phase
         self._pub.publish(PHASE_LAYOUT.pack(*time_parts(now.nanoseconds), (alpha,), (alpha_dot,),
-                                     (alpha_ddot,), *duration_parts(t)))
+                                            (alpha_ddot,), *duration_parts(t)))
         self.published += 1
         return alpha
 

@@ -51,9 +51,9 @@ class WinchSimNode(VcableNode):
         self._joint = CABLE_JOINTS[winch - 1]
         # The winch it drives: its topics' namespace (/vcable/winch_1).
         self.hardware_id = self.resolve_topic_name(STATES[winch - 1]).rpartition('/')[0]
+        self._state_topic = STATES[winch - 1]
         self._setpoint_layout = WINCH_SETPOINT_LAYOUTS[winch - 1]
         self._state_layout = WINCH_STATE_LAYOUTS[winch - 1]
-        self._state_topic = STATES[winch - 1]
         self._checker = StreamChecker(self._stream_limits, cables=(winch,))
         initial = self.parameters.values['initial_length']
         self.position = None
@@ -147,15 +147,19 @@ class WinchSimNode(VcableNode):
                   'last_violation': self._checker.violations[-1] if broken else ''}
         level, message = DiagnosticStatus.OK, ('waiting for setpoints' if self.position is None
                                                else 'at its initial length')
-        if self._due:
-            last = self._due[-1]     # the newest point received
-            age = (self.get_clock().now().nanoseconds - last.due_ns) * 1e-9
+        now = self.get_clock().now().nanoseconds
+        if self._due and self._due[0].due_ns <= now:
+            point = self._due[0]      # the point it follows
+            age = (now - point.due_ns) * 1e-9
             values['setpoint_age'] = age
-            warn, message = setpoint_input(age, HOLD_AFTER_STEPS * self._dt, not last.at_rest,
-                                           last.lengths[0])
+            warn, message = setpoint_input(age, HOLD_AFTER_STEPS * self._dt,
+                                           bool(point.speeds[0] or point.accels[0]),
+                                           point.lengths[0])
             level = DiagnosticStatus.WARN if warn else DiagnosticStatus.OK
-        if broken:
-            level, message = DiagnosticStatus.WARN, f'{broken} setpoints beyond its limits'
+        # A stream beyond this winch's limits: WARN while recent (health.RECENT_WINDOW).
+        recent = self.recent('stream_violations', broken)
+        if recent:
+            level, message = DiagnosticStatus.WARN, f'{recent} setpoints beyond its limits'
         self.publish_diagnostics(self._joint, level, message, values)
 
 
