@@ -30,10 +30,11 @@
   <exec_depend>ros2launch</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-yaml</exec_depend>
-  <exec_depend>python3-ruamel.yaml</exec_depend>
   <exec_depend>python3-matplotlib</exec_depend>
   <!-- A pip-only rosdep key (rosdistro rosdep/python.yaml): README, "Packaging". -->
   <exec_depend>python3-rosbags-pip</exec_depend>
+  <!-- Pip-only too; brings `mcap`, which vcable_record writes its MCAP files with. -->
+  <exec_depend>mcap-ros2-support</exec_depend>
 
   <test_depend>python3-pytest</test_depend>
 

@@ -18,14 +18,16 @@ def plan(quick):
                     latency={250: 0.3, 1000: 0.3}, ladder=[1000, 2000], ladder_seconds=0.5,
                     mobility_calls=5, engine_calls=2, graph={100: 1.5, 1000: 1.5},
                     bags={'1 min': 6.0, '10 min': 12.0}, bag_runs=1, read_runs=1,
-                    stream_fuzz=2000)
+                    recorder_rates=[1000], recorder_seconds=1.0, kill_seconds=1.5,
+                    recorder_runs=1, stream_fuzz=2000)
     return dict(runs=5, sizes=[10**3, 10**4, 10**5, 10**6, 10**7], loop_n=20000, min_time=0.3,
                 ticks=200000, latency={250: 3.0, 1000: 3.0},
                 ladder=[1000, 1500, 2000, 2500, 3000, 3500, 4000, 5000, 6000, 7000, 8000],
                 ladder_seconds=6.0, mobility_calls=25, engine_calls=20,
                 graph={100: 10.0, 1000: 10.0},
                 bags={'1 min': 60.0, '10 min': 600.0}, bag_runs=5, read_runs=3,
-                stream_fuzz=10**5)
+                recorder_rates=[1000, 2000, 3000, 4000, 6000, 8000], recorder_seconds=10.0,
+                kill_seconds=3.0, recorder_runs=3, stream_fuzz=10**5)
 
 
 def main(argv=None):
@@ -42,7 +44,7 @@ def main(argv=None):
     os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
     os.environ['ROS_DOMAIN_ID'] = str(args.domain)
 
-    from . import bagbench, core, mobility, pipeline, report, stream
+    from . import bagbench, core, mobility, pipeline, recorder, report, stream
 
     p = plan(args.quick)
     started = time.perf_counter()
@@ -66,7 +68,11 @@ def main(argv=None):
         p['graph'], log)
     log('5. bag validation')
     results['bag'] = bag_section(bagbench, p, env, log)
-    log('7. setpoint stream fuzz')
+    log('8. recorder')
+    results['recorder'] = recorder.bench_recorder(
+        env, p['recorder_rates'], p['recorder_seconds'], p['kill_seconds'], p['recorder_runs'],
+        log)
+    log('9. setpoint stream fuzz')
     results['stream'] = stream.bench(p['stream_fuzz'])
     results['load_after'] = os.getloadavg()
     results['elapsed_s'] = time.perf_counter() - started

@@ -65,6 +65,24 @@ NOTES = """\
   grow with the bag; each validation runs in its own subprocess and reports its own
   peak resident set (VmHWM: `ru_maxrss` would include the parent's peak, inherited
   through the spawn).
+- **Recorder (section 7), what was changed and why.**  Measured here under the
+  recorder test's load (1 kHz on the seven streaming topics, 10 s) before the change:
+  an executor round per message (~36 us with eight subscriptions, against ~2 us for a
+  raw `take_message`), the receive time taken in the callback, and a rotation every
+  0.5 s costing 60-125 ms (ruamel YAML: ten dumps of ~23 ms per split, the RIHS01
+  hashes recomputed): the recorder used 10.3 CPU-s per 10 s run, lost messages from
+  2 000 ticks/s (14 k msg/s) on, and its recorded receive times froze at each rotation
+  (20 gaps over 30 ms, max 100 ms, while the publisher's never exceeded 16 ms).  Pinned
+  to one core with three busy loops (a quarter of a core, the slower machine of issue
+  #11) it kept 50 416 of 70 001 messages, and a SIGKILL lost 1.98 s.  Now: receive and
+  send times from the rmw message info (rosbag2's choice); a drain every 5 ms that
+  takes every queue dry, in receive-time order (unpaced, one round per wake-up, it used
+  8.8 CPU-s; paced at 2 ms 2.7, at 5 ms 2.2); MCAP splits through the official `mcap`
+  writer (CRCs, ~2 ms to open and close a split) and metadata through libyaml.  Same
+  quarter-core run: 70 001 of 70 001 kept, SIGKILL loses 0.49-0.54 s; on the whole
+  machine, lossless to 4 000 ticks/s (28 k msg/s; 1 lost of 419 993 at 6 000).  A writer thread
+  was tried and dropped: under the GIL it saved no CPU (2.33 vs 2.55 CPU-s), and with
+  the receive times from the middleware a rotation no longer shows in the bag.
 """
 
 
@@ -154,6 +172,9 @@ def figures(results):
         'rtt_ms': pipe['mobility_rtt_ms'].median,
         'validate_kmsgs': rate.median / 1e3 if rate is not None and len(rate) else math.nan,
         'rss_growth': (rss[-1] / rss[0]) if len(rss) >= 2 else math.nan,
+        'recorder_lost_1khz': next((r.get('lost', -1) for r in results['recorder']['ladder']
+                                    if r.get('rate') == 1000), -1),
+        'recorder_kill_s': results['recorder']['kill_lost_s'].max,
     }
 
 
@@ -226,6 +247,10 @@ def markdown(results, line):
          f['validate_kmsgs'] >= 50),
         ('validator peak RSS, 10-min / 1-min bag', f'{f["rss_growth"]:.2f}', 'flat (≤ 1.25)',
          f['rss_growth'] <= 1.25),
+        ('vcable_record lossless at 1 kHz on every contract topic',
+         f'{f["recorder_lost_1khz"]} lost', '0', f['recorder_lost_1khz'] == 0),
+        ('vcable_record SIGKILL loss at 1 kHz (worst run)', f'{f["recorder_kill_s"]:.2f} s',
+         '≤ 1 s', f['recorder_kill_s'] <= 1.0),
     ]
     for name, value, target, ok in rows:
         w(f'| {name} | {value} | {target} | {_met(ok)} |')
@@ -237,6 +262,7 @@ def markdown(results, line):
     out.extend(_section_bag(results))
     out.extend(_section_graph(results))
     out.extend(_section_memory(results))
+    out.extend(_section_recorder(results))
     out.extend(section_stream(results['stream']))
     notes = results.get('notes')
     if notes:
@@ -248,7 +274,7 @@ def markdown(results, line):
 def section_stream(r):
     """The seeded stream fuzz (benchmarks/stream.py): what a stream of mixed phases made
     the IK node's SetpointStream send, all of it checked against the stream rules."""
-    return ['## 7. Setpoint stream under a fuzz (issue 9)\n',
+    return ['## 9. Setpoint stream under a fuzz (issue 9)\n',
             f'`benchmarks.stream`: {r["phases"]:,} phases (seed {r["seed"]}) of a running '
             'trajectory mixed with random finite phases (10 %), stale stamps (5 %), stalls '
             '(2 %) and jumps (3 %), a tick after each, fed to SetpointStream (ROS-free, the '
@@ -425,4 +451,40 @@ def _section_memory(results):
     for name, kib in mem.items():
         out.append(f'| {name} | {kib / 1024:.1f} |' if kib else f'| {name} | n/a |')
     out.append('')
+    return out
+
+
+def _section_recorder(results):
+    rec = results['recorder']
+    floor = rec['floor']
+    out = ['## 8. vcable_record: highest lossless rate and the rosbags write floor\n',
+           'The recorder test\'s load (`benchmarks/recorder.py`): one message per tick on each '
+           'of the seven streaming contract topics plus the latched `vcable_config`, published '
+           'from this process as pre-serialised CDR with the stamp written in; `vcable_record` '
+           'in its own process, stopped with SIGINT; a rate is lossless when the bag holds every '
+           'message sent. The ladder stops at the first rate that loses. *Write floor*: the '
+           'same messages written by `rosbags.rosbag2.Writer.write` into a zstd MCAP bag in '
+           'this process, no DDS: no recorder that writes with rosbags can be faster.\n',
+           f'- rosbags write floor: {floor.fmt(".0f", "msg/s")}',
+           f'- highest lossless rate: **{rec["lossless_msg_s"]:.0f} msg/s** '
+           f'({rec["lossless_msg_s"] / floor.median:.2f} of the floor)',
+           f'- SIGKILL after {results["plan"]["kill_seconds"]} s at 1 kHz: '
+           f'{rec["kill_lost_s"].fmt(".2f", "s")} of phases lost (split every 0.5 s)\n',
+           '| ticks/s asked | ticks/s sent | msg/s | sent | kept | lost | receive gaps p50 / p99 '
+           '/ max ms | stamp gaps p50 / p99 / max ms |', '|---|---|---|---|---|---|---|---|']
+    for r in rec['ladder'] + rec['kills']:
+        if 'error' in r:
+            out.append(f'| {r.get("rate", "?")} | error: {r["error"]} |||||||')
+            continue
+        gaps, stamps = r['receive_gaps_ms'], r['stamp_gaps_ms']
+        kill = ' (SIGKILL)' if 'lost_s' in r else ''
+        out.append(f'| {r["rate"]:.0f}{kill} | {r["achieved_hz"]:.0f} | '
+                   f'{r["achieved_hz"] * r["streams"]:.0f} | {r["sent"]} | {r["kept"]} | '
+                   f'{r["lost"]} | '
+                   f'{gaps["p50"]:.2f} / {gaps["p99"]:.2f} / {gaps["max"]:.1f} | '
+                   f'{stamps["p50"]:.2f} / {stamps["p99"]:.2f} / {stamps["max"]:.1f} |')
+    out += ['', 'Receive gaps are those of the recorded receive times of `ellipse_phase` (the '
+            'bag\'s timestamps, the middleware\'s `received_timestamp`), stamp gaps those of '
+            'the same messages\' header stamps (the publisher\'s schedule): the first should '
+            'follow the second, with no freeze at the 0.5 s rotations.\n']
     return out
