@@ -36,6 +36,14 @@
     lookahead: 0.2                # time_from_start: each point is the model at stamp + 0.2 s
     max_phase_age: 0.1            # older (or newer) phases are refused: no backlog replayed
     rejoin: manual                # after a hold: manual (the resume service) | auto
+    # Cable tensions (docs/model.md 6): platform dynamics and the taut-tension box.
+    mass: 1.0                     # kg, at the platform centre
+    inertia: 0.02                 # kg m^2 about the platform centre
+    gravity: [0.0, 0.0]           # m/s^2, base frame; [0.0, -9.81] for a vertical plane
+    tension_min: 1.0              # N: below it a cable is slack
+    tension_max: 100.0            # N
+    tension_check: warn           # off | warn | refuse; refuse stops the default run (24 %
+                                  # of its cycle has no taut pair), so warn is the default
 
 /**/mobility_node:
   ros__parameters:

@@ -20,6 +20,8 @@ CABLE_SETPOINTS = 'cable_setpoints'
 SETPOINTS = (*WINCH_SETPOINTS, CABLE_SETPOINTS)
 STATES = ('winch_1/state', 'winch_2/state')
 CONFIG = 'vcable_config'
+READY = 'ik_ready'              # std_msgs/Bool, latched: the IK node tracks the phases
+RESUME = 'resume'               # std_srvs/Trigger: rejoin after a hold (rejoin: manual)
 DIAGNOSTICS = '/diagnostics'
 CHECK_MOBILITY = 'check_mobility'
 # The IK node: std_msgs/Bool, latched, true while it tracks the phases (a trajectory may

@@ -19,6 +19,7 @@ from .violations import (
     MalformedState,
     MissingHold,
     MissingSetpoint,
+    NoTautTensions,
     OutOfOrder,
     OutsideLimits,
     SecondHold,
@@ -372,7 +373,9 @@ class TrackingCheck:
 
     def add_setpoints(self, setpoints):
         ok = setpoints.well_formed
-        self.setpoints.add(stamp=setpoints.stamp_ns[ok], pos=setpoints.positions[ok, 0],
+        # A winch follows a setpoint at its due time, stamp + time_from_start.
+        due = setpoints.stamp_ns[ok] + setpoints.from_start_ns[ok]
+        self.setpoints.add(stamp=due, pos=setpoints.positions[ok, 0],
                            vel=setpoints.velocities[ok, 0], recv=setpoints.recv_ns[ok])
         order = np.argsort(self.setpoints.cols['stamp'], kind='stable')
         self.setpoints.cols = {k: v[order] for k, v in self.setpoints.cols.items()}
@@ -452,3 +455,26 @@ class TrackingCheck:
                               self.tolerance)), key=lambda r: (int(indices[r]),))
         self.checked_to = int(t.max()) if self.checked_to is None else max(self.checked_to,
                                                                            int(t.max()))
+
+
+# -- the phases ------------------------------------------------------------------------
+
+class TensionsCheck:
+    """Opt-in (vcable_validate --tensions): every phase the IK node sends to the winches
+    has a pair of taut cable tensions (docs/model.md section 6)."""
+
+    def __init__(self, report, topic):
+        self.report, self.topic = report, topic
+
+    def feed(self, phases, accepted, tensions):
+        """A window's phases, the accepted mask and the Tensions of every row."""
+        rows = np.flatnonzero(accepted)
+        deficit = -tensions.margin[rows]
+        self.report.checked('tensions', self.topic, len(rows),
+                            float(deficit.max()) if len(rows) else None)
+        self.report.fail_all(
+            'tensions', self.topic, list(rows[~tensions.feasible[rows]]),
+            lambda r: NoTautTensions(self.topic, phases.first + int(r), int(phases.stamp_ns[r]),
+                                     float(phases.positions[r, 0]),
+                                     tensions.row(r).violation()),
+            key=lambda r: (phases.first + int(r),))

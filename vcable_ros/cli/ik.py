@@ -5,12 +5,23 @@ import sys
 
 import numpy as np
 
+from ..dynamics import TensionModel
 from ..kinematics import ORIENTATIONS, PRESETS, CableModel
-from ..params import ParameterError, defaults, geometry_from, load_params_file, profile_from
+from ..params import (
+    ParameterError,
+    defaults,
+    dynamics_from,
+    geometry_from,
+    load_params_file,
+    profile_from,
+    validate,
+)
 from ..profiles import PROFILES
+from . import tension_options
 from .pipe import write_to_pipe
 
 HEADER = 't,phase,l1,l2,l1_dot,l2_dot,l1_ddot,l2_ddot'
+TENSION_HEADER = 't1,t2,feasible'
 
 
 def build_parser():
@@ -29,17 +40,25 @@ def build_parser():
                         help='rows, evenly spaced over the cycle, endpoints included '
                              '(default 201)')
     parser.add_argument('--profile', choices=PROFILES, help='phase rate profile')
+    tension_options.add_to(parser, (
+        '--tensions', 'append ' + TENSION_HEADER + ': the taut tensions nearest the mid '
+        'tensions (N, nan where none exists) and 1 or 0'))
     return parser
 
 
-def cycle_setpoints(geometry_values, motion_values, samples):
-    """(t, α, lengths, speeds, accels) over one cycle of the configured profile."""
+def cycle_table(ik_values, motion_values, samples, tensions=False):
+    """The CSV rows over one cycle of the configured profile: t, α, lengths, speeds,
+    accelerations, and with `tensions` the reported tensions and feasibility."""
     profile = profile_from({**motion_values, 'cycles': 1})
     t = np.linspace(0.0, profile.duration, samples)
     alpha, alpha_dot, alpha_ddot = profile.batch(t)
-    lengths, speeds, accels = CableModel(geometry_from(geometry_values)).batch(
-        alpha, alpha_dot, alpha_ddot)
-    return t, alpha, lengths, speeds, accels
+    geometry = geometry_from(ik_values)
+    columns = [t, alpha, *CableModel(geometry).batch(alpha, alpha_dot, alpha_ddot)]
+    if tensions:
+        model = TensionModel(geometry, dynamics_from(ik_values))
+        out = model.batch(alpha, alpha_dot, alpha_ddot)
+        columns += [out.tension1, out.tension2, out.feasible]
+    return np.column_stack(columns)
 
 
 def main(argv=None):
@@ -47,25 +66,27 @@ def main(argv=None):
     args = parser.parse_args(argv)
     if args.samples < 2:
         parser.error(f'--samples must be at least 2, got {args.samples}')
+    if tension_options.given(args) and not args.tensions:
+        parser.error(f'{", ".join(tension_options.given(args))} need --tensions')
     try:
         if args.params_file:
-            geometry = load_params_file(args.params_file, 'ik_node')
+            ik_values = load_params_file(args.params_file, 'ik_node')
             motion = load_params_file(args.params_file, 'trajectory_node')
         else:
-            geometry, motion = defaults('ik_node'), defaults('trajectory_node')
+            ik_values, motion = defaults('ik_node'), defaults('trajectory_node')
+        ik_values = tension_options.apply(args, ik_values)
         for name in ('preset', 'orientation'):
             if getattr(args, name) is not None:
-                geometry[name] = getattr(args, name)
+                ik_values[name] = getattr(args, name)
         for name in ('period', 'profile'):
             if getattr(args, name) is not None:
                 motion[name] = getattr(args, name)
-        t, alpha, lengths, speeds, accels = cycle_setpoints(geometry, motion, args.samples)
+        table = cycle_table(validate('ik_node', ik_values), motion, args.samples, args.tensions)
     except ParameterError as error:
         parser.error(str(error))
-    table = np.column_stack((t, alpha, lengths, speeds, accels))
 
     def write():
-        sys.stdout.write(HEADER + '\n')
+        sys.stdout.write(HEADER + (',' + TENSION_HEADER if args.tensions else '') + '\n')
         np.savetxt(sys.stdout, table, delimiter=',', fmt='%.17g')
 
     write_to_pipe(write)       # `vcable_ik | head` is not an error
