@@ -10,16 +10,18 @@ import sys
 from support.package_files import ROOT
 
 LINE = re.compile(r'bench: batch_msps=\S+ loop_ratio=\S+ tick_us=\S+ relay_ratio_p50=\S+ '
-                  r'p99_us=\S+ loss_1khz=-?\d+ max_rate_hz=\S+ mobility_ms=\S+ '
+                  r'relay_ratio_p50_250=\S+ cpu_ratio=\S+ p99_us=\S+ loss_1khz=-?\d+ '
+                  r'max_rate_hz=\S+ relay_max_rate_hz=\S+ graph_cpu_1khz=\S+ mobility_ms=\S+ '
                   r'validate_kmsgs=\S+')
 
 
 def test_quick_bench_prints_the_bench_line(tmp_path):
     env = dict(os.environ, ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST')
+    # ~45 s on a busy 2-core machine; the timeout only catches a hang, not a slow machine.
     done = subprocess.run(
         [sys.executable, '-m', 'benchmarks', '--quick', '--out', str(tmp_path / 'bench.md'),
          '--domain', env['ROS_DOMAIN_ID']],
-        cwd=ROOT, env=env, capture_output=True, text=True, timeout=120)
+        cwd=ROOT, env=env, capture_output=True, text=True, timeout=600)
     assert done.returncode == 0, done.stderr[-2000:]
     last = done.stdout.strip().splitlines()[-1]
     assert LINE.fullmatch(last), last

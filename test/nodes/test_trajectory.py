@@ -33,5 +33,7 @@ def test_rate_change_keeps_the_motion_a_profile_change_restarts_it(session):
     after_rate = change(rate_hz=200.0)
     assert after_rate[0] > before          # the same motion, going on
     after_profile = change(period=10.0)
-    assert min(after_profile) < after_rate[-1] and after_profile[-1] < 1.0   # restarted
+    # Restarted: the first phase of the new motion is its start, t = 0 exactly (however long
+    # the machine took to deliver the 20 phases).
+    assert 0.0 in after_profile
     assert trajectory.parameters.values['period'] == 10.0

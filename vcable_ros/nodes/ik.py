@@ -10,6 +10,7 @@ import math
 
 import numpy as np
 from diagnostic_msgs.msg import DiagnosticStatus
+from rclpy.serialization import deserialize_message
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Bool, String
 from std_srvs.srv import Trigger
@@ -17,7 +18,6 @@ from trajectory_msgs.msg import JointTrajectory
 
 from .. import params
 from ..contract import (
-    CABLE_JOINTS,
     CABLE_SETPOINTS,
     CONFIG,
     PHASE,
@@ -30,19 +30,16 @@ from ..contract import (
 from ..dynamics import TensionModel
 from ..kinematics import CableModel
 from ..stream import Refusal, SetpointStream, State, serve_model
-from .common import (
-    LATCHED_QOS,
-    STREAM_QOS,
-    SchemaParameters,
-    VcableNode,
-    duration_msg,
-    main_for,
-    phase_of,
-    stamp_ns,
-    time_msg,
-    trajectory_msg,
-)
+from .common import LATCHED_QOS, STREAM_QOS, SchemaParameters, VcableNode, main_for
 from .health import RECENT_WINDOW
+from .wire import (
+    CABLE_SETPOINTS_LAYOUT,
+    WINCH_SETPOINT_LAYOUTS,
+    WINCH_STATE_LAYOUTS,
+    phase_from_bytes,
+    subscribe_raw,
+    time_parts,
+)
 
 # Every reason a phase is not served.  shape, non_finite, stamp_age and stale_stamp concern
 # the message alone and are dropped (the watchdog covers input that stops); limit, tension
@@ -77,10 +74,10 @@ class IkNode(VcableNode):
         self._shown = (None, None)     # (state, ready) last logged and published
         self.parameters = SchemaParameters(self, self.NODE_NAME, self._configure,
                                            check=self._holdable)
-        self.create_subscription(JointTrajectory, PHASE, self._on_phase, STREAM_QOS)
+        # Phases and states arrive as CDR bytes (nodes.wire); a phase queue is drained.
+        subscribe_raw(self, JointTrajectory, PHASE, self._on_phase, drain=True)
         for i, topic in enumerate(STATES, start=1):
-            self.create_subscription(JointState, topic,
-                                     lambda msg, i=i: self._on_state(i, msg), STREAM_QOS)
+            subscribe_raw(self, JointState, topic, lambda data, i=i: self._on_state(i, data))
         self.create_service(Trigger, RESUME, self._on_resume)
         self._show()
 
@@ -152,12 +149,12 @@ class IkNode(VcableNode):
         self.last_refusal = reason
         self.get_logger().warning(f'phase refused ({kind}): {reason}', throttle_duration_sec=1.0)
 
-    def _on_phase(self, msg):
+    def _on_phase(self, data):
         self.counts['phases'] += 1
         now = self.get_clock().now().nanoseconds
         try:
             try:
-                alpha, alpha_dot, alpha_ddot = phase_of(msg)
+                stamp_sec, stamp_nanosec, alpha, alpha_dot, alpha_ddot = phase_from_bytes(data)
             except ValueError as error:
                 raise Refusal('shape', str(error)) from None
             if not (math.isfinite(alpha) and math.isfinite(alpha_dot)
@@ -167,8 +164,8 @@ class IkNode(VcableNode):
                 namespace = self.get_namespace()
                 self.stream.expect_measured = any(
                     self.count_publishers(resolve(topic, namespace)) for topic in STATES)
-            points = self.stream.phase(now, stamp_ns(msg.header.stamp), alpha, alpha_dot,
-                                       alpha_ddot)
+            points = self.stream.phase(now, stamp_sec * 1_000_000_000 + stamp_nanosec, alpha,
+                                       alpha_dot, alpha_ddot)
         except Refusal as refusal:
             self._refuse(refusal.kind, refusal.reason)
         else:
@@ -179,9 +176,12 @@ class IkNode(VcableNode):
             self._publish(points)
         self._show()
 
-    def _on_state(self, winch, msg):
-        if len(msg.position) == 1 and math.isfinite(msg.position[0]):
-            self._measured[winch - 1] = msg.position[0]
+    def _on_state(self, winch, data):
+        fields = WINCH_STATE_LAYOUTS[winch - 1].unpack(data)
+        positions = (fields[2] if fields is not None else
+                     deserialize_message(data, JointState).position)
+        if len(positions) == 1 and math.isfinite(positions[0]):
+            self._measured[winch - 1] = positions[0]
             if None not in self._measured:
                 self.stream.measured(self._measured)
 
@@ -198,16 +198,17 @@ class IkNode(VcableNode):
         """Each point as a setpoint: header.stamp = the time its sample belongs to,
         time_from_start = lookahead, so it is due at stamp + lookahead."""
         lookahead = self.stream.lookahead_ns
-        from_start = duration_msg(lookahead * 1e-9)
+        from_start = time_parts(lookahead)
         for point in points:
-            stamp = time_msg(point.due_ns - lookahead)
+            stamp = time_parts(point.due_ns - lookahead)
             # Winch topics first: they are what a driver waits for.
             for i, pub in enumerate(self.winch_publishers):
-                pub.publish(trajectory_msg(stamp, [CABLE_JOINTS[i]], [point.lengths[i]],
-                                           [point.speeds[i]], [point.accels[i]], from_start))
-            self._both_pub.publish(trajectory_msg(stamp, list(CABLE_JOINTS), list(point.lengths),
-                                                  list(point.speeds), list(point.accels),
-                                                  from_start))
+                pub.publish(WINCH_SETPOINT_LAYOUTS[i].pack(*stamp, (point.lengths[i],),
+                                                           (point.speeds[i],), (point.accels[i],),
+                                                           *from_start))
+            self._both_pub.publish(CABLE_SETPOINTS_LAYOUT.pack(*stamp, point.lengths,
+                                                               point.speeds, point.accels,
+                                                               *from_start))
             self.counts['setpoints'] += 1
 
     def _show(self):

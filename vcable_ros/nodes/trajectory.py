@@ -14,16 +14,16 @@ from std_msgs.msg import Bool
 from trajectory_msgs.msg import JointTrajectory
 
 from .. import params
-from ..contract import PHASE, PHASE_JOINT, READY
+from ..contract import PHASE, READY
 from .common import (
     LATCHED_QOS,
     STREAM_QOS,
     SchemaParameters,
     VcableNode,
-    duration_msg,
+    duration_parts,
     main_for,
-    trajectory_msg,
 )
+from .wire import PHASE_LAYOUT, time_parts
 
 # After start_delay, how long to wait for the ellipse_phase subscribers that the graph
 # shows to match this publisher (s).
@@ -93,8 +93,8 @@ class TrajectoryNode(VcableNode):
     def _publish(self, now, t, phase):
         """A phase t s into the motion, stamped now."""
         alpha, alpha_dot, alpha_ddot = phase
-        self._pub.publish(trajectory_msg(now.to_msg(), [PHASE_JOINT], [alpha], [alpha_dot],
-                                         [alpha_ddot], duration_msg(t)))
+        self._pub.publish(PHASE_LAYOUT.pack(*time_parts(now.nanoseconds), (alpha,), (alpha_dot,),
+                                            (alpha_ddot,), *duration_parts(t)))
         self.published += 1
         return alpha
 

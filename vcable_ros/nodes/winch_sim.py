@@ -9,6 +9,7 @@ reporting every break on /diagnostics.
 import math
 
 from diagnostic_msgs.msg import DiagnosticStatus
+from rclpy.serialization import deserialize_message
 from sensor_msgs.msg import JointState
 from trajectory_msgs.msg import JointTrajectory
 
@@ -17,6 +18,7 @@ from ..params import Limits
 from ..stream import Point, StreamChecker
 from .common import STREAM_QOS, SchemaParameters, VcableNode, main_for, stamp_ns
 from .health import setpoint_input
+from .wire import WINCH_SETPOINT_LAYOUTS, WINCH_STATE_LAYOUTS, subscribe_raw, time_parts
 
 # How quickly position error is closed on top of the setpoint's own speed (1/s).
 POSITION_GAIN = 20.0
@@ -50,14 +52,15 @@ class WinchSimNode(VcableNode):
         # The winch it drives: its topics' namespace (/vcable/winch_1).
         self.hardware_id = self.resolve_topic_name(STATES[winch - 1]).rpartition('/')[0]
         self._state_topic = STATES[winch - 1]
+        self._setpoint_layout = WINCH_SETPOINT_LAYOUTS[winch - 1]
+        self._state_layout = WINCH_STATE_LAYOUTS[winch - 1]
         self._checker = StreamChecker(self._stream_limits, cables=(winch,))
         initial = self.parameters.values['initial_length']
         self.position = None
         self._state_pub = None
         if initial >= 0.0:
             self._start_at(initial)
-        self.create_subscription(JointTrajectory, WINCH_SETPOINTS[winch - 1], self._on_setpoint,
-                                 STREAM_QOS)
+        subscribe_raw(self, JointTrajectory, WINCH_SETPOINTS[winch - 1], self._on_setpoint)
 
     def _configure(self, values):
         self._limits = values['speed_max'], values['accel_max']
@@ -70,20 +73,26 @@ class WinchSimNode(VcableNode):
             self.destroy_timer(self._timer)
         self._timer = self.create_timer(self._dt, self._step)
 
-    def _on_setpoint(self, msg):
-        if list(msg.joint_names) != [self._joint] or len(msg.points) != 1:
-            self.get_logger().warning(f'ignored a setpoint for {list(msg.joint_names)}',
-                                      throttle_duration_sec=1.0)
-            return
-        point = msg.points[0]
-        target = point.positions[0] if point.positions else math.nan
-        target_speed = point.velocities[0] if point.velocities else 0.0
-        target_accel = point.accelerations[0] if point.accelerations else 0.0
+    def _on_setpoint(self, data):
+        fields = self._setpoint_layout.unpack(data)
+        if fields is not None:
+            sec, nanosec, (target,), (target_speed,), (target_accel,), from_sec, from_nsec = fields
+            due = (sec + from_sec) * 1_000_000_000 + nanosec + from_nsec
+        else:
+            msg = deserialize_message(data, JointTrajectory)
+            if list(msg.joint_names) != [self._joint] or len(msg.points) != 1:
+                self.get_logger().warning(f'ignored a setpoint for {list(msg.joint_names)}',
+                                          throttle_duration_sec=1.0)
+                return
+            point = msg.points[0]
+            target = point.positions[0] if point.positions else math.nan
+            target_speed = point.velocities[0] if point.velocities else 0.0
+            target_accel = point.accelerations[0] if point.accelerations else 0.0
+            due = stamp_ns(msg.header.stamp) + stamp_ns(point.time_from_start)
         if not (math.isfinite(target) and math.isfinite(target_speed)
                 and math.isfinite(target_accel)):
             self.get_logger().warning('ignored a non-finite setpoint', throttle_duration_sec=1.0)
             return
-        due = stamp_ns(msg.header.stamp) + stamp_ns(point.time_from_start)
         point = Point(due, (target,), (target_speed,), (target_accel,))
         self.received += 1
         why = self._checker.push(point)
@@ -127,9 +136,8 @@ class WinchSimNode(VcableNode):
                 target_speed += target_accel * age
         self.position, self.speed = track(self.position, self.speed, target, target_speed,
                                           dt, *self._limits)
-        state = JointState(name=[self._joint], position=[self.position], velocity=[self.speed])
-        state.header.stamp = self.get_clock().now().to_msg()
-        self._state_pub.publish(state)
+        self._state_pub.publish(self._state_layout.pack(
+            *time_parts(self.get_clock().now().nanoseconds), (self.position,), (self.speed,)))
 
     def report(self):
         broken = len(self._checker.violations)
