@@ -51,7 +51,8 @@ def run(rejoin, stall=(1.0, 1.5), resume_at=None, measured=None):
 def check(limits, phases, sent, rejoin, first_at=None):
     log = PhaseLog(int(LOOKAHEAD * 1e9))
     index, recv, stamp, _ = (np.array(x) for x in zip(*phases))
-    log.add(index, recv, stamp, np.ones(len(phases), bool), np.zeros(len(phases), bool))
+    none = np.zeros(len(phases), bool)
+    log.add(index, recv, stamp, ~none, none, none)
     report = Report()
     stops = StopsCheck(report, TOPIC, limits, log, timeout_ns=int(TIMEOUT * 1e9),
                        slack_ns=50 * MS, rejoin=rejoin, tolerance=1e-9, first_at=first_at)

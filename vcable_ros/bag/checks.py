@@ -10,7 +10,7 @@ import functools
 
 import numpy as np
 
-from ..stream import Point, step_violation
+from ..stream import Point, brake_from, step_violation
 from .rows import INT64_MAX, Rows
 from .violations import (
     BadApproach,
@@ -36,9 +36,8 @@ from .violations import (
 # needs up to ~2 s, accel-limited, to settle on them again; measured on bags/: within
 # 1.5 mm after 2 s, 3 cm at 0.5 s.  Tracking is checked only in steady stretches.
 SETTLE = 2.0
-# A stop's first speed is the one the stream implies (stream.brake_from: the chord of the
-# last two points), not the last point's l̇; they differ by O(l⃛·Δt²) (m/s).
-STOP_SPEED_SLACK = 1e-3
+# A stop decelerates the fastest cable at exactly accel_max: the rounding of its speeds (m/s).
+STOP_SPEED_SLACK = 1e-9
 # An approach point against c = o + σ·(m − o) and its derivatives: the node's model and the
 # validator's agree to ~1e-12, σ is rounded to ~1e-16 (m, m/s, m/s²; per unit of the
 # ratio of a cable's gap to the largest).
@@ -242,9 +241,10 @@ class OnePerPhaseCheck:
 
 
 class PhaseLog:
-    """The recent phases as the stop rules need them: receipt, accepted by the replay, and
-    refused for a kind that stops (limit, tension under refuse).  Rows in phase order;
-    the validator drops those a horizon old."""
+    """The recent phases as the stop rules need them: receipt, stamp, accepted by the
+    replay, refused for a kind that stops (limit, tension under refuse), and refused for
+    a kind that may stop (those, and the ones the node may have refused for their age
+    first).  Rows in phase order; the validator drops those a horizon old."""
 
     def __init__(self, lookahead_ns):
         self.lookahead_ns = lookahead_ns   # a stop point's stamp is its due time less this
@@ -253,18 +253,21 @@ class PhaseLog:
         self.stamp = np.empty(0, np.int64)
         self.accepted = np.empty(0, bool)
         self.stopping = np.empty(0, bool)
+        self.may_stop = np.empty(0, bool)
 
-    def add(self, index, recv, stamp, accepted, stopping):
+    def add(self, index, recv, stamp, accepted, stopping, may_stop):
         self.index = np.concatenate((self.index, index))
         self.recv = np.concatenate((self.recv, recv))
         self.stamp = np.concatenate((self.stamp, stamp))
         self.accepted = np.concatenate((self.accepted, accepted))
         self.stopping = np.concatenate((self.stopping, stopping))
+        self.may_stop = np.concatenate((self.may_stop, may_stop))
 
     def drop_before(self, recv_ns):
         keep = self.recv >= recv_ns
         self.index, self.recv, self.stamp = self.index[keep], self.recv[keep], self.stamp[keep]
         self.accepted, self.stopping = self.accepted[keep], self.stopping[keep]
+        self.may_stop = self.may_stop[keep]
 
     def _after(self, phase, upto_phase=None, received_by=None, stamped_by=None):
         rows = self.index > phase
@@ -276,11 +279,12 @@ class PhaseLog:
             rows &= self.stamp <= stamped_by
         return rows
 
-    def stopping_after(self, phase, upto_phase=None, received_by=None, stamped_by=None):
+    def stopping_after(self, phase, upto_phase=None, received_by=None, stamped_by=None,
+                       may=False):
         """The first phase after `phase` (before `upto_phase`, received or stamped by the
-        given times) refused for a kind that stops, or None."""
+        given times) refused for a kind that stops (`may`: that may stop), or None."""
         hits = np.flatnonzero(self._after(phase, upto_phase, received_by, stamped_by)
-                              & self.stopping)
+                              & (self.may_stop if may else self.stopping))
         return int(self.index[hits[0]]) if len(hits) else None
 
     def accepted_after(self, phase, upto_phase=None, received_by=None, received_after=None,
@@ -321,6 +325,7 @@ class StopsCheck:
         self.first_at = first_at       # where the winches were measured before the first point
         self.mode = 'run'
         self.last = None               # the last Point
+        self.before_last = None        # the Point before it
         self.served = None             # (phase, receipt) of the last phase point
         self.origin = None             # lengths the approach under way started from
         self.rest_ns = None            # stamp of the stop's point at rest (held)
@@ -341,7 +346,7 @@ class StopsCheck:
             self._stop_point(index, point)
         else:
             approach = self._phase_point(index, point, phase, model, recv)
-        self.last = point
+        self.before_last, self.last = self.last, point
         return approach
 
     # -- stops -------------------------------------------------------------------------
@@ -363,7 +368,13 @@ class StopsCheck:
             self.mode, self.origin = 'stopping', None
             self.stops += 1
             self.held.append((self.served[0] if self.served else -1, None))
-        why = self._deceleration(self.last, point)
+            # The stop starts from the speed the stream implies at its last point
+            # (stream.brake_from: the chord of the last two points), not from that point's l̇.
+            start = brake_from([p for p in (self.before_last, self.last) if p is not None],
+                               self.limits).speeds
+        else:
+            start = self.last.speeds
+        why = self._deceleration(self.last, start, point)
         if why is not None:
             self.report.fail(StopNotDecelerating(self.topic, index, stamp, why), (index,))
         if point.at_rest:
@@ -375,7 +386,7 @@ class StopsCheck:
         earlier still: exact on one clock, where the recorder's receipt is ms late."""
         phase, recv = self.served if self.served else (-1, None)
         by = dict(received_by=tick_ns + self.slack_ns, stamped_by=tick_ns)
-        if self.phases.stopping_after(phase, **by) is not None:
+        if self.phases.stopping_after(phase, may=True, **by) is not None:
             return 'refusal'
         # A valid phase after the last served one and not served itself: refused as
         # discontinuous (or stamp_age, which the receipt times cannot tell apart).
@@ -386,11 +397,12 @@ class StopsCheck:
             return 'watchdog'
         return None
 
-    def _deceleration(self, last, point):
-        """Why `point` is not the next point of a stop from `last`, or None: every cable's
-        l̇ keeps its sign, shrinks by at most accel_max·Δt, and l̈ opposes it."""
+    def _deceleration(self, last, speeds, point):
+        """Why `point` is not the next point of a stop from `last` (whose speeds are
+        `speeds`), or None: every cable's l̇ keeps its sign, shrinks by at most
+        accel_max·Δt, and l̈ opposes it."""
         dt = (point.due_ns - last.due_ns) * 1e-9
-        for cable, (v0, v1, a1) in enumerate(zip(last.speeds, point.speeds, point.accels),
+        for cable, (v0, v1, a1) in enumerate(zip(speeds, point.speeds, point.accels),
                                              start=1):
             if abs(v1) > abs(v0) + STOP_SPEED_SLACK or v0 * v1 < -STOP_SPEED_SLACK ** 2:
                 return f'cable {cable}: speed {v0:.6f} -> {v1:.6f} m/s does not slow down'

@@ -16,10 +16,12 @@ class Replay(NamedTuple):
     newest: int            # the newest stamp of a well-formed phase so far (or None)
     tensions: object       # the Tensions of every row (dynamics.py) when asked for or
                            # tension_check is refuse, else None
-    stopping: np.ndarray   # per row: refused for a kind that stops the stream (limit,
+    may_stop: np.ndarray   # per row: refused for a kind that stops the stream (limit,
                            # tension under refuse; stream.SetpointStream.phase)
-    uncertain: np.ndarray  # per row: accepted, but its stamp age at receipt is within the
-                           # slack of max_phase_age: the node may have refused it (stamp_age)
+    stopping: np.ndarray   # per row: may_stop and not uncertain: the node stops
+    uncertain: np.ndarray  # per row: well-formed, but its stamp age at the recorded receipt
+                           # is beyond max_phase_age - slack: the node may have refused it
+                           # for its age, before any other rule
 
 
 def replay_ik(phases, config, newest=None, tensions=False, slack=0.0):
@@ -28,10 +30,12 @@ def replay_ik(phases, config, newest=None, tensions=False, slack=0.0):
     cable tensions too.  With tension_check refuse, a phase without taut tensions is
     refused like a limit.
 
-    stamp_age: the node compares a phase's stamp with its clock at receipt; the bag has
-    the recorder's receipt instead, a few ms off.  A phase whose recorded age is beyond
-    max_phase_age by more than `slack` (s) is refused; one within `slack` of it either way
-    is accepted but `uncertain` (its setpoint may be missing)."""
+    stamp_age: the node compares a phase's stamp with its clock at receipt, which no bag
+    records; the recorder's receipt is ms off on a quiet machine and was measured 0.17 s
+    late on a loaded one, while the node got the phase in time and served it.  So the
+    replay refuses no phase for its age: one whose recorded age is beyond max_phase_age
+    less `slack` (s) is accepted but `uncertain`, its setpoint neither required nor
+    refused (ik_node's /diagnostics count what it refused)."""
     n = len(phases)
     alpha, alpha_dot, alpha_ddot = (phases.positions[:, 0], phases.velocities[:, 0],
                                     phases.accelerations[:, 0]) if n else (np.empty(0),) * 3
@@ -47,11 +51,8 @@ def replay_ik(phases, config, newest=None, tensions=False, slack=0.0):
     stale = well & (stamps < before)
     max_age = config.values.get('max_phase_age')
     age = np.abs(phases.recv_ns - stamps) * 1e-9 if n else np.empty(0)
-    if max_age is None:    # a bag recorded before the rule
-        too_old = uncertain = np.zeros(n, bool)
-    else:
-        too_old = well & (age > max_age + slack)
-        uncertain = well & ~too_old & (age > max_age - slack)
+    uncertain = (well & (age > max_age - slack) if max_age is not None   # else a bag
+                 else np.zeros(n, bool))                                 # before the rule
     # Each setpoint's phase at its due time: extrapolated by the lookahead
     # (vcable_ros.stream.phase_at, as the IK node does for the model and the tensions).
     phase = phase_at(*(np.where(well, x, 0.0) for x in (alpha, alpha_dot, alpha_ddot)),
@@ -61,7 +62,7 @@ def replay_ik(phases, config, newest=None, tensions=False, slack=0.0):
     refuse = config.values.get('tension_check') == 'refuse'
     analysis = config.tensions.batch(*phase) if tensions or refuse else None
     taut = analysis.feasible if refuse else True
-    accepted = well & ~stale & ~too_old & within & taut
+    accepted = well & ~stale & within & taut
     reasons = {}
     for i in np.flatnonzero(~accepted):
         if not shape_ok[i]:
@@ -70,9 +71,6 @@ def replay_ik(phases, config, newest=None, tensions=False, slack=0.0):
             reasons[i] = 'non-finite phase'
         elif stale[i]:
             reasons[i] = f'stale stamp {format_stamp(stamps[i])} < {format_stamp(before[i])}'
-        elif too_old[i]:
-            reasons[i] = (f'stamp_age: received {age[i]:.3f} s from its stamp, beyond '
-                          f'max_phase_age {max_age} s + slack {slack} s')
         elif within[i]:
             reasons[i] = 'tension: ' + analysis.row(i).violation()
         else:
@@ -81,6 +79,6 @@ def replay_ik(phases, config, newest=None, tensions=False, slack=0.0):
                 config.limits.violation(1, *(float(x[i, 0]) for x in model)) or
                 config.limits.violation(2, *(float(x[i, 1]) for x in model)))
     newest = int(running[-1]) if n and running[-1] != INT64_MIN else newest
-    stopping = well & ~stale & ~too_old & ~(within & taut)
-    return Replay(accepted, reasons, (lengths, speeds, accels), newest, analysis, stopping,
-                  uncertain & accepted)
+    stopping = well & ~stale & ~(within & taut)
+    return Replay(accepted, reasons, (lengths, speeds, accels), newest, analysis,
+                  stopping, stopping & ~uncertain, uncertain)

@@ -202,8 +202,9 @@ class Validator:
                        speeds=speeds, accels=accels,
                        counts=np.zeros((n, len(SETPOINTS)), np.int64))
         self.phase_log.add(first + np.arange(n), phases.recv_ns, stamps, accepted,
-                           replay.stopping)
-        self.uncertain.update(int(i) for i in first + np.flatnonzero(replay.uncertain))
+                           replay.stopping, replay.may_stop)
+        self.uncertain.update(int(i) for i in first + np.flatnonzero(replay.uncertain
+                                                                     & accepted))
 
     def _measure(self, window):
         """The winch lengths recorded before the first setpoint (where an approach at the
