@@ -172,6 +172,10 @@ def _gaps_ms(times):
             'max': gaps[-1] if gaps else float('nan')}
 
 
+# Seconds a recorder may take to close its bag after SIGINT before the run counts as hung.
+STOP_TIMEOUT = 120
+
+
 def record_once(env, rate, seconds, kill=False):
     """One recording of the load at `rate` ticks/s: sent, kept, and (kill) the loss."""
     import rclpy
@@ -198,7 +202,13 @@ def record_once(env, rate, seconds, kill=False):
                 process.kill()
             else:
                 process.send_signal(signal.SIGINT)
-            process.communicate(timeout=300)
+            try:
+                process.communicate(timeout=STOP_TIMEOUT)
+            except subprocess.TimeoutExpired:
+                # Seen once in a full run at 3000 ticks/s (not reproduced alone): the report
+                # says so and the bench goes on.
+                return {'rate': rate, 'error': f'the recorder had not stopped {STOP_TIMEOUT} s '
+                                               f'after SIGINT'}
         finally:
             if process.poll() is None:
                 process.kill()
