@@ -17,7 +17,7 @@ from trajectory_msgs.msg import JointTrajectory
 
 from support.jtc_standin import TrajectoryControllerStandIn
 from support.ros import NodeProcess, RosSession, write_params
-from vcable_ros.contract import CABLE_SETPOINTS, DIAGNOSTICS, PHASE, resolve
+from vcable_ros.contract import CABLE_SETPOINTS, DIAGNOSTICS, PHASE
 from vcable_ros.kinematics import CableModel, Geometry
 from vcable_ros.nodes.common import STREAM_QOS, stamp_ns
 from vcable_ros.profiles import PhaseProfile
@@ -26,6 +26,10 @@ from vcable_ros.stream import phase_at
 UPDATE_PERIOD_NS = 1_000_000      # a 1 kHz controller
 MOTION_SECONDS = 4.0              # the 2 s ramp and 2 s of cruise
 LOOKAHEAD = 0.2                   # the default
+MAX_PHASE_AGE = 0.15              # s, leaving 50 ms of the lookahead to the transport
+# Between ik_node's age check of a phase and the send of its point: serving it takes ~50 us;
+# this leaves room for the OS to deschedule the node in between on a busy machine (ns).
+SERVE_NS = 25_000_000
 # The commanded position against the model (m), by phase rate, with
 # interpolate_from_desired_state: the phase extrapolation over the lookahead leaves up to
 # 0.35 mm on the ramp (extrapolation_error), and the controller adds its own: it restarts
@@ -49,11 +53,17 @@ class Recorder(Node):
         self.last_phase_ns = 0
         self.ik_report = {}
         # The middleware's receipt time (system clock, as now() of the controller): what a
-        # controller in its own process sees, whatever this Python probe's lag.
-        self.create_subscription(JointTrajectory, CABLE_SETPOINTS, lambda m, info: (
-            self.setpoints.append((info['received_timestamp'], m))), STREAM_QOS)
+        # controller in its own process sees, whatever this Python probe's lag; and the
+        # writer's send time, what ik_node itself controls.
+        self.sent = []
+        self.setpoint_subscription = self.create_subscription(
+            JointTrajectory, CABLE_SETPOINTS, self._on_setpoint, STREAM_QOS)
         self.create_subscription(JointTrajectory, PHASE, self._on_phase, STREAM_QOS)
         self.create_subscription(DiagnosticArray, DIAGNOSTICS, self._on_diagnostics, 50)
+
+    def _on_setpoint(self, msg, info):
+        self.setpoints.append((info['received_timestamp'], msg))
+        self.sent.append(info['source_timestamp'])
 
     def _on_diagnostics(self, array):
         for status in array.status:
@@ -97,10 +107,12 @@ def ideal_stream(rate_hz, lookahead, model, latency_ns=2_000_000):
     return stream
 
 
-def replay(stream, start_ns, model):
+def replay(stream, start_ns, model, settle_ns=0):
     """Feed (receipt, stamp, time_from_start, positions, velocities, accelerations) to the
     stand-in, ticking at its update rate: (rejected, ticks, worst |command − model|) over
-    the ticks from a second before the motion to the last point's due time."""
+    the ticks from a second before the motion (and `settle_ns` after the first receipt: a
+    controller that joins a stream in the middle first converges on it) to the last
+    point's due time."""
     controller = TrajectoryControllerStandIn(UPDATE_PERIOD_NS, stream[0][3])
     worst, ticks, k = 0.0, 0, 0
     tick = stream[0][0]
@@ -112,7 +124,7 @@ def replay(stream, start_ns, model):
         command = controller.update(tick)
         # The command is for the next cycle (traj_time_ + update_period_).
         t = (tick + UPDATE_PERIOD_NS - start_ns) * 1e-9
-        if command is not None and t >= -1.0:
+        if command is not None and t >= -1.0 and tick >= stream[0][0] + settle_ns:
             expected = model.sample(*PROFILE.at(max(t, 0.0)))[0:2]
             worst = max(worst, *(abs(c - e) for c, e in zip(command[0], expected)))
             ticks += 1
@@ -120,20 +132,29 @@ def replay(stream, start_ns, model):
     return controller.rejected, ticks, worst
 
 
-# A message received later than this after its stamp is not the steady stream (s).
+# A message received later than this after its stamp is not the steady stream (ns).
 STEADY_LATENCY_NS = 10_000_000
+# A stall: points stamped this far apart (half the input timeout; the stop after the
+# trajectory ends comes an input timeout after the last phase) (ns).
+STALL_NS = 50_000_000
 
 
-def steady_prefix(stream, period_ns):
-    """The stream while it arrives steadily: up to the first gap (a point stamped over 1.5
-    periods after the previous) or late arrival (STEADY_LATENCY_NS after its stamp).  A
-    loaded machine delays or drops phases (the IK node refuses a backlog), and the end is
-    a stop: the model is then not what the controller should follow."""
-    for k in range(1, len(stream)):
-        if (stream[k][1] - stream[k - 1][1] > 1.5 * period_ns
+def steady_stretch(stream):
+    """The longest stretch of the stream that arrives steadily: no stall (STALL_NS between
+    two stamps) and no late arrival (STEADY_LATENCY_NS after its stamp) inside.  A loaded
+    machine delays or drops phases (the IK node refuses a backlog; a reliable reader holds
+    back what follows a lost sample until it is repaired), and the end is a stop: the
+    model is then not what the controller should follow.  Shorter gaps are no stall: at
+    1 kHz trajectory_node's timer skips a period now and then, and the controller
+    interpolates over the gap towards the next point as over any other."""
+    best, start = (0, 0), 0
+    for k in range(1, len(stream) + 1):
+        if (k == len(stream) or stream[k][1] - stream[k - 1][1] > STALL_NS
                 or stream[k][0] - stream[k][1] > STEADY_LATENCY_NS):
-            return stream[:k]
-    return stream
+            best = max(best, (k - start, start))
+            start = k
+    length, start = best
+    return stream[start:start + length]
 
 
 @pytest.mark.parametrize('rate_hz', [100.0, 1000.0])
@@ -154,15 +175,18 @@ def test_a_live_stream_is_accepted_whole_and_followed_like_the_ideal_one(tmp_pat
     params = write_params(tmp_path / 'jtc.yaml', {
         'trajectory_node': {'cycles': 0, 'rate_hz': rate_hz, 'start_delay': 0.5,
                             'wait_for_subscribers': 2},
-        'ik_node': {'rate_hz': rate_hz, 'lookahead': LOOKAHEAD, 'max_phase_age': 0.15}})
+        'ik_node': {'rate_hz': rate_hz, 'lookahead': LOOKAHEAD,
+                    'max_phase_age': MAX_PHASE_AGE}})
     session = RosSession()
     recorder = session.add(Recorder(session.context))
     processes = [NodeProcess('ik_node', '--params-file', str(params), log_dir=tmp_path)]
     try:
-        # The probe hears ik_node's setpoints before the trajectory starts (the motion
-        # waits for ellipse_phase subscribers only).
-        session.spin_until(lambda: recorder.count_publishers(resolve(CABLE_SETPOINTS)) >= 1,
-                           timeout=20.0, what='ik_node\'s cable_setpoints')
+        # The probe's reader is matched with ik_node's writer before the trajectory starts
+        # (the motion waits for ellipse_phase subscribers only): what ik_node sends before
+        # the match completes arrives a discovery round late (measured 0.33 s), which no
+        # controller started before the graph would see.
+        session.spin_until(lambda: recorder.setpoint_subscription.get_publisher_count() >= 1,
+                           timeout=20.0, what='ik_node\'s cable_setpoints to match')
         processes.append(NodeProcess('trajectory_node', '--params-file', str(params),
                                      log_dir=tmp_path))
         session.spin_until(lambda: recorder.moved(MOTION_SECONDS), timeout=60.0,
@@ -183,21 +207,33 @@ def test_a_live_stream_is_accepted_whole_and_followed_like_the_ideal_one(tmp_pat
     controller = TrajectoryControllerStandIn(UPDATE_PERIOD_NS, live[0][3])
     for message in live:
         controller.receive(*message)
-    steady = steady_prefix(live, int(1e9 / rate_hz))
-    _, ticks, worst = replay(steady, recorder.start_ns, model)
+    steady = steady_stretch(live)
+    joined = steady[0] is not live[0]
+    _, ticks, worst = replay(steady, recorder.start_ns, model,
+                             settle_ns=int(2 * LOOKAHEAD * 1e9) if joined else 0)
     print(f'JTC stand-in, live {rate_hz:g} Hz: {len(live)} messages, '
           f'{len(controller.rejected)} rejected; {ticks} ticks of steady stream, worst '
           f'|command - model| {worst:.3e} m')
     assert live
     # The controller's acceptance is the timing contract: every message received within
     # lookahead of its stamp.  ik_node sends a phase's point within max_phase_age of its
-    # stamp, leaving lookahead - max_phase_age (50 ms) for the transport; a machine too
-    # loaded for that makes ik_node drop phases too (stamp_age, its log says so).  So: no
-    # message rejected unless the node itself reported such a backlog.
+    # stamp (older phases it refuses, stamp_age), leaving lookahead - max_phase_age (50 ms)
+    # for the transport.  What ik_node controls is the send time (the writer's source
+    # timestamp): every message leaves it within max_phase_age (+ the time to serve one
+    # phase) of its stamp; so a message rejected was held by the transport longer than the
+    # 50 ms left to it, which is the machine's, not the stream's (seen once on a quiet
+    # 2-core machine at 1 kHz: received 0.33 s after its stamp, sent in time).
     late = [m for m in live if m[0] > m[1] + m[2]]
     assert [(m[0], m[1]) for m in late] == [(r[0], r[1]) for r in controller.rejected]
-    if 'stamp_age' not in logs[0]:
-        assert controller.rejected == [], logs[0][-2000:]
+    max_age_ns = int(MAX_PHASE_AGE * 1e9)
+    sent_late = [(sent - m[1]) * 1e-9 for sent, m in zip(recorder.sent, live)
+                 if sent - m[1] > max_age_ns + SERVE_NS]
+    assert sent_late == [], f'sent after max_phase_age: {sent_late[:5]} s'
+    if controller.rejected:
+        transport = max((m[0] - sent) * 1e-9 for sent, m in zip(recorder.sent, live))
+        print(f'{len(controller.rejected)} rejected, all sent in time: the transport took up '
+              f'to {transport:.3f} s')
     # While the stream arrives steadily the controller follows the model as on the ideal
-    # stream.
+    # stream, for 2 s at least (the ramp's length).
+    assert ticks >= 2000, f'only {ticks} control ticks of steady stream'
     assert worst <= TOLERANCE[rate_hz] + JITTER, logs[0][-2000:]
