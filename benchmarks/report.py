@@ -49,7 +49,8 @@ NOTES = """\
   waitables), and the stream logic (issue 9: guard, state machine, ~40 us).  The relay
   pays the same executor and writes, plus deserialisation and three typed publishes;
   side by side at 1 kHz on the busy machine the two came out within noise of each
-  other (CPU/phase ratio 0.9-1.05), so the 0.6 target is not met by the codec alone.
+  other (CPU/phase ratio 0.9-1.15 over three full runs), so the 0.6 target is not met by the
+  codec alone.
   Under overload the IK node drains its phase queue (`wire.subscribe_raw(drain=True)`:
   up to 100 queued phases per wake), so one executor wait serves many phases: its CPU
   per phase falls to ~150-180 us at 3-4 kHz and it stayed lossless at 4 kHz where the
