@@ -163,12 +163,23 @@ class VcableNode(Node):
                                                        qos_profile(contract.MINIMUM_QOS))
         self._rate_marks = {}
         self._recent = {}
+        self._warned_at = {}
         self._started_ns = self.get_clock().now().nanoseconds
         self.create_timer(self.DIAGNOSTICS_PERIOD, self.report)
 
     def report(self):
         """Publish this node's status on /diagnostics (every DIAGNOSTICS_PERIOD)."""
         raise NotImplementedError
+
+    def warn_throttled(self, kind, text, period=1.0):
+        """Log a warning of `kind` at most once per `period` s.  rclpy's own
+        throttle_duration_sec inspects the caller's frame on every call, logged or not
+        (measured 177 us a call, some twenty phases' worth of model): too dear for a path
+        taken per refused phase or received setpoint."""
+        now = time.monotonic()
+        if now - self._warned_at.get(kind, -math.inf) >= period:
+            self._warned_at[kind] = now
+            self.get_logger().warning(text)
 
     def rate(self, name, count):
         """Messages per second of a running `count` since the previous call for `name`."""

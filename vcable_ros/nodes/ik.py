@@ -147,7 +147,7 @@ class IkNode(VcableNode):
     def _refuse(self, kind, reason):
         self.counts[kind] += 1
         self.last_refusal = reason
-        self.get_logger().warning(f'phase refused ({kind}): {reason}', throttle_duration_sec=1.0)
+        self.warn_throttled(kind, f'phase refused ({kind}): {reason}')
 
     def _on_phase(self, data):
         self.counts['phases'] += 1

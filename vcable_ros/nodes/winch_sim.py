@@ -81,8 +81,8 @@ class WinchSimNode(VcableNode):
         else:
             msg = deserialize_message(data, JointTrajectory)
             if list(msg.joint_names) != [self._joint] or len(msg.points) != 1:
-                self.get_logger().warning(f'ignored a setpoint for {list(msg.joint_names)}',
-                                          throttle_duration_sec=1.0)
+                self.warn_throttled('joints', f'ignored a setpoint for '
+                                              f'{list(msg.joint_names)}')
                 return
             point = msg.points[0]
             target = point.positions[0] if point.positions else math.nan
@@ -91,14 +91,13 @@ class WinchSimNode(VcableNode):
             due = stamp_ns(msg.header.stamp) + stamp_ns(point.time_from_start)
         if not (math.isfinite(target) and math.isfinite(target_speed)
                 and math.isfinite(target_accel)):
-            self.get_logger().warning('ignored a non-finite setpoint', throttle_duration_sec=1.0)
+            self.warn_throttled('non_finite', 'ignored a non-finite setpoint')
             return
         point = Point(due, (target,), (target_speed,), (target_accel,))
         self.received += 1
         why = self._checker.push(point)
         if why is not None:
-            self.get_logger().warning(f'setpoint beyond this winch\'s limits: {why}',
-                                      throttle_duration_sec=1.0)
+            self.warn_throttled('stream', f'setpoint beyond this winch\'s limits: {why}')
         if self._due and point.due_ns <= self._due[-1].due_ns:
             return   # not after the last: the stream is out of order, keep the first
         if self.position is None:
