@@ -13,7 +13,8 @@
   <license>Apache-2.0</license>
 
   <!-- Every package vcable_ros/ and launch/ import (test/test_package_xml.py checks it). -->
-  <exec_depend>rclpy</exec_depend>
+  <!-- 7.1.4: the EventsExecutor (nodes/common.make_executor) -->
+  <exec_depend version_gte="7.1.4">rclpy</exec_depend>
   <exec_depend>builtin_interfaces</exec_depend>
   <exec_depend>rcl_interfaces</exec_depend>
   <exec_depend>std_msgs</exec_depend>

@@ -34,6 +34,7 @@ IK_TIMING = ('-p', 'lookahead:=10.0', '-p', 'input_timeout:=9.5', '-p', 'max_pha
 NODE_COMMANDS = {
     'ik': 'import sys; from vcable_ros.nodes.ik import main; sys.exit(main())',
     'relay': 'import sys; from benchmarks.relay import main; sys.exit(main())',
+    'relay_events': 'import sys; from benchmarks.relay import main_events as m; sys.exit(m())',
     'trajectory': 'import sys; from vcable_ros.nodes.trajectory import main; sys.exit(main())',
     'winch_sim': 'import sys; from vcable_ros.nodes.winch_sim import main; sys.exit(main())',
     'mobility': 'import sys; from vcable_ros.nodes.mobility import main; sys.exit(main())',
@@ -241,12 +242,15 @@ def bench_pipeline(env, runs, latency_plan, ladder, ladder_seconds, mobility_cal
 
     from .stats import Runs, vm_hwm_kib
 
-    kinds = ('ik', 'relay')
+    # relay: the naive rclpy relay, the targets' baseline; relay_events: the same relay on
+    # this package's executor, for what the IK itself costs (latency runs only).
+    kinds = ('ik', 'relay', 'relay_events')
+    ladder_kinds = ('ik', 'relay')
     procs = {kind: start_node(kind, f'/bench_{kind}', env, IK_TIMING if kind == 'ik' else ())
              for kind in kinds}
     procs['mobility'] = start_node('mobility', '/bench_mob', env)
     harness = Harness([f'/bench_{k}' for k in kinds])
-    out = {'latency': {}, 'ladder': {k: [] for k in kinds}, 'memory_kib': {}, 'exit': {},
+    out = {'latency': {}, 'ladder': {k: [] for k in ladder_kinds}, 'memory_kib': {}, 'exit': {},
            'graph': {}}
     try:
         for kind in kinds:
@@ -274,9 +278,9 @@ def bench_pipeline(env, runs, latency_plan, ladder, ladder_seconds, mobility_cal
                 f'{k} p50 {out["latency"][rate][k]["p50"].median:.0f} us, CPU '
                 f'{out["latency"][rate][k]["cpu_per_phase_all_us"]:.0f} us/phase'
                 for k in kinds))
-        passing = dict.fromkeys(kinds, True)
+        passing = dict.fromkeys(ladder_kinds, True)
         for rate in ladder:
-            for kind in kinds:
+            for kind in ladder_kinds:
                 if not passing[kind]:
                     continue
                 s = _measured_run(harness, kind, procs[kind].pid, rate, ladder_seconds)
@@ -285,7 +289,7 @@ def bench_pipeline(env, runs, latency_plan, ladder, ladder_seconds, mobility_cal
                 out['ladder'][kind].append(s)
                 passing[kind] = s['zero_loss']
             log(f'ladder {rate} Hz: ' + ', '.join(
-                f'{k} lost {out["ladder"][k][-1]["lost"]}' for k in kinds
+                f'{k} lost {out["ladder"][k][-1]["lost"]}' for k in ladder_kinds
                 if out['ladder'][k] and out['ladder'][k][-1]['rate_hz'] == rate))
             if not any(passing.values()):
                 break

@@ -2,16 +2,20 @@
 
 Same message types (JointTrajectory in on `ellipse_phase`, out on
 `winch_1/setpoint`, `winch_2/setpoint` and `cable_setpoints`), same QoS
-(`STREAM_QOS`), same executor and spin loop (`spin_node`, as `main_for` runs
-`ik_node`), same node namespace.  Each phase is copied into the three setpoint
-messages as they are: what any relay in rclpy pays, so that the IK node's figure
-minus this one is the cost of the IK itself.
+(`STREAM_QOS`), same node namespace as `ik_node`.  Each phase is copied into the three
+setpoint messages as they are.  `main` spins it as a naive rclpy node does
+(`rclpy.spin`: the default SingleThreadedExecutor, as ros2/demos demo_nodes_py): the
+baseline of issue 11's targets.  `main_events` spins the same node as this package spins
+its nodes (`spin_node`, the EventsExecutor), so that the IK node's figure minus that one
+is the cost of the IK itself.
 
-    python -m benchmarks.relay --ros-args -r __ns:=/bench_relay
+    python -m benchmarks.relay [--events] --ros-args -r __ns:=/bench_relay
 """
 
 import sys
 
+import rclpy
+from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 
@@ -47,9 +51,24 @@ class RelayNode(Node):
 
 
 def main(args=None):
-    """Spin until SIGINT/SIGTERM, exactly as main_for runs the package's nodes."""
+    """rclpy.spin until SIGINT (rclpy's own handler); exit code 0."""
+    rclpy.init(args=args)
+    node = RelayNode()
+    try:
+        rclpy.spin(node)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        node.destroy_node()
+        rclpy.try_shutdown()
+    return 0
+
+
+def main_events(args=None):
+    """Spin until SIGINT/SIGTERM exactly as main_for runs the package's nodes."""
     return spin_node(RelayNode, RelayNode.NODE_NAME, args)
 
 
 if __name__ == '__main__':
-    sys.exit(main())
+    events = '--events' in sys.argv
+    sys.exit(main_events() if events else main())

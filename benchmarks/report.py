@@ -161,6 +161,8 @@ def figures(results):
                       if lat else math.nan),
         'cpu_us': lat['ik']['cpu_per_phase_all_us'] if lat else math.nan,
         'relay_cpu_us': lat['relay']['cpu_per_phase_all_us'] if lat else math.nan,
+        'relay_events_cpu_us': (lat['relay_events']['cpu_per_phase_all_us']
+                                if 'relay_events' in lat else math.nan),
         'relay_holds_1khz': bool(lat) and lat['relay']['lost'].max == 0,
         'graph_cpu': {rate: g['total_cpu'] for rate, g in graph.items()},
         'trajectory_phases_per_cpu_s': {rate: g['phases_per_cpu_s'] for rate, g in graph.items()},
@@ -192,7 +194,7 @@ def bench_line(results):
 
 
 def _met(ok):
-    return 'met' if ok else '**missed**'
+    return '—' if ok is None else 'met' if ok else '**missed**'
 
 
 def markdown(results, line):
@@ -229,6 +231,9 @@ def markdown(results, line):
         ('one tick (sample + limit check)', f'{f["tick_us"]:.2f} µs', '≤ 3 µs', f['tick_us'] <= 3),
         ('IK CPU per phase / relay\'s at 1 kHz', f'{f["cpu_ratio"]:.2f} ({f["cpu_us"]:.0f} vs '
          f'{f["relay_cpu_us"]:.0f} µs)', '≤ 0.6', f['cpu_ratio'] <= 0.6),
+        ('IK CPU per phase / the same relay\'s on the EventsExecutor',
+         f'{f["cpu_us"] / f["relay_events_cpu_us"]:.2f} ({f["cpu_us"]:.0f} vs '
+         f'{f["relay_events_cpu_us"]:.0f} µs)', '—', None),
         ('IK p50 / relay p50 at 250 Hz', f'{f["relay_ratio_p50_250"]:.2f}', '≤ 1.0',
          f['relay_ratio_p50_250'] <= 1.0),
         ('IK p50 / relay p50 at 1 kHz' + ('' if f['relay_holds_1khz'] else
@@ -338,16 +343,19 @@ def _section_pipeline(results):
            'clock: one hop each way through DDS plus both executors. This process deals in CDR '
            'bytes at both ends (phases packed by `vcable_ros.cdr_layout`, setpoints taken '
            'raw, only their stamp read), so that it is not the bottleneck. The real `ik_node` and '
-           '`benchmarks/relay.py` (the naive relay: same message types, QoS, executor and spin; '
-           'it deserialises each phase and builds and publishes the three setpoint messages '
-           'without computing) run side by side in their own namespaces, runs alternating. '
+           '`benchmarks/relay.py` (`relay`, the naive relay: same message types and QoS, '
+           '`rclpy.spin` on the default SingleThreadedExecutor; it deserialises each phase and '
+           'builds and publishes the three setpoint messages without computing) run side by '
+           'side in their own namespaces, runs alternating; `relay_events` is the same relay '
+           'spun as this package spins its nodes (`spin_node`, the EventsExecutor), for what '
+           'the IK itself costs. '
            '*CPU/phase*: the node process\'s utime + stime (all threads, /proc/<pid>/stat, '
            '10 ms ticks) over a run divided by the phases it served; the figure per run, and '
            'in the *all runs* column the sum over all runs divided by all their phases.\n',
            '| rate | node | p50 µs | p99 µs | max µs | lost | CPU/phase µs | all runs µs |',
            '|---|---|---|---|---|---|---|---|']
     for rate, per in pipe['latency'].items():
-        for kind in ('ik', 'relay'):
+        for kind in per:
             r = per[kind]
             out.append(f'| {rate} Hz ({per[kind]["seconds"]} s runs) | {kind} | '
                        f'{r["p50"].fmt(".0f")} | {r["p99"].fmt(".0f")} | {r["max"].fmt(".0f")} | '
@@ -358,7 +366,7 @@ def _section_pipeline(results):
             '(achieved < 97 % of it).\n',
             '| rate Hz | node | sent | lost | achieved Hz | p50 µs | p99 µs | CPU/phase µs | '
             'zero loss |', '|---|---|---|---|---|---|---|---|---|']
-    for kind in ('ik', 'relay'):
+    for kind in pipe['ladder']:
         for s in pipe['ladder'][kind]:
             out.append(f'| {s["rate_hz"]} | {kind} | {s["sent"]} | {s["lost"]} | '
                        f'{s["achieved_hz"]:.0f} | {s["p50"]:.0f} | {s["p99"]:.0f} | '

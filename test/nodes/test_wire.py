@@ -2,6 +2,7 @@
 the same refusal reason, by whichever path; what DDS delivers takes the fixed-layout path."""
 
 import math
+import time
 
 import pytest
 from builtin_interfaces.msg import Time
@@ -10,8 +11,8 @@ from rclpy.serialization import serialize_message
 from trajectory_msgs.msg import JointTrajectory
 
 from vcable_ros.contract import PHASE_JOINT
-from vcable_ros.nodes.common import STREAM_QOS, phase_of, trajectory_msg
-from vcable_ros.nodes.wire import DRAIN_MAX, PHASE_LAYOUT, phase_from_bytes, subscribe_raw
+from vcable_ros.nodes.common import STREAM_QOS, make_executor, phase_of, trajectory_msg
+from vcable_ros.nodes.wire import PHASE_LAYOUT, phase_from_bytes, subscribe_raw
 
 STAMP = Time(sec=1_700_000_000, nanosec=123_456_789)
 
@@ -81,14 +82,29 @@ def test_what_dds_delivers_takes_the_fixed_layout_path(session):
     assert PHASE_LAYOUT.unpack(received[-1]) == (7, 8, (1.5,), (2.5,), (3.5,), 0, 500)
 
 
-def test_a_drained_subscription_takes_a_backlog_in_one_wake_in_order(session):
-    node = session.add(Node('wire_drain', context=session.context))
+def test_the_package_executor_takes_a_backlog_in_order(session):
+    """A node that fell behind catches up: spun by make_executor, a wake takes every
+    message the middleware announces."""
+    node = Node('wire_backlog', context=session.context)
     publisher = node.create_publisher(JointTrajectory, 'wire_backlog', STREAM_QOS)
     received = []
-    subscribe_raw(node, JointTrajectory, 'wire_backlog', received.append, drain=True)
-    session.spin_until(lambda: publisher.get_subscription_count() == 1, what='the match')
-    count = 3 * DRAIN_MAX
-    for k in range(count):
-        publisher.publish(PHASE_LAYOUT.pack(k, 0, (0.0,), (0.0,), (0.0,)))
-    session.spin_until(lambda: len(received) == count, what='the backlog')
+    subscribe_raw(node, JointTrajectory, 'wire_backlog', received.append)
+    executor = make_executor(context=session.context)
+    executor.add_node(node)
+    count = 300
+
+    def spin_until(condition, what):
+        deadline = time.monotonic() + 10.0
+        while not condition():
+            assert time.monotonic() < deadline, f'timed out waiting for {what}'
+            executor.spin_once(timeout_sec=0.02)
+
+    try:
+        spin_until(lambda: publisher.get_subscription_count() == 1, 'the match')
+        for k in range(count):
+            publisher.publish(PHASE_LAYOUT.pack(k, 0, (0.0,), (0.0,), (0.0,), 0, 0))
+        spin_until(lambda: len(received) == count, 'the backlog')
+    finally:
+        executor.shutdown()
+        node.destroy_node()
     assert [PHASE_LAYOUT.unpack(data)[0] for data in received] == list(range(count))

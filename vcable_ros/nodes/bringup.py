@@ -11,7 +11,6 @@ import sys
 
 import numpy as np
 import rclpy
-from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.utilities import remove_ros_args
@@ -20,7 +19,7 @@ from std_srvs.srv import Trigger
 from trajectory_msgs.msg import JointTrajectory
 
 from ..contract import CABLE_JOINTS, CHECK_MOBILITY, NAMESPACE, STATES, WINCH_SETPOINTS
-from .common import STREAM_QOS, USER_ERRORS, init_with_stop_signals, spin_until
+from .common import STREAM_QOS, USER_ERRORS, init_with_stop_signals, make_executor, spin_until
 from .ik import REFUSALS, IkNode
 from .markers import MarkersNode
 from .mobility import MobilityNode
@@ -110,7 +109,7 @@ def _summary(trajectory, ik, monitor, mobility_report):
 def run(args=None):
     build_parser().parse_args(remove_ros_args(args if args is not None else sys.argv)[1:])
     stop = init_with_stop_signals(args)
-    executor = SingleThreadedExecutor()
+    executor = make_executor()
     nodes = []
     try:
         ik, mobility, monitor, markers = IkNode(), MobilityNode(), Monitor(), MarkersNode()

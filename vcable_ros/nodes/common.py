@@ -15,7 +15,7 @@ from rcl_interfaces.msg import (
     SetParametersResult,
 )
 from rclpy.exceptions import InvalidParameterTypeException, InvalidParameterValueException
-from rclpy.executors import SingleThreadedExecutor
+from rclpy.experimental import EventsExecutor
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.signals import SignalHandlerOptions
@@ -224,20 +224,29 @@ def init_with_stop_signals(args=None):
     return requested
 
 
+def make_executor(context=None):
+    """The executor every process of this package spins: rclpy's EventsExecutor (in Jazzy
+    since rclpy 7.1.4, ros/rosdistro#44956).  It runs a callback from the middleware's
+    on-new-message and timer events and takes every message an event announces; the
+    SingleThreadedExecutor rebuilds and waits on an rmw wait set for each callback, which
+    costs about 90 µs a wake on its own and 200-290 µs with ik_node's entities (measured),
+    several times the work of a phase.  Guard conditions are not supported by it: no node
+    here creates one."""
+    return EventsExecutor(context=context)
+
+
 def spin_until(executor, stop, condition=lambda: False, timeout=math.inf):
     """Spin until `condition()`, the timeout, or a stop request; returns `condition()`.
 
-    A timer on the executor's first node wakes the wait every STOP_LATENCY, so that the
-    loop sees a stop: spin_once(timeout_sec=...) would do the same by creating a timer
-    for every wait, which at 1 kHz costs a node a measurable share of its time."""
-    node = executor.get_nodes()[0]
-    wake = node.create_timer(STOP_LATENCY, lambda: None)
+    Each spin_once runs one callback or returns after STOP_LATENCY, so the loop sees a
+    stop: the EventsExecutor's spin_once() without a timeout does not return on a timer
+    callback (rclpy 7.1.6, measured)."""
     deadline = time.monotonic() + timeout
-    try:
-        while not stop.is_set() and not condition() and time.monotonic() < deadline:
-            executor.spin_once()
-    finally:
-        node.destroy_timer(wake)
+    while not stop.is_set() and not condition():
+        remaining = deadline - time.monotonic()
+        if remaining <= 0:
+            break
+        executor.spin_once(timeout_sec=min(STOP_LATENCY, remaining))
     return condition()
 
 
@@ -260,7 +269,7 @@ def spin_node(make_node, name, args=None):
     """Create a node and spin it until SIGINT/SIGTERM: exit code 0, no traceback; 2 (one
     line naming the reason) when its parameters are invalid."""
     stop = init_with_stop_signals(args)
-    executor = SingleThreadedExecutor()
+    executor = make_executor()
     node = None
     try:
         node = make_node()

@@ -74,8 +74,8 @@ class IkNode(VcableNode):
         self._shown = (None, None)     # (state, ready) last logged and published
         self.parameters = SchemaParameters(self, self.NODE_NAME, self._configure,
                                            check=self._holdable)
-        # Phases and states arrive as CDR bytes (nodes.wire); a phase queue is drained.
-        subscribe_raw(self, JointTrajectory, PHASE, self._on_phase, drain=True)
+        # Phases and states arrive as CDR bytes (nodes.wire).
+        subscribe_raw(self, JointTrajectory, PHASE, self._on_phase)
         for i, topic in enumerate(STATES, start=1):
             subscribe_raw(self, JointState, topic, lambda data, i=i: self._on_state(i, data))
         self.create_service(Trigger, RESUME, self._on_resume)

@@ -32,32 +32,8 @@ def phase_from_bytes(data):
     return (msg.header.stamp.sec, msg.header.stamp.nanosec, *phase_of(msg))
 
 
-# Messages taken after the one the executor delivered, at most, before the executor runs
-# again: a node that fell behind catches up without starving its timers and services.
-DRAIN_MAX = 100
-
-
-def subscribe_raw(node, msg_type, topic, callback, drain=False):
-    """A stream subscription whose callback receives the message's CDR bytes.
-
-    With `drain`, the callback also gets the messages already queued behind the one the
-    executor delivered (up to DRAIN_MAX), in order: one wait of rclpy's executor costs a
-    node like ik_node ~100 µs, several times its callback, and it takes one message per
-    wait, so a node that fell behind stays behind.  The take is the executor's own
-    (`handle.take_message`, as Executor._take_subscription calls it)."""
-    if not drain:
-        return node.create_subscription(msg_type, topic, callback, STREAM_QOS, raw=True)
-    subscription = None
-
-    def take_queued(data):
-        callback(data)
-        handle = subscription.handle
-        with handle:
-            for _ in range(DRAIN_MAX):
-                taken = handle.take_message(msg_type, True)
-                if taken is None:
-                    return
-                callback(taken[0])
-
-    subscription = node.create_subscription(msg_type, topic, take_queued, STREAM_QOS, raw=True)
-    return subscription
+def subscribe_raw(node, msg_type, topic, callback):
+    """A stream subscription whose callback receives the message's CDR bytes.  A backlog is
+    taken in one go by the package's executor (common.make_executor: every message an
+    event announces), so a node that fell behind catches up."""
+    return node.create_subscription(msg_type, topic, callback, STREAM_QOS, raw=True)
