@@ -40,27 +40,26 @@ NOTES = """\
   publishes CDR bytes packed into a fixed layout (`vcable_ros/cdr_layout.py`: one
   `struct.pack`, ~0.5 us, where building a one-point JointTrajectory costs ~25 us and
   rclpy's typed `publish` converts and serialises it) and takes its input raw, read by
-  the same layout, with full deserialisation for any other shape.  What remains per
-  phase in `ik_node` (cProfile at 1 kHz, 5000 phases, when this was written): the
-  three DDS writes (`publish_raw`, ~50 us each on the loaded 2-core machine, the
-  floor of any Python node publishing three topics), one wait of rclpy's
-  SingleThreadedExecutor per wake (~100-150 us: the wait set is rebuilt from every
-  entity at each wait, a third of it the QoS event handlers of the node's ~20
-  waitables), and the stream logic (issue 9: guard, state machine, ~40 us).  The relay
-  pays the same executor and writes, plus deserialisation and three typed publishes;
-  side by side at 1 kHz on the busy machine the two came out within noise of each
-  other (CPU/phase ratio 0.9-1.15 over three full runs), so the 0.6 target is not met by the
-  codec alone.
-  Under overload the IK node drains its phase queue (`wire.subscribe_raw(drain=True)`:
-  up to 100 queued phases per wake), so one executor wait serves many phases: its CPU
-  per phase falls to ~150-180 us at 3-4 kHz and it stayed lossless at 4 kHz where the
-  relay lost phases from 2 kHz.  Tried and not kept: `spin_once(timeout_sec=...)`
-  creates an rclpy Timer per wait (spin_until now wakes on one persistent timer, for
-  every node and the relay alike); dropping the default QoS event handlers of the hot
-  topics (no measurable gain side by side, and it silences the incompatible-QoS
-  warning); rclpy's experimental EventsExecutor (7.1.5: a core 100 % busy idle, and no
-  stop on SIGINT).  What would reach 0.6: a wait set of the phase subscription alone on
-  its own thread (the executor left to timers and services), or an rclcpp node.
+  the same layout, with full deserialisation for any other shape.  That alone left
+  `ik_node` within noise of the relay (CPU/phase ratio 0.9-1.15 over three full runs):
+  both paid one wait of rclpy's SingleThreadedExecutor per message, which rebuilds its
+  wait set from every entity (the node's ~20 QoS event waitables included) and waits on
+  it, ~90 us for the rmw wait alone whatever the entities (measured in one process:
+  one subscription or two timers alike) and 200-290 us a wake with ik_node's.  The
+  nodes now spin rclpy's EventsExecutor (`nodes/common.make_executor`, rclpy >= 7.1.4):
+  callbacks from the middleware's events, every announced message taken in one go, no
+  wait set.  `relay_events` is the relay on that executor, so ik/relay_events is what
+  the IK itself adds (about nothing: its three packed writes are cheaper than the
+  relay's typed ones, which pays for the model and the stream logic, ~45 us a phase in
+  one process).  Tried and not kept: a wait loop of our own over one rcl
+  wait set of the subscriptions and timers, services left to the executor (0.97 of the
+  relay on the same loop:
+  the rmw wait itself is the cost), and earlier `spin_once(timeout_sec=...)` (an rclpy
+  Timer per wait) and dropping the default QoS event handlers (no measurable gain).
+  Known limits of the EventsExecutor in rclpy 7.1.6 (measured): `spin_once()` without a
+  timeout does not return on a timer callback (spin_until always passes one), a
+  subscription callback taking the message info raises SystemError (the recorder keeps
+  the default executor), and guard conditions are refused.
 - **Bag validation** streams the bag in windows of at most 65 536 messages (receive
   order) with the checks' state carried between windows, so its peak memory does not
   grow with the bag; each validation runs in its own subprocess and reports its own
