@@ -2,10 +2,13 @@
 
 This process is the publisher and the receiver: a thread publishes
 `ellipse_phase` on a fixed schedule, stamping each message with the wall clock
-just before `publish()`; an executor thread receives `winch_1/setpoint` and
-takes the wall clock at the callback's entry.  The node under test (`ik_node`,
-or `benchmarks.relay`) runs in its own process and echoes the stamp, so one
-hop's latency is receipt time − stamp, on one clock.  The IK node and the relay
+just before `publish()`; a second thread takes `winch_1/setpoint` dry every
+RECEIVE_PERIOD with the middleware's receive time of each message (rmw message
+info, the system clock, as the recorder takes it), so that receiving costs ~2 µs a
+message here and this process is not what loses at high rates (an executor round per
+message, ~150-200 µs, was: at 4 kHz it took most of a core).  The node under test
+(`ik_node`, or `benchmarks.relay`) runs in its own process and echoes the stamp, so
+one hop's latency is receipt time − stamp, on one clock.  The IK node and the relay
 run side by side in their own namespaces and their runs alternate, so that
 drift of the machine falls on both.  Both ends here deal in CDR bytes
 (`vcable_ros.cdr_layout`: phases packed, setpoints taken raw and only their stamp read),
@@ -28,6 +31,10 @@ from .stats import cpu_seconds
 # ik_node's stream timing for the harness, whose phases pause between runs (while the other
 # node's run goes on, up to a ladder run): no stop in a pause (input_timeout), and a phase
 # is served up to 1 s late (max_phase_age) before it is refused as a backlog.
+# How often the harness takes its setpoint queues (s): latency is the middleware's
+# receive time, so this only bounds how soon a run sees its last message.
+RECEIVE_PERIOD = 0.002
+
 IK_TIMING = ('-p', 'lookahead:=10.0', '-p', 'input_timeout:=9.5', '-p', 'max_phase_age:=1.0',
              '-p', 'rejoin:=auto')
 
@@ -96,14 +103,17 @@ class Harness:
         self._rclpy = rclpy
         rclpy.init()
         self.node = Node('bench_harness')
+        self._receiver = Node('bench_receiver')
+        self._closed = threading.Event()
         self.pubs, self.subs, self.received = {}, {}, {}
         for ns in namespaces:
             self.pubs[ns] = self.node.create_publisher(JointTrajectory, f'{ns}/{PHASE}',
                                                        STREAM_QOS)
             self.received[ns] = []
-            self.subs[ns] = self.node.create_subscription(
-                JointTrajectory, f'{ns}/{WINCH_SETPOINTS[0]}',
-                lambda data, ns=ns: self._on_setpoint(ns, data), STREAM_QOS, raw=True)
+            # The callback never runs: the receiver node is in no executor; _receive takes.
+            self.subs[ns] = self._receiver.create_subscription(
+                JointTrajectory, f'{ns}/{WINCH_SETPOINTS[0]}', lambda data: None, STREAM_QOS,
+                raw=True)
         self.diagnostics = []     # (status name, message, {key: value}, watched CPU s, at s)
         self._watched_pid = None
         self.node.create_subscription(DiagnosticArray, DIAGNOSTICS, self._on_diagnostics, 50)
@@ -114,6 +124,8 @@ class Harness:
         self.executor.add_node(self.node)
         self._thread = threading.Thread(target=self._spin, daemon=True)
         self._thread.start()
+        self._receive_thread = threading.Thread(target=self._receive, daemon=True)
+        self._receive_thread.start()
 
     def _spin(self):
         try:
@@ -121,12 +133,19 @@ class Harness:
         except Exception:   # shutdown while spinning
             pass
 
-    def _on_setpoint(self, ns, data):
+    def _receive(self):
+        """Every RECEIVE_PERIOD, each setpoint queue taken dry: (receive time, stamp) in ns."""
         from vcable_ros.cdr_layout import stamp_of
 
-        now = time.time_ns()
-        sec, nanosec = stamp_of(data)
-        self.received[ns].append((now, sec * 1_000_000_000 + nanosec))
+        while not self._closed.wait(RECEIVE_PERIOD):
+            for ns, subscription in self.subs.items():
+                handle, msg_type = subscription.handle, subscription.msg_type
+                with handle:
+                    while (taken := handle.take_message(msg_type, True)) is not None:
+                        data, info = taken
+                        sec, nanosec = stamp_of(data)
+                        self.received[ns].append((info['received_timestamp'],
+                                                  sec * 1_000_000_000 + nanosec))
 
     def _on_diagnostics(self, msg):
         cpu = cpu_seconds(self._watched_pid) if self._watched_pid else None
@@ -202,8 +221,11 @@ class Harness:
         return times, last
 
     def close(self):
+        self._closed.set()
+        self._receive_thread.join(5.0)
         self.executor.shutdown()
         self.node.destroy_node()
+        self._receiver.destroy_node()
         self._rclpy.try_shutdown()
         self._thread.join(5.0)
 

@@ -51,11 +51,17 @@ NOTES = """\
   wait set.  `relay_events` is the relay on that executor, so ik/relay_events is what
   the IK itself adds (about nothing: its three packed writes are cheaper than the
   relay's typed ones, which pays for the model and the stream logic, ~45 us a phase in
-  one process).  Tried and not kept: a wait loop of our own over one rcl
-  wait set of the subscriptions and timers, services left to the executor (0.97 of the
-  relay on the same loop:
-  the rmw wait itself is the cost), and earlier `spin_once(timeout_sec=...)` (an rclpy
+  one process).  Tried and not kept: a wait loop of our own (one rcl wait set of every
+  subscription, timer and service; callbacks run in place, services handed to the
+  executor): 0.97 of the relay on the same loop, as the rmw wait itself is the cost;
+  and earlier `spin_once(timeout_sec=...)` (an rclpy
   Timer per wait) and dropping the default QoS event handlers (no measurable gain).
+  The harness itself received through a SingleThreadedExecutor (~150-200 us a message,
+  the receipt time taken in the callback): at 4 kHz it took most of a core, and it was
+  what lost messages first (ik lossless to 3500-4000 Hz through it, to 5000 Hz and more
+  with a thread taking the queue dry every 2 ms, the relay 2500 -> 3000 Hz); the receipt
+  time is now the middleware's (rmw message info), so latency no longer includes the
+  harness's own executor.
   Known limits of the EventsExecutor in rclpy 7.1.6 (measured): `spin_once()` without a
   timeout does not return on a timer callback (spin_until always passes one), a
   subscription callback taking the message info raises SystemError (the recorder keeps
@@ -159,7 +165,11 @@ def figures(results):
         'cpu_ratio': (lat['ik']['cpu_per_phase_all_us'] / lat['relay']['cpu_per_phase_all_us']
                       if lat else math.nan),
         'cpu_us': lat['ik']['cpu_per_phase_all_us'] if lat else math.nan,
+        'cpu_ratio_250': (lat250['ik']['cpu_per_phase_all_us'] /
+                          lat250['relay']['cpu_per_phase_all_us'] if lat250 else math.nan),
         'relay_cpu_us': lat['relay']['cpu_per_phase_all_us'] if lat else math.nan,
+        'cpu_us_250': lat250['ik']['cpu_per_phase_all_us'] if lat250 else math.nan,
+        'relay_cpu_us_250': lat250['relay']['cpu_per_phase_all_us'] if lat250 else math.nan,
         'relay_events_cpu_us': (lat['relay_events']['cpu_per_phase_all_us']
                                 if 'relay_events' in lat else math.nan),
         'relay_holds_1khz': bool(lat) and lat['relay']['lost'].max == 0,
@@ -230,6 +240,9 @@ def markdown(results, line):
         ('one tick (sample + limit check)', f'{f["tick_us"]:.2f} µs', '≤ 3 µs', f['tick_us'] <= 3),
         ('IK CPU per phase / relay\'s at 1 kHz', f'{f["cpu_ratio"]:.2f} ({f["cpu_us"]:.0f} vs '
          f'{f["relay_cpu_us"]:.0f} µs)', '≤ 0.6', f['cpu_ratio'] <= 0.6),
+        ('(reported) IK CPU per phase / relay\'s at 250 Hz',
+         f'{f["cpu_ratio_250"]:.2f} ({f["cpu_us_250"]:.0f} vs {f["relay_cpu_us_250"]:.0f} µs)',
+         '—', None),
         ('IK CPU per phase / the same relay\'s on the EventsExecutor',
          f'{f["cpu_us"] / f["relay_events_cpu_us"]:.2f} ({f["cpu_us"]:.0f} vs '
          f'{f["relay_events_cpu_us"]:.0f} µs)', '—', None),
@@ -337,9 +350,10 @@ def _section_pipeline(results):
     out = ['## 3. Node pipeline over DDS\n',
            'Two processes: this one publishes `ellipse_phase` (a thread on a fixed schedule, '
            'wall-clock stamp taken just before `publish()`) and receives `winch_1/setpoint` '
-           '(SingleThreadedExecutor thread, wall clock at the callback\'s entry); the node under '
-           'test runs in its own process and echoes the stamp. Latency = receipt − stamp on one '
-           'clock: one hop each way through DDS plus both executors. This process deals in CDR '
+           '(a thread takes the queue dry every 2 ms; the receipt time is the middleware\'s, '
+           'from the rmw message info, on the system clock); the node under test runs in its '
+           'own process and echoes the stamp. Latency = receipt − stamp on one clock: one hop '
+           'each way through DDS plus the node\'s executor. This process deals in CDR '
            'bytes at both ends (phases packed by `vcable_ros.cdr_layout`, setpoints taken '
            'raw, only their stamp read), so that it is not the bottleneck. The real `ik_node` and '
            '`benchmarks/relay.py` (`relay`, the naive relay: same message types and QoS, '
