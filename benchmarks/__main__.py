@@ -22,7 +22,8 @@ def plan(quick):
                     recorder_runs=1, stream_fuzz=2000)
     return dict(runs=5, sizes=[10**3, 10**4, 10**5, 10**6, 10**7], loop_n=20000, min_time=0.3,
                 ticks=200000, latency={250: 3.0, 1000: 3.0},
-                ladder=[1000, 1500, 2000, 2500, 3000, 3500, 4000, 5000, 6000, 7000, 8000],
+                ladder=[1000, 1500, 2000, 2500, 3000, 3500, 4000, 5000, 6000, 7000, 8000, 10000,
+                        12000],
                 ladder_seconds=6.0, mobility_calls=25, engine_calls=20,
                 graph={100: 10.0, 1000: 10.0},
                 bags={'1 min': 60.0, '10 min': 600.0}, bag_runs=5, read_runs=3,

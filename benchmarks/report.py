@@ -255,7 +255,8 @@ def markdown(results, line):
         ('IK p99 at 1 kHz', f'{f["p99_us"]:.0f} µs (relay {f["relay_p99_us"]:.0f} µs)',
          '< 1000 µs', f['p99_us'] < 1000),
         ('IK lost at 1 kHz over the ladder run', f'{f["loss_1khz"]}', '0', f['loss_1khz'] == 0),
-        ('IK highest zero-loss rate', f'{f["max_rate_hz"]:.0f} Hz (relay '
+        ('IK highest zero-loss rate', f'{f["max_rate_hz"]:.0f} Hz'
+         + (' (the ladder\'s top)' if f['max_rate_hz'] == p['ladder'][-1] else '') + ' (relay '
          f'{f["relay_max_rate_hz"]:.0f} Hz)', '≥ 1.5 × the relay\'s',
          f['max_rate_hz'] >= 1.5 * f['relay_max_rate_hz']),
         ('mobility engine (slower of hybrid, 6-UPS)', f'{f["mobility_ms"]:.2f} ms', '< 5 ms',

@@ -51,12 +51,12 @@ def test_spin_until_returns_on_the_condition_on_a_stop_and_at_the_timeout(sessio
         assert spin_until(executor, stop, lambda: len(fired) >= 3, timeout=10.0)
         node.destroy_timer(timer)
         # A stop request ends the loop although the condition never holds.
-        node.create_timer(0.01, stop.set)
+        stopper = node.create_timer(0.01, stop.set)
         assert not spin_until(executor, stop, lambda: False, timeout=10.0)
         assert stop.is_set()
         # Without either, the loop runs to its timeout, not shorter.
         stop.clear()
-        node.destroy_timer(list(node.timers)[-1])
+        node.destroy_timer(stopper)
         began = time.monotonic()
         assert not spin_until(executor, stop, lambda: False, timeout=0.3)
         assert time.monotonic() - began >= 0.3

@@ -230,8 +230,9 @@ def make_executor(context=None):
     on-new-message and timer events and takes every message an event announces; the
     SingleThreadedExecutor rebuilds and waits on an rmw wait set for each callback, which
     costs about 90 µs a wake on its own and 200-290 µs with ik_node's entities (measured),
-    several times the work of a phase.  Guard conditions are not supported by it: no node
-    here creates one."""
+    several times the work of a phase.  It cannot run a guard condition nor a subscription
+    callback that takes the message info (rclpy 7.1.6): no node here has either
+    (test/nodes/test_common.py)."""
     return EventsExecutor(context=context)
 
 
