@@ -62,7 +62,7 @@ NOTES = """\
   with a thread taking the queue dry every 2 ms, the relay 2500 -> 3000 Hz); the receipt
   time is now the middleware's (rmw message info), so latency no longer includes the
   harness's own executor.
-  Known limits of the EventsExecutor in rclpy 7.1.6 (measured): `spin_once()` without a
+  Known limits of the EventsExecutor in rclpy 7.1.5 (measured): `spin_once()` without a
   timeout does not return on a timer callback (spin_until always passes one), a
   subscription callback taking the message info raises SystemError (the recorder keeps
   the default executor), and guard conditions are refused.

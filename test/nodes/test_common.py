@@ -1,6 +1,6 @@
 """vcable_ros.nodes.common: the executor the package spins and its spin loop.
 
-rclpy 7.1.6's EventsExecutor cannot run two kinds of entity (measured): a subscription
+rclpy 7.1.5's EventsExecutor cannot run two kinds of entity (measured): a subscription
 callback that takes the message info (it raises SystemError) and a guard condition (it
 refuses the node).  Every node it spins must have neither."""
 

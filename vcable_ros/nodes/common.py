@@ -231,7 +231,7 @@ def make_executor(context=None):
     SingleThreadedExecutor rebuilds and waits on an rmw wait set for each callback, which
     costs about 90 µs a wake on its own and 200-290 µs with ik_node's entities (measured),
     several times the work of a phase.  It cannot run a guard condition nor a subscription
-    callback that takes the message info (rclpy 7.1.6): no node here has either
+    callback that takes the message info (rclpy 7.1.5): no node here has either
     (test/nodes/test_common.py)."""
     return EventsExecutor(context=context)
 
@@ -241,7 +241,7 @@ def spin_until(executor, stop, condition=lambda: False, timeout=math.inf):
 
     Each spin_once runs one callback or returns after STOP_LATENCY, so the loop sees a
     stop: the EventsExecutor's spin_once() without a timeout does not return on a timer
-    callback (rclpy 7.1.6, measured)."""
+    callback (rclpy 7.1.5, measured)."""
     deadline = time.monotonic() + timeout
     while not stop.is_set() and not condition():
         remaining = deadline - time.monotonic()
