@@ -28,13 +28,13 @@ from . import ROOT
 from .core import ALPHA_DOT  # a constant cruise rate, inside every winch limit
 from .stats import cpu_seconds
 
-# ik_node's stream timing for the harness, whose phases pause between runs (while the other
-# node's run goes on, up to a ladder run): no stop in a pause (input_timeout), and a phase
-# is served up to 1 s late (max_phase_age) before it is refused as a backlog.
 # How often the harness takes its setpoint queues (s): latency is the middleware's
 # receive time, so this only bounds how soon a run sees its last message.
 RECEIVE_PERIOD = 0.002
 
+# ik_node's stream timing for the harness, whose phases pause between runs (while the other
+# node's run goes on, up to a ladder run): no stop in a pause (input_timeout), and a phase
+# is served up to 1 s late (max_phase_age) before it is refused as a backlog.
 IK_TIMING = ('-p', 'lookahead:=10.0', '-p', 'input_timeout:=9.5', '-p', 'max_phase_age:=1.0',
              '-p', 'rejoin:=auto')
 
