@@ -136,16 +136,14 @@ class Harness:
     def _receive(self):
         """Every RECEIVE_PERIOD, each setpoint queue taken dry: (receive time, stamp) in ns."""
         from vcable_ros.cdr_layout import stamp_of
+        from vcable_ros.nodes.wire import take_queue
 
         while not self._closed.wait(RECEIVE_PERIOD):
             for ns, subscription in self.subs.items():
-                handle, msg_type = subscription.handle, subscription.msg_type
-                with handle:
-                    while (taken := handle.take_message(msg_type, True)) is not None:
-                        data, info = taken
-                        sec, nanosec = stamp_of(data)
-                        self.received[ns].append((info['received_timestamp'],
-                                                  sec * 1_000_000_000 + nanosec))
+                for data, info in take_queue(subscription):
+                    sec, nanosec = stamp_of(data)
+                    self.received[ns].append((info['received_timestamp'],
+                                              sec * 1_000_000_000 + nanosec))
 
     def _on_diagnostics(self, msg):
         cpu = cpu_seconds(self._watched_pid) if self._watched_pid else None

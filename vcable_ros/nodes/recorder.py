@@ -30,6 +30,7 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 from .. import contract
 from ..contract import CONTRACT, LATCHED
 from .common import STOP_LATENCY
+from .wire import take_queue
 
 # Deep enough to hold 10 s of a 1 kHz topic should the recorder stall: nothing is dropped
 # by the subscription's history while the recorder catches up.
@@ -160,19 +161,15 @@ class Recorder(Node):
 
         A message received after the drain began may still have an earlier companion on a
         topic already drained: it waits for the next drain, so the bag gets one stream
-        ordered by receive time across topics.  rclpy 7.1's Subscription has no take() of
-        its own (rclpy/subscription.py); this takes as its executor does
-        (Executor._take_subscription, rclpy/executors.py).
+        ordered by receive time across topics (the takes: wire.take_queue).
         """
         began = time.time_ns()
         for subscription in self.subscriptions:
             topic = subscription.topic_name
             if topic not in self.subscribed:
                 continue
-            handle, msg_type = subscription.handle, subscription.msg_type
-            with handle:
-                while (taken := handle.take_message(msg_type, True)) is not None:
-                    self._take(topic, *taken)
+            for data, info in take_queue(subscription):
+                self._take(topic, data, info)
         taken = sorted(self._taken)
         ready = len(taken) if flush else bisect_right(taken, began, key=itemgetter(0))
         for received_ns, sent_ns, _, topic, data in taken[:ready]:

@@ -37,3 +37,13 @@ def subscribe_raw(node, msg_type, topic, callback):
     taken in one go by the package's executor (common.make_executor: every message an
     event announces), so a node that fell behind catches up."""
     return node.create_subscription(msg_type, topic, callback, STREAM_QOS, raw=True)
+
+
+def take_queue(subscription):
+    """Every message a raw subscription holds, as (CDR bytes, rmw message info), taken dry
+    without an executor round (about 2 µs a message).  rclpy 7.1 has no public take; this
+    takes as its executor does (Executor._take_subscription, rclpy/executors.py)."""
+    handle, msg_type = subscription.handle, subscription.msg_type
+    with handle:
+        while (taken := handle.take_message(msg_type, True)) is not None:
+            yield taken
