@@ -144,6 +144,10 @@ def figures(results):
     def ratio(per, key):
         return per['ik'][key].median / per['relay'][key].median if per else math.nan
 
+    def cpu(per, kind):
+        """A node's CPU per phase over all runs at one rate (µs)."""
+        return per[kind]['cpu_per_phase_all_us'] if kind in per else math.nan
+
     def max_rate(kind):
         ok = [s['rate_hz'] for s in ladder[kind] if s['zero_loss']]
         return max(ok) if ok else 0
@@ -162,16 +166,13 @@ def figures(results):
         'tick_us': results['tick']['tick_us'].median,
         'relay_ratio_p50': ratio(lat, 'p50'),
         'relay_ratio_p50_250': ratio(lat250, 'p50'),
-        'cpu_ratio': (lat['ik']['cpu_per_phase_all_us'] / lat['relay']['cpu_per_phase_all_us']
-                      if lat else math.nan),
-        'cpu_us': lat['ik']['cpu_per_phase_all_us'] if lat else math.nan,
-        'cpu_ratio_250': (lat250['ik']['cpu_per_phase_all_us'] /
-                          lat250['relay']['cpu_per_phase_all_us'] if lat250 else math.nan),
-        'relay_cpu_us': lat['relay']['cpu_per_phase_all_us'] if lat else math.nan,
-        'cpu_us_250': lat250['ik']['cpu_per_phase_all_us'] if lat250 else math.nan,
-        'relay_cpu_us_250': lat250['relay']['cpu_per_phase_all_us'] if lat250 else math.nan,
-        'relay_events_cpu_us': (lat['relay_events']['cpu_per_phase_all_us']
-                                if 'relay_events' in lat else math.nan),
+        'cpu_ratio': cpu(lat, 'ik') / cpu(lat, 'relay'),
+        'cpu_us': cpu(lat, 'ik'),
+        'relay_cpu_us': cpu(lat, 'relay'),
+        'relay_events_cpu_us': cpu(lat, 'relay_events'),
+        'cpu_ratio_250': cpu(lat250, 'ik') / cpu(lat250, 'relay'),
+        'cpu_us_250': cpu(lat250, 'ik'),
+        'relay_cpu_us_250': cpu(lat250, 'relay'),
         'relay_holds_1khz': bool(lat) and lat['relay']['lost'].max == 0,
         'graph_cpu': {rate: g['total_cpu'] for rate, g in graph.items()},
         'trajectory_phases_per_cpu_s': {rate: g['phases_per_cpu_s'] for rate, g in graph.items()},
