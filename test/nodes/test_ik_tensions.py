@@ -63,6 +63,11 @@ def served(probe, published):
     return [published[s] for s in stamps if s in published]
 
 
+def wait_all_arrived(session, ik, probe):
+    session.spin_until(lambda: len(probe.setpoints[CABLE_SETPOINTS]) >= ik.counts['setpoints'],
+                       what='every setpoint sent to arrive')
+
+
 def diagnostic_with(session, probe, key):
     session.spin_until(lambda: key in (probe.latest_diagnostic('ik_node') or {}), timeout=5.0,
                        what=f'/diagnostics with {key}')
@@ -73,14 +78,13 @@ def diagnostic_with(session, probe, key):
 def test_warn_serves_every_phase_and_counts_the_slack_ones(graph):
     session, ik, probe = graph
     published = run_motion(session, probe, lambda: False)
-    session.spin_until(lambda: len(probe.setpoints[CABLE_SETPOINTS]) >= ik.counts['setpoints'],
-                       what='every setpoint sent to arrive')
+    wait_all_arrived(session, ik, probe)
     phases = served(probe, published)
     infeasible = sum(not due_tensions(p).feasible for p in phases)
     assert 10 < infeasible < len(phases) - 10      # the motion crossed into the slack stretch
     assert ik.counts['tension_infeasible'] == infeasible
     assert ik.counts['tension'] == 0 and ik.stream.state.value == 'tracking'
-    values = diagnostic_with(session, probe, 'tension_margin')
+    diagnostic_with(session, probe, 'tension_margin')
     session.spin_until(lambda: probe.latest_diagnostic('ik_node')['tension_infeasible']
                        == str(infeasible), timeout=5.0, what='the final count on /diagnostics')
     values = probe.latest_diagnostic('ik_node')
@@ -97,15 +101,14 @@ def test_refuse_stops_at_the_first_slack_phase_and_holds(graph):
     published = run_motion(session, probe, lambda: ik.counts['tension'] > 0)
     assert ik.counts['tension'] == 1, 'the motion never reached the slack stretch'
     session.spin_until(lambda: ik.stream.state.value == 'held', what='the stop to end')
-    session.spin_until(lambda: len(probe.setpoints[CABLE_SETPOINTS]) >= ik.counts['setpoints'],
-                       what='every setpoint sent to arrive')
+    wait_all_arrived(session, ik, probe)
     phases = served(probe, published)
     assert len(phases) > 10
     assert all(due_tensions(p).feasible for p in phases)     # nothing slack was sent
     assert ik.counts['holds'] == 1 and ik.counts['tension_infeasible'] == 1
     assert ik.last_refusal.startswith('no taut cable tensions')
     assert_stream_kept(probe)          # the stop keeps the stream rules
-    values = diagnostic_with(session, probe, 'tension')
+    diagnostic_with(session, probe, 'tension')
     session.spin_until(lambda: probe.latest_diagnostic('ik_node')['state'] == 'held',
                        timeout=5.0, what='/diagnostics to report the hold')
     values = probe.latest_diagnostic('ik_node')
@@ -116,8 +119,7 @@ def test_refuse_stops_at_the_first_slack_phase_and_holds(graph):
 def test_off_does_nothing(graph):
     session, ik, probe = graph
     published = run_motion(session, probe, lambda: False)
-    session.spin_until(lambda: len(probe.setpoints[CABLE_SETPOINTS]) >= ik.counts['setpoints'],
-                       what='every setpoint sent to arrive')
+    wait_all_arrived(session, ik, probe)
     phases = served(probe, published)
     assert any(not due_tensions(p).feasible for p in phases)
     assert ik.counts['tension_infeasible'] == 0 and ik.counts['tension'] == 0

@@ -2,7 +2,7 @@
 the same refusal reason, by whichever path; what DDS delivers takes the fixed-layout path."""
 
 import math
-import time
+import threading
 
 import pytest
 from builtin_interfaces.msg import Time
@@ -11,7 +11,13 @@ from rclpy.serialization import serialize_message
 from trajectory_msgs.msg import JointTrajectory
 
 from vcable_ros.contract import PHASE_JOINT
-from vcable_ros.nodes.common import STREAM_QOS, make_executor, phase_of, trajectory_msg
+from vcable_ros.nodes.common import (
+    STREAM_QOS,
+    make_executor,
+    phase_of,
+    spin_until,
+    trajectory_msg,
+)
 from vcable_ros.nodes.wire import PHASE_LAYOUT, phase_from_bytes, subscribe_raw
 
 STAMP = Time(sec=1_700_000_000, nanosec=123_456_789)
@@ -91,19 +97,15 @@ def test_the_package_executor_takes_a_backlog_in_order(session):
     subscribe_raw(node, JointTrajectory, 'wire_backlog', received.append)
     executor = make_executor(context=session.context)
     executor.add_node(node)
+    never = threading.Event()
     count = 300
-
-    def spin_until(condition, what):
-        deadline = time.monotonic() + 10.0
-        while not condition():
-            assert time.monotonic() < deadline, f'timed out waiting for {what}'
-            executor.spin_once(timeout_sec=0.02)
-
     try:
-        spin_until(lambda: publisher.get_subscription_count() == 1, 'the match')
+        assert spin_until(executor, never, lambda: publisher.get_subscription_count() == 1,
+                          timeout=10.0), 'the match'
         for k in range(count):
             publisher.publish(PHASE_LAYOUT.pack(k, 0, (0.0,), (0.0,), (0.0,), 0, 0))
-        spin_until(lambda: len(received) == count, 'the backlog')
+        assert spin_until(executor, never, lambda: len(received) == count,
+                          timeout=10.0), 'the backlog'
     finally:
         executor.shutdown()
         node.destroy_node()
