@@ -37,7 +37,10 @@
   <!-- Pip-only too; brings `mcap`, which vcable_record writes its MCAP files with. -->
   <exec_depend>mcap-ros2-support</exec_depend>
 
+  <!-- pytest and every plugin pytest.ini relies on (test/test_package_xml.py checks it). -->
   <test_depend>python3-pytest</test_depend>
+  <!-- pytest.ini: timeout = 300 -->
+  <test_depend>python3-pytest-timeout</test_depend>
 
   <export>
     <build_type>ament_python</build_type>

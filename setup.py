@@ -20,7 +20,7 @@ setup(
     packages=find_packages(include=['vcable_ros', 'vcable_ros.*']),
     data_files=[
         ('share/ament_index/resource_index/packages', ['resource/' + package_name]),
-        ('share/' + package_name, ['package.xml']),
+        ('share/' + package_name, ['package.xml', 'LICENSE']),
         ('share/' + package_name + '/config', glob('config/*.yaml')),
         ('share/' + package_name + '/config/mechanisms', glob('config/mechanisms/*.yaml')),
         ('share/' + package_name + '/launch', glob('launch/*.launch.py')),

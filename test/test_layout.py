@@ -11,7 +11,8 @@ import pytest
 
 from support.package_files import ROOT, executables
 
-SOURCES = ('package.xml', 'setup.py', 'setup.cfg', 'resource', 'vcable_ros', 'config', 'launch')
+SOURCES = ('package.xml', 'LICENSE', 'setup.py', 'setup.cfg', 'resource', 'vcable_ros', 'config',
+           'launch')
 
 
 @pytest.fixture(scope='module')
@@ -46,6 +47,7 @@ def test_ament_index_finds_the_package_and_every_console_script(install_prefix, 
     assert prefix == install_prefix / 'vcable_ros'
     share = Path(get_package_share_directory('vcable_ros'))
     assert (share / 'package.xml').is_file()
+    assert (share / 'LICENSE').read_bytes() == (ROOT / 'LICENSE').read_bytes()
     assert (share / 'config' / 'vcable.yaml').is_file()
     scripts = executables()
     assert 'vcable_ik' in scripts and 'vcable_tension_map' in scripts and len(scripts) == 12

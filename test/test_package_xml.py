@@ -2,11 +2,14 @@
 
 Every import in vcable_ros/ and launch/ (read with ast, imports inside functions too) maps
 to a rosdep key that package.xml must list as an exec_depend; every exec_depend is imported
-somewhere or named in NOT_IMPORTED with the reason.  Keys are those of rosdistro
-(rosdep/python.yaml for the Python libraries; a ROS package's key is its name).
+somewhere or named in NOT_IMPORTED with the reason.  Every pytest plugin whose options
+pytest.ini sets is a test_depend.  Keys are those of rosdistro (rosdep/python.yaml for the
+Python libraries; a ROS package's key is its name).
 """
 
 import ast
+import configparser
+import shlex
 import sys
 import xml.etree.ElementTree as ET
 from pathlib import Path
@@ -33,6 +36,11 @@ ROS_PACKAGES = {
     'ament_index_python', 'launch', 'launch_ros',
 }
 NOT_IMPORTED = {'ros2launch': 'the `ros2 launch` command of the README'}
+# pytest and its plugins: distribution -> rosdep key (rosdep/python.yaml).
+PYTEST_KEYS = {
+    'pytest': 'python3-pytest',
+    'pytest-timeout': 'python3-pytest-timeout',
+}
 
 
 def imported_modules():
@@ -68,9 +76,57 @@ def rosdep_keys():
     return keys
 
 
-def exec_depends():
+def depends(kind='exec_depend'):
     root = ET.parse(ROOT / 'package.xml').getroot()
-    return [element.text.strip() for element in root.iter('exec_depend')]
+    return [element.text.strip() for element in root.iter(kind)]
+
+
+def exec_depends():
+    return depends('exec_depend')
+
+
+class Registrations:
+    """Stands in for pytest's option parser: records the ini names and options that a
+    plugin's pytest_addoption adds."""
+
+    def __init__(self):
+        self.names = set()
+
+    def addini(self, name, *args, **kwargs):
+        self.names.add(name)
+
+    def addoption(self, *options, **attrs):
+        self.names.update(options)
+
+    _addoption = addoption
+
+    def getgroup(self, *args, **kwargs):
+        return self
+
+
+def pytest_distributions(pytestconfig):
+    """{ini name or option: the distribution whose plugin registers it}; pytest's own."""
+    manager = pytestconfig.pluginmanager
+    distribution = {id(plugin): dist.project_name
+                    for plugin, dist in manager.list_plugin_distinfo()}
+    owners = {}
+    for hook in manager.hook.pytest_addoption.get_hookimpls():
+        registrations = Registrations()
+        hook.function(**{name: {'parser': registrations, 'pluginmanager': manager}[name]
+                         for name in hook.argnames})
+        owner = ('pytest' if hook.plugin.__name__.startswith('_pytest.')
+                 else distribution.get(id(hook.plugin), hook.plugin.__name__))
+        owners.update(dict.fromkeys(registrations.names, owner))
+    return owners
+
+
+def ini_settings():
+    """The ini names pytest.ini sets and the options its addopts passes."""
+    ini = configparser.ConfigParser()
+    ini.read(ROOT / 'pytest.ini')
+    options = [option.split('=')[0] for option in shlex.split(ini['pytest'].get('addopts', ''))
+               if option.startswith('-')]
+    return [*ini['pytest'], *options]
 
 
 def test_the_import_scan_sees_imports_inside_functions():
@@ -107,3 +163,33 @@ def test_setup_installs_only_the_vcable_ros_packages():
     on_disk = {str(p.parent.relative_to(ROOT)).replace('/', '.')
                for p in (ROOT / 'vcable_ros').rglob('__init__.py')}
     assert set(packages) == on_disk
+
+
+def test_every_pytest_plugin_the_suite_relies_on_is_a_test_depend(pytestconfig):
+    owners = pytest_distributions(pytestconfig)
+    # The scan attributes what it must: pytest's own settings and the timeout plugin's.
+    assert owners['testpaths'] == owners['--import-mode'] == 'pytest'
+    assert owners['timeout'] == 'pytest-timeout'
+    declared = set(depends('test_depend'))
+    for setting in ini_settings():
+        if setting not in owners:
+            # pytest's Config registers a few itself (addopts, minversion, ...), in no hook.
+            pytestconfig.getini(setting)   # raises for a name nothing registers
+            owners[setting] = 'pytest'
+        key = PYTEST_KEYS.get(owners[setting])
+        assert key, f'pytest.ini sets {setting!r} of {owners[setting]}: give it its rosdep ' \
+            'key in PYTEST_KEYS'
+        assert key in declared, f'pytest.ini sets {setting!r}: package.xml lacks ' \
+            f'<test_depend>{key}</test_depend>'
+
+
+def test_the_license_package_xml_names_is_the_one_installed():
+    root = ET.parse(ROOT / 'package.xml').getroot()
+    assert [element.text for element in root.iter('license')] == ['Apache-2.0']
+    text = (ROOT / 'LICENSE').read_text(encoding='utf-8')
+    assert text.split()[:4] == ['Apache', 'License', 'Version', '2.0,']
+    assert 'TERMS AND CONDITIONS FOR USE, REPRODUCTION, AND DISTRIBUTION' in text
+    assert 'END OF TERMS AND CONDITIONS' in text
+    # setup.py installs it beside package.xml (test_layout.py checks the install).
+    tree = ast.parse((ROOT / 'setup.py').read_text(encoding='utf-8'))
+    assert any(isinstance(n, ast.Constant) and n.value == 'LICENSE' for n in ast.walk(tree))

@@ -175,6 +175,36 @@ def test_full_cycle_in_one_process_through_bringup(session, fast_params, tmp_pat
     assert re.search(r'mobility: 1 DoF \(1R\)', out), out
 
 
+def test_bringup_gives_a_node_named_rule_to_that_node(fast_params, tmp_path):
+    """`-p trajectory_node:NAME:=VALUE` reaches /vcable/trajectory_node, which rcl alone
+    never does for a node in a namespace (vcable_ros/param_rules.py): two cycles from
+    0.5 rad end at 0.5 + 4 pi (one cycle from 0 at 2 pi), where check_mobility then
+    analyses the latest phase."""
+    bringup = NodeProcess('vcable_bringup', '--params-file', str(fast_params),
+                          '-p', 'trajectory_node:cycles:=2',
+                          '-p', 'trajectory_node:start_phase:=0.5', log_dir=tmp_path)
+    bringup.process.wait(timeout=60)
+    code, out, log = bringup.stop()
+    assert code == 0, log
+    assert f'at phase {0.5 + 4 * math.pi:.6f} rad' in out, out
+
+
+@pytest.mark.parametrize('rule, reason', [
+    ('trajectory_node.cycles:=1', "no node here declares a parameter 'trajectory_node.cycles'"),
+    ('ik_node:cycles:=1', "ik_node declares no parameter 'cycles'"),
+    ('trajectory:cycles:=1', "no node here is named 'trajectory'"),
+    ('winch_sim_2:winch:=1', 'winch is fixed here'),
+])
+def test_bringup_refuses_a_rule_no_node_would_take(tmp_path, rule, reason):
+    process = NodeProcess('vcable_bringup', '-p', rule, log_dir=tmp_path)
+    process.process.wait(timeout=30)
+    code, out, log = process.stop()
+    assert code == 2 and out == ''
+    # One line naming the rule and why, before any node starts.
+    assert log.startswith(f'vcable_bringup: error: -p {rule}: ') and log.count('\n') == 1, log
+    assert reason in log
+
+
 def test_check_mobility_service_over_dds(session, tmp_path):
     probe = session.add(Probe(session.context))
     mobility = NodeProcess('mobility_node', log_dir=tmp_path)

@@ -19,6 +19,7 @@ from std_srvs.srv import Trigger
 from trajectory_msgs.msg import JointTrajectory
 
 from ..contract import CABLE_JOINTS, CHECK_MOBILITY, NAMESPACE, STATES, WINCH_SETPOINTS
+from ..param_rules import own_arguments, param_rules
 from .common import STREAM_QOS, USER_ERRORS, init_with_stop_signals, make_executor, spin_until
 from .ik import REFUSALS, IkNode
 from .markers import MarkersNode
@@ -27,6 +28,12 @@ from .trajectory import TrajectoryNode
 from .winch_sim import WinchSimNode
 
 WINCH_NODE_NAMES = ('winch_sim_1', 'winch_sim_2')
+# Every node this process runs that has parameters, by name: its schema (params.NODE_SPECS).
+NODE_SCHEMAS = {'trajectory_node': 'trajectory_node', 'ik_node': 'ik_node',
+                'mobility_node': 'mobility_node', 'markers_node': 'markers_node',
+                **{name: 'winch_sim_node' for name in WINCH_NODE_NAMES}}
+# Parameters bringup sets itself, over any rule.
+FIXED = {'winch': f'{" and ".join(WINCH_NODE_NAMES)} drive winch 1 and 2'}
 # After the last phase: how long the last setpoints may take to arrive, and the winches to
 # settle on them (s).
 DRAIN_TIMEOUT = 5.0
@@ -69,7 +76,9 @@ def build_parser():
                     'winch_sim_1, winch_sim_2) in one process over DDS, then print a summary. '
                     'ROS arguments follow --ros-args, e.g. '
                     '`vcable_bringup --ros-args --params-file config/vcable.yaml '
-                    '-p trajectory_node.cycles:=1`.')
+                    '-p trajectory_node:cycles:=2`: -p NAME:=VALUE sets NAME in every node '
+                    'that declares it, -p NODE:NAME:=VALUE in the node NODE alone ('
+                    + ', '.join(NODE_SCHEMAS) + ').')
 
 
 def _summary(trajectory, ik, monitor, mobility_report):
@@ -107,13 +116,19 @@ def _summary(trajectory, ik, monitor, mobility_report):
 
 
 def run(args=None):
-    build_parser().parse_args(remove_ros_args(args if args is not None else sys.argv)[1:])
+    argv = args if args is not None else sys.argv
+    build_parser().parse_args(remove_ros_args(argv)[1:])
     stop = init_with_stop_signals(args)
     executor = make_executor()
     nodes = []
     try:
-        ik, mobility, monitor, markers = IkNode(), MobilityNode(), Monitor(), MarkersNode()
-        winches = [WinchSimNode(node_name=name, parameter_overrides=[Parameter('winch', value=i)])
+        # rcl gives a node-named rule to no node in /vcable (param_rules): hand them out here.
+        own = own_arguments(param_rules(argv), NODE_SCHEMAS, FIXED)
+        ik, mobility, monitor, markers = (
+            IkNode(cli_args=own['ik_node']), MobilityNode(cli_args=own['mobility_node']),
+            Monitor(), MarkersNode(cli_args=own['markers_node']))
+        winches = [WinchSimNode(node_name=name, cli_args=own[name],
+                                parameter_overrides=[Parameter('winch', value=i)])
                    for i, name in enumerate(WINCH_NODE_NAMES, start=1)]
         nodes = [ik, mobility, monitor, markers, *winches]
         for node in nodes:
@@ -125,7 +140,7 @@ def run(args=None):
                 return 0
             ik.get_logger().error('winch setpoint subscribers did not appear within 10 s')
             return 1
-        trajectory = TrajectoryNode()
+        trajectory = TrajectoryNode(cli_args=own['trajectory_node'])
         # At least ik_node and mobility_node must hear the first phase.
         in_process = 2
         if trajectory.get_parameter('wait_for_subscribers').value < in_process:
