@@ -42,17 +42,38 @@ def _env():
 
 
 def _start(args, log):
-    return subprocess.Popen(args, env=_env(), stdout=log, stderr=subprocess.STDOUT)
+    try:
+        return subprocess.Popen(args, env=_env(), stdout=log, stderr=subprocess.STDOUT)
+    except OSError as error:
+        raise RuntimeError(f'cannot start {args[0]}: {error.strerror}') from None
 
 
 def _stop(process, sig=signal.SIGINT, timeout=15.0):
-    if process.poll() is None:
-        process.send_signal(sig)
+    """Signal, wait up to `timeout`, then kill; whatever interrupts the wait (a second
+    Ctrl-C), the process is killed and reaped before it goes on."""
     try:
+        if process.poll() is None:
+            process.send_signal(sig)
         return process.wait(timeout)
     except subprocess.TimeoutExpired:
-        process.kill()
-        return process.wait()
+        pass
+    finally:
+        if process.poll() is None:
+            process.kill()
+            process.wait()
+    return process.returncode
+
+
+def _stop_all(processes):
+    """Stop each in turn (_stop); if stopping one is interrupted, the rest are killed and
+    reaped before the interruption goes on.  Their exit codes."""
+    try:
+        return [_stop(process) for process in processes]
+    finally:
+        for process in processes:
+            if process.poll() is None:
+                process.kill()
+                process.wait()
 
 
 def _wait_for_graph(timeout=20.0):
@@ -124,17 +145,19 @@ def record(name):
     recording.parent.mkdir(exist_ok=True)
     log_path = HERE / f'.{name}.log'
     ros = ['--ros-args', '--params-file', str(params_path)]
+    started = []     # every process started, stopped whatever happens
     with open(log_path, 'w', encoding='utf-8') as log:
-        recorder = _start([str(BIN / 'vcable_record'), '-o', str(recording), '--quiet'], log)
-        nodes = [_start([str(BIN / 'ik_node'), *ros], log),
-                 _start([str(BIN / 'markers_node'), *ros], log),
-                 *(_start([str(BIN / 'winch_sim_node'), *ros, '-r', f'__node:=winch_sim_{i}'],
-                          log) for i in (1, 2))]
-        trajectory = None
         try:
+            started.append(_start([str(BIN / 'vcable_record'), '-o', str(recording), '--quiet'],
+                                  log))
+            for args in ([str(BIN / 'ik_node'), *ros], [str(BIN / 'markers_node'), *ros],
+                         *([str(BIN / 'winch_sim_node'), *ros, '-r', f'__node:=winch_sim_{i}']
+                           for i in (1, 2))):
+                started.append(_start(args, log))
             if not _wait_for_graph():
                 raise RuntimeError(f'{name}: the graph did not come up; see {log_path}')
             trajectory = _start([str(BIN / 'trajectory_node'), *ros], log)
+            started.append(trajectory)
             _wait_for_line(log_path, 'motion started', timeout=20.0)
             if fault:
                 time.sleep(FAULT_AFTER)
@@ -146,11 +169,10 @@ def record(name):
                 time.sleep(0.5)   # the last setpoints and states on their way to the recorder
                 _stop(trajectory)
         finally:
-            recorder_rc = _stop(recorder)
-            for process in ([trajectory] if trajectory else []) + nodes:
-                _stop(process)
-    if recorder_rc != 0:
-        raise RuntimeError(f'{name}: vcable_record exited with {recorder_rc}; see {log_path}')
+            # The recorder first (it closes the bag), then the nodes, last started first.
+            codes = _stop_all(started[:1] + started[:0:-1])
+    if codes[0] != 0:
+        raise RuntimeError(f'{name}: vcable_record exited with {codes[0]}; see {log_path}')
     if output.exists():
         shutil.rmtree(output)
     recording.rename(output)
@@ -171,6 +193,9 @@ def main(names=None):
     except RuntimeError as error:
         print(f'record_all: {error}', file=sys.stderr)
         return 1
+    except KeyboardInterrupt:
+        print('record_all: interrupted; every process it started is stopped', file=sys.stderr)
+        return 130
     return 0
 
 

@@ -1,0 +1,77 @@
+"""bags/record_all.py stops every process it started, whatever interrupts a recording: a
+start that fails, a Ctrl-C.  Stand-in executables (shell scripts that sleep) replace the
+nodes, so no DDS is involved; the children are read from /proc, zombies included (a
+process not waited for is still this process's child)."""
+
+import os
+import shutil
+from pathlib import Path
+
+import pytest
+
+from bags import record_all
+from support.package_files import ROOT
+
+
+def children():
+    """The pids whose parent is this process (/proc/PID/stat, field 4)."""
+    mine = []
+    for stat in Path('/proc').glob('[0-9]*/stat'):
+        try:
+            fields = stat.read_text().rsplit(')', 1)[1].split()
+        except OSError:          # gone meanwhile
+            continue
+        if int(fields[1]) == os.getpid():
+            mine.append(int(stat.parent.name))
+    return set(mine)
+
+
+@pytest.fixture
+def stand_ins(tmp_path, monkeypatch):
+    """record_all with its executables in tmp_path/bin (each a `sleep`), its bags in
+    tmp_path/bags; returns the bin directory."""
+    bin_dir, bags = tmp_path / 'bin', tmp_path / 'bags'
+    bin_dir.mkdir()
+    bags.mkdir()
+    for name in ('vcable_record', 'ik_node', 'markers_node', 'winch_sim_node',
+                 'trajectory_node'):
+        script = bin_dir / name
+        script.write_text('#!/bin/sh\nexec sleep 600\n')
+        script.chmod(0o755)
+    shutil.copy(ROOT / 'bags' / 'default.yaml', bags)
+    monkeypatch.setattr(record_all, 'BIN', bin_dir)
+    monkeypatch.setattr(record_all, 'HERE', bags)
+    return bin_dir
+
+
+def test_a_failed_start_stops_every_process_started_before_it(stand_ins, monkeypatch,
+                                                               capsys):
+    # The fourth start fails: the recorder, ik_node and markers_node are running by then.
+    (stand_ins / 'winch_sim_node').unlink()
+    started = []
+    popen = record_all.subprocess.Popen
+
+    def counting(*args, **kwargs):
+        started.append(popen(*args, **kwargs))
+        return started[-1]
+    monkeypatch.setattr(record_all.subprocess, 'Popen', counting)
+    before = children()
+    assert record_all.main(['default']) == 1
+    assert len(started) == 3
+    assert children() == before
+    assert all(p.returncode is not None for p in started)
+    err = capsys.readouterr().err
+    assert err.startswith('record_all: cannot start ') and 'winch_sim_node' in err
+
+
+def test_ctrl_c_while_waiting_for_the_graph_stops_every_process(stand_ins, monkeypatch,
+                                                                capsys):
+    def interrupted():
+        # Every node process is up by now.
+        assert len(children() - before) == 5
+        raise KeyboardInterrupt
+    monkeypatch.setattr(record_all, '_wait_for_graph', interrupted)
+    before = children()
+    assert record_all.main(['default']) == 130
+    assert children() == before
+    assert 'interrupted' in capsys.readouterr().err
