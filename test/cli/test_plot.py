@@ -7,11 +7,14 @@ import numpy as np
 import pytest
 from PIL import Image
 
+from support.bags import rewrite
 from support.package_files import ROOT
 from vcable_ros.bag.animation import DPI, FIGURE_INCHES, animate
 from vcable_ros.bag.config import load_config
+from vcable_ros.bag.figure import figure
 from vcable_ros.bag.reader import read_bag
 from vcable_ros.cli import plot
+from vcable_ros.contract import CABLE_SETPOINTS, PHASE
 
 
 def test_plot_writes_png(tmp_path):
@@ -90,3 +93,55 @@ def test_plot_with_tensions(tmp_path, capsys):
     err = capsys.readouterr().err.splitlines()
     assert err == ['vcable_plot: error: --mass need --tensions',
                    'vcable_plot: error: tension_min must be in [0.0, 1000000.0], got -1.0']
+
+
+def test_setpoints_are_drawn_at_their_due_time(tmp_path):
+    """A copy of bags/default whose phases run at constant α̈, stamped every 10 ms, and whose
+    setpoints are the model at stamp + time_from_start (0.2 s, 20 phase periods): where
+    extrapolating by the lookahead is exact (interfaces.md, "Timing for controllers").  In
+    the figure's data each recorded point lies on a vertex of the model curve, the phase
+    stamped at its due time, with the same values."""
+    source = ROOT / 'bags' / 'default'
+    model = load_config(read_bag(source)).model
+    period_ns, lookahead_ns = 10_000_000, 200_000_000
+    start_ns = 1_700_000_000_000_000_000
+    omega, accel = 0.3, 0.01          # rad/s, rad/s^2
+
+    def phase(t_ns):
+        t = t_ns * 1e-9
+        return omega * t + accel * t * t / 2, omega + accel * t, accel
+
+    def edit(topic, index, msg):
+        if topic not in (PHASE, CABLE_SETPOINTS):
+            return None
+        stamp_ns = start_ns + index * period_ns
+        msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(stamp_ns, 1_000_000_000)
+        point = msg.points[0]
+        if topic == PHASE:
+            values = [np.array([v]) for v in phase(index * period_ns)]
+        else:
+            point.time_from_start.sec, point.time_from_start.nanosec = 0, lookahead_ns
+            values = [v.reshape(2) for v in model.batch(*phase(index * period_ns
+                                                                + lookahead_ns))]
+        point.positions, point.velocities, point.accelerations = values
+        return None
+    bag = read_bag(rewrite(source, tmp_path / 'constant_accel', edit))
+    fig = figure(bag, load_config(bag))
+    due_after_the_last_phase = lookahead_ns // period_ns
+    # Equal up to the rounding of numpy's cos/sin (vector and scalar paths differ by an ulp
+    # or so), of order 1e-16 m on lengths of order 1 m; the bug, a point drawn at its
+    # stamp, is off by l̇ times the lookahead, centimetres.
+    tolerance = 1e-12
+    for row, ax in enumerate(fig.axes[:3]):
+        lines = {line.get_label(): line for line in ax.get_lines()}
+        for c in (1, 2):
+            recorded, drawn_model = lines[f'cable {c} recorded'], lines[f'cable {c} model']
+            t, values = (np.asarray(a, float) for a in recorded.get_data())
+            t, values = t[np.isfinite(t)], values[np.isfinite(t)]
+            t_model, model_values = (np.asarray(a, float) for a in drawn_model.get_data())
+            at = np.searchsorted(t_model, t)
+            on_vertex = at < len(t_model)
+            assert on_vertex.sum() == len(t) - due_after_the_last_phase, (row, c)
+            assert np.array_equal(t_model[at[on_vertex]], t[on_vertex]), (row, c)
+            error = np.abs(model_values[at[on_vertex]] - values[on_vertex])
+            assert error.max() <= tolerance, (row, c, error.max())

@@ -3,7 +3,11 @@
 Three rows (cable length, velocity, acceleration) against time, both cables;
 the recorded setpoints (solid) over the model recomputed from the recorded
 phases with the bag's configuration (dashed); the measured winch lengths where
-recorded; outside the winch limits shaded.  Phases the configuration refuses
+recorded; outside the winch limits shaded.  Each curve is drawn at the time its
+values belong to: a phase and a measured state at their stamps, a setpoint at the
+time it is due, stamp + time_from_start (it is the model at that time,
+interfaces.md "Timing for controllers"; drawn at its stamp it would lead the model
+by the lookahead).  Phases the configuration refuses
 show as gaps in the recorded curves.  With `tensions`, a fourth row: the cable tensions
 the model asks for at the recorded phases (docs/model.md section 6), the tension box
 shaded outside, the phases without a taut pair marked.
@@ -18,6 +22,17 @@ COLORS = ('tab:blue', 'tab:red')
 
 
 def plot(bag, config, output, title=None, tensions=False):
+    """Draw the figure (`figure`) into the file `output`."""
+    fig = figure(bag, config, title, tensions)
+    import matplotlib.pyplot as plt  # after figure() chose the Agg backend
+
+    fig.savefig(output, dpi=110)
+    plt.close(fig)
+
+
+def figure(bag, config, title=None, tensions=False):
+    """The matplotlib Figure: its axes' lines labelled 'cable N model', 'cable N recorded',
+    'winch N measured' (and 'cable N tension')."""
     import matplotlib
     matplotlib.use('Agg')
     import matplotlib.pyplot as plt
@@ -43,7 +58,8 @@ def plot(bag, config, output, title=None, tensions=False):
                     label=f'cable {c + 1} model')
             if setpoints is not None and len(setpoints):
                 well_formed = setpoints.well_formed
-                t = (setpoints.stamp_ns[well_formed] - t0) * 1e-9
+                due_ns = setpoints.stamp_ns + setpoints.from_start_ns
+                t = (due_ns[well_formed] - t0) * 1e-9
                 values = (setpoints.positions, setpoints.velocities,
                           setpoints.accelerations)[row][well_formed, c].copy()
                 # A gap of refused phases stays a gap: a step over 3x the median step
@@ -70,11 +86,10 @@ def plot(bag, config, output, title=None, tensions=False):
     if tensions:
         _tension_row(axes[3], config, t_model, phases, ok)
     axes[0].legend(loc='upper right', fontsize=7, ncol=2)
-    axes[-1].set_xlabel('time (s)')
+    axes[-1].set_xlabel('time (s); setpoints at the time they are due, stamp + time_from_start')
     fig.suptitle(title or f'{bag.path.name}: cable setpoints, recorded vs model '
                           f'({config.values.get("preset", "?")}, {config.geometry.orientation})')
-    fig.savefig(output, dpi=110)
-    plt.close(fig)
+    return fig
 
 
 def _tension_row(ax, config, t, phases, ok):
