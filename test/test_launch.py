@@ -46,3 +46,10 @@ def test_every_file_the_launch_file_references_exists_and_is_installed():
         assert (ROOT / relative).is_file(), relative
         # data_files installs config/*.yaml into share/vcable_ros/config.
         assert f"'{relative.parent.as_posix()}/*{relative.suffix}'" in setup, relative
+
+
+def test_the_graph_nodes_of_the_params_reader_are_the_launched_ones():
+    """params.GRAPH_NODES (the nodes an offline params file must reach one of): name ->
+    schema, the executable each runs."""
+    from vcable_ros.params import GRAPH_NODES
+    assert GRAPH_NODES == {(n[1] if len(n) > 1 else n[0]): n[0] for n in launched_nodes()}

@@ -115,7 +115,8 @@ def write(tmp_path, text):
 
 
 def section(node, **values):
-    return yaml.safe_dump({node: {'ros__parameters': values}})
+    """A file of one section for the node as the graph runs it, /vcable/<node>."""
+    return yaml.safe_dump({f'/{params.NAMESPACE}/{node}': {'ros__parameters': values}})
 
 
 @pytest.mark.parametrize('node, values, words', [

@@ -13,6 +13,7 @@ from dataclasses import dataclass
 
 import yaml
 
+from . import rcl_params
 from .contract import NAMESPACE
 from .dynamics import Dynamics, DynamicsError
 from .kinematics import DEFAULT_PRESET, ORIENTATIONS, PRESETS, Geometry, GeometryError
@@ -123,6 +124,11 @@ MARKERS = {
                            (0.1, 100.0)),
     'frame_id': Spec('vcable_base', 'frame of the markers: the base frame O-XY'),
 }
+
+# The nodes of the graph (launch/vcable.launch.py, all in /vcable) and the schema each runs.
+GRAPH_NODES = {'trajectory_node': 'trajectory_node', 'ik_node': 'ik_node',
+               'mobility_node': 'mobility_node', 'winch_sim_1': 'winch_sim_node',
+               'winch_sim_2': 'winch_sim_node', 'markers_node': 'markers_node'}
 
 # The parameters each node declares.
 NODE_SPECS = {
@@ -270,35 +276,48 @@ def defaults(node):
     return {name: spec.default for name, spec in NODE_SPECS[node].items()}
 
 
-def load_params_file(path, node, name=None):
-    """The values of a node with schema `node`, named `name` (default: `node`), from a
-    ROS 2 params file: defaults, then `/**`, then the node's own section.
+def fully_qualified(name):
+    """The node `name` as the graph runs it, in the package's namespace."""
+    return f'/{NAMESPACE}/{name}'
 
-    Raises ParameterError for a missing or malformed file and for unknown or invalid values.
+
+def load_params_file(path, node, name=None):
+    """The values of a node with schema `node`, named `name` (default: `node`) in the
+    /vcable namespace, from a ROS 2 params file: its defaults, then every section that
+    applies to it, in file order (rcl's and rclpy's rules: vcable_ros/rcl_params.py).
+
+    Raises ParameterError for a missing or malformed file, for a file none of whose
+    sections applies to a node of the graph (GRAPH_NODES: a section rcl would never
+    give to any of them, such as a bare `ik_node:`, which is the node /ik_node), and for
+    unknown or invalid values.
     """
-    name = name or node
+    fqn = fully_qualified(name or node)
     try:
         with open(path, encoding='utf-8') as stream:
-            document = yaml.safe_load(stream) or {}
+            sections = rcl_params.read_sections(stream.read())
     except OSError as error:
         raise ParameterError(f'cannot read params file {path}: {error.strerror}') from None
     except yaml.YAMLError as error:
         raise ParameterError(f'params file {path} is not valid YAML: {error}') from None
-    if not isinstance(document, dict):
-        raise ParameterError(f'params file {path} must map node names to ros__parameters')
+    except rcl_params.ParamsFileError as error:
+        raise ParameterError(f'params file {path}: {error}') from None
+    graph = [fully_qualified(n) for n in GRAPH_NODES] + [fqn]
+    if sections and not any(rcl_params.applies(section, node_fqn)
+                            for section, _ in sections for node_fqn in graph):
+        raise ParameterError(
+            f'params file {path}: none of its sections ({", ".join(s for s, _ in sections)}) '
+            f'applies to a node of the graph, which runs in /{NAMESPACE} (rcl matches a '
+            f'section against the fully qualified name: for ik_node write /{NAMESPACE}/ik_node, '
+            f'{NAMESPACE}: {{ik_node: ...}}, /**/ik_node or /**)')
     values = defaults(node)
-    own_sections = (name, f'/{name}', f'/**/{name}', f'{NAMESPACE}/{name}', f'/{NAMESPACE}/{name}')
-    for key in ('/**', f'/{NAMESPACE}/**', *own_sections):
-        section = document.get(key)
-        if section is None:
+    for section, parameters in sections:
+        if not rcl_params.applies(section, fqn):
             continue
-        if not isinstance(section, dict) or not isinstance(section.get('ros__parameters'), dict):
-            raise ParameterError(f'params file {path}: section {key!r} needs a '
-                                 'ros__parameters map')
-        for parameter, value in section['ros__parameters'].items():
-            # A shared (/**) value only concerns the nodes that declare it.
+        for parameter, value in parameters.items():
+            # A wildcard section's value only concerns the nodes that declare it.
             if parameter in values:
                 values[parameter] = value
-            elif key in own_sections and parameter not in ROS_BUILTIN_PARAMETERS:
-                raise ParameterError(f'params file {path}: {name} has no parameter {parameter!r}')
+            elif not rcl_params.is_wildcard(section) and parameter not in ROS_BUILTIN_PARAMETERS:
+                raise ParameterError(f'params file {path}: section {section!r} gives {fqn} '
+                                     f'the parameter {parameter!r}, which it does not have')
     return validate(node, values)

@@ -113,7 +113,7 @@ def test_bad_options_exit_2_with_one_error_line(args, words):
 
 def test_bad_params_file_exits_2(tmp_path):
     bad = tmp_path / 'bad.yaml'
-    bad.write_text('ik_node:\n  ros__parameters:\n    m: -1.0\n', encoding='utf-8')
+    bad.write_text('/vcable/ik_node:\n  ros__parameters:\n    m: -1.0\n', encoding='utf-8')
     result = run('--params-file', str(bad))
     assert result.returncode == 2 and 'Traceback' not in result.stderr
     errors = [line for line in result.stderr.splitlines() if line.startswith('vcable_ik: error:')]
