@@ -6,15 +6,8 @@ import zlib
 import numpy as np
 import pytest
 
-from vcable_ros.kinematics import ORIENTATIONS, PRESETS, CableModel, Geometry
-
-GEOMETRIES = {f'{p}-{o}': Geometry.from_preset(p, orientation=o)
-              for p in PRESETS for o in ORIENTATIONS}
-# Not symmetric about the X axis: the rod model's mirror ambiguity (below) goes away.
-GEOMETRIES['offset-rod'] = Geometry(anchors=((-0.05, 0.1), (0.05, 0.1)), orientation='rod')
-GEOMETRIES['offset-tangent'] = Geometry(m=0.2, n=0.3, center=(0.1, -0.05),
-                                        anchors=((-0.3, 0.4), (0.2, 0.5)),
-                                        attachments=((-0.4, 0.05), (0.35, -0.02)))
+from support.cable_geometries import GEOMETRIES
+from vcable_ros.kinematics import CableModel, Geometry
 
 
 def wrap(angle):

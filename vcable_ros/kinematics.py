@@ -221,6 +221,16 @@ class CableModel:
                 flat_outputs[k // 2][start:stop, k % 2] = value
         return outputs
 
+    def derivatives(self, alpha):
+        """l, l′ = ∂l/∂α and l″ = ∂²l/∂α² at the phases α, each of shape α.shape + (2,):
+        `batch` at α̇ = 1, α̈ = 0, or for a scalar α `sample` (numpy's per-call overhead
+        would be most of the cost; an array, even of one phase, always goes through numpy,
+        so a phase gives the same bits in any batch)."""
+        if np.ndim(alpha) != 0:
+            return self.batch(alpha, 1.0, 0.0)
+        l1, l2, d1, d2, dd1, dd2 = self.sample(float(alpha), 1.0, 0.0)
+        return np.array((l1, l2)), np.array((d1, d2)), np.array((dd1, dd2))
+
     def jacobian(self, alpha):
         """J of Eq. (27), shape (..., 2, 3), acting on [v_x, v_y, ω]."""
         alpha = np.asarray(alpha, dtype=float)
@@ -275,19 +285,27 @@ class CableModel:
         best = np.argpartition(np.where(local_min, distance2, np.inf), k - 1, axis=1)[:, :k]
         alpha = (phases[best][..., None] + np.array([-0.5, 0.5]) * spacing).reshape(-1)
         target = np.repeat(measured, 2 * k, axis=0)
-        for _ in range(iterations):
-            length, d_length, dd_length = self.batch(alpha, 1.0, 0.0)
-            error = length - target
-            gradient = np.sum(error * d_length, -1)
-            gauss_newton = np.sum(d_length * d_length, -1)
-            curvature = gauss_newton + np.sum(error * dd_length, -1)
-            curvature = np.where(curvature > 0, curvature, gauss_newton)
-            step = np.where(curvature > 0, gradient / np.where(curvature > 0, curvature, 1.0),
-                            0.0)
-            alpha = alpha - np.clip(step, -2.0 * spacing, 2.0 * spacing)
+        alpha = self.refine_phase(alpha, target, iterations, 2.0 * spacing)
         length, _, _ = self.batch(alpha, 0.0, 0.0)
         residual = np.linalg.norm(length - target, axis=-1).reshape(len(measured), 2 * k)
         choice = np.argmin(residual, axis=1)
         rows = np.arange(len(measured))
         return (np.mod(alpha.reshape(len(measured), 2 * k)[rows, choice], 2.0 * np.pi),
                 residual[rows, choice])
+
+    def refine_phase(self, alpha, lengths, iterations, max_step):
+        """`iterations` Newton steps on |l(α) − lengths|² from the phases `alpha` (N,) toward
+        the lengths (N, 2), each step clipped to ±max_step (a local search: it stays on the
+        branch of the curve it starts on).  Where the curvature of the distance is not
+        positive (off the curve, past its centre of curvature) the Gauss-Newton step."""
+        for _ in range(iterations):
+            length, d_length, dd_length = self.derivatives(alpha)
+            error = length - lengths
+            gradient = np.sum(error * d_length, -1)
+            gauss_newton = np.sum(d_length * d_length, -1)
+            curvature = gauss_newton + np.sum(error * dd_length, -1)
+            curvature = np.where(curvature > 0, curvature, gauss_newton)
+            step = np.where(curvature > 0, gradient / np.where(curvature > 0, curvature, 1.0),
+                            0.0)
+            alpha = alpha - np.clip(step, -max_step, max_step)
+        return alpha

@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 from rosbags.rosbag2 import Reader
 
-from support.bags import BAGS, rewrite
+from support.bags import BAGS, assert_validates, rewrite
 from vcable_ros.bag import reader
 from vcable_ros.bag.config import load_config
 from vcable_ros.bag.report import print_report
@@ -20,6 +20,7 @@ from vcable_ros.contract import (
     PHASE,
     WINCH_SETPOINTS,
 )
+from vcable_ros.stream import phase_at
 
 WHOLE = 10**9        # one window for the whole bag
 
@@ -65,7 +66,7 @@ def stream_position(bag, topic, index):
 @pytest.mark.parametrize('bag', BAGS, ids=[b.name for b in BAGS])
 def test_tiny_windows_give_the_report_of_one_window(bag):
     whole = report_text(bag, window=WHOLE)
-    assert 'OK: 0 violation(s)' in whole, whole
+    assert_validates(bag, whole)
     # The in-memory API (read_bag + validate) is the same pass over one window.
     b = reader.read_bag(bag)
     report, summary = validate(b, load_config(b))
@@ -215,3 +216,94 @@ def test_stream_rule_breaks_are_found(tmp_path):
         whole = report_text(doctored, window=WHOLE)
         assert expected in whole and 'FAIL: ' in whole, (doctored.name, whole)
         assert report_text(doctored, window=97, horizon=0.3) == whole, doctored.name
+
+
+# -- on_curve on doctored copies of the default bag ------------------------------------
+
+def _pose_at(bag, index):
+    """The phase of cable_setpoints[index] of `bag` (that of its stamp, at the lookahead,
+    as the IK node serves it), the model there and the unit normal to the curve (m)."""
+    b = reader.read_bag(bag)
+    config = load_config(b)
+    phases, setpoints = b.trajectories[PHASE], b.trajectories[CABLE_SETPOINTS]
+    row = int(np.flatnonzero(phases.stamp_ns == setpoints.stamp_ns[index])[0])
+    alpha = phase_at(*(float(x[row, 0]) for x in (
+        phases.positions, phases.velocities, phases.accelerations)), config.lookahead)
+    tangent = config.model.batch(alpha[0], 1.0, 0.0)[1]
+    normal = np.array([-tangent[1], tangent[0]]) / np.linalg.norm(tangent)
+    return config.model, alpha, normal
+
+
+def _replace(bag, path, points):
+    """A copy of `bag` with points {(topic, index): (l, l̇, l̈)} put in."""
+    def doctor(topic, index, msg):
+        if (topic, index) in points:
+            point = msg.points[0]
+            point.positions, point.velocities, point.accelerations = (
+                np.array(x, dtype=float) for x in points[topic, index])
+    return rewrite(bag, path, doctor)
+
+
+def _row(text, check, topic):
+    """(checked, violations) of a row of the printed table."""
+    row = next(line.split() for line in text.splitlines() if line.split()[:2] == [check, topic])
+    return int(row[2]), int(row[3])
+
+
+DEFAULT = next(b for b in BAGS if b.name == 'default')
+
+
+def test_on_curve_names_a_point_off_the_curve(tmp_path):
+    """A tracking point of cable_setpoints moved 1e-6 m across the curve, and a pair of
+    winch setpoints likewise: each is that one on_curve violation, found in any window."""
+    k = len(reader.read_bag(DEFAULT).trajectories[CABLE_SETPOINTS]) // 2
+    points = {}
+    for topics, index in (((CABLE_SETPOINTS,), k), (WINCH_SETPOINTS, k + 7)):
+        model, alpha, normal = _pose_at(DEFAULT, index)
+        lengths, speeds, accels = model.batch(*alpha)
+        lengths = lengths + 1e-6 * normal
+        if len(topics) == 1:
+            points[topics[0], index] = (lengths, speeds, accels)
+        else:
+            for c, topic in enumerate(topics):
+                points[topic, index] = (lengths[c:c + 1], speeds[c:c + 1], accels[c:c + 1])
+    doctored = _replace(DEFAULT, tmp_path / 'off_curve', points)
+    whole = report_text(doctored, window=WHOLE)
+    fails = [line for line in whole.splitlines() if line.startswith('FAIL on_curve')]
+    assert len(fails) == 2, whole
+    pair = f'{WINCH_SETPOINTS[0]}[{k + 7}] + {WINCH_SETPOINTS[1]}[{k + 7}]'
+    for line, where in zip(fails, (pair, f'{CABLE_SETPOINTS}[{k}]')):
+        assert line.startswith(f'FAIL on_curve: {where} (due ') and ', tracking)' in line, line
+        # The distance to the curve is the offset: 1e-6 m (to the curve's curvature,
+        # 1e-6² · |l″|/|l′|² ≈ 1e-11, and the 3 digits printed).
+        assert 'length residual 1e-06 > 1e-09 m' in line, line
+    assert _row(whole, 'on_curve', CABLE_SETPOINTS)[1] == 1
+    assert _row(whole, 'on_curve', 'winch_1+2/setpoint')[1] == 1
+    assert report_text(doctored, window=97, horizon=0.3) == whole
+
+
+def test_a_point_moved_along_the_curve_is_on_it(tmp_path):
+    """cable_setpoints[k] replaced by another motion along the curve (α + 1e-3 rad, other
+    α̇, α̈): no longer its phase's model (values fails), yet a pose moving along the curve."""
+    k = len(reader.read_bag(DEFAULT).trajectories[CABLE_SETPOINTS]) // 2
+    model, (alpha, alpha_dot, alpha_ddot), _ = _pose_at(DEFAULT, k)
+    moved = model.batch(alpha + 1e-3, 1.2 * alpha_dot, alpha_ddot + 0.1)
+    whole = report_text(_replace(DEFAULT, tmp_path / 'along', {(CABLE_SETPOINTS, k): moved}),
+                        window=WHOLE)
+    assert f'values: {CABLE_SETPOINTS}[{k}]' in whole, whole
+    checked, violations = _row(whole, 'on_curve', CABLE_SETPOINTS)
+    assert checked == len(reader.read_bag(DEFAULT).trajectories[CABLE_SETPOINTS])
+    assert violations == 0 and 'FAIL on_curve' not in whole, whole
+
+
+def test_a_speed_across_the_curve_is_off_it(tmp_path):
+    """cable_setpoints[k] at its pose but with l̇ turned off l′ by 1e-6 m/s: no α̇ makes
+    l̇ = l′α̇, so on_curve fails there, on the speed."""
+    k = len(reader.read_bag(DEFAULT).trajectories[CABLE_SETPOINTS]) // 2
+    model, alpha, normal = _pose_at(DEFAULT, k)
+    lengths, speeds, accels = model.batch(*alpha)
+    whole = report_text(_replace(DEFAULT, tmp_path / 'across', {
+        (CABLE_SETPOINTS, k): (lengths, speeds + 1e-6 * normal, accels)}), window=WHOLE)
+    (line,) = [line for line in whole.splitlines() if line.startswith('FAIL on_curve')]
+    assert line.startswith(f'FAIL on_curve: {CABLE_SETPOINTS}[{k}] (due '), line
+    assert 'speed residual 1e-06 > ' in line and 'length residual' not in line, line

@@ -6,7 +6,7 @@ import subprocess
 import pytest
 from rosbags.rosbag2 import StoragePlugin
 
-from support.bags import BAGS, rewrite
+from support.bags import BAGS, OFF_CURVE, assert_validates, rewrite
 from support.package_files import BIN, ROOT
 from vcable_ros.bag import reader
 from vcable_ros.bag.config import load_config
@@ -25,7 +25,8 @@ def run_validate(*args, capsys):
 @pytest.mark.parametrize('bag', BAGS, ids=[b.name for b in BAGS])
 def test_recorded_bags_validate(bag, capsys):
     code, out, err = run_validate(bag, capsys=capsys)
-    assert code == 0 and 'OK: 0 violation(s)' in out, out + err
+    assert code == (1 if bag.name in OFF_CURVE else 0), out + err
+    assert_validates(bag, out)
 
 
 def test_bags_are_what_they_claim():
@@ -170,7 +171,8 @@ def test_params_file_instead_of_recorded_config(capsys):
                                   ROOT / 'bags' / 'paper_eq20.yaml', capsys=capsys)
     assert 'configuration: params file' in out and 'paper_eq20 geometry' in out
     # The run's params file gives the same configuration as the recorded vcable_config.
-    assert code == 0 and 'OK: 0 violation(s)' in out, out + err
+    assert code == (1 if 'paper_eq20' in OFF_CURVE else 0), out + err
+    assert_validates(ROOT / 'bags' / 'paper_eq20', out)
     # The wrong configuration is caught: the default geometry explains none of the setpoints.
     code, out, _ = run_validate(ROOT / 'bags' / 'paper_eq20', '--params-file',
                                 ROOT / 'bags' / 'default.yaml', capsys=capsys)

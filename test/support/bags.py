@@ -8,6 +8,39 @@ from .package_files import ROOT
 
 BAGS = sorted(p for p in (ROOT / 'bags').iterdir() if (p / 'metadata.yaml').is_file())
 
+# The kinds of point on_curve fails at, per bag: these were recorded by the stream before
+# every setpoint was a pose, whose approaches blend the lengths and whose stops brake each
+# cable on its own, both off the curve.  Re-recorded by a stream that keeps to the curve,
+# this becomes {} and every bag must validate.
+OFF_CURVE = {'paper_eq20': ('approach', 'stop'), 'watchdog_fault': ('stop',)}
+ON_CURVE_TOPICS = ('winch_1+2/setpoint', 'cable_setpoints')
+
+
+def assert_validates(bag, out):
+    """The printed report `out` of recorded `bag`: OK, or for a bag of OFF_CURVE on_curve
+    failing alone, at points of its kinds and nowhere else (every other kind of point,
+    tracking first, on the curve)."""
+    failing = OFF_CURVE.get(bag.name, ())
+    if not failing:
+        assert 'OK: 0 violation(s)' in out, out
+        return
+    rows = [line.split() for line in out.splitlines() if line.endswith((' ok', ' FAIL'))]
+    assert [row[:2] for row in rows if row[-1] == 'FAIL'] == [
+        ['on_curve', topic] for topic in ON_CURVE_TOPICS], out
+    kinds = {}
+    for line in out.splitlines():
+        if line.startswith('on_curve ') and ' checked, ' in line:
+            head, counts = line.split(': ', 1)
+            topic, kind = head.split(' ', 2)[1:]
+            checked, off = counts.split(' checked, ')
+            kinds[topic, kind] = (int(checked), int(off.split(' off')[0]))
+    for topic in ON_CURVE_TOPICS:
+        assert kinds[topic, 'tracking'][0] > 0, out
+    assert {k for k, (_, off) in kinds.items() if off} == {
+        (topic, kind) for topic in ON_CURVE_TOPICS for kind in failing}, out
+    total = sum(off for _, off in kinds.values())
+    assert f'FAIL: {total} violation(s)' in out, out
+
 
 def rewrite(src, dst, edit=None, storage=StoragePlugin.MCAP, keep=None):
     """Copy a bag message by message; `edit(topic, index, msg)` may change a deserialised

@@ -10,7 +10,10 @@ import functools
 
 import numpy as np
 
+from ..contract import WINCH_SETPOINTS
+from ..curve import curve_fit
 from ..stream import Point, brake_from, step_violation
+from .report import WINCH_PAIR
 from .rows import INT64_MAX, Rows
 from .violations import (
     BadApproach,
@@ -21,6 +24,7 @@ from .violations import (
     MissingSetpoint,
     MissingStop,
     NoTautTensions,
+    OffCurve,
     OutOfOrder,
     OutsideLimits,
     ServedWhileHeld,
@@ -45,6 +49,13 @@ BLEND_SLACK = 1e-8
 # An approach at the start begins at the winch lengths the node measured; the validator
 # has the recorded states before the first point, the node perhaps a later one (m).
 STATE_MATCH = 1e-6
+# What the validator's match makes of a setpoint (the kinds on_curve reports apart): the
+# model of its phase, an approach into it, a stop point (no phase), the stamp of a refused
+# phase, a stamp before the first phase recorded.
+KINDS = ('tracking', 'approach', 'stop', 'refused', 'before the first phase')
+TRACKING, APPROACH, STOP, REFUSED, EARLY = range(len(KINDS))
+# A pair of winch setpoints: both kinds (one name when they agree).
+PAIR_KINDS = tuple(a if a == b else f'{a}/{b}' for a in KINDS for b in KINDS)
 
 
 # -- checks of one setpoint topic -------------------------------------------------------
@@ -196,6 +207,76 @@ class ValuesCheck:
         return ValueMismatch(self.topic, indices[m], phases[m], stamps[m], self.names[c],
                              self.QUANTITIES[quantity_index], recorded[quantity_index][m, c],
                              model[quantity_index][m, c], diff[m, c], self.tolerance)
+
+
+class OnCurveCheck:
+    """Every setpoint is a pose of the mechanism moving along its curve (vcable_ros.curve):
+    within the tolerance of l(α) for some α, and l̇, l̈ those of a motion through it within
+    the tolerances derived from that one.  Per kind of point the report gets the count, the
+    points off the curve and the largest residuals."""
+
+    QUANTITIES = (('length', 'm'), ('speed', 'm/s'), ('accel', 'm/s^2'))
+
+    def __init__(self, report, topic, model, tolerance, kinds=KINDS):
+        self.report, self.topic, self.model = report, topic, model
+        self.tolerance, self.kinds = tolerance, kinds
+
+    def feed(self, keys, dues, kinds, lengths, speeds, accels, label):
+        """Points (N, 2) each; `keys` their sort keys (row indices, increasing), `dues`
+        their due times, `kinds` indices into self.kinds; label(m): how the report names
+        point m."""
+        fit = curve_fit(self.model, lengths, speeds, accels, self.tolerance)
+        residuals = (fit.residual_l, fit.residual_v, fit.residual_a)
+        off = ~fit.on_curve
+        self.report.checked('on_curve', self.topic, len(keys), float(fit.residual_l.max()))
+        for kind in np.unique(kinds):
+            rows = np.flatnonzero(kinds == kind)
+            largest = {}
+            for quantity, values in zip(self.QUANTITIES, residuals):
+                m = int(rows[np.argmax(values[rows])])     # the first of equal ones (or a NaN)
+                largest[quantity] = (float(values[m]), int(keys[m]), label(m))
+            self.report.by_kind('on_curve', self.topic, self.kinds[kind], len(rows),
+                                int(off[rows].sum()), largest)
+        self.report.fail_all('on_curve', self.topic, list(np.flatnonzero(off)), lambda m: (
+            OffCurve(self.topic, label(m), int(dues[m]), self.kinds[kinds[m]],
+                     float(fit.alpha[m]), tuple(float(r[m]) for r in residuals),
+                     (float(fit.tolerance_l[m]), float(fit.tolerance_v[m]),
+                      float(fit.tolerance_a[m])))), key=lambda m: (int(keys[m]),))
+
+
+class WinchPairs:
+    """On the winch topics a pose needs both: their setpoints paired by due time (stamp +
+    time_from_start) for on_curve.  Carries each topic's matched setpoints whose partner
+    has not been matched yet; one a horizon older (receipt) than the newest match has none
+    (the recorder receives a pair ms apart)."""
+
+    def __init__(self, report, model, tolerance, horizon_ns):
+        self.check = OnCurveCheck(report, WINCH_PAIR, model, tolerance, PAIR_KINDS)
+        self.horizon_ns = horizon_ns
+        self.waiting = [Rows(), Rows()]
+
+    def add(self, cable, **cols):
+        """Matched setpoints of winch `cable` (0, 1): j, recv, due, kind, pos, vel, acc."""
+        self.waiting[cable].add(**cols)
+
+    def pair(self, cutoff, final):
+        """Check the pairs both of whose setpoints are matched; drop the setpoints received
+        a horizon before `cutoff` (all when `final`) that found no partner."""
+        first, second = (w.cols if len(w) else None for w in self.waiting)
+        if first is not None and second is not None:
+            _, a, b = np.intersect1d(first['due'], second['due'], return_indices=True)
+            if len(a):
+                order = np.argsort(first['j'][a], kind='stable')
+                a, b = a[order], b[order]
+                j1, j2 = first['j'][a], second['j'][b]
+                self.check.feed(
+                    j1, first['due'][a], first['kind'][a] * len(KINDS) + second['kind'][b],
+                    *(np.stack((first[k][a], second[k][b]), -1) for k in ('pos', 'vel', 'acc')),
+                    lambda m: f'{WINCH_SETPOINTS[0]}[{j1[m]}] + {WINCH_SETPOINTS[1]}[{j2[m]}]')
+                for rows, paired in ((self.waiting[0], a), (self.waiting[1], b)):
+                    rows.cols = {k: np.delete(v, paired) for k, v in rows.cols.items()}
+        for rows in self.waiting:
+            rows.take(len(rows) if final else rows.until('recv', cutoff - self.horizon_ns))
 
 
 # -- checks over the phases and every setpoint topic -----------------------------------

@@ -6,11 +6,15 @@ import sys
 from ..contract import SETPOINTS, STATES
 
 # The checks in the order the report lists them (validator.py says what each checks).
-CHECKS = ('shape', 'refusals', 'one_per_phase', 'stamps', 'values', 'limits', 'stream',
-          'stops', 'held', 'approaches', 'tracking', 'tensions')
+CHECKS = ('shape', 'refusals', 'one_per_phase', 'stamps', 'values', 'limits', 'on_curve',
+          'stream', 'stops', 'held', 'approaches', 'tracking', 'tensions')
 SHOW = 5             # violations shown per check and topic
 
-_TOPIC_ORDER = {t: i for i, t in enumerate((*SETPOINTS, *STATES))}
+# The winch topics' points paired by due time (on_curve: a pose needs both lengths).
+WINCH_PAIR = 'winch_1+2/setpoint'
+
+_TOPIC_ORDER = {t: i for i, t in enumerate((*SETPOINTS[:2], WINCH_PAIR, *SETPOINTS[2:],
+                                            *STATES))}
 
 
 def format_stamp(ns):
@@ -30,6 +34,8 @@ class Report:
     def __init__(self):
         self.rows = {}          # (check, topic) -> [checked, violations, worst]
         self.violations_kept = {}   # (check, topic) -> [(key, violation)], sorted, <= SHOW
+        self.kinds = {}         # (check, topic, kind) -> [checked, violations, {quantity:
+        #                         (value, key, where)}]: per kind of point, the largest values
 
     def checked(self, check, topic, count, worst=None):
         row = self.rows.setdefault((check, topic), [0, 0, None])
@@ -56,6 +62,18 @@ class Report:
         for item in items[:SHOW]:
             self.fail(violation_of(item), key(item))
         self.more(check, topic, len(items) - SHOW)
+
+    def by_kind(self, check, topic, kind, checked, violations, largest):
+        """`checked` points of `kind` on (check, topic), `violations` of them, and the largest
+        of named values there, {(quantity, unit): (value, key, where)}; of equal values the
+        one with the smallest key."""
+        row = self.kinds.setdefault((check, topic, kind), [0, 0, {}])
+        row[0] += checked
+        row[1] += violations
+        for quantity, (value, key, where) in largest.items():
+            kept = row[2].get(quantity)
+            if kept is None or value > kept[0] or (value == kept[0] and key < kept[1]):
+                row[2][quantity] = (value, key, where)
 
     @property
     def violations(self):
@@ -90,6 +108,13 @@ def print_report(report, summary, bag, config, elapsed, out=None):
         worst_text = '' if worst is None else f'{worst:.3g}'
         print(f'{check:14} {topic:18} {checked:8d} {violations:10d}  {worst_text:>10}  '
               f'{"FAIL" if violations else "ok"}', file=out)
+    for (check, topic, kind), (checked, violations, largest) in sorted(
+            report.kinds.items(), key=lambda kv: (CHECKS.index(kv[0][0]),
+                                                  _TOPIC_ORDER.get(kv[0][1], 99), kv[0][2])):
+        values = ', '.join(f'{quantity} {value:.3g} {unit} at {where}' for (quantity, unit), (
+            value, _, where) in largest.items())
+        print(f'{check} {topic} {kind}: {checked} checked, {violations} off; largest {values}',
+              file=out)
     for (check, topic), violations, total in report.ordered_violations():
         for violation in violations[:SHOW]:
             print(f'FAIL {violation}', file=out)

@@ -12,6 +12,11 @@ cable_setpoints, the checks of checks.py:
   stamps         setpoints come in phase order, each with its phase's stamp
   values         l, l̇, l̈ equal the model's within the tolerance
   limits         every setpoint (holds too) inside the winch limits
+  on_curve       every setpoint is a pose moving along the curve (vcable_ros.curve): l(α)
+                 for some α within the tolerance, l̇ = l′α̇ and l̈ = l′α̈ + l″α̇² for some
+                 α̇, α̈ within tolerances derived from it; on the winch topics for the
+                 pairs of their setpoints due at the same time (winch_1+2/setpoint); the
+                 largest residuals per kind of point (tracking, approach, stop, ...)
   stream         between consecutive setpoints (due at stamp + time_from_start) the step
                  within speed_max and the implied acceleration within accel_max
                  (vcable_ros.stream's rules): a winch following them never has to jump
@@ -42,10 +47,16 @@ import collections
 
 import numpy as np
 
-from ..contract import JOINT_NAMES, PHASE, SETPOINTS, STATES
+from ..contract import CABLE_SETPOINTS, JOINT_NAMES, PHASE, SETPOINTS, STATES, WINCH_SETPOINTS
 from ..stream import Point
 from .checks import (
+    APPROACH,
+    EARLY,
+    REFUSED,
+    STOP,
+    TRACKING,
     LimitsCheck,
+    OnCurveCheck,
     OnePerPhaseCheck,
     PhaseLog,
     RefusalsCheck,
@@ -56,12 +67,13 @@ from .checks import (
     TensionsCheck,
     TrackingCheck,
     ValuesCheck,
+    WinchPairs,
 )
 from .config import load_config, with_overrides
 from .errors import BagError
 from .reader import WINDOW, Window, open_bag
 from .replay import replay_ik
-from .report import Report
+from .report import WINCH_PAIR, Report
 from .rows import INT64_MAX, INT64_MIN, Rows
 from .violations import NotRecorded
 
@@ -100,6 +112,9 @@ class SetpointTopic:
         self.stamps = StampsCheck(report, name)
         self.values = ValuesCheck(report, name, self.names, self.cols, tolerance)
         self.stream = StreamCheck(report, name, self.cols, config.limits)
+        # The winch topics' setpoints are checked on the curve in pairs (WinchPairs).
+        self.on_curve = (OnCurveCheck(report, name, config.model, tolerance)
+                         if name == CABLE_SETPOINTS else None)
         self.stops = StopsCheck(report, name, config.limits, phase_log,
                                 timeout_ns=int(config.timeout * 1e9), slack_ns=int(slack * 1e9),
                                 rejoin=config.values.get('rejoin', 'manual'),
@@ -131,6 +146,7 @@ class Validator:
         self.measured = [None, None]   # the last winch states received before any setpoint
         self.uncertain = set()         # accepted phases the node may have refused (stamp_age)
         self.tensions = TensionsCheck(self.report, PHASE) if tensions else None
+        self.pairs = None              # WinchPairs, once both winch topics are known
         self.topics = None if topics is None else self._setup(topics)
         self.n_phases = self.n_accepted = self.n_refused = 0
         self.newest = None
@@ -145,6 +161,9 @@ class Validator:
         topics = {t: SetpointTopic(self.report, t, c, self.config, self.tolerance,
                                    self.phase_log, self.slack)
                   for c, t in enumerate(SETPOINTS) if t in names}
+        self.pairs = (WinchPairs(self.report, self.config.model, self.tolerance,
+                                 self.horizon_ns)
+                      if all(t in topics for t in WINCH_SETPOINTS) else None)
         self.one_per_phase = OnePerPhaseCheck(self.report, topics, self.slack)
         self.tracking = [TrackingCheck(self.report, STATES[c], SETPOINTS[c],
                                        JOINT_NAMES[STATES[c]], self.state_tolerance,
@@ -239,6 +258,7 @@ class Validator:
         recv = setpoints.recv_ns[rows]
         self.one_per_phase.recorded(topic.name, recv)
         topic.pending.add(j=setpoints.first + rows, recv=recv, stamp=setpoints.stamp_ns[rows],
+                          due=setpoints.stamp_ns[rows] + setpoints.from_start_ns[rows],
                           pos=setpoints.positions[rows], vel=setpoints.velocities[rows],
                           acc=setpoints.accelerations[rows])
 
@@ -251,6 +271,8 @@ class Validator:
         for topic in self.topics.values():
             self._match(topic, topic.pending.take(topic.pending.until('recv', cutoff)),
                         accepted)
+        if self.pairs is not None:
+            self.pairs.pair(cutoff, final)
         if final:
             for topic in self.topics.values():
                 topic.stops.end(self.end_ns)
@@ -270,7 +292,7 @@ class Validator:
         """Each setpoint to the accepted phase of its stamp: refusals for those with a
         refused phase's stamp; every other one, in the order received, to the stops check
         (stop points: no phase); stamps for the phase points, values for those that are
-        not approach points."""
+        not approach points; on_curve for every one, with the kind of point it is."""
         if not rows or not len(rows['j']):
             return
         table = self.table.cols
@@ -296,15 +318,20 @@ class Validator:
         model = ([table[k][table_row][:, list(topic.cols)].tolist()
                   for k in ('lengths', 'speeds', 'accels')] if len(accepted_stamps) else None)
         recv, phase_list, js_list = rows['recv'].tolist(), phase_of.tolist(), js.tolist()
+        kinds = np.where(is_phase, TRACKING, STOP)
+        kinds[head] = EARLY
         for m in np.flatnonzero(~head).tolist():
             j = js_list[m]
             if not is_phase[m] and topic.refusals.feed(j, int(stamps[m]),
                                                        self.refused.get(int(stamps[m]))):
+                kinds[m] = REFUSED
                 continue
             point = Point(due[m], *(tuple(x[m]) for x in recorded))
             target = Point(due[m], *(tuple(x[m]) for x in model)) if is_phase[m] else None
             approach[m] = topic.stops.feed(j, point, phase_list[m] if is_phase[m] else None,
                                            target, recv[m])
+        kinds[approach] = APPROACH
+        self._on_curve(topic, rows, kinds)
         matched = np.flatnonzero(is_phase)
         if not len(matched):
             return
@@ -320,6 +347,17 @@ class Validator:
             tuple(rows[k][matched] for k in ('pos', 'vel', 'acc')),
             tuple(table[k][phase_rows][:, cols] for k in ('lengths', 'speeds', 'accels')),
             phases, indices, matched_stamps)
+
+    def _on_curve(self, topic, rows, kinds):
+        """The matched setpoints to on_curve: cable_setpoints' as they are, a winch topic's
+        to the pairing."""
+        if topic.on_curve is not None:
+            js = rows['j']
+            topic.on_curve.feed(js, rows['due'], kinds, rows['pos'], rows['vel'], rows['acc'],
+                                lambda m: f'{topic.name}[{js[m]}]')
+        elif self.pairs is not None:
+            self.pairs.add(topic.column, j=rows['j'], recv=rows['recv'], due=rows['due'],
+                           kind=kinds, **{k: rows[k][:, 0] for k in ('pos', 'vel', 'acc')})
 
     def _settle_phases(self, before, final):
         """one_per_phase of the phases received before `before`, which leave the table."""
@@ -366,11 +404,15 @@ class Validator:
             report.checked('stamps', name, 0)
             report.checked('values', name, 0, 0.0)
             report.checked('limits', name, 0)
+            if topics[name].on_curve is not None:
+                report.checked('on_curve', name, 0)
             report.checked('stream', name, 0)
             stops = topics[name].stops
             report.checked('stops', name, stops.stops)
             report.checked('held', name, len(stops.held))
             report.checked('approaches', name, stops.approaches)
+        if self.pairs is not None:
+            report.checked('on_curve', WINCH_PAIR, 0)
         if self.tensions is not None:
             report.checked('tensions', PHASE, 0)
         summary = {'phases': self.n_phases, 'accepted': self.n_accepted,

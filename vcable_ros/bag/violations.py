@@ -246,3 +246,23 @@ class NoTautTensions:
     def __str__(self):
         return (f'tensions: {self.topic}[{self.index}] (stamp {format_stamp(self.stamp)}, '
                 f'alpha {self.alpha:.6f}) is sent to the winches but has {self.reason}')
+
+
+@dataclass(frozen=True)
+class OffCurve:
+    check = 'on_curve'
+    topic: str
+    where: str                # the setpoint (or the pair of winch setpoints)
+    due: int
+    kind: str
+    alpha: float              # the nearest pose's phase
+    residuals: tuple          # length (m), speed (m/s), accel (m/s^2)
+    tolerances: tuple
+
+    def __str__(self):
+        off = '; '.join(
+            f'{quantity} residual {r:.3g} > {t:.3g} {unit}' for quantity, unit, r, t in zip(
+                ('length', 'speed', 'accel'), ('m', 'm/s', 'm/s^2'), self.residuals,
+                self.tolerances) if not r <= t)
+        return (f'on_curve: {self.where} (due {format_stamp(self.due)}, {self.kind}) is no pose '
+                f'moving along the curve: {off} (nearest pose alpha {self.alpha:.9f} rad)')

@@ -26,7 +26,8 @@ def build_parser():
         prog='vcable_validate',
         description='Check a recorded vcable run: recompute every setpoint from the recorded '
                     'phases and the run\'s configuration, and check limits, stamps, refusals, '
-                    'watchdog holds and winch tracking. Exit 0 if all pass, 1 on a violation, '
+                    'that every setpoint is a pose moving along the curve, watchdog holds '
+                    'and winch tracking. Exit 0 if all pass, 1 on a violation, '
                     '2 on an unreadable bag or a usage error.')
     parser.add_argument('bag', help='bag directory (rosbag2, mcap or sqlite3)')
     parser.add_argument('--params-file', help='the run\'s ROS 2 params file (ik_node section), '
@@ -34,7 +35,9 @@ def build_parser():
     parser.add_argument('--namespace', help='namespace of the topics (default: found from '
                         'the bag)')
     parser.add_argument('--tolerance', type=float, default=TOLERANCE,
-                        help='setpoint against model (m, m/s, m/s^2; default %(default)g)')
+                        help='setpoint against model (m, m/s, m/s^2), and a setpoint\'s '
+                             'distance to the curve (m; on_curve derives its speed and '
+                             'acceleration tolerances from it); default %(default)g')
     parser.add_argument('--state-tolerance', type=float, default=STATE_TOLERANCE,
                         help='winch state against setpoint (m; default %(default)g)')
     parser.add_argument('--timing-slack', type=float, default=TIMING_SLACK,
