@@ -1,10 +1,19 @@
 """trajectory_node over DDS: a new profile restarts the motion, other changes do not."""
 
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from rcl_interfaces.msg import Log
+from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.parameter_client import AsyncParameterClient
+from std_msgs.msg import Bool
 
 from support.ros import Probe
-from vcable_ros.nodes.trajectory import TrajectoryNode
+from vcable_ros.contract import DIAGNOSTICS, LATCHED_QOS, NAMESPACE, READY, RESUME
+from vcable_ros.nodes.common import qos_profile
+from vcable_ros.nodes.health import status_name
+from vcable_ros.nodes.ik import IkNode
+from vcable_ros.nodes.trajectory import IK_TASK, TrajectoryNode
+from vcable_ros.stream import State
 
 
 def from_start(msg):
@@ -37,3 +46,106 @@ def test_rate_change_keeps_the_motion_a_profile_change_restarts_it(session):
     # the machine took to deliver the 20 phases).
     assert 0.0 in after_profile
     assert trajectory.parameters.values['period'] == 10.0
+
+
+class Listener(Node):
+    """Plays the IK node's part the trajectory node listens to (its /diagnostics status and
+    latched ik_ready) and records what the trajectory node logs (/rosout) and reports."""
+
+    def __init__(self, context):
+        super().__init__('test_listener', namespace=NAMESPACE, context=context)
+        self.logs, self.statuses = [], []
+        self.create_subscription(Log, '/rosout', self._on_log, 1000)
+        self.create_subscription(DiagnosticArray, DIAGNOSTICS, self._on_diagnostics, 50)
+        self.ready_pub = self.create_publisher(Bool, READY, qos_profile(LATCHED_QOS))
+        self.diagnostics_pub = self.create_publisher(DiagnosticArray, DIAGNOSTICS, 10)
+
+    def _on_log(self, msg):
+        if msg.name.endswith('trajectory_node'):
+            self.logs.append(msg)
+
+    def _on_diagnostics(self, msg):
+        self.statuses += [s for s in msg.status if s.name.startswith('trajectory_node:')]
+
+    def ik_state(self, state):
+        """The IK node's status as ik_node publishes it (the values trajectory_node reads)."""
+        status = DiagnosticStatus(level=DiagnosticStatus.WARN, name=status_name('ik_node',
+                                                                                 IK_TASK),
+                                  hardware_id=f'/{NAMESPACE}/ik_node', message=state,
+                                  values=[KeyValue(key='setpoints', value='12'),
+                                          KeyValue(key='state', value=state)])
+        self.diagnostics_pub.publish(DiagnosticArray(status=[status]))
+
+    def waiting_lines(self, since=0):
+        return [m for m in self.logs[since:] if 'for ik_ready' in m.msg]
+
+
+def stamp_s(log):
+    return log.stamp.sec + log.stamp.nanosec * 1e-9
+
+
+def test_waiting_for_ik_ready_says_why(session):
+    """No status yet, then approaching, then held (with the resume service to call): each
+    said every wait_log_period s, and the node's own status WARN once the wait is longer
+    than ready_warn; ik_ready starts the motion and the status is OK again."""
+    period, warn = 0.2, 1.5
+    listener = session.add(Listener(session.context))
+    trajectory = session.add(TrajectoryNode(
+        context=session.context, wait_log_period=period, ready_warn=warn,
+        parameter_overrides=[Parameter('start_delay', value=0.0),
+                             Parameter('wait_for_subscribers', value=0)]))
+    session.spin_until(lambda: len(listener.waiting_lines()) >= 3, what='three waiting lines')
+    lines = listener.waiting_lines()
+    assert all(f'no status of an IK node in /{NAMESPACE} on /diagnostics' in m.msg
+               for m in lines), [m.msg for m in lines]
+    # At most one line per period (monotonic; the /rosout stamps are on the system clock).
+    assert all(b - a >= period - 1e-3 for a, b in zip(*(
+        [stamp_s(m) for m in lines][k:] for k in (0, 1))))
+
+    for state, said in (('approaching', 'ik_node is approaching'),
+                        ('held', f'ik_node is held: call /{NAMESPACE}/{RESUME} to rejoin')):
+        seen = len(listener.logs)
+
+        def said_it():
+            listener.ik_state(state)      # as ik_node does every second; here more often
+            return any(said in m.msg for m in listener.waiting_lines(seen))
+
+        session.spin_until(said_it, what=f'a waiting line saying {said!r}')
+        if state == 'approaching':
+            assert not any('resume' in m.msg for m in listener.waiting_lines(seen))
+
+    def status_warns():
+        listener.ik_state('held')
+        return any(s.level == DiagnosticStatus.WARN for s in listener.statuses)
+
+    session.spin_until(status_warns, timeout=warn + 10.0, what='a WARN status')
+    for status in listener.statuses:
+        values = {kv.key: kv.value for kv in status.values}
+        waited = float(values['waited_for_ready_s'])
+        assert (status.level == DiagnosticStatus.WARN) == (waited > warn), (waited, status)
+    warned = next(s for s in listener.statuses if s.level == DiagnosticStatus.WARN)
+    assert 'for ik_ready: ik_node is held: call' in warned.message
+    assert {kv.key: kv.value for kv in warned.values}['ik_state'] == 'held'
+    # Beyond ready_warn the waiting line is a warning.
+    assert any(m.level == Log.WARN for m in listener.waiting_lines())
+
+    listener.ready_pub.publish(Bool(data=True))
+    session.spin_until(lambda: any('motion started' in m.msg for m in listener.logs),
+                       what='the motion to start')
+    seen = len(listener.statuses)
+    session.spin_until(lambda: len(listener.statuses) > seen, what='a status while running')
+    running = listener.statuses[-1]
+    assert running.level == DiagnosticStatus.OK and running.message == 'running'
+    assert trajectory.published > 0
+
+
+def test_the_ik_nodes_own_status_is_read(session):
+    """The real ik_node's /diagnostics status is the one trajectory_node reads its state
+    from (the Listener above stands in for it): the state it reports arrives."""
+    session.add(IkNode(context=session.context))
+    trajectory = session.add(TrajectoryNode(
+        context=session.context, parameter_overrides=[Parameter('wait_for_subscribers',
+                                                                value=0)]))
+    session.spin_until(lambda: trajectory.ik_status is not None, what="ik_node's status")
+    assert trajectory.ik_status[0] in {state.value for state in State}
+    assert trajectory.ik_doing().startswith('ik_node is ')

@@ -171,14 +171,20 @@ class VcableNode(Node):
         """Publish this node's status on /diagnostics (every DIAGNOSTICS_PERIOD)."""
         raise NotImplementedError
 
-    def warn_throttled(self, kind, text, period=1.0):
-        """Log a warning of `kind` at most once per `period` s.  rclpy's own
-        throttle_duration_sec inspects the caller's frame on every call, logged or not
-        (measured 177 us a call, some twenty phases' worth of model): too dear for a path
-        taken per refused phase or received setpoint."""
+    def due(self, kind, period):
+        """True at most once per `period` s (monotonic) for `kind`: a throttled log is due.
+        rclpy's own throttle_duration_sec inspects the caller's frame on every call, logged
+        or not (measured 177 us a call, some twenty phases' worth of model): too dear for a
+        path taken per refused phase or received setpoint."""
         now = time.monotonic()
-        if now - self._warned_at.get(kind, -math.inf) >= period:
-            self._warned_at[kind] = now
+        if now - self._warned_at.get(kind, -math.inf) < period:
+            return False
+        self._warned_at[kind] = now
+        return True
+
+    def warn_throttled(self, kind, text, period=1.0):
+        """Log a warning of `kind` at most once per `period` s."""
+        if self.due(kind, period):
             self.get_logger().warning(text)
 
     def rate(self, name, count):

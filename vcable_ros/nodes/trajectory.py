@@ -5,16 +5,22 @@ wait_for_subscribers) it publishes the start phase at rest and starts the motion
 only when the IK node's latched ik_ready is true: the IK node has approached the
 start from where the winches are and tracks it, so it serves the first moving
 phase whoever else subscribes.
+
+While it waits it says why, every wait_log_period s: for ik_ready, with the IK
+node's stream state from its /diagnostics status (the `state` value of the
+'setpoints' status of this namespace; published every second by every IK node, so
+no service or extra topic is needed), and, when held, the resume service to call.
+Its own status is WARN once it has waited for ik_ready longer than ready_warn s.
 """
 
 import time
 
-from diagnostic_msgs.msg import DiagnosticStatus
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from std_msgs.msg import Bool
 from trajectory_msgs.msg import JointTrajectory
 
 from .. import params
-from ..contract import PHASE, READY
+from ..contract import DIAGNOSTICS, MINIMUM_QOS, PHASE, READY, RESUME, resolve
 from .common import (
     LATCHED_QOS,
     STREAM_QOS,
@@ -22,18 +28,27 @@ from .common import (
     VcableNode,
     duration_parts,
     main_for,
+    qos_profile,
 )
 from .wire import PHASE_LAYOUT, time_parts
 
 # After start_delay, how long to wait for the ellipse_phase subscribers that the graph
 # shows to match this publisher (s).
 GRAPH_MATCH_TIMEOUT = 2.0
+# While waiting, say why every WAIT_LOG_PERIOD s; WARN once ik_ready is READY_WARN s late
+# (an approach from where the winches are takes a few seconds).
+WAIT_LOG_PERIOD = 2.0
+READY_WARN = 5.0
+# The IK node's status (its task on /diagnostics) and the value naming its stream state.
+IK_TASK = 'setpoints'
+# An IK status older than this many report periods is said to be old.
+STALE_REPORTS = 3
 
 
 class TrajectoryNode(VcableNode):
     NODE_NAME = 'trajectory_node'
 
-    def __init__(self, **kwargs):
+    def __init__(self, wait_log_period=WAIT_LOG_PERIOD, ready_warn=READY_WARN, **kwargs):
         super().__init__(**kwargs)
         self._pub = self.create_publisher(JointTrajectory, PHASE, STREAM_QOS)
         self._timer = None
@@ -41,7 +56,14 @@ class TrajectoryNode(VcableNode):
         self.published = 0
         self.done = False
         self.ik_ready = False
+        self.ik_status = None          # (state, monotonic receipt) of the IK node's last status
+        self._wait_log_period, self._ready_warn = wait_log_period, ready_warn
+        self._ready_since = None       # monotonic start of the wait for ik_ready
+        # The IK node's resume service: in the namespace its ik_ready comes from, ours.
+        self._resume = resolve(RESUME, self.get_namespace())
         self.create_subscription(Bool, READY, self._on_ready, LATCHED_QOS)
+        self.create_subscription(DiagnosticArray, DIAGNOSTICS, self._on_diagnostics,
+                                 qos_profile(MINIMUM_QOS))
         self.parameters = SchemaParameters(self, self.NODE_NAME, self._configure)
 
     def _configure(self, values):
@@ -50,6 +72,7 @@ class TrajectoryNode(VcableNode):
         if profile != self._profile:
             self._profile = profile
             self._start_ns = None
+            self._ready_since = None
             self._waiting_since = time.monotonic()
             self.done = False
             self.get_logger().info(
@@ -67,6 +90,39 @@ class TrajectoryNode(VcableNode):
     def _on_ready(self, msg):
         self.ik_ready = msg.data
 
+    def _on_diagnostics(self, msg):
+        namespace = self.get_namespace().rstrip('/')
+        for status in msg.status:
+            if status.name.endswith(f': {IK_TASK}') and \
+                    status.hardware_id.rpartition('/')[0] == namespace:
+                state = next((kv.value for kv in status.values if kv.key == 'state'), None)
+                if state is not None:
+                    self.ik_status = (state, time.monotonic())
+
+    def ik_doing(self):
+        """What the IK node does, as its last status says (for the waiting log and status)."""
+        if self.ik_status is None:
+            return f'no status of an IK node in {self.get_namespace()} on {DIAGNOSTICS} yet'
+        state, at = self.ik_status
+        age = time.monotonic() - at
+        said = (f'ik_node is {state}' if age <= STALE_REPORTS * self.DIAGNOSTICS_PERIOD
+                else f'ik_node was {state} {age:.0f} s ago')
+        return said + {'held': f': call {self._resume} to rejoin',
+                       'tracking': ', but its ik_ready has not come'}.get(state, '')
+
+    def _waiting_for_ready(self):
+        now = time.monotonic()
+        if self._ready_since is None:
+            self._ready_since = now
+        if self.due('ready', self._wait_log_period):
+            waited = now - self._ready_since
+            text = f'waiting {waited:.1f} s for ik_ready: {self.ik_doing()}'
+            # (one call site per severity: rclpy refuses two at one)
+            if waited > self._ready_warn:
+                self.get_logger().warning(text)
+            else:
+                self.get_logger().info(text)
+
     def _tick(self):
         now = self.get_clock().now()
         if self._start_ns is None:
@@ -75,8 +131,10 @@ class TrajectoryNode(VcableNode):
             if self._wait_for_ready and not self.ik_ready:
                 # The start phase at rest, for the IK node to approach.
                 self._publish(now, 0.0, (self._profile.start_phase, 0.0, 0.0))
+                self._waiting_for_ready()
                 return
             self._start_ns = now.nanoseconds
+            self._ready_since = None
             self.get_logger().info(f'motion started: {self._pub.get_subscription_count()} '
                                    f'ellipse_phase subscriber(s)' +
                                    (', ik_node ready' if self._wait_for_ready else ''))
@@ -103,20 +161,31 @@ class TrajectoryNode(VcableNode):
         knows of matched too (given GRAPH_MATCH_TIMEOUT more: one may never match)."""
         waited = time.monotonic() - self._waiting_since
         matched = self._pub.get_subscription_count()
-        if waited < self._start_delay or matched < self._wait_for:
+        if waited < self._start_delay:
+            return False
+        if matched < self._wait_for:
+            if self.due('subscribers', self._wait_log_period):
+                self.get_logger().info(f'waiting for {self._wait_for} {PHASE} subscriber(s): '
+                                       f'{matched} matched')
             return False
         return (matched >= self.count_subscribers(self._pub.topic_name) or
                 waited > self._start_delay + GRAPH_MATCH_TIMEOUT)
 
     def report(self):
+        waited = 0.0 if self._ready_since is None else time.monotonic() - self._ready_since
         state = ('done' if self.done else 'running' if self._start_ns is not None else
+                 f'waiting {waited:.0f} s for ik_ready: {self.ik_doing()}'
+                 if self._ready_since is not None else
                  f'waiting for {self._wait_for} subscriber(s)' +
                  (' and ik_ready' if self._wait_for_ready else ''))
-        self.publish_diagnostics('phase', DiagnosticStatus.OK, state,
+        level = DiagnosticStatus.WARN if waited > self._ready_warn else DiagnosticStatus.OK
+        self.publish_diagnostics('phase', level, state,
                                  {'published': self.published,
                                   'rate_hz': self.rate('published', self.published),
                                   'profile': self._profile.profile,
-                                  'period': self._profile.period, 'cycles': self._profile.cycles})
+                                  'period': self._profile.period, 'cycles': self._profile.cycles,
+                                  'waited_for_ready_s': waited,
+                                  'ik_state': self.ik_status[0] if self.ik_status else ''})
 
 
 def main(args=None):
