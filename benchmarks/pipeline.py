@@ -51,8 +51,12 @@ NODE_COMMANDS = {
 def start_node(kind, namespace, env, ros_args=()):
     """The node's process; its stderr goes to a temporary file (`process.log`), not a pipe
     nobody drains, which a chatty node would fill and block on."""
-    command = [sys.executable, '-c', NODE_COMMANDS[kind], '--ros-args', '-r',
-               f'__ns:={namespace}', '--log-level', 'warn', *ros_args]
+    return spawn([sys.executable, '-c', NODE_COMMANDS[kind], '--ros-args', '-r',
+                  f'__ns:={namespace}', '--log-level', 'warn', *ros_args], env)
+
+
+def spawn(command, env):
+    """A process of `command` in the repository root, stderr to `process.log` (start_node)."""
     log = tempfile.TemporaryFile('w+', encoding='utf-8', errors='replace')
     try:
         process = subprocess.Popen(command, cwd=ROOT, env=env, stdout=subprocess.DEVNULL,
