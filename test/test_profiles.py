@@ -6,7 +6,8 @@ import numpy as np
 import pytest
 
 from support import reference_model as ref
-from support.finite_differences import derivatives
+from support.finite_differences import derivatives, stencil_rounding
+from support.rounding import UNIT_ROUNDOFF
 from vcable_ros.profiles import PROFILES, PhaseProfile, ProfileError
 
 SMOOTH_CASES = [
@@ -16,6 +17,34 @@ SMOOTH_CASES = [
     dict(period=7.0, cycles=1, ramp_time=7.0, start_phase=4.0, direction=-1),    # ramps meet
     dict(period=3.0, cycles=10, ramp_time=0.01, start_phase=0.3, direction=1),   # short ramp
 ]
+
+
+# Rounding of one evaluation of α, α̇, α̈, in units of u (the unit roundoff; Higham's model
+# fl(x op y) = (x op y)(1 + δ), |δ| ≤ u) times each one's magnitude M: |start| + |rate|·T
+# for α (T the duration), the peak for α̇ and α̈.  vcable_ros.profiles' α: the time argument,
+# t − ramp or end_time − t (end_time itself two), the sum, ×rate, +start (or end_phase − …,
+# end_phase two) are ≤ 8 roundings of quantities ≤ M, and the Horner ramp integral is
+# within γ₄·Σ|aᵢ| = 4u·6.5 plus 3u for u⁴, times ramp·|rate| ≤ M: ≤ 37, so 40.  α̇ = rate·s(u),
+# α̈ = rate·s'(u)/ramp: Horner s within 4u·31, s' = 30u²(1 − u)² within 210u of its peak
+# 1.875, u's own rounding and the products: 130.  The reference sums powers a_k u^k: each
+# term (k + 2) roundings of |a_k| (pow, product, u's own) and two additions of ≤ Σ|a_k|:
+# ∫s 57 (+ α's 8), s 244, s' 840 of 1.875 (448).
+PROFILE_ROUNDINGS, REFERENCE_ROUNDINGS = (40, 130, 130), (65, 244, 448)
+PEAK_JERK = 10 / math.sqrt(3)   # max |s''|; max s' = 30/16
+
+
+def evaluation_error(p, roundings):
+    """Bounds on the rounding in α, α̇, α̈ at one time, for an implementation's budgets.
+
+    Besides each budget times its magnitude, the time u = (end_time − t)/ramp is off by up to
+    4u·T (the time argument, the difference, end_time's two): α̇ and α̈ move by their slope
+    times that (α's is in its budget).
+    """
+    magnitudes = (abs(p.start_phase) + abs(p.rate) * p.duration, abs(p.rate),
+                  1.875 * abs(p.rate) / p.ramp_time)
+    slopes = (0.0, magnitudes[2], PEAK_JERK * abs(p.rate) / p.ramp_time ** 2)
+    return UNIT_ROUNDOFF * (np.multiply(roundings, magnitudes)
+                            + 4 * p.duration * np.array(slopes)), magnitudes
 
 
 def smooth(case):
@@ -84,29 +113,37 @@ def test_smooth_rate_and_acceleration_are_derivatives_of_phase(case):
                                   np.linspace(0.0, p.ramp_time, 201),
                                   np.linspace(p.duration - p.ramp_time, p.duration, 201)]))
     alpha, alpha_dot, alpha_ddot = p.batch(t)
-    h = min(p.ramp_time, p.period) / 400
+    # On each piece α is a polynomial of degree 6 (α̇ of 5), and a 9-point stencil is exact
+    # to degree 8: no truncation error, only rounding.  So the spacing is the widest whose
+    # stencil (8h) fits the shortest piece, which divides the rounding least.
+    h = min(hi - lo for lo, hi in pieces(p)) / 10
     d1, d2 = derivatives(lambda s: p.batch(s)[0], t, pieces(p), h)
-    peak_rate, peak_accel = np.max(np.abs(alpha_dot)), np.max(np.abs(alpha_ddot))
-    # Rounding of α (up to 2π·cycles) bounds what a difference can resolve: the one-sided
-    # 9-point stencils amplify it by Σ|w| ≈ 10 (first) and ≈ 300 (second difference).
-    noise = np.spacing(np.max(np.abs(alpha)))
-    assert np.max(np.abs(d1 - alpha_dot)) < 1e-9 * peak_rate + 10 * noise / h
-    assert np.max(np.abs(d2 - alpha_ddot)) < 1e-9 * peak_accel + 300 * noise / h ** 2
-    # α̈ is also the derivative of α̇ (no large offset to round: much tighter).
     dd1, _ = derivatives(lambda s: p.batch(s)[1], t, pieces(p), h)
-    assert np.max(np.abs(dd1 - alpha_ddot)) < 1e-9 * peak_accel
+    (error, rate_error, accel_error), (magnitude, peak_rate, _) = evaluation_error(
+        p, PROFILE_ROUNDINGS)
+    first, second = (stencil_rounding(d, error, magnitude, h) for d in (1, 2))
+    assert np.max(np.abs(d1 - alpha_dot)) <= first + rate_error
+    assert np.max(np.abs(d2 - alpha_ddot)) <= second + accel_error
+    # α̈ is also the derivative of α̇ (no large offset to round: much tighter).
+    assert np.max(np.abs(dd1 - alpha_ddot)) <= (stencil_rounding(1, rate_error, peak_rate, h)
+                                                + accel_error)
 
 
 @pytest.mark.parametrize('case', SMOOTH_CASES)
 def test_smooth_matches_the_documented_formulas(case):
     p = smooth(case)
-    t = np.linspace(-1.0, p.duration + 1.0, 3001)
+    # Both ramps sampled densely, whatever their length against the whole motion.
+    t = np.concatenate([np.linspace(-1.0, p.duration + 1.0, 3001),
+                        np.linspace(0.0, p.ramp_time, 201),
+                        np.linspace(p.duration - p.ramp_time, p.duration, 201)])
     inside = (t >= 0) & (t <= p.duration)
     got = np.stack(p.batch(t))[:, inside]
     expected = np.stack(ref.smooth_profile(t[inside], case['period'], case['ramp_time'],
                                            case['cycles'], case['start_phase'],
                                            case['direction']))
-    np.testing.assert_allclose(got, expected, rtol=0, atol=1e-12)
+    # Each side within its own rounding of the exact values.
+    bound = evaluation_error(p, PROFILE_ROUNDINGS)[0] + evaluation_error(p, REFERENCE_ROUNDINGS)[0]
+    assert np.all(np.max(np.abs(got - expected), axis=1) <= bound)
 
 
 def test_smooth_until_stopped_has_no_ramp_out():

@@ -4,11 +4,15 @@
 of spacing h that never straddles a piece boundary (where the signal is only
 C³, e.g. the smooth profile's ramp ends): near a boundary the stencil slides to
 one side.  Weights come from Fornberg's algorithm, in exact rationals.
+`stencil_rounding` bounds what floating point puts into such a difference, for
+tests whose truncation error is zero or far below it.
 """
 
 from fractions import Fraction
 
 import numpy as np
+
+from support.rounding import roundings
 
 WIDTH = 9
 
@@ -65,3 +69,23 @@ def central(f, x, h, width=13):
     x = np.asarray(x, dtype=float)
     values = np.stack([np.asarray(f(x + h * o)) for o in offsets])
     return np.tensordot(w1, values, 1) / h, np.tensordot(w2, values, 1) / h**2
+
+
+def gain(offsets, order):
+    """Σ|w| of one stencil's weights for the order-th derivative: its error amplification."""
+    return sum(abs(w) for w in fornberg(list(offsets), order)[order])
+
+
+def stencil_rounding(order, error, magnitude, h, offsets=None):
+    """Bound on the rounding in an order-th difference of samples each within `error` of
+    the exact value and at most `magnitude` in size: Σ|w| (error + (n + 1) u magnitude) / hᵈ.
+
+    The n + 1 roundings are the weighted sum's (n products, n − 1 additions; Higham,
+    Accuracy and Stability, §3.1) and its rounded weights.  `offsets` default to the
+    worst of `derivatives`' sliding stencils, the one-sided one.
+    """
+    stencils = ([offsets] if offsets is not None
+                else [range(j0, j0 + WIDTH) for j0 in range(1 - WIDTH, 1)])
+    worst = max(gain(o, order) for o in stencils)
+    n = len(stencils[0])
+    return worst * (error + roundings(n + 1, magnitude)) / h ** order

@@ -1,0 +1,17 @@
+"""Rounding bounds for the tests, in Higham's standard model (Accuracy and Stability of
+Numerical Algorithms, §2.2): every operation is fl(x op y) = (x op y)(1 + δ), |δ| ≤ u,
+the unit roundoff; sqrt is correctly rounded (IEEE 754) and numpy's float64 sin and cos
+are within 1 ulp, 2u (numpy's umath accuracy tests hold them to it on every SIMD path).
+A test's tolerance is then `roundings(k, M)`: k such roundings of quantities of size ≤ M,
+counted from the formulas on both sides of the comparison.
+"""
+
+import numpy as np
+
+EPS = np.finfo(float).eps
+UNIT_ROUNDOFF = EPS / 2
+
+
+def roundings(count, magnitude):
+    """The most `count` roundings of quantities at most `magnitude` in size can add up to."""
+    return count * UNIT_ROUNDOFF * np.asarray(magnitude, dtype=float)
