@@ -8,18 +8,23 @@ from support.mechanisms import (
     GEOMETRIES,
     PHASES,
     Z,
+    axis_errors,
     bennett,
     double_parallelogram,
     four_bar,
     hexagon,
     hexapod,
     report,
+    report_noise,
+    report_round_off,
     revolute,
     rotation,
     sarrus,
     three_rps,
     transformed,
 )
+from support.rounding import EPS, roundings
+from support.spans import condition, same_span
 from vcable_ros import paper_mechanisms, screws
 from vcable_ros.kinematics import Geometry, trammel
 
@@ -30,14 +35,6 @@ SCALARS = ('dof', 'platform_dof', 'local_dof', 'common_constraints', 'order',
            'gk_modified', 'motion', 'singular', 'loop_closure_rank')
 
 
-def same_span(a, b):
-    a, b = np.atleast_2d(a), np.atleast_2d(b)
-    if a.size == 0 or b.size == 0:
-        return a.size == b.size
-    rank = np.linalg.matrix_rank
-    return rank(a, 1e-9) == rank(b, 1e-9) == rank(np.vstack((a, b)), 1e-9)
-
-
 def random_rigid_motion(rng):
     rotation, _ = np.linalg.qr(rng.normal(size=(3, 3)))
     if np.linalg.det(rotation) < 0:
@@ -45,16 +42,18 @@ def random_rigid_motion(rng):
     return rotation, rng.normal(scale=2.0, size=3)
 
 
-def check_axis_through_instantaneous_centre(result, geometry, alpha):
+def check_axis_through_instantaneous_centre(mechanism, result, geometry, alpha):
     centre = trammel(geometry, alpha).centre
     (axis,) = result['axes']
     assert axis['kind'] == 'R'
-    assert np.allclose(np.abs(axis['direction']), Z, atol=1e-12)
-    assert np.allclose(axis['point'], [*centre, 0.0], atol=1e-12)
+    direction_error, point_error = axis_errors(mechanism, result)
+    assert np.allclose(np.abs(axis['direction']), Z, rtol=0, atol=direction_error)
+    assert np.allclose(axis['point'], [*centre, 0.0], rtol=0, atol=point_error)
     assert np.linalg.norm(np.subtract(axis['point'][:2], geometry.center)) == pytest.approx(
-        geometry.m, rel=1e-12)
+        geometry.m, rel=0, abs=np.sqrt(2) * point_error)
     # The twist itself: a revolute about the plane normal through the centre (Eq. 7's form).
-    assert same_span(result['platform_twists'], screws.revolute([*centre, 0.0], Z))
+    assert same_span(result['platform_twists'], screws.revolute([*centre, 0.0], Z),
+                     report_noise(mechanism, result, result['platform_twists']))
 
 
 # -- the paper's mechanisms ------------------------------------------------------------
@@ -62,14 +61,15 @@ def check_axis_through_instantaneous_centre(result, geometry, alpha):
 @pytest.mark.parametrize('geometry', GEOMETRIES, ids=['paper_text', 'paper_eq20', 'other'])
 def test_case_1_hybrid_has_the_paper_values_along_the_cycle(geometry):
     for alpha in PHASES:
-        result = report(paper_mechanisms.hybrid(geometry, alpha))
+        mechanism = paper_mechanisms.hybrid(geometry, alpha)
+        result = report(mechanism)
         # §4 Case 1: λ = 3, d = 3, n = 8, g = 10, Σf = 10, v = 0, ζ = 0, M = 1.
         assert (result['common_constraints'], result['order'], result['bodies'],
                 result['joints'], result['joint_freedoms'], result['redundant_constraints'],
                 result['local_dof'], result['dof']) == (3, 3, 8, 10, 10, 0, 0, 1), alpha
         assert result['gk_modified'] == 1 and result['gk_classic'] == -8
         assert result['motion'] == '1R' and not result['singular']
-        check_axis_through_instantaneous_centre(result, geometry, alpha)
+        check_axis_through_instantaneous_centre(mechanism, result, geometry, alpha)
         assert result['constraint_method']['constraint_rank'] == 5     # Eq. (13): five
         assert result['constraint_method']['agrees_with_loop_closure']
 
@@ -77,29 +77,33 @@ def test_case_1_hybrid_has_the_paper_values_along_the_cycle(geometry):
 @pytest.mark.parametrize('geometry', GEOMETRIES, ids=['paper_text', 'paper_eq20', 'other'])
 def test_case_2_r_star_has_the_paper_values_along_the_cycle(geometry):
     for alpha in PHASES:
-        result = report(paper_mechanisms.r_star(geometry, alpha))
+        mechanism = paper_mechanisms.r_star(geometry, alpha)
+        result = report(mechanism)
         # §4 Case 2: λ = 3, n = 6, g = 7, Σf = 7, v = 0, ζ = 0, M = 1.
         assert (result['common_constraints'], result['bodies'], result['joints'],
                 result['joint_freedoms'], result['redundant_constraints'], result['local_dof'],
                 result['dof']) == (3, 6, 7, 7, 0, 0, 1), alpha
         assert result['gk_modified'] == 1 and result['gk_classic'] == -5
-        check_axis_through_instantaneous_centre(result, geometry, alpha)
+        check_axis_through_instantaneous_centre(mechanism, result, geometry, alpha)
 
 
 def test_cases_1_and_2_give_the_platform_the_same_twist():
     for alpha in PHASES[::3]:
-        case_1 = report(paper_mechanisms.hybrid(alpha=alpha))
-        case_2 = report(paper_mechanisms.r_star(alpha=alpha))
-        assert same_span(case_1['platform_twists'], case_2['platform_twists'])
+        hybrid, r_star = paper_mechanisms.hybrid(alpha=alpha), paper_mechanisms.r_star(alpha=alpha)
+        case_1, case_2 = report(hybrid), report(r_star)
+        assert same_span(case_1['platform_twists'], case_2['platform_twists'],
+                         report_noise(hybrid, case_1, case_1['platform_twists'])
+                         + report_noise(r_star, case_2, case_2['platform_twists']))
 
 
 def test_eq7_the_cross_slide_rotates_about_the_normal_through_the_instantaneous_centre():
     geometry = Geometry()
     for alpha in PHASES:
-        result = report(paper_mechanisms.prrp(geometry, alpha))
+        mechanism = paper_mechanisms.prrp(geometry, alpha)
+        result = report(mechanism)
         assert (result['bodies'], result['joints'], result['joint_freedoms'], result['loops'],
                 result['common_constraints'], result['dof']) == (4, 4, 4, 1, 3, 1)
-        check_axis_through_instantaneous_centre(result, geometry, alpha)
+        check_axis_through_instantaneous_centre(mechanism, result, geometry, alpha)
         # Both 2-chain constraint systems together have rank 5, leaving one twist (§3).
         assert result['constraint_method']['constraint_rank'] == 5
         assert result['constraint_method']['agrees_with_loop_closure']
@@ -109,12 +113,17 @@ def test_the_axis_is_on_the_ellipse_normal_line_of_the_platform_velocity():
     # Independent of screws: the platform point P moves perpendicular to (P − centre).
     geometry = Geometry()
     for alpha in PHASES:
-        result = report(paper_mechanisms.hybrid(geometry, alpha))
+        mechanism = paper_mechanisms.hybrid(geometry, alpha)
+        result = report(mechanism)
         point = np.array(result['axes'][0]['point'][:2])
         slide = trammel(geometry, alpha)
         a, b = geometry.semi_axes
         velocity = np.array([-a * np.sin(alpha), -b * np.cos(alpha)])    # dP/dα
-        assert velocity @ (slide.platform - point) == pytest.approx(0, abs=1e-12)
+        # The point's error moves the product by |velocity| times it (two components),
+        # the product's own three roundings by 3 eps of its terms.
+        error = (np.sqrt(2) * axis_errors(mechanism, result)[1] * np.linalg.norm(velocity)
+                 + roundings(3, np.abs(velocity) @ np.abs(slide.platform - point)))
+        assert abs(velocity @ (slide.platform - point)) <= error
 
 
 # -- two methods, frames, new geometries -----------------------------------------------
@@ -160,8 +169,10 @@ def test_new_geometries_of_the_classic_families_get_their_known_mobility():
             assert result['local_dof'] == (6 if mechanism['name'] == '6-SPS' else 0)
             assert not result['singular'], mechanism['name']
             assert result['constraint_method']['agrees_with_loop_closure'], mechanism['name']
-            assert same_span(result['platform_twists'],
-                             result['constraint_method']['platform_twists'])
+            method = result['constraint_method']
+            assert same_span(result['platform_twists'], method['platform_twists'],
+                             report_noise(mechanism, result, result['platform_twists'])
+                             + report_noise(mechanism, result, method['platform_twists']))
 
 
 def test_the_report_is_frame_independent():
@@ -169,19 +180,25 @@ def test_the_report_is_frame_independent():
     mechanisms = [paper_mechanisms.hybrid(alpha=1.1)] + [m for m, _ in classic_family_samples(rng)]
     for mechanism in mechanisms:
         rotation_matrix, translation = random_rigid_motion(rng)
-        here = report(mechanism)
-        there = report(transformed(mechanism, rotation_matrix, translation))
+        moved_mechanism = transformed(mechanism, rotation_matrix, translation)
+        here, there = report(mechanism), report(moved_mechanism)
         assert {k: here[k] for k in SCALARS} == {k: there[k] for k in SCALARS}, mechanism['name']
+        # The exact singular values are frame-free: each analysis' round-off moves them.
+        apart = report_round_off(here) + report_round_off(there)
         for key in ('smallest_kept', 'largest_dropped'):
-            if here['singular_values'][key] is not None and here['singular_values'][key] > 1e-9:
-                assert there['singular_values'][key] == pytest.approx(
-                    here['singular_values'][key], rel=1e-6)
-        moved = screws.rigid_transform(np.reshape(here['platform_twists'], (-1, 6)),
-                                       rotation_matrix, translation)
-        assert same_span(moved, there['platform_twists'])
-        moved = screws.rigid_transform(np.reshape(here['constraint_wrenches'], (-1, 6)),
-                                       rotation_matrix, translation)
-        assert same_span(moved, there['constraint_wrenches'])
+            values = here['singular_values'][key], there['singular_values'][key]
+            if None in values:
+                assert values[0] == values[1]
+            else:
+                assert abs(values[0] - values[1]) <= apart
+        # Moving the rows (x -> x M) stretches their turn by κ(M), its rounding a few eps.
+        motion = condition(screws.rigid_transform(np.eye(6), rotation_matrix, translation))
+        for key in ('platform_twists', 'constraint_wrenches'):
+            moved = screws.rigid_transform(np.reshape(here[key], (-1, 6)), rotation_matrix,
+                                           translation)
+            assert same_span(moved, there[key],
+                             (report_noise(mechanism, here, here[key]) + 4 * EPS) * motion
+                             + report_noise(moved_mechanism, there, there[key]))
 
 
 def test_constraint_wrenches_are_reciprocal_to_the_platform_twists():
@@ -192,8 +209,14 @@ def test_constraint_wrenches_are_reciprocal_to_the_platform_twists():
                             np.array(result['constraint_wrenches']))
         assert len(twists) + len(wrenches) == 6
         if len(twists) and len(wrenches):
-            assert np.allclose(screws.reciprocal_product(twists[:, None], wrenches[None]), 0,
-                               atol=1e-9)
+            # Exact spaces are reciprocal; rows turned out of them by θ_t and θ_w give
+            # products within |t||w|(θ_t + θ_w + θ_t θ_w), plus the product's 11 roundings.
+            turns = [report_noise(mechanism, result, rows) for rows in (twists, wrenches)]
+            bound = ((sum(turns) + np.prod(turns) + roundings(11, 1.0))
+                     * np.linalg.norm(twists, axis=1)[:, None]
+                     * np.linalg.norm(wrenches, axis=1)[None])
+            products = screws.reciprocal_product(twists[:, None], wrenches[None])
+            assert np.all(np.abs(products) <= bound)
 
 
 def test_a_closed_sub_loop_inside_a_limb_is_reduced_to_its_equivalent_twists():

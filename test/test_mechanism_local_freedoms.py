@@ -12,6 +12,7 @@ import pytest
 from support.mechanisms import (
     GEOMETRIES,
     PHASES,
+    axis_errors,
     four_bar,
     hexagon,
     hexapod,
@@ -20,6 +21,7 @@ from support.mechanisms import (
     rotation,
 )
 from support.package_files import ROOT
+from support.spans import rank
 from vcable_ros import paper_mechanisms
 from vcable_ros.mechanism import load_mechanism
 
@@ -59,15 +61,7 @@ def _complement(rows):
     """Rows spanning the orthogonal complement of `rows` in R⁶."""
     if len(rows) == 0:
         return np.eye(6)
-    _, values, vt = np.linalg.svd(rows)
-    return vt[int(np.count_nonzero(values > 1e-9 * values[0])):]
-
-
-def _rank(matrix):
-    if matrix.size == 0:
-        return 0
-    values = np.linalg.svd(matrix, compute_uv=False)
-    return int(np.count_nonzero(values > 1e-9 * max(values[0], 1.0)))
+    return np.linalg.svd(rows)[2][rank(rows):]
 
 
 def motion_space(mechanism):
@@ -84,9 +78,8 @@ def motion_space(mechanism):
             if body in column:
                 row[:, column[body]:column[body] + 6] += sign * across
         rows.append(row)
-    _, values, vt = np.linalg.svd(np.vstack(rows))
-    rank = int(np.count_nonzero(values > 1e-9 * values[0]))
-    return vt[rank:].T, bodies
+    constraints = np.vstack(rows)
+    return np.linalg.svd(constraints)[2][rank(constraints):].T, bodies
 
 
 def spin_dimension(mechanism, spin_lines):
@@ -98,7 +91,8 @@ def spin_dimension(mechanism, spin_lines):
         allowed = np.array([_rotation_about(a, np.subtract(b, a))
                             for a, b in spin_lines.get(body, ())]).reshape(-1, 6)
         rows.append(_complement(allowed) @ basis[6 * i:6 * i + 6])
-    return basis.shape[1] - _rank(np.vstack(rows))
+    # Body twists over an orthonormal basis are O(1): measured against 1, still bodies give 0.
+    return basis.shape[1] - rank(np.vstack(rows), reference=1.0)
 
 
 def check_against_independent_count(mechanism, spin_lines, dof=None):
@@ -175,7 +169,9 @@ def test_a_four_bar_at_a_toggle_moves_with_each_link_as_platform(lengths, folded
         # Crank about A; the coupler about C, which the still rocker holds.
         centre = mechanism['joints'][0 if platform == 'crank' else 2]['point']
         (axis,) = result['axes']
-        assert np.allclose(axis['point'], centre, atol=1e-12) and result['motion'] == '1R'
+        point_error = axis_errors(mechanism, result)[1]
+        assert np.allclose(axis['point'], centre, rtol=0, atol=point_error)
+        assert result['motion'] == '1R'
     else:
         assert (result['motion'], result['axes'], result['platform_twists']) == ('none', [], [])
         assert any('platform instantaneously still' in w for w in result['warnings'])

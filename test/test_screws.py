@@ -4,15 +4,11 @@ Eqs. (3)–(7)."""
 import numpy as np
 import pytest
 
+from support.rounding import roundings
+from support.spans import condition, same_span, svd_angle
 from vcable_ros import screws
 
 X, Y, Z = np.eye(3)
-
-
-def same_span(a, b):
-    a, b = np.atleast_2d(a), np.atleast_2d(b)
-    rank = np.linalg.matrix_rank
-    return rank(a) == rank(b) == rank(np.vstack((a, b)))
 
 
 def test_reciprocal_product_is_the_virtual_power_of_a_wrench_on_a_twist():
@@ -59,13 +55,26 @@ def test_reciprocal_system_of_random_screws():
     rng = np.random.default_rng(2)
     for k in range(7):
         given = rng.normal(size=(k, 6))
-        system = screws.reciprocal_system(given, length_scale=0.3, origin=rng.normal(size=3))
+        length_scale, origin = 0.3, rng.normal(size=3)
+        system = screws.reciprocal_system(given, length_scale=length_scale, origin=origin)
         assert system.rank == 6 - k
-        assert np.allclose(screws.reciprocal_product(given[:, None], system.basis[None]), 0,
-                           atol=1e-12)
-        # The reciprocal of the reciprocal is the span of the original.
+        # The basis is orthonormal in the dimensionless frame, within `moved` of the exact
+        # reciprocal there (one SVD); the frame's map to physical units (x -> x T) stretches
+        # angles by at most κ(T).
+        scaled = screws.dimensionless(given, length_scale, origin)
+        frame = screws.dimensional(np.eye(6), length_scale, origin)
+        moved = svd_angle(scaled) * condition(frame) if k else 0.0
+        # The exact products vanish: each computed one is off by the basis' turn times the
+        # screws' lengths, plus its own six products and five sums.
+        bound = ((moved + roundings(11, 1.0)) * np.linalg.norm(given, axis=1)[:, None]
+                 * np.linalg.norm(system.basis, axis=1)[None])
+        products = screws.reciprocal_product(given[:, None], system.basis[None])
+        assert np.all(np.abs(products) <= bound)
+        # The reciprocal of the reciprocal is the span of the original: the second
+        # reciprocal (a null space, which keeps the first's angle) adds its own SVD's.
         if k:
-            assert same_span(screws.reciprocal_system(system.basis).basis, given)
+            assert same_span(screws.reciprocal_system(system.basis).basis, given,
+                             moved + svd_angle(system.basis))
 
 
 def test_rank_decision_reports_the_singular_value_gap():
@@ -114,7 +123,7 @@ def test_eq4_listed_screw_is_not_reciprocal_to_s11_but_the_text_basis_is():
     assert screws.reciprocal_product(S11, EQ4_LISTED[0]) == pytest.approx(1.0)
     chain_1 = np.vstack((S11, S12))
     assert np.allclose(screws.reciprocal_product(chain_1[:, None], EQ4_TEXT[None]), 0)
-    assert same_span(screws.reciprocal_system(chain_1).basis, EQ4_TEXT)
+    assert same_span(screws.reciprocal_system(chain_1).basis, EQ4_TEXT, svd_angle(chain_1))
 
 
 def test_eq5_s22_is_not_a_zero_pitch_screw():
@@ -138,7 +147,12 @@ def test_eq7_follows_from_the_corrected_constraints_and_not_from_the_listed_ones
     chain_2 = np.vstack((S21, screws.revolute([0, 0, Q22], X)[0]))
     union = np.vstack([screws.reciprocal_system(c).basis for c in (chain_1, chain_2)])
     assert np.linalg.matrix_rank(union) == 5                      # "the rank r ... is 5"
-    assert same_span(screws.reciprocal_system(union).basis, EQ7)
+    # Each block is an orthonormal basis within its SVD's angle θ of an exact one, so the
+    # union is within √2 (θ₁ + θ₂) of an exact union (‖union‖ ≥ 1): relative perturbation.
+    perturbation = np.sqrt(2) * (svd_angle(chain_1) + svd_angle(chain_2))
+    assert same_span(screws.reciprocal_system(union).basis, EQ7,
+                     svd_angle(union, 5, perturbation))
     # The printed Eqs. (4) and (6), taken literally, give a translation along x instead.
-    printed = screws.reciprocal_system(np.vstack((EQ4_LISTED, EQ6_LISTED))).basis
-    assert same_span(printed, [0, 0, 0, 1, 0, 0])
+    listed = np.vstack((EQ4_LISTED, EQ6_LISTED))
+    printed = screws.reciprocal_system(listed).basis
+    assert same_span(printed, [0, 0, 0, 1, 0, 0], svd_angle(listed, 5))

@@ -18,17 +18,22 @@ import numpy as np
 import yaml
 
 from . import screws
-from .screws import JOINT_FREEDOMS, RANK_RTOL, Gap
+from .screws import JOINT_FREEDOMS, RANK_RTOL, Gap, round_off
 
 # A kept singular value below this (relative to the largest) marks a configuration
 # close to one where the rank, and so the mobility, changes.
 NEAR_SINGULAR_RTOL = 1e-4
 # Second-order closure residual (dimensionless) above which a first-order motion
-# does not extend to a finite one: the configuration is a singular point.
+# does not extend to a finite one: the configuration is a singular point.  Round-off
+# leaves `round_off` times the O(1) bracket terms: below 1e-8 for matrices of up to 500
+# rows or columns while no kept value is near-singular, far below this.
 SECOND_ORDER_TOL = 1e-6
-# A dropped singular value above this is not round-off: the input closes its
-# loops only approximately, and the rank depends on the tolerance.
-ROUND_OFF_RTOL = 1e-11
+# The most SVDs an analysis chains, each taking the last one's basis: the constraint
+# method's limb closure, limb twists, limb wrenches, their union and its reciprocal
+# (loop closure chains three: the null space, the platform twists, the wrenches).
+CHAINED_DECISIONS = 5
+# The report writes entries smaller than this (m, or 1 for directions) as 0, for reading.
+WRITTEN_ZERO = 1e-12
 # Body twists over an orthonormal null space of unit joint twists are O(1): their
 # ranks are measured against 1, so a body that does not move gets rank 0.
 UNIT = 1.0
@@ -469,7 +474,7 @@ def _worst(gaps):
     return Gap(min(kept) if kept else None, max(dropped) if dropped else None)
 
 
-def _rows(array, tiny=1e-12):
+def _rows(array, tiny=WRITTEN_ZERO):
     """Nested lists for JSON, round-off below `tiny` written as 0."""
     array = np.where(np.abs(array) < tiny, 0.0, array)
     return [[float(x) for x in row] for row in array]
@@ -660,9 +665,10 @@ def analyse(mechanism, rtol=RANK_RTOL):
         warnings.append(f'platform instantaneously still: the mechanism moves (dof {dof}) but '
                         f'the platform has no twist here, a singular configuration for it '
                         f'(a toggle or dead-centre position)')
-    if worst.largest_dropped is not None and worst.largest_dropped > ROUND_OFF_RTOL:
+    noise = round_off(max(6 * n, 6 * loops, f), worst.smallest_kept, CHAINED_DECISIONS)
+    if worst.largest_dropped is not None and worst.largest_dropped > noise:
         warnings.append(f'a dropped singular value is {worst.largest_dropped:.3g} of the largest, '
-                        f'above round-off: the loops close only approximately')
+                        f'above round-off ({noise:.2g}): the loops close only approximately')
 
     return {
         'name': mechanism.name,

@@ -13,6 +13,10 @@ from typing import NamedTuple
 
 import numpy as np
 
+# ≈ √eps, the geometric mean of round-off and 1: the round-off of an analysis' five
+# chained decisions (`round_off`) stays below it up to 500 rows or columns while no kept
+# value is below 1e-4 (mechanism.NEAR_SINGULAR_RTOL); a geometry closer than this to
+# singular is analysed as singular, and its gap shows it.
 RANK_RTOL = 1e-8
 JOINT_FREEDOMS = {'R': 1, 'P': 1, 'H': 1, 'C': 2, 'U': 2, 'S': 3}
 _SWAP = np.r_[3:6, 0:3]   # (s; s⁰) -> (s⁰; s): the reciprocal product is a · b[_SWAP]
@@ -108,6 +112,18 @@ def rank_gap(singular_values, rtol=RANK_RTOL, reference=0.0):
     rank = int(np.count_nonzero(relative > rtol))
     return rank, Gap(float(relative[rank - 1]) if rank else None,
                      float(relative[rank]) if rank < relative.size else None)
+
+
+def round_off(size, smallest_kept, decisions=1):
+    """The largest relative singular value, or turn of a basis (sine), that round-off alone
+    can leave after `decisions` chained SVDs of matrices of up to `size` rows or columns.
+
+    An SVD's backward error is max(m, n)·eps of the largest singular value (numpy's
+    matrix_rank convention): it bounds a dropped value (Weyl) and turns a kept space by
+    that over the smallest kept value (Wedin, BIT 12, 1972), which the next decision takes
+    as its input's error.
+    """
+    return decisions * size * np.finfo(float).eps / (smallest_kept or 1.0)
 
 
 def null_space(matrix, rtol=RANK_RTOL, reference=0.0):

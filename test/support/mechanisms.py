@@ -4,8 +4,11 @@ analyse, and `report`."""
 
 import numpy as np
 
+from support.rounding import EPS
+from support.spans import condition
+from vcable_ros import screws
 from vcable_ros.kinematics import Geometry
-from vcable_ros.mechanism import analyse, load_mechanism
+from vcable_ros.mechanism import CHAINED_DECISIONS, WRITTEN_ZERO, analyse, load_mechanism
 
 Z = np.array([0.0, 0.0, 1.0])
 
@@ -204,3 +207,44 @@ GEOMETRIES = [Geometry(), Geometry.from_preset('paper_eq20'),
 
 def report(mechanism_dict):
     return analyse(load_mechanism(mechanism_dict))
+
+
+def report_noise(mechanism_dict, result, rows):
+    """Bound on the sine by which a report's twist or wrench `rows` may be turned from the
+    exact space.
+
+    The analysis' chained decisions leave `screws.round_off` in its dimensionless frame
+    (origin the joints' centroid, scale `length_scale`), whose map to the ground frame
+    (x -> x T) stretches angles by at most κ(T); the entries written as 0 move the rows by
+    ‖E‖ ≤ √size · WRITTEN_ZERO, their space by that over the smallest singular value (Wedin).
+    """
+    rows = np.atleast_2d(np.asarray(rows, dtype=float))
+    if rows.size == 0:
+        return 0.0
+    points = [j['point'] for j in mechanism_dict['joints'] if 'point' in j] or [np.zeros(3)]
+    frame = screws.dimensional(np.eye(6), result['length_scale'], np.mean(points, axis=0))
+    smallest = np.linalg.svd(rows, compute_uv=False)[-1]
+    written = np.sqrt(rows.size) * WRITTEN_ZERO / smallest
+    return report_round_off(result) * condition(frame) + written
+
+
+def axis_errors(mechanism, result):
+    """Bounds on the errors of the one axis' direction and point (per component).
+
+    The twist row r = (w; s⁰), |w| = 1, is turned by at most θ = report_noise: rescaled
+    to |w| = 1 that moves w by ≤ 2θ|r| and the foot w × s⁰ by ≤ 2θ|r|(1 + |s⁰|) ≤ 4θ|r|²;
+    each entry written also loses up to WRITTEN_ZERO, and the foot's and the expected
+    point's few roundings are 8 eps of their size.
+    """
+    theta = report_noise(mechanism, result, result['platform_twists'])
+    r2 = 1.0 + np.sum(np.square(result['platform_twists'][0][3:]))
+    foot = np.linalg.norm(result['axes'][0]['point'])
+    return (2 * theta * np.sqrt(r2) + WRITTEN_ZERO,
+            4 * theta * r2 + WRITTEN_ZERO + 8 * EPS * (1 + foot))
+
+
+def report_round_off(result):
+    """screws.round_off of the analysis behind a report: what round-off may move any of its
+    relative singular values by (Weyl), or turn a basis by in its dimensionless frame."""
+    size = max(6 * result['bodies'], 6 * result['loops'], result['joint_freedoms'])
+    return screws.round_off(size, result['singular_values']['smallest_kept'], CHAINED_DECISIONS)
