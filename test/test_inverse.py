@@ -1,11 +1,13 @@
 """Cable-space inverse: phase_from_lengths (issue 2)."""
 
+import inspect
 import math
 import zlib
 
 import numpy as np
 import pytest
 
+from support.rounding import EPS, cable_length
 from vcable_ros.kinematics import ORIENTATIONS, PRESETS, CableModel, Geometry
 
 GEOMETRIES = {f'{p}-{o}': Geometry.from_preset(p, orientation=o)
@@ -15,6 +17,22 @@ GEOMETRIES['offset-rod'] = Geometry(anchors=((-0.05, 0.1), (0.05, 0.1)), orienta
 GEOMETRIES['offset-tangent'] = Geometry(m=0.2, n=0.3, center=(0.1, -0.05),
                                         anchors=((-0.3, 0.4), (0.2, 0.5)),
                                         attachments=((-0.4, 0.05), (0.35, -0.02)))
+
+
+def round_off(geometry):
+    """What a converged inverse leaves in the residual.
+
+    The lengths it compares are each off by `cable_length` (the measured and the modelled).
+    Newton's last steps are quadratic, far below that, except where l' = 0: there
+    |l − l*|² is quartic in δα and each step (the curvature term included) leaves 2/3 of
+    δα, so after the iterations from half a grid step the residual keeps ½|l''|δα².
+    """
+    defaults = inspect.signature(CableModel.phase_from_lengths).parameters
+    grid, iterations = defaults['grid'].default, defaults['iterations'].default
+    step = 2 * math.pi / grid * (2 / 3) ** iterations
+    _, _, curvature = CableModel(geometry).batch(np.linspace(0, 2 * math.pi, 721), 1.0, 0.0)
+    stalled = 0.5 * np.max(np.linalg.norm(curvature, axis=1)) * step ** 2
+    return 2 * np.sqrt(2) * cable_length(geometry)[0] + stalled
 
 
 def wrap(angle):
@@ -39,18 +57,23 @@ def test_round_trip(name):
     found, residual = c.phase_from_lengths(lengths)
     assert found.shape == residual.shape == alpha.shape
     assert np.all((0.0 <= found) & (found < 2 * math.pi))
-    assert np.max(residual) < 1e-9
+    noise = round_off(geometry)
+    assert np.max(residual) <= noise
     again, _, _ = c.batch(found, 0.0, 0.0)
-    assert np.max(np.abs(again - lengths)) < 1e-9
-    # Phase: exact where the map α -> l is locally injective (|dl/dα| not small).
+    assert np.max(np.abs(again - lengths)) <= noise + cable_length(geometry)[0]
+    # Phase: exact where the map α -> l is locally injective (|dl/dα| not small): off by the
+    # residual over |dl/dα| (first order; the phase's own rounding 2π·eps besides).
     _, dl_dalpha, _ = c.batch(alpha, 1.0, 0.0)
-    injective = np.linalg.norm(dl_dalpha, axis=1) > 1e-3
+    slope = np.linalg.norm(dl_dalpha, axis=1)
+    injective = slope > 1e-3
     error = np.abs(wrap(found - alpha))
     if mirror_symmetric(geometry):
-        np.testing.assert_allclose(c.batch(-alpha, 0, 0)[0], lengths, rtol=0, atol=1e-15)
+        # cos and sin of ±α agree to 1 ulp each: two lengths' rounding apart at most.
+        np.testing.assert_allclose(c.batch(-alpha, 0, 0)[0], lengths, rtol=0,
+                                   atol=2 * cable_length(geometry)[0])
         error = np.minimum(error, np.abs(wrap(found + alpha)))
     assert injective.mean() > 0.95
-    assert np.max(error[injective]) < 1e-9
+    assert np.all(error[injective] <= 2 * noise / slope[injective] + 4 * np.pi * EPS)
 
 
 def test_tangent_model_tells_the_halves_apart():
@@ -61,7 +84,9 @@ def test_tangent_model_tells_the_halves_apart():
     down, _, _ = c.batch(-alpha, 0, 0)
     assert np.min(np.linalg.norm(up - down, axis=1)) > 1e-2
     found, _ = c.phase_from_lengths(down)
-    np.testing.assert_allclose(wrap(found + alpha), 0.0, atol=1e-12)
+    _, slope, _ = c.batch(-alpha, 1.0, 0.0)
+    error = 2 * round_off(c.geometry) / np.linalg.norm(slope, axis=1) + 4 * np.pi * EPS
+    assert np.all(np.abs(wrap(found + alpha)) <= error)
 
 
 @pytest.mark.parametrize('name', ['paper_text-tangent', 'paper_eq20-rod'])
@@ -72,7 +97,8 @@ def test_noise_gives_a_small_residual_and_a_near_phase(name):
     lengths, _, _ = c.batch(alpha, 0.0, 0.0)
     noise = rng.normal(0.0, 1e-5, lengths.shape)
     _, residual = c.phase_from_lengths(lengths + noise)
-    assert np.all(residual <= np.linalg.norm(noise, axis=1) + 1e-12)
+    # No farther than the pose the lengths came from.
+    assert np.all(residual <= np.linalg.norm(noise, axis=1) + round_off(c.geometry))
 
 
 @pytest.mark.parametrize('name', GEOMETRIES)
@@ -81,11 +107,17 @@ def test_impossible_lengths_report_a_large_residual(name):
     impossible = np.array([[0.0, 0.0], [2.0, 2.0], [0.01, 1.4], [1.4, 0.01], [3.0, 0.5]])
     _, residual = c.phase_from_lengths(impossible)
     # The true distance from each point to the cable-space curve, on a dense grid.
-    curve, _, _ = c.batch(np.linspace(0.0, 2 * math.pi, 200001), 0.0, 0.0)
+    grid = np.linspace(0.0, 2 * math.pi, 200001)
+    curve, dl, ddl = c.batch(grid, 1.0, 0.0)
     distance = np.min(np.linalg.norm(curve[None] - impossible[:, None], axis=-1), axis=1)
     assert np.all(distance > 0.05)
-    assert np.all(residual <= distance + 1e-12)       # the nearest pose, not just any pose
-    assert np.all(residual >= distance - 1e-8)
+    noise = round_off(c.geometry)
+    assert np.all(residual <= distance + noise)       # the nearest pose, not just any pose
+    # The grid's minimum is within half a step Δ of the true one, where the distance d(α)
+    # is quadratic: it overestimates by ≤ Δ²/8 · max d'', d'' ≤ |l'|²/d + |l''|.
+    curvature = (np.max(np.sum(dl * dl, -1)) / distance
+                 + np.max(np.linalg.norm(ddl, axis=-1)))
+    assert np.all(residual >= distance - (grid[1] ** 2 / 8 * curvature + noise))
 
 
 def test_bad_shape_raises():
@@ -93,5 +125,8 @@ def test_bad_shape_raises():
     with pytest.raises(ValueError, match='shape'):
         c.phase_from_lengths([[0.5, 0.5, 0.5]])
     found, residual = c.phase_from_lengths([0.514781507, 0.514781507])   # one measurement
-    assert found.shape == (1,) and residual[0] < 1e-9
-    assert found[0] == pytest.approx(math.pi / 2, abs=1e-8)
+    # model.md's nine digits are within 0.5e-9 of the pose at π/2, per cable.
+    off = np.hypot(0.5e-9, 0.5e-9) + round_off(c.geometry)
+    assert found.shape == (1,) and residual[0] <= off
+    _, slope, _ = c.batch(math.pi / 2, 1.0, 0.0)
+    assert found[0] == pytest.approx(math.pi / 2, abs=2 * off / np.linalg.norm(slope))

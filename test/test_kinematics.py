@@ -8,7 +8,7 @@ import pytest
 
 from support import reference_model as ref
 from support.finite_differences import central, stencil_rounding
-from support.rounding import roundings
+from support.rounding import cable_length, roundings
 from vcable_ros.kinematics import (
     ORIENTATIONS,
     PRESETS,
@@ -66,16 +66,12 @@ def relative_error(value, truth):
 def stencil_noise(cable_model, alpha_dot, alpha_ddot):
     """Bounds on the rounding in `numerical`'s speed and acceleration.
 
-    A length l = |R(γ) b + p − a| is ≤ 16 roundings of terms at most M = |b| + |c| + a + |a_i|
-    (γ's cos, sin and root, p's, R(γ) b's, the sums, the norm); the stencils amplify it
-    (stencil_rounding), the chain rule multiplies by α̇, α̇² and α̈.
+    Each length is off by `cable_length`; the stencils amplify it (stencil_rounding), the
+    chain rule multiplies by α̇, α̇² and α̈.
     """
-    g = cable_model.geometry
-    magnitude = (np.max(np.abs(g.attachments)) + np.max(np.abs(g.center)) + g.m + 2 * g.n
-                 + np.max(np.abs(g.anchors)))
+    error, magnitude = cable_length(cable_model.geometry)
     offsets = range(-6, 7)
-    first, second = (stencil_rounding(d, roundings(16, magnitude), magnitude, H_PHASE, offsets)
-                     for d in (1, 2))
+    first, second = (stencil_rounding(d, error, magnitude, H_PHASE, offsets) for d in (1, 2))
     return (first * np.max(np.abs(alpha_dot)),
             second * np.max(np.square(alpha_dot)) + first * np.max(np.abs(alpha_ddot)))
 

@@ -15,3 +15,12 @@ UNIT_ROUNDOFF = EPS / 2
 def roundings(count, magnitude):
     """The most `count` roundings of quantities at most `magnitude` in size can add up to."""
     return count * UNIT_ROUNDOFF * np.asarray(magnitude, dtype=float)
+
+
+def cable_length(geometry):
+    """Bound on the rounding in a model cable length l = |R(γ) b + p − a|: γ's cos, sin and
+    root, p's, R(γ) b's, the sums and the norm are ≤ 16 roundings of terms at most
+    |b| + |c| + a + |a_i| (a = m + n the major semi-axis)."""
+    magnitude = (np.max(np.abs(geometry.attachments)) + np.max(np.abs(geometry.center))
+                 + geometry.m + 2 * geometry.n + np.max(np.abs(geometry.anchors)))
+    return roundings(16, magnitude), magnitude
