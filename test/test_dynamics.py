@@ -3,14 +3,16 @@ constraint the tensions must satisfy, an independent segment projection, model.m
 check values and the feasible fractions of the design note."""
 
 import math
+from decimal import Decimal
 
 import numpy as np
 import pytest
 
 from support import reference_model as ref
-from support.finite_differences import central
+from support.finite_differences import central, stencil_rounding
+from support.rounding import cable_length, roundings
 from vcable_ros.dynamics import Dynamics, DynamicsError, TensionModel, same_sense_fraction
-from vcable_ros.kinematics import ORIENTATIONS, PRESETS, Geometry
+from vcable_ros.kinematics import ORIENTATIONS, PRESETS, CableModel, Geometry
 
 RATE = 2.0 * math.pi / 20.0
 CASES = [(p, o) for p in PRESETS for o in ORIENTATIONS]
@@ -73,6 +75,11 @@ def test_equation_of_motion_is_euler_lagrange(orientation):
     Q = model.batch(a, ad, beta).Q
     scale = np.max(np.abs(expected))
     assert scale > 1.0
+    # Truncation bounds this, not rounding (≈ 10⁻¹⁰ of the scale through the nested
+    # stencils, measured 2·10⁻¹³): the 5-point stencil in α̇ is exact (L is quadratic in α̇),
+    # but the 13-point one in t sees γ's poles at |Im α| = atanh(b/a) ≈ 0.55, so
+    # |Im t| ≥ 0.55 / max|ω + βt| ≈ 0.17, and Cauchy's estimate bounds its error by
+    # (6!)²/13! · 13!/ρ¹³ · h¹² ≈ 5·10⁵ (h/ρ)¹²/ρ ≈ 6·10⁻⁹ of its input's size there.
     np.testing.assert_allclose(Q, expected, rtol=0, atol=1e-7 * scale)
 
 
@@ -99,7 +106,13 @@ def test_J_is_the_derivative_of_the_lengths():
         dl, _ = central(lambda x: ref.cables(x, 0.0, 0.0, orientation=orientation,
                                              **points)[0], alpha, 1e-3)
         out = tension_model(preset, orientation).batch(alpha, 0.0, 0.0)
-        np.testing.assert_allclose(np.stack((out.J1, out.J2), -1), dl, rtol=0, atol=1e-9)
+        # Truncation at h = 1e-3 is (1e-3/0.01)¹² of its 2·10⁻⁴ at 0.01 (test_kinematics),
+        # nothing; rounding: the reference's lengths are ≤ cable_length off, the stencil
+        # amplifies it; J itself (ρ·L̇ at α̇ = 1) is ≤ 10 roundings of terms ≤ the same size.
+        error, magnitude = cable_length(Geometry.from_preset(preset, orientation=orientation))
+        bound = stencil_rounding(1, error, magnitude, 1e-3, range(-6, 7)) + roundings(
+            10, magnitude)
+        np.testing.assert_allclose(np.stack((out.J1, out.J2), -1), dl, rtol=0, atol=bound)
 
 
 # -- the tensions --------------------------------------------------------------------
@@ -118,7 +131,9 @@ def nearest_on_segment(J, F, lo, hi):
             tau = np.empty(2)
             tau[k] = value
             tau[other] = (F - J[k] * value) / J[other]
-            if lo - 1e-12 * hi <= tau[other] <= hi + 1e-12 * hi:
+            # Three roundings of the quotient's terms, and one of F's own four (its sum).
+            slack = roundings(4, abs(F) + abs(J[k]) * value) / abs(J[other])
+            if lo - slack <= tau[other] <= hi + slack:
                 ends.append(tau)
     if not ends:
         return None
@@ -146,23 +161,34 @@ def test_tensions_satisfy_the_constraint_and_the_box(preset, orientation):
     J = np.stack((out.J1, out.J2), -1)
     tau = np.stack((out.tension1, out.tension2), -1)
     scale = hi * np.abs(J).sum(-1)
+    # r = F − mid ΣJ, the solve's δ and τ = mid + δ, and this sum: ≤ 12 roundings each of
+    # terms ≤ |F| + hi Σ|J| ≤ 2 hi Σ|J| where feasible.
     residual = np.abs(np.sum(tau * J, -1) - out.F)
-    assert np.all(residual[ok] <= 1e-9 * scale[ok])
-    assert np.all(tau[ok] >= lo * (1 - 1e-9)) and np.all(tau[ok] <= hi * (1 + 1e-9))
+    assert np.all(residual[ok] <= roundings(24, scale[ok]))
+    # A clipped cable sits on the box to a rounding of hi; the other, δ_B = (r − J_A δ_A)/J_B,
+    # is off by ≤ 6 roundings of the numerator over |J_B| (the smaller |J|).
+    numerator = np.abs(out.F) + scale
+    box = roundings(2, hi) + roundings(6, numerator) / np.min(np.abs(J), -1)
+    assert np.all(tau[ok] >= lo - box[ok, None]) and np.all(tau[ok] <= hi + box[ok, None])
     assert np.all(np.isnan(tau[~ok]))
-    # Interval and margin, from their definition.
-    np.testing.assert_allclose(out.F_min, np.sum(np.minimum(lo * J, hi * J), -1))
-    np.testing.assert_allclose(out.F_max, np.sum(np.maximum(lo * J, hi * J), -1))
+    # Interval and margin, from their definition: the same operations, so the same numbers
+    # (fl(a − b) = −fl(b − a) exactly).
+    np.testing.assert_array_equal(out.F_min, np.sum(np.minimum(lo * J, hi * J), -1))
+    np.testing.assert_array_equal(out.F_max, np.sum(np.maximum(lo * J, hi * J), -1))
     outside = np.maximum(out.F_min - out.F, out.F - out.F_max)
-    np.testing.assert_allclose(out.margin[~ok], -outside[~ok], rtol=1e-12)
+    np.testing.assert_array_equal(out.margin[~ok], -outside[~ok])
     assert np.all(out.margin[ok] >= 0)
-    # The nearest feasible pair to the mid tensions, against the segment projection.
+    # The nearest feasible pair to the mid tensions, against the segment projection: both
+    # solves divide by the smaller |J|, each off by `box` in τ (the projection, 8 roundings
+    # of the segment's size, besides).  A margin below −12 roundings of its terms is beyond
+    # what the reference's slack (its ends' rounding) can accept.
     for k in range(n):
         expected = nearest_on_segment(J[k], out.F[k], lo, hi)
         if ok[k]:
             assert expected is not None
-            np.testing.assert_allclose(tau[k], expected, rtol=0, atol=1e-9 * hi)
-        elif out.margin[k] < -1e-9 * scale[k]:
+            np.testing.assert_allclose(tau[k], expected, rtol=0,
+                                       atol=2 * box[k] + roundings(8, hi))
+        elif out.margin[k] < -roundings(12, numerator[k]):
             assert expected is None
 
 
@@ -183,11 +209,19 @@ def test_tensions_at_a_drive_singularity():
             else:
                 hi = middle
         out = model.sample(lo, 0.3, 0.0)
-        assert abs(out.J2) < 1e-12
+        # Bisected to adjacent phases: J_2 is within a phase ulp times its slope, and its
+        # own rounding (≤ 10 of terms ≤ the lengths' size), of zero.
+        _, _, slope = model.cables.batch(lo, 1.0, 0.0)
+        error, magnitude = cable_length(model.cables.geometry)
+        assert abs(out.J2) <= 2 * np.spacing(lo) * abs(slope[1]) + roundings(10, magnitude)
         if out.feasible:
-            assert out.tension2 == pytest.approx(31.0, abs=1e-9)
-            assert out.tension1 * out.J1 + out.tension2 * out.J2 == pytest.approx(out.F,
-                                                                                abs=1e-12)
+            # Unclipped (|r| ≤ |J_1| h): δ_2 = r J_2 / |J|², plus τ's rounding.
+            r = out.F - 31.0 * (out.J1 + out.J2)
+            assert out.tension2 == pytest.approx(
+                31.0, abs=abs(r * out.J2) / (out.J1 ** 2 + out.J2 ** 2) + roundings(2, 31.0))
+            scale = 60.0 * (abs(out.J1) + abs(out.J2))
+            assert out.tension1 * out.J1 + out.tension2 * out.J2 == pytest.approx(
+                out.F, abs=roundings(24, scale))
 
 
 # -- model.md's check values ---------------------------------------------------------
@@ -206,11 +240,16 @@ CHECK = [  # α, gravity, J1, J2, F, F_min, F_max, feasible
 def test_model_md_check_values(alpha, gravity, J1, J2, F, F_min, F_max, feasible):
     out = tension_model(mass=1.0, inertia=0.02, gravity=gravity, tension_min=1.0,
                         tension_max=100.0).sample(alpha, RATE, 0.0)
-    assert out.J1 == pytest.approx(J1, abs=5e-9)
-    assert out.J2 == pytest.approx(J2, abs=5e-9)
-    assert out.F == pytest.approx(F, abs=5e-10)
-    assert out.F_min == pytest.approx(F_min, abs=5e-10)
-    assert out.F_max == pytest.approx(F_max, abs=5e-10)
+    # Half a unit of the table's last digit (8 decimals for J, 9 for F), and the model's
+    # own rounding: J ≤ 10 of terms ≤ 1 m, F ≤ 20 of 10 N m, F_min, F_max 3 of 100 |J| and
+    # 100 times each J's.
+    J_error = roundings(10, 1.0)
+    interval = 5e-10 + roundings(3, 100.0) + 200 * J_error
+    assert out.J1 == pytest.approx(J1, abs=5e-9 + J_error)
+    assert out.J2 == pytest.approx(J2, abs=5e-9 + J_error)
+    assert out.F == pytest.approx(F, abs=5e-10 + roundings(20, 10.0))
+    assert out.F_min == pytest.approx(F_min, abs=interval)
+    assert out.F_max == pytest.approx(F_max, abs=interval)
     assert out.feasible is feasible
     assert math.isnan(out.tension1) is not feasible
     if feasible:
@@ -222,14 +261,27 @@ def test_model_md_check_values(alpha, gravity, J1, J2, F, F_min, F_max, feasible
 
 # -- the fractions of the design note ------------------------------------------------
 
+def counted_fraction_error(printed, crossings, samples):
+    """How far a fraction of evenly spaced samples may be from its printed value: half a
+    unit of the last printed digit, and one sample per crossing of the condition's boundary
+    (the only samples rounding can move across it)."""
+    return 0.5 * 10.0 ** Decimal(printed).as_tuple().exponent + crossings / samples
+
+
 @pytest.mark.parametrize('preset,orientation,fraction', [
-    ('paper_text', 'tangent', 0.238), ('paper_text', 'rod', 0.0365),
-    ('paper_eq20', 'tangent', 0.115), ('paper_eq20', 'rod', 0.0)])
+    ('paper_text', 'tangent', '0.238'), ('paper_text', 'rod', '0.0365'),
+    ('paper_eq20', 'tangent', '0.115'), ('paper_eq20', 'rod', '0')])
 def test_same_sense_fractions(preset, orientation, fraction):
     """J_1 J_2 > 0 on 23.8 %, 3.65 %, 11.5 % and 0 % of the cycle (model.md gives 3.7 % for
     rod; the measured 3.646 % rounds to 3.6 %)."""
-    measured = same_sense_fraction(Geometry.from_preset(preset, orientation=orientation))
-    assert measured == pytest.approx(fraction, abs=5e-4)
+    geometry = Geometry.from_preset(preset, orientation=orientation)
+    measured = same_sense_fraction(geometry)
+    samples = 100000                                  # same_sense_fraction's default
+    _, J, _ = CableModel(geometry).batch(np.arange(samples) * (2 * np.pi / samples), 1.0, 0.0)
+    same = J[:, 0] * J[:, 1] > 0
+    crossings = np.count_nonzero(same != np.roll(same, 1))
+    assert measured == pytest.approx(float(fraction), abs=counted_fraction_error(
+        fraction, crossings, samples))
 
 
 def test_slow_horizontal_motion_is_infeasible_where_both_cables_pull_one_way():
@@ -242,7 +294,10 @@ def test_slow_horizontal_motion_is_infeasible_where_both_cables_pull_one_way():
     assert np.all(~out.feasible[same_sense])
     extra = ~out.feasible & ~same_sense
     assert np.all(np.minimum(abs(out.J1), abs(out.J2))[extra] < 4e-3)
-    assert np.mean(~out.feasible) == pytest.approx(0.2423, abs=2e-4)
+    infeasible = ~out.feasible
+    crossings = np.count_nonzero(infeasible != np.roll(infeasible, 1))
+    assert np.mean(infeasible) == pytest.approx(0.2423, abs=counted_fraction_error(
+        '0.2423', crossings, alpha.size))
 
 
 # -- bad parameters ------------------------------------------------------------------

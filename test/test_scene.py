@@ -4,6 +4,7 @@ import numpy as np
 import pytest
 
 from support import reference_model as ref
+from support.rounding import cable_length, roundings
 from support.scene_reference import GEOMETRIES, PHASES, expected, geometry_of
 from vcable_ros.kinematics import CableModel
 from vcable_ros.scene import scene
@@ -12,6 +13,11 @@ from vcable_ros.scene import scene
 @pytest.mark.parametrize('g', GEOMETRIES)
 def test_scene_equals_the_reference_model(g):
     model = CableModel(geometry_of(g))
+    # Every drawn point is, on each side, ≤ 8 roundings of terms at most the lengths' size
+    # (cos, sin, the pose's products and sums, R(γ) b); a drawn cable's length is the norm
+    # of a difference of two (3 more) against the reference's length (`cable_length`).
+    error, magnitude = cable_length(model.geometry)
+    point = roundings(16, magnitude)
     worst = 0.0
     for alpha in PHASES:
         drawn = scene(model, alpha)
@@ -25,12 +31,14 @@ def test_scene_equals_the_reference_model(g):
         lengths = ref.cables([alpha], [0.0], [0.0], anchors, g['attachments'], g['m'],
                              g['n'], g['orientation'])[0][0]
         assert np.linalg.norm(drawn.cables[:, 1] - drawn.cables[:, 0], axis=-1) == \
-            pytest.approx(lengths, abs=1e-12)
+            pytest.approx(lengths, abs=2 * point + roundings(3, magnitude) + error)
         # The rods are one straight bar: m between the sliders, n on to P.
         rods = drawn.rods
-        assert np.linalg.norm(rods[1] - rods[0]) == pytest.approx(g['m'], abs=1e-12)
-        assert np.linalg.norm(rods[2] - rods[1]) == pytest.approx(g['n'], abs=1e-12)
-    assert worst < 1e-12, worst
+        assert np.linalg.norm(rods[1] - rods[0]) == pytest.approx(
+            g['m'], abs=2 * point + roundings(3, magnitude))
+        assert np.linalg.norm(rods[2] - rods[1]) == pytest.approx(
+            g['n'], abs=2 * point + roundings(3, magnitude))
+    assert worst <= point, worst
 
 
 def test_the_drawn_ellipse_is_the_closed_path_of_the_platform():
@@ -38,6 +46,10 @@ def test_the_drawn_ellipse_is_the_closed_path_of_the_platform():
     drawn = scene(CableModel(geometry_of(g)), 0.0).ellipse
     a, b = g['m'] + g['n'], g['n']
     x, y = (drawn - g['center']).T
-    assert (x / a) ** 2 + (y / b) ** 2 == pytest.approx(1.0, abs=1e-12)
-    assert drawn[0] == pytest.approx(drawn[-1], abs=1e-12)
+    # c + (a cos θ, −b sin θ) and back: ≤ 6 roundings of |c| + a per coordinate, which the
+    # equation's terms take over a and b, twice; θ = 2π is 2π to 2.5e-16, its sine that small.
+    coordinate = roundings(6, np.max(np.abs(g['center'])) + a)
+    assert (x / a) ** 2 + (y / b) ** 2 == pytest.approx(
+        1.0, abs=2 * coordinate * (1 / a + 1 / b) + roundings(5, 1.0))
+    assert drawn[0] == pytest.approx(drawn[-1], abs=2 * coordinate + b * 2.5e-16)
 
