@@ -8,10 +8,14 @@ VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 
-.PHONY: venv run test lint bench bags plot clean help
+.PHONY: venv run test test-avx2 lint bench bags plot clean help
+
+# The AVX2 code paths of an x86-64 without AVX-512 (e.g. an AMD EPYC), forced on any:
+# OpenBLAS's Haswell kernels, numpy without its AVX-512 dispatch targets (numpy 2.4's names).
+AVX2 := OPENBLAS_CORETYPE=Haswell NPY_DISABLE_CPU_FEATURES="X86_V4 AVX512_ICL AVX512_SPR"
 
 help:  ## list targets
-	@grep -E '^[a-z]+:.*## ' $(MAKEFILE_LIST) | sed -E 's/:.*## /\t/'
+	@grep -E '^[a-z0-9-]+:.*## ' $(MAKEFILE_LIST) | sed -E 's/:.*## /\t/'
 
 $(STAMP): requirements.lock setup.py setup.cfg package.xml
 	@echo "[make] creating $(VENV) from requirements.lock"
@@ -30,6 +34,10 @@ run: $(STAMP)  ## run the node graph for one default cycle and print its summary
 
 test: $(STAMP)  ## run the test suite
 	$(BIN)/python -m pytest test
+
+test-avx2: $(STAMP)  ## run the test suite on the AVX2 kernels (checks numpy and OpenBLAS took them)
+	$(AVX2) $(BIN)/python test/support/dispatch.py
+	$(AVX2) $(BIN)/python -m pytest test
 
 lint: $(STAMP)  ## run ruff
 	$(BIN)/ruff check .
