@@ -182,14 +182,12 @@ def test_tensions_satisfy_the_constraint_and_the_box(preset, orientation):
     # solves divide by the smaller |J|, each off by `box` in τ (the projection, 8 roundings
     # of the segment's size, besides).  A margin below −12 roundings of its terms is beyond
     # what the reference's slack (its ends' rounding) can accept.
-    for k in range(n):
-        expected = nearest_on_segment(J[k], out.F[k], lo, hi)
-        if ok[k]:
-            assert expected is not None
-            np.testing.assert_allclose(tau[k], expected, rtol=0,
-                                       atol=2 * box[k] + roundings(8, hi))
-        elif out.margin[k] < -roundings(12, numerator[k]):
-            assert expected is None
+    expected = [nearest_on_segment(J[k], out.F[k], lo, hi) for k in range(n)]
+    found = np.array([e is not None for e in expected])
+    assert np.all(found[ok])
+    assert not np.any(found[~ok & (out.margin < -roundings(12, numerator))])
+    nearest = np.array([e for e, k in zip(expected, ok) if k])
+    assert np.all(np.abs(tau[ok] - nearest) <= (2 * box[ok] + roundings(8, hi))[:, None])
 
 
 def test_tensions_at_a_drive_singularity():

@@ -21,7 +21,7 @@ from support.mechanisms import (
     rotation,
 )
 from support.package_files import ROOT
-from support.spans import rank
+from support.spans import null_rows, rank
 from vcable_ros import paper_mechanisms
 from vcable_ros.mechanism import load_mechanism
 
@@ -61,7 +61,7 @@ def _complement(rows):
     """Rows spanning the orthogonal complement of `rows` in R⁶."""
     if len(rows) == 0:
         return np.eye(6)
-    return np.linalg.svd(rows)[2][rank(rows):]
+    return null_rows(rows)
 
 
 def motion_space(mechanism):
@@ -78,14 +78,13 @@ def motion_space(mechanism):
             if body in column:
                 row[:, column[body]:column[body] + 6] += sign * across
         rows.append(row)
-    constraints = np.vstack(rows)
-    return np.linalg.svd(constraints)[2][rank(constraints):].T, bodies
+    return null_rows(np.vstack(rows)).T, bodies
 
 
-def spin_dimension(mechanism, spin_lines):
+def spin_dimension(basis, bodies, spin_lines):
     """The dimension of the motions in which every body is still except those named in
-    `spin_lines` (body -> list of (centre, centre) lines), each turning about its lines."""
-    basis, bodies = motion_space(mechanism)
+    `spin_lines` (body -> list of (centre, centre) lines), each turning about its lines,
+    in the motion space `basis` over `bodies`."""
     rows = []
     for i, body in enumerate(bodies):
         allowed = np.array([_rotation_about(a, np.subtract(b, a))
@@ -98,8 +97,9 @@ def spin_dimension(mechanism, spin_lines):
 def check_against_independent_count(mechanism, spin_lines, dof=None):
     """The engine's M and ζ against the hand count (M = freedom − spins); both methods agree."""
     result = report(mechanism)
-    local = spin_dimension(mechanism, spin_lines)
-    freedom = motion_space(mechanism)[0].shape[1]
+    basis, bodies = motion_space(mechanism)
+    local = spin_dimension(basis, bodies, spin_lines)
+    freedom = basis.shape[1]
     assert (result['dof'], result['local_dof'], result['gk_modified']) == (
         freedom - local, local, freedom - local)
     assert dof is None or result['dof'] == dof

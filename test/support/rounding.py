@@ -14,7 +14,7 @@ UNIT_ROUNDOFF = EPS / 2
 
 def roundings(count, magnitude):
     """The most `count` roundings of quantities at most `magnitude` in size can add up to."""
-    return count * UNIT_ROUNDOFF * np.asarray(magnitude, dtype=float)
+    return count * UNIT_ROUNDOFF * magnitude
 
 
 def cable_length(geometry):

@@ -31,18 +31,26 @@ def svd_angle(matrix, rank=None, perturbation=0.0):
     return (perturbation + max(matrix.shape) * EPS) * condition(matrix, rank)
 
 
-def rank(matrix, reference=0.0):
-    """The rank at the largest gap between consecutive singular values: above them stands
-    max(σ₁, reference) (a matrix that should be O(reference) but is all round-off has rank
-    0), below them the round-off floor max(m, n)·eps of that, which no value counts under."""
+def rank(matrix, reference=0.0, values=None):
+    """The rank at the largest gap between consecutive singular values (`values`, if the
+    caller has them): above them stands max(σ₁, reference) (a matrix that should be
+    O(reference) but is all round-off has rank 0), below them the round-off floor
+    max(m, n)·eps of that, which no value counts under."""
     matrix = np.atleast_2d(matrix)
     if matrix.size == 0:
         return 0
-    values = np.linalg.svd(matrix, compute_uv=False)
+    values = np.linalg.svd(matrix, compute_uv=False) if values is None else values
     top = max(values[0], reference)
     floor = max(matrix.shape) * EPS * top
     steps = np.concatenate(([top], np.maximum(values, floor), [floor]))
     return int(np.argmax(steps[:-1] / steps[1:]))
+
+
+def null_rows(matrix, reference=0.0):
+    """Orthonormal rows spanning the null space of `matrix`, its rank taken at the gap."""
+    matrix = np.atleast_2d(matrix)
+    _, values, vt = np.linalg.svd(matrix)
+    return vt[rank(matrix, reference, values):]
 
 
 def _orthonormal(rows):
