@@ -33,7 +33,7 @@ PROFILE_ROUNDINGS, REFERENCE_ROUNDINGS = (40, 130, 130), (65, 244, 448)
 PEAK_JERK = 10 / math.sqrt(3)   # max |s''|; max s' = 30/16
 
 
-def evaluation_error(p, roundings):
+def evaluation_error(p, budgets):
     """Bounds on the rounding in α, α̇, α̈ at one time, for an implementation's budgets.
 
     Besides each budget times its magnitude, the time u = (end_time − t)/ramp is off by up to
@@ -43,7 +43,7 @@ def evaluation_error(p, roundings):
     magnitudes = (abs(p.start_phase) + abs(p.rate) * p.duration, abs(p.rate),
                   1.875 * abs(p.rate) / p.ramp_time)
     slopes = (0.0, magnitudes[2], PEAK_JERK * abs(p.rate) / p.ramp_time ** 2)
-    return UNIT_ROUNDOFF * (np.multiply(roundings, magnitudes)
+    return UNIT_ROUNDOFF * (np.multiply(budgets, magnitudes)
                             + 4 * p.duration * np.array(slopes)), magnitudes
 
 

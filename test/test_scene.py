@@ -5,7 +5,7 @@ import pytest
 
 from support import reference_model as ref
 from support.rounding import cable_length, roundings
-from support.scene_reference import GEOMETRIES, PHASES, expected, geometry_of
+from support.scene_reference import GEOMETRIES, PHASES, expected, geometry_of, point_rounding
 from vcable_ros.kinematics import CableModel
 from vcable_ros.scene import scene
 
@@ -13,11 +13,10 @@ from vcable_ros.scene import scene
 @pytest.mark.parametrize('g', GEOMETRIES)
 def test_scene_equals_the_reference_model(g):
     model = CableModel(geometry_of(g))
-    # Every drawn point is, on each side, ≤ 8 roundings of terms at most the lengths' size
-    # (cos, sin, the pose's products and sums, R(γ) b); a drawn cable's length is the norm
-    # of a difference of two (3 more) against the reference's length (`cable_length`).
+    # A drawn cable's length is the norm of a difference of two points (3 more roundings)
+    # against the reference's length (`cable_length`).
     error, magnitude = cable_length(model.geometry)
-    point = roundings(16, magnitude)
+    point = point_rounding(g)
     worst = 0.0
     for alpha in PHASES:
         drawn = scene(model, alpha)

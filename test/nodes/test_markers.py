@@ -14,7 +14,7 @@ from visualization_msgs.msg import Marker, MarkerArray
 
 from support.package_files import BIN
 from support.ros import Probe, stamp_msg
-from support.scene_reference import GEOMETRIES, PHASES, expected, geometry_of
+from support.scene_reference import GEOMETRIES, PHASES, expected, geometry_of, point_rounding
 from vcable_ros.bag.cdr import typestore
 from vcable_ros.contract import CONFIG, MARKER_ARRAY, MARKERS, resolve
 from vcable_ros.nodes.common import LATCHED_QOS, stamp_ns
@@ -75,7 +75,7 @@ def test_markers_node_draws_the_model_at_each_phase(session):
     node, probe, received = listen(session)
     _, worst = drive(session, probe, received)
     print(f'markers vs reference, {len(PHASES)} phases: max |deviation| {worst:.3g} m')
-    assert worst < 1e-12, worst
+    assert worst <= point_rounding(G), worst
     assert node.published >= len(PHASES)
 
 
@@ -115,4 +115,4 @@ def test_vcable_record_records_the_markers(session, tmp_path):
             for marker, (_, _, field, _, _) in zip(array.markers, PARTS):
                 points = np.array([(p.x, p.y) for p in marker.points])
                 worst = max(worst, float(np.abs(points - want[field]).max()))
-    assert worst < 1e-12, worst
+    assert worst <= point_rounding(G), worst

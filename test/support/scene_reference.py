@@ -12,6 +12,7 @@ from vcable_ros.kinematics import Geometry
 from vcable_ros.scene import ELLIPSE_SEGMENTS
 
 from . import reference_model as ref
+from .rounding import cable_length, roundings
 
 PHASES = (0.0, 0.4, math.pi / 2, 2.3, math.pi, 4.0, 3 * math.pi / 2, 5.9, -7.1, 20.0)
 GEOMETRIES = (
@@ -25,6 +26,12 @@ GEOMETRIES = (
 def geometry_of(g):
     return Geometry(m=g['m'], n=g['n'], center=g['center'], anchors=g['anchors'],
                     attachments=g['attachments'], orientation=g['orientation'])
+
+
+def point_rounding(g):
+    """How far a drawn point may be from `expected`'s: each side is ≤ 8 roundings of terms
+    at most the cable lengths' size (cos, sin, the pose's products and sums, R(γ) b)."""
+    return roundings(16, cable_length(geometry_of(g))[1])
 
 
 def expected(g, alpha):
