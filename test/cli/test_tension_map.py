@@ -28,10 +28,14 @@ def test_draws_a_png(tmp_path):
 def test_singularities_of_a_known_function():
     """sin 3α vanishes at kπ/3: on samples (0, π, 2π with 721 samples) and between them."""
     phases = np.linspace(0.0, 2 * np.pi, 721)
+    # A linear interpolant's zero is within Δ²/8 · max|f''| / min|f'| of f's over the step:
+    # |f''| ≤ 9, |f'| ≥ 3 cos 3Δ next to a zero of sin 3α.
+    step = phases[1]
+    error = step ** 2 / 8 * 9 / (3 * np.cos(3 * step))
     zeros = singularities(phases, np.sin(3 * phases))
-    np.testing.assert_allclose(zeros, np.arange(7) * np.pi / 3, atol=1e-4)
+    np.testing.assert_allclose(zeros, np.arange(7) * np.pi / 3, rtol=0, atol=error)
     zeros = singularities(phases, np.sin(3 * phases + 0.1))
-    np.testing.assert_allclose(zeros, (np.arange(1, 7) * np.pi - 0.1) / 3, atol=1e-4)
+    np.testing.assert_allclose(zeros, (np.arange(1, 7) * np.pi - 0.1) / 3, rtol=0, atol=error)
 
 
 @pytest.mark.parametrize('args, words', [

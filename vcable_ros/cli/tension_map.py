@@ -55,7 +55,9 @@ def feasibility(geometry, dynamics, phases, periods):
 
 def singularities(phases, J):
     """Phases where J = 0: on a sample (to rounding), or between two samples of opposite
-    sign (linear interpolation)."""
+    sign (linear interpolation).  "On a sample" is a decision, not an accuracy: J's rounding
+    (10 roundings of the lengths' size, and α's 2π·eps times |J'|: ~1e-14 of its peak) and
+    its change over one sample (|J'| · 2π/720, ~1e-2 of the peak) bracket 1e-12 widely."""
     on = np.abs(J) <= 1e-12 * np.max(np.abs(J))
     k = np.flatnonzero((np.sign(J[:-1]) * np.sign(J[1:]) < 0) & ~on[:-1] & ~on[1:])
     between = phases[k] - J[k] * (phases[k + 1] - phases[k]) / (J[k + 1] - J[k])
