@@ -14,6 +14,7 @@ from support.mechanisms import (
     four_bar,
     hexagon,
     hexapod,
+    paper_report,
     report,
     report_noise,
     report_round_off,
@@ -61,8 +62,7 @@ def check_axis_through_instantaneous_centre(mechanism, result, geometry, alpha):
 @pytest.mark.parametrize('geometry', GEOMETRIES, ids=['paper_text', 'paper_eq20', 'other'])
 def test_case_1_hybrid_has_the_paper_values_along_the_cycle(geometry):
     for alpha in PHASES:
-        mechanism = paper_mechanisms.hybrid(geometry, alpha)
-        result = report(mechanism)
+        mechanism, result = paper_report('hybrid', geometry, alpha)
         # §4 Case 1: λ = 3, d = 3, n = 8, g = 10, Σf = 10, v = 0, ζ = 0, M = 1.
         assert (result['common_constraints'], result['order'], result['bodies'],
                 result['joints'], result['joint_freedoms'], result['redundant_constraints'],
@@ -77,8 +77,7 @@ def test_case_1_hybrid_has_the_paper_values_along_the_cycle(geometry):
 @pytest.mark.parametrize('geometry', GEOMETRIES, ids=['paper_text', 'paper_eq20', 'other'])
 def test_case_2_r_star_has_the_paper_values_along_the_cycle(geometry):
     for alpha in PHASES:
-        mechanism = paper_mechanisms.r_star(geometry, alpha)
-        result = report(mechanism)
+        mechanism, result = paper_report('r_star', geometry, alpha)
         # §4 Case 2: λ = 3, n = 6, g = 7, Σf = 7, v = 0, ζ = 0, M = 1.
         assert (result['common_constraints'], result['bodies'], result['joints'],
                 result['joint_freedoms'], result['redundant_constraints'], result['local_dof'],
@@ -89,8 +88,8 @@ def test_case_2_r_star_has_the_paper_values_along_the_cycle(geometry):
 
 def test_cases_1_and_2_give_the_platform_the_same_twist():
     for alpha in PHASES[::3]:
-        hybrid, r_star = paper_mechanisms.hybrid(alpha=alpha), paper_mechanisms.r_star(alpha=alpha)
-        case_1, case_2 = report(hybrid), report(r_star)
+        (hybrid, case_1), (r_star, case_2) = (paper_report(builder, Geometry(), alpha)
+                                              for builder in ('hybrid', 'r_star'))
         assert same_span(case_1['platform_twists'], case_2['platform_twists'],
                          report_noise(hybrid, case_1, case_1['platform_twists'])
                          + report_noise(r_star, case_2, case_2['platform_twists']))
@@ -99,8 +98,7 @@ def test_cases_1_and_2_give_the_platform_the_same_twist():
 def test_eq7_the_cross_slide_rotates_about_the_normal_through_the_instantaneous_centre():
     geometry = Geometry()
     for alpha in PHASES:
-        mechanism = paper_mechanisms.prrp(geometry, alpha)
-        result = report(mechanism)
+        mechanism, result = paper_report('prrp', geometry, alpha)
         assert (result['bodies'], result['joints'], result['joint_freedoms'], result['loops'],
                 result['common_constraints'], result['dof']) == (4, 4, 4, 1, 3, 1)
         check_axis_through_instantaneous_centre(mechanism, result, geometry, alpha)
@@ -113,8 +111,7 @@ def test_the_axis_is_on_the_ellipse_normal_line_of_the_platform_velocity():
     # Independent of screws: the platform point P moves perpendicular to (P − centre).
     geometry = Geometry()
     for alpha in PHASES:
-        mechanism = paper_mechanisms.hybrid(geometry, alpha)
-        result = report(mechanism)
+        mechanism, result = paper_report('hybrid', geometry, alpha)
         point = np.array(result['axes'][0]['point'][:2])
         slide = trammel(geometry, alpha)
         a, b = geometry.semi_axes

@@ -16,13 +16,13 @@ from support.mechanisms import (
     four_bar,
     hexagon,
     hexapod,
+    paper_report,
     report,
     revolute,
     rotation,
 )
 from support.package_files import ROOT
 from support.spans import null_rows, rank
-from vcable_ros import paper_mechanisms
 from vcable_ros.mechanism import load_mechanism
 
 LIBRARY = ROOT / 'config' / 'mechanisms'
@@ -94,9 +94,10 @@ def spin_dimension(basis, bodies, spin_lines):
     return basis.shape[1] - rank(np.vstack(rows), reference=1.0)
 
 
-def check_against_independent_count(mechanism, spin_lines, dof=None):
-    """The engine's M and ζ against the hand count (M = freedom − spins); both methods agree."""
-    result = report(mechanism)
+def check_against_independent_count(mechanism, spin_lines, dof=None, result=None):
+    """The engine's M and ζ (its `result`, analysed here unless given) against the hand count
+    (M = freedom − spins); both methods agree."""
+    result = report(mechanism) if result is None else result
     basis, bodies = motion_space(mechanism)
     local = spin_dimension(basis, bodies, spin_lines)
     freedom = basis.shape[1]
@@ -345,6 +346,6 @@ def test_library_counts_match_the_independent_count(path):
 @pytest.mark.parametrize('geometry', GEOMETRIES, ids=['paper_text', 'paper_eq20', 'other'])
 def test_the_papers_mechanisms_keep_one_dof_and_no_local_freedom(builder, geometry):
     for alpha in PHASES:
-        mechanism = getattr(paper_mechanisms, builder)(geometry, alpha)
-        result = check_against_independent_count(mechanism, {}, 1)
+        mechanism, result = paper_report(builder, geometry, alpha)
+        check_against_independent_count(mechanism, {}, 1, result)
         assert result['platform_dof'] == 1 and not result['platform_still'], alpha

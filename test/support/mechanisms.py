@@ -2,11 +2,14 @@
 these with the parameters in their headers), the cycle of phases and the geometries the tests
 analyse, and `report`."""
 
+import copy
+import functools
+
 import numpy as np
 
 from support.rounding import EPS
 from support.spans import condition
-from vcable_ros import screws
+from vcable_ros import paper_mechanisms, screws
 from vcable_ros.kinematics import Geometry
 from vcable_ros.mechanism import CHAINED_DECISIONS, WRITTEN_ZERO, analyse, load_mechanism
 
@@ -207,6 +210,19 @@ GEOMETRIES = [Geometry(), Geometry.from_preset('paper_eq20'),
 
 def report(mechanism_dict):
     return analyse(load_mechanism(mechanism_dict))
+
+
+@functools.cache
+def _paper_report(builder, geometry, alpha):
+    mechanism = getattr(paper_mechanisms, builder)(geometry, alpha)
+    return mechanism, report(mechanism)
+
+
+def paper_report(builder, geometry, alpha):
+    """(mechanism dict, report) of one of the paper's mechanisms (`paper_mechanisms.<builder>`),
+    analysed once per session: test_mechanism and test_mechanism_local_freedoms walk the
+    same cycles.  Copies, so a test may change what it gets."""
+    return copy.deepcopy(_paper_report(builder, geometry, float(alpha)))
 
 
 def report_noise(mechanism_dict, result, rows):
