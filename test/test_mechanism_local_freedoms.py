@@ -12,15 +12,17 @@ import pytest
 from support.mechanisms import (
     GEOMETRIES,
     PHASES,
+    axis_errors,
     four_bar,
     hexagon,
     hexapod,
+    paper_report,
     report,
     revolute,
     rotation,
 )
 from support.package_files import ROOT
-from vcable_ros import paper_mechanisms
+from support.spans import null_rows, rank
 from vcable_ros.mechanism import load_mechanism
 
 LIBRARY = ROOT / 'config' / 'mechanisms'
@@ -59,15 +61,7 @@ def _complement(rows):
     """Rows spanning the orthogonal complement of `rows` in R⁶."""
     if len(rows) == 0:
         return np.eye(6)
-    _, values, vt = np.linalg.svd(rows)
-    return vt[int(np.count_nonzero(values > 1e-9 * values[0])):]
-
-
-def _rank(matrix):
-    if matrix.size == 0:
-        return 0
-    values = np.linalg.svd(matrix, compute_uv=False)
-    return int(np.count_nonzero(values > 1e-9 * max(values[0], 1.0)))
+    return null_rows(rows)
 
 
 def motion_space(mechanism):
@@ -84,28 +78,29 @@ def motion_space(mechanism):
             if body in column:
                 row[:, column[body]:column[body] + 6] += sign * across
         rows.append(row)
-    _, values, vt = np.linalg.svd(np.vstack(rows))
-    rank = int(np.count_nonzero(values > 1e-9 * values[0]))
-    return vt[rank:].T, bodies
+    return null_rows(np.vstack(rows)).T, bodies
 
 
-def spin_dimension(mechanism, spin_lines):
+def spin_dimension(basis, bodies, spin_lines):
     """The dimension of the motions in which every body is still except those named in
-    `spin_lines` (body -> list of (centre, centre) lines), each turning about its lines."""
-    basis, bodies = motion_space(mechanism)
+    `spin_lines` (body -> list of (centre, centre) lines), each turning about its lines,
+    in the motion space `basis` over `bodies`."""
     rows = []
     for i, body in enumerate(bodies):
         allowed = np.array([_rotation_about(a, np.subtract(b, a))
                             for a, b in spin_lines.get(body, ())]).reshape(-1, 6)
         rows.append(_complement(allowed) @ basis[6 * i:6 * i + 6])
-    return basis.shape[1] - _rank(np.vstack(rows))
+    # Body twists over an orthonormal basis are O(1): measured against 1, still bodies give 0.
+    return basis.shape[1] - rank(np.vstack(rows), reference=1.0)
 
 
-def check_against_independent_count(mechanism, spin_lines, dof=None):
-    """The engine's M and ζ against the hand count (M = freedom − spins); both methods agree."""
-    result = report(mechanism)
-    local = spin_dimension(mechanism, spin_lines)
-    freedom = motion_space(mechanism)[0].shape[1]
+def check_against_independent_count(mechanism, spin_lines, dof=None, result=None):
+    """The engine's M and ζ (its `result`, analysed here unless given) against the hand count
+    (M = freedom − spins); both methods agree."""
+    result = report(mechanism) if result is None else result
+    basis, bodies = motion_space(mechanism)
+    local = spin_dimension(basis, bodies, spin_lines)
+    freedom = basis.shape[1]
     assert (result['dof'], result['local_dof'], result['gk_modified']) == (
         freedom - local, local, freedom - local)
     assert dof is None or result['dof'] == dof
@@ -175,7 +170,9 @@ def test_a_four_bar_at_a_toggle_moves_with_each_link_as_platform(lengths, folded
         # Crank about A; the coupler about C, which the still rocker holds.
         centre = mechanism['joints'][0 if platform == 'crank' else 2]['point']
         (axis,) = result['axes']
-        assert np.allclose(axis['point'], centre, atol=1e-12) and result['motion'] == '1R'
+        point_error = axis_errors(mechanism, result)[1]
+        assert np.allclose(axis['point'], centre, rtol=0, atol=point_error)
+        assert result['motion'] == '1R'
     else:
         assert (result['motion'], result['axes'], result['platform_twists']) == ('none', [], [])
         assert any('platform instantaneously still' in w for w in result['warnings'])
@@ -349,6 +346,6 @@ def test_library_counts_match_the_independent_count(path):
 @pytest.mark.parametrize('geometry', GEOMETRIES, ids=['paper_text', 'paper_eq20', 'other'])
 def test_the_papers_mechanisms_keep_one_dof_and_no_local_freedom(builder, geometry):
     for alpha in PHASES:
-        mechanism = getattr(paper_mechanisms, builder)(geometry, alpha)
-        result = check_against_independent_count(mechanism, {}, 1)
+        mechanism, result = paper_report(builder, geometry, alpha)
+        check_against_independent_count(mechanism, {}, 1, result)
         assert result['platform_dof'] == 1 and not result['platform_still'], alpha
