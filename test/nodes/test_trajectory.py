@@ -1,5 +1,8 @@
 """trajectory_node over DDS: a new profile restarts the motion, other changes do not."""
 
+import math
+import time
+
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rcl_interfaces.msg import Log
 from rclpy.node import Node
@@ -48,6 +51,11 @@ def test_rate_change_keeps_the_motion_a_profile_change_restarts_it(session):
     assert trajectory.parameters.values['period'] == 10.0
 
 
+# The stand-in IK node's status period (s): ik_node publishes once a second; more often
+# here, so the test is quick.
+IK_STATE_PERIOD = 0.05
+
+
 class Listener(Node):
     """Plays the IK node's part the trajectory node listens to (its /diagnostics status and
     latched ik_ready) and records what the trajectory node logs (/rosout) and reports."""
@@ -59,6 +67,7 @@ class Listener(Node):
         self.create_subscription(DiagnosticArray, DIAGNOSTICS, self._on_diagnostics, 50)
         self.ready_pub = self.create_publisher(Bool, READY, qos_profile(LATCHED_QOS))
         self.diagnostics_pub = self.create_publisher(DiagnosticArray, DIAGNOSTICS, 10)
+        self._ik_state_at = -math.inf
 
     def _on_log(self, msg):
         if msg.name.endswith('trajectory_node'):
@@ -68,7 +77,14 @@ class Listener(Node):
         self.statuses += [s for s in msg.status if s.name.startswith('trajectory_node:')]
 
     def ik_state(self, state):
-        """The IK node's status as ik_node publishes it (the values trajectory_node reads)."""
+        """The IK node's status as ik_node publishes it (the values trajectory_node reads),
+        at most every IK_STATE_PERIOD s: called from a spin loop's condition, an unthrottled
+        stand-in floods /diagnostics, whose keep-last queues then drop trajectory_node's own
+        statuses (seen: no WARN within 11.5 s)."""
+        now = time.monotonic()
+        if now - self._ik_state_at < IK_STATE_PERIOD:
+            return
+        self._ik_state_at = now
         status = DiagnosticStatus(level=DiagnosticStatus.WARN, name=status_name('ik_node',
                                                                                  IK_TASK),
                                   hardware_id=f'/{NAMESPACE}/ik_node', message=state,
