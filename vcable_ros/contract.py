@@ -24,10 +24,6 @@ READY = 'ik_ready'              # std_msgs/Bool, latched: the IK node tracks the
 RESUME = 'resume'               # std_srvs/Trigger: rejoin after a hold (rejoin: manual)
 DIAGNOSTICS = '/diagnostics'
 CHECK_MOBILITY = 'check_mobility'
-# The IK node: std_msgs/Bool, latched, true while it tracks the phases (a trajectory may
-# start moving); std_srvs/Trigger, rejoin after a hold (rejoin: manual).
-READY = 'ik_ready'
-RESUME = 'resume'
 MARKERS = 'markers'
 
 # Message types, as rosbag2 names them.
