@@ -1,6 +1,9 @@
 """SplitBag (bag/writer.py) and its storage files (bag/storage.py), without DDS: what goes in
 comes out, through rotation and merging, read back by rosbags and by the mcap reader."""
 
+import shutil
+from pathlib import Path
+
 import pytest
 import yaml
 from mcap.reader import make_reader
@@ -15,6 +18,7 @@ from rosbags.interfaces import (
 from rosbags.rosbag2 import Reader
 
 from vcable_ros.bag.cdr import decode_string, typestore
+from vcable_ros.bag.recover import recover
 from vcable_ros.bag.writer import SplitBag
 from vcable_ros.contract import CONFIG, PHASE, STRING, resolve
 
@@ -92,3 +96,148 @@ def test_an_existing_path_is_refused(tmp_path):
     (tmp_path / 'bag').mkdir()
     with pytest.raises(FileExistsError):
         SplitBag(tmp_path / 'bag', 'mcap')
+
+
+# -- splits (rosbag2's rule), durability of the open split, recovery ------------------------
+
+SECOND = 1_000_000_000
+
+
+def _closed(path):
+    """(messages as read back, per-file metadata entries) of what the bag lists now."""
+    with Reader(path) as reader:
+        read = [decode_string(d) for _, _, d in reader.messages()]
+    info = yaml.safe_load((path / 'metadata.yaml').read_text())['rosbag2_bagfile_information']
+    assert info['message_count'] == len(read) == sum(f['message_count'] for f in info['files'])
+    return read, info['files']
+
+
+def _feed(bag, count, step_ns, flush_every=None, listed=None):
+    """`count` messages `step_ns` apart; after each split closes, the bag as listed is read
+    back into `listed` (what a reader sees at that moment)."""
+    for topic in TOPICS:
+        bag.add_topic(topic, STRING, [QOS])
+    for k in range(count):
+        closed = len(bag.files)
+        bag.write(TOPICS[k % 2], T0 + step_ns * k, T0 + step_ns * k - 7, _message(k))
+        if listed is not None and len(bag.files) > closed:
+            listed.append(_closed(bag.path))
+        if flush_every and k % flush_every == flush_every - 1:
+            bag.flush()
+
+
+@pytest.mark.parametrize('storage', ['mcap', 'sqlite3'])
+def test_splits_by_duration_as_rosbag2(tmp_path, storage):
+    """A split closes at the first message more than max_duration past the split's first
+    message (rosbag2's should_split_bagfile): every split spans at most that, and the next
+    one starts just past it.  metadata.yaml lists each closed split as it closes, readable
+    at once; a clean stop lists all."""
+    path = tmp_path / 'bag'
+    bag = SplitBag(path, storage, max_duration_ns=SECOND)
+    step = 3_000_000                                   # 3 ms
+    listed = []
+    _feed(bag, 1200, step, listed=listed)              # 3.6 s of messages
+    assert [len(read) for read, _ in listed] == [334 * (i + 1) for i in range(3)]
+    for read, files in listed:
+        assert read == [str(k) for k in range(len(read))]
+    bag.close()
+    read, files = _closed(path)
+    assert read == [str(k) for k in range(1200)]
+    starts = [f['starting_time']['nanoseconds_since_epoch'] for f in files]
+    assert all(f['duration']['nanoseconds'] <= SECOND for f in files)
+    assert all(b - a > SECOND and b - a - step <= SECOND for a, b in zip(starts, starts[1:]))
+    assert not (path / '.pending').exists()
+
+
+def test_splits_by_size_as_rosbag2(tmp_path):
+    """A split closes at the first message after its file has reached max_size bytes, as
+    written out (the chunk in progress not counted, as rosbag2's MCAP plugin counts it):
+    in each closed split the last chunk starts below max_size and ends at or beyond it."""
+    path = tmp_path / 'bag'
+    max_size = 4096
+    bag = SplitBag(path, 'mcap', max_size=max_size)
+    _feed(bag, 2000, 1000, flush_every=50)
+    bag.close()
+    read, files = _closed(path)
+    assert read == [str(k) for k in range(2000)] and len(files) > 3
+    for entry in files[:-1]:
+        with (path / entry['path']).open('rb') as stream:
+            chunks = sorted(make_reader(stream).get_summary().chunk_indexes,
+                            key=lambda c: c.chunk_start_offset)
+        # The file's size before that chunk was written out, and after (its message
+        # indexes follow it).
+        last = chunks[-1]
+        assert last.chunk_start_offset < max_size <= \
+            last.chunk_start_offset + last.chunk_length + last.message_index_length
+    with pytest.raises(ValueError, match='1024'):
+        SplitBag(tmp_path / 'tiny', 'mcap', max_size=100)
+    assert not (tmp_path / 'tiny').exists()
+
+
+def _crash(bag, where):
+    """The bag directory as a SIGKILL leaves it: what is on disk now, copied."""
+    return Path(shutil.copytree(bag.path, where))
+
+
+def test_a_crash_mid_split_keeps_the_closed_splits_and_recovers_the_flushed_chunks(tmp_path):
+    path = tmp_path / 'bag'
+    bag = SplitBag(path, 'mcap', max_duration_ns=SECOND)
+    _feed(bag, 2530, 1_000_000, flush_every=100)        # 1 ms apart: 2 closed splits
+    crashed = _crash(bag, tmp_path / 'crashed')
+    # As it is: the closed splits open, every message of them.
+    read, files = _closed(crashed)
+    assert len(files) == 2 and read == [str(k) for k in range(len(read))]
+    closed = len(read)
+    # Recovered: the open split up to its last flush (message 2499); the rest is lost.
+    done = recover(crashed)
+    assert (done.splits, done.messages) == (3, 2500 - closed)
+    assert (done.first_ns, done.last_ns) == (T0 + closed * 1_000_000, T0 + 2499 * 1_000_000)
+    read, files = _closed(crashed)
+    assert read == [str(k) for k in range(2500)]
+    assert [f['path'] for f in files] == [f'bag_{i}.mcap' for i in range(3)]
+    assert sorted(p.name for p in crashed.iterdir()) == \
+        ['bag_0.mcap', 'bag_1.mcap', 'bag_2.mcap', 'metadata.yaml']
+    # Once is enough: a second recovery finds nothing.
+    assert recover(crashed) == type(done)(3, 0, 0, 0)
+    assert _closed(crashed)[0] == read
+    bag.close()
+
+
+@pytest.mark.parametrize('cut, kept', [('in_the_chunk', 200), ('in_its_indexes', 300)])
+def test_a_chunk_cut_short_is_dropped_whole(tmp_path, cut, kept):
+    """A crash while the third chunk was being written out: cut inside the chunk record,
+    the two before it are recovered; cut inside the message indexes that follow it, the
+    chunk itself is whole and recovered too."""
+    bag = SplitBag(tmp_path / 'bag', 'mcap')
+    sizes = []
+    for topic in TOPICS:
+        bag.add_topic(topic, STRING, [QOS])
+    for k in range(300):
+        bag.write(TOPICS[k % 2], T0 + 1000 * k, T0 + 1000 * k, _message(k))
+        if k % 100 == 99:
+            bag.flush()
+            pending, = (bag.path / '.pending').iterdir()
+            sizes.append(pending.stat().st_size)
+    crashed = _crash(bag, tmp_path / 'crashed')
+    pending = crashed / '.pending' / pending.name
+    end = sizes[1] + 10 if cut == 'in_the_chunk' else sizes[2] - 5
+    pending.write_bytes(pending.read_bytes()[:end])
+    done = recover(crashed)
+    assert done.messages == kept
+    assert _closed(crashed)[0] == [str(k) for k in range(kept)]
+    bag.close()
+
+
+def test_a_crashed_sqlite3_bag_keeps_its_closed_splits(tmp_path):
+    bag = SplitBag(tmp_path / 'bag', 'sqlite3', max_duration_ns=SECOND)
+    _feed(bag, 2500, 1_000_000)
+    crashed = _crash(bag, tmp_path / 'crashed')
+    assert recover(crashed).messages == 0         # sqlite3 commits only when a split closes
+    read, files = _closed(crashed)
+    assert len(files) == 2 and read == [str(k) for k in range(len(read))]
+    bag.close()
+
+
+def test_recovering_what_is_no_bag_is_refused(tmp_path):
+    with pytest.raises(FileNotFoundError):
+        recover(tmp_path)

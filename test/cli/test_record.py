@@ -10,6 +10,7 @@ import time
 import zlib
 
 import yaml
+from builtin_interfaces.msg import Time
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from mcap.reader import make_reader
 from mcap.records import Chunk, DataEnd, Footer
@@ -17,6 +18,7 @@ from mcap.stream_reader import StreamReader
 from mcap_ros2.decoder import DecoderFactory
 from rclpy.node import Node
 from rosbags.rosbag2 import Reader
+from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 from std_msgs.msg import String
 from trajectory_msgs.msg import JointTrajectory
@@ -159,25 +161,38 @@ def test_counts_under_load_equal_counts_published(tmp_path, session):
         [float(i) for i in range(publisher.sent[PHASE])]
 
 
+def _phases_and_counts(bag):
+    with Reader(bag) as r:
+        phases = [decode_trajectory(d)[2][0][0][0] for c, _, d in r.messages()
+                  if c.topic == '/vcable/ellipse_phase']
+        counts = {c.topic: c.msgcount for c in r.connections}
+    return phases, counts
+
+
 def test_sigkill_loses_at_most_the_last_second(tmp_path, session):
-    recorder, publisher = _start(session, tmp_path, 'killed', '--no-merge')
+    """Killed: the bag opens as it is (the closed 1 s splits); `--recover` adds what the
+    open split had written out (every --chunk-seconds, 0.5 s), and then at most the last
+    second is missing."""
+    recorder, publisher = _start(session, tmp_path, 'killed', '--max-bag-duration', '1')
     _publish(session, publisher, KILL_TICKS)
     recorder.kill()
     killed_at = time.time_ns()
     recorder.communicate(timeout=30)
     bag = tmp_path / 'killed'
-    # It opens (several closed splits listed in the metadata) and holds a gapless prefix.
-    with Reader(bag) as r:
-        phases = [decode_trajectory(d)[2][0][0][0] for c, _, d in r.messages()
-                  if c.topic == '/vcable/ellipse_phase']
-        counts = {c.topic: c.msgcount for c in r.connections}
+    closed, _ = _phases_and_counts(bag)
+    assert closed and closed == [float(i) for i in range(len(closed))]
+    recovered = subprocess.run([str(BIN / 'vcable_record'), '--recover', str(bag)],
+                               capture_output=True, text=True, timeout=60)
+    assert recovered.returncode == 0 and 'recovered' in recovered.stdout, recovered
+    # It opens (several splits listed in the metadata) and holds a gapless prefix.
+    phases, counts = _phases_and_counts(bag)
     listed = yaml.safe_load((bag / 'metadata.yaml').read_text())
     assert len(listed['rosbag2_bagfile_information']['relative_file_paths']) > 1
-    assert phases == [float(i) for i in range(len(phases))]
+    assert phases == [float(i) for i in range(len(phases))] and len(phases) > len(closed)
     before = sum(1 for t in publisher.sent_at if t < killed_at - 1_000_000_000)
     lost = (publisher.sent[PHASE] - len(phases)) / RATE
-    print(f'SIGKILL: {len(phases)} of {publisher.sent["ellipse_phase"]} phases kept, '
-          f'{lost:.3f} s lost')
+    print(f'SIGKILL: {len(closed)} phases in the closed splits, {len(phases)} of '
+          f'{publisher.sent["ellipse_phase"]} after --recover, {lost:.3f} s lost')
     for topic, count in counts.items():
         if topic.endswith(CONFIG):
             assert count == 1
@@ -185,6 +200,74 @@ def test_sigkill_loses_at_most_the_last_second(tmp_path, session):
             assert count >= before, (topic, count, before)
     # The validator's reader reads the split bag as well.
     assert len(read_bag(bag).trajectories[PHASE]) == len(phases)
+
+
+class SimClock(Node):
+    """A simulation's clock on /clock, and phases stamped on it, as a node under
+    use_sim_time stamps them."""
+
+    START_NS = 1000 * 1_000_000_000          # far from the system time
+    PERIOD_NS = 10_000_000                   # 100 Hz
+
+    def __init__(self, context):
+        super().__init__('sim_clock', namespace=NAMESPACE, context=context)
+        self.clock_pub = self.create_publisher(Clock, '/clock', 10)
+        self.phase_pub = self.create_publisher(JointTrajectory, PHASE, STREAM_QOS)
+        self.published = []                  # /clock values (ns), in order
+        self.phases = 0
+
+    def tick(self, with_phase):
+        now = self.START_NS + len(self.published) * self.PERIOD_NS
+        stamp = Time(sec=now // 1_000_000_000, nanosec=now % 1_000_000_000)
+        self.clock_pub.publish(Clock(clock=stamp))
+        self.published.append(now)
+        if with_phase:
+            self.phase_pub.publish(trajectory_msg(stamp, [PHASE_JOINT], [float(self.phases)],
+                                                  [1.0], [0.0]))
+            self.phases += 1
+
+
+def test_use_sim_time_records_on_the_node_clock(tmp_path, session):
+    """Under --use-sim-time each message is recorded at the node clock, the /clock value the
+    recorder holds when it takes it, as ros2 bag record --use-sim-time records
+    (node->now()): every recorded time is one of the published /clock values, on the clock
+    of the phases' stamps; the send time stays the sender's (system) time, as there.
+    Nothing is subscribed before the first /clock."""
+    bag = tmp_path / 'sim'
+    recorder = _record(bag, '--use-sim-time', '--topics', PHASE)
+    lines = []
+    threading.Thread(target=lambda: lines.extend(recorder.stderr), daemon=True).start()
+    sim = session.add(SimClock(session.context))
+    session.spin_until(lambda: any('waiting for /clock' in line for line in list(lines)),
+                       20.0, 'the recorder to wait for /clock')
+    wall_from = time.time_ns()
+
+    def matched():
+        sim.tick(with_phase=False)
+        time.sleep(sim.PERIOD_NS * 1e-9)
+        return sim.phase_pub.get_subscription_count() >= 1 and any(
+            ' matched 1 ' in line and line.split()[-1] == resolve(PHASE)
+            for line in list(lines))
+    session.spin_until(matched, 20.0, 'the recorder to subscribe once /clock runs')
+    assert not any(' matched ' in line for line in lines[:next(
+        i for i, line in enumerate(lines) if '/clock started' in line)])
+    start = time.monotonic()
+    while sim.phases < 300:                  # 3 s of the simulation, at its real-time rate
+        sim.tick(with_phase=True)
+        session.executor.spin_once(timeout_sec=0.0)
+        time.sleep(max(0.0, start + sim.phases * sim.PERIOD_NS * 1e-9 - time.monotonic()))
+    recorder.send_signal(signal.SIGINT)
+    out, err = recorder.communicate(timeout=60)
+    assert recorder.returncode == 0, err
+    wall_to = time.time_ns()
+    mcap, = bag.glob('*.mcap')
+    with mcap.open('rb') as stream:
+        recorded = [(m.log_time, m.publish_time, decode_trajectory(m.data))
+                    for _, _, m in make_reader(stream).iter_messages()]
+    assert [r[2][2][0][0][0] for r in recorded] == [float(n) for n in range(300)]
+    clock_values = set(sim.published)
+    assert all(log_time in clock_values for log_time, _, _ in recorded)
+    assert all(wall_from <= sent <= wall_to for _, sent, _ in recorded)
 
 
 def _summary_crc(raw):
@@ -274,4 +357,19 @@ def test_invalid_namespace_or_topic_is_a_usage_error(tmp_path):
         lines = result.stderr.strip().splitlines()
         assert len(lines) == 1 and lines[0].startswith('vcable_record: error: ') and \
             'bad ' in lines[0], result.stderr
+        assert not out.exists()
+
+
+def test_bad_splitting_options_and_recovering_no_bag_are_one_line(tmp_path):
+    for args, words in ((['--chunk-seconds', '2'], '--chunk-seconds'),
+                        (['--max-bag-size', '100'], '1024'),
+                        (['--max-bag-duration', '-1'], '--max-bag-duration'),
+                        (['--recover', str(tmp_path)], 'no metadata.yaml')):
+        out = tmp_path / 'bag'
+        result = subprocess.run([str(BIN / 'vcable_record'), '-o', str(out), *args],
+                                capture_output=True, text=True, timeout=60)
+        assert result.returncode == 2, result.stderr
+        lines = result.stderr.strip().splitlines()
+        assert len(lines) == 1 and lines[0].startswith('vcable_record: error: ') and \
+            words in lines[0], result.stderr
         assert not out.exists()

@@ -14,8 +14,14 @@ data-section and summary CRCs, so a reader can tell a damaged file from a valid 
 
 sqlite3 files are written with rosbags' writer: that schema keeps one timestamp per
 message, the receive time.
+
+`size()` is what the file holds on disk so far, as rosbag2's plugins count it for
+--max-bag-size (mcap_storage.cpp get_bagfile_size, l. 519-530: the bytes the writer has
+written out, the chunk in progress not included).  `flush()` writes an MCAP file's chunk
+in progress out and fsyncs it; a closed file is fsynced before it is listed.
 """
 
+import os
 from functools import lru_cache
 
 import yaml
@@ -72,12 +78,23 @@ class McapFile:
     def write(self, channel, received_ns, sent_ns, data):
         self._writer.add_message(channel, received_ns, data, sent_ns)
 
+    def size(self):
+        return self._stream.tell()
+
+    def flush(self):
+        """The chunk in progress closed and written (a chunk with no message is not),
+        then fsynced: a reader of the unfinished file (salvage) finds it whole."""
+        self._writer.flush()
+        os.fsync(self._stream.fileno())
+
     def close(self, metadata):
         """The `rosbag2` metadata record (`metadata`: the file's rosbag2_bagfile_information),
         the summary and the footer."""
         self._writer.add_metadata('rosbag2', {'serialized_metadata': dump_yaml(
             {'rosbag2_bagfile_information': metadata})})
         self._writer.finish()
+        self._stream.flush()
+        os.fsync(self._stream.fileno())
         self._stream.close()
 
 
@@ -100,13 +117,55 @@ class Sqlite3File:
     def write(self, channel, received_ns, sent_ns, data):
         self._bag.write(channel, received_ns, data)
 
+    def size(self):
+        return self.path.stat().st_size
+
+    def flush(self):
+        """Nothing: rosbags' sqlite3 writer commits only on close."""
+
     def close(self, metadata):
         """Close (rosbags writes its own metadata.yaml beside the file; the bag's is
         SplitBag's, `metadata` is not stored in sqlite3)."""
         self._bag.close()
+        fsync_path(self.path)
 
 
 FILES = {'mcap': (McapFile, '.mcap'), 'sqlite3': (Sqlite3File, '.db3')}
+
+
+def fsync_path(path):
+    """fsync a file or a directory by its path."""
+    descriptor = os.open(path, os.O_RDONLY)
+    try:
+        os.fsync(descriptor)
+    finally:
+        os.close(descriptor)
+
+
+def salvage(path):
+    """(topic, msgtype, offered QoS text, received ns, sent ns, data) of every message in the
+    complete chunks of an unfinished MCAP file (a recorder killed while writing it), in
+    file order: records are read in sequence, CRCs checked, up to the first that is not
+    whole (the file's truncated end)."""
+    from mcap.records import Channel, Message, Schema
+    from mcap.stream_reader import StreamReader
+
+    schemas, channels = {}, {}
+    with open(path, 'rb') as stream:
+        records = StreamReader(stream, validate_crcs=True).records
+        while True:
+            try:
+                record = next(records)
+            except Exception:       # StopIteration, or the first record not written whole
+                return
+            if isinstance(record, Schema):
+                schemas[record.id] = record.name
+            elif isinstance(record, Channel):
+                channels[record.id] = (record.topic, schemas[record.schema_id],
+                                       record.metadata.get('offered_qos_profiles', ''))
+            elif isinstance(record, Message):
+                yield (*channels[record.channel_id], record.log_time, record.publish_time,
+                       record.data)
 
 
 def messages(bag, names, storage):

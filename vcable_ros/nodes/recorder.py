@@ -13,6 +13,19 @@ a recorder busy closing a split delays when a message is written, never the time
 recorded at.  `drain()` takes every subscription's queue dry with `take_message` (about
 2 µs a message, against some 35 µs for an executor round per message), so the cost per
 message falls as a backlog grows: a recorder that falls behind catches up.
+
+Under use_sim_time the bag's times are the node clock's, as `ros2 bag record
+--use-sim-time` records them (rosbag2_transport 0.26.5, recorder.cpp,
+RecorderImpl::create_subscription, l. 590-601: `node->now()` at the callback as the
+receive time, the rmw `source_timestamp`, the sender's system time, kept as the send
+time), and, as there (RecorderImpl::topics_discovery, l. 468-481), nothing is subscribed
+before the first /clock message: a header stamp on the node clock and the time it was
+recorded at are then on one clock.  Here the node clock is read when a message is taken
+(by drain(), at most DRAIN_PERIOD after rosbag2's callback would have run).
+
+Durability: every `chunk_seconds` of wall time the open split is written out
+(SplitBag.flush, bag/writer.py); the bag splits by `--max-bag-duration` (in the times
+recorded, so in sim time under use_sim_time, as rosbag2) and `--max-bag-size`.
 """
 
 import functools
@@ -23,6 +36,7 @@ import time
 from bisect import bisect_right
 from operator import itemgetter
 
+from rclpy.clock import Clock, ClockType
 from rclpy.event_handler import SubscriptionEventCallbacks
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
@@ -88,18 +102,29 @@ def _contract_qos(name):
 class Recorder(Node):
     """Writes every message of `topics` (resolved name -> name as given) into `bag`."""
 
-    def __init__(self, bag, topics, split_seconds, *, namespace, **kwargs):
+    def __init__(self, bag, topics, chunk_seconds, *, namespace, **kwargs):
         super().__init__('vcable_recorder', namespace=namespace, **kwargs)
         self.bag, self.topics = bag, topics
         self.subscribed = {}           # topic -> msgtype
+        self._readers = []             # (topic, subscription) of this recorder's own
         self._qos_known = set()        # topics whose offered QoS the bag notes
         self._taken = []               # (received ns, sent ns, order, topic, data)
         self._order = 0                # equal receive times keep the order of taking
-        for topic, name in topics.items():
-            if name in CONTRACT:
-                self._subscribe(topic, CONTRACT[name], self._offered_qos(topic))
-        self.create_timer(DISCOVERY_PERIOD, self._discover)
-        self.create_timer(split_seconds, bag.rotate)
+        self.sim_time = bool(self.get_parameter('use_sim_time').value)
+        self._clock_started = not self.sim_time
+        if self.sim_time:
+            print('vcable_record: use_sim_time: waiting for /clock; nothing is recorded '
+                  'before it', file=sys.stderr, flush=True)
+        self._discover()
+        # Wall-clock timers: the node clock may be a simulation's, stopped or not started.
+        steady = Clock(clock_type=ClockType.STEADY_TIME)
+        self.create_timer(DISCOVERY_PERIOD, self._discover, clock=steady)
+        self.create_timer(chunk_seconds, bag.flush, clock=steady)
+
+    def _now(self):
+        """Now on the clock the bag's times are on: the node clock under use_sim_time, else
+        the system time (the middleware's receive times are on it)."""
+        return self.get_clock().now().nanoseconds if self.sim_time else time.time_ns()
 
     def _offered_qos(self, topic):
         return [rclpy_qos_as_rosbags(info.qos_profile)
@@ -118,17 +143,20 @@ class Recorder(Node):
         if offered:
             self._qos_known.add(topic)
         # A callback of (data, info): rclpy passes the message info along.
-        self.create_subscription(
+        subscription = self.create_subscription(
             message_class(msgtype), topic, functools.partial(self._take, topic), qos, raw=True,
             event_callbacks=SubscriptionEventCallbacks(
                 matched=functools.partial(self._matched, topic)))
+        self._readers.append((topic, subscription))
         self.subscribed[topic] = msgtype
 
     def _take(self, topic, data, info):
         """A message and its rmw message info (0 where an rmw has no such time: the time
-        now stands in); written by the next drain()."""
+        now stands in; under use_sim_time the node clock is the receive time); written by
+        the next drain()."""
         self._order += 1
-        received = info['received_timestamp'] or time.time_ns()
+        received = self._now() if self.sim_time else (info['received_timestamp']
+                                                      or time.time_ns())
         self._taken.append((received, info['source_timestamp'] or received, self._order,
                             topic, data))
 
@@ -148,12 +176,24 @@ class Recorder(Node):
               file=sys.stderr, flush=True)
 
     def _discover(self):
-        """Subscribe to the topics not yet subscribed whose type the graph now tells."""
-        graph = dict(self.get_topic_names_and_types())
-        for topic in self.topics:
-            types = graph.get(topic)
-            if topic not in self.subscribed and types:
-                self._subscribe(topic, types[0], self._offered_qos(topic))
+        """Subscribe to the topics not yet subscribed: a contract topic at once, any other
+        once the graph tells its type; under use_sim_time none before /clock has started."""
+        if not self._clock_started:
+            if self.get_clock().now().nanoseconds == 0:
+                return
+            self._clock_started = True
+            print(f'vcable_record: /clock started at {self._now() * 1e-9:.3f} s; recording',
+                  file=sys.stderr, flush=True)
+        graph = None
+        for topic, name in self.topics.items():
+            if topic in self.subscribed:
+                continue
+            msgtype = CONTRACT.get(name)
+            if msgtype is None:
+                graph = dict(self.get_topic_names_and_types()) if graph is None else graph
+                msgtype = (graph.get(topic) or [None])[0]
+            if msgtype is not None:
+                self._subscribe(topic, msgtype, self._offered_qos(topic))
 
     def drain(self, flush=False):
         """Take what DDS holds for every subscription; write, in receive-time order, what was
@@ -163,11 +203,9 @@ class Recorder(Node):
         topic already drained: it waits for the next drain, so the bag gets one stream
         ordered by receive time across topics (the takes: wire.take_queue).
         """
-        began = time.time_ns()
-        for subscription in self.subscriptions:
-            topic = subscription.topic_name
-            if topic not in self.subscribed:
-                continue
+        began = self._now()
+        # Its own readers only: not the /clock subscription rclpy's TimeSource holds.
+        for topic, subscription in self._readers:
             for data, info in take_queue(subscription):
                 self._take(topic, data, info)
         taken = sorted(self._taken)
