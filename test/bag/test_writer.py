@@ -203,6 +203,25 @@ def test_a_crash_mid_split_keeps_the_closed_splits_and_recovers_the_flushed_chun
     bag.close()
 
 
+def test_a_split_moved_in_but_not_yet_listed_is_recovered(tmp_path):
+    """Killed between moving a closed split in and listing it: the metadata lists one split
+    of two (the metadata.yaml as the first split left it); the other is recovered with the
+    open split's chunks, in order."""
+    bag = SplitBag(tmp_path / 'bag', 'mcap', max_duration_ns=SECOND)
+    _feed(bag, 1500, 1_000_000)                         # one split closed
+    after_the_first = (bag.path / 'metadata.yaml').read_text()
+    for k in range(1500, 2530):
+        bag.write(TOPICS[k % 2], T0 + 1_000_000 * k, T0, _message(k))
+    bag.flush()
+    crashed = _crash(bag, tmp_path / 'crashed')
+    (crashed / 'metadata.yaml').write_text(after_the_first)
+    assert _closed(crashed)[0] == [str(k) for k in range(1001)]
+    done = recover(crashed)
+    assert (done.splits, done.messages) == (3, 2530 - 1001)
+    assert _closed(crashed)[0] == [str(k) for k in range(2530)]
+    bag.close()
+
+
 @pytest.mark.parametrize('cut, kept', [('in_the_chunk', 200), ('in_its_indexes', 300)])
 def test_a_chunk_cut_short_is_dropped_whole(tmp_path, cut, kept):
     """A crash while the third chunk was being written out: cut inside the chunk record,

@@ -3,7 +3,8 @@
 
 The closed splits are listed in metadata.yaml already.  What the open split (in
 `.pending/`) had written out, its complete MCAP chunks (storage.salvage), is written
-into a closed split of its own name and listed too; then `.pending/` goes.  An open
+into a closed split of its own name and listed too, as is a closed split not yet listed;
+then `.pending/` goes.  An open
 sqlite3 split holds nothing committed, and is dropped.  Recovering a bag twice, or a bag
 closed cleanly, changes nothing.
 """
@@ -39,6 +40,12 @@ def recover(path):
         bag = SplitBag.reopen(path)
     except (yaml.YAMLError, KeyError, TypeError) as error:
         raise ValueError(f'its {METADATA} is not a rosbag2 metadata file ({error})') from None
+    # A split closed and moved in, not yet listed (killed between the two): salvaged too.
+    listed = {f['path'] for f in bag.files}
+    for orphan in path.glob('*.mcap'):
+        if orphan.name not in listed:
+            orphan.rename(pending / orphan.name)
+            had_pending = True
     times = []
     for source in sorted(pending.glob('*.mcap')) if had_pending else ():
         # Moved aside: the recovered split is written under the same name.
