@@ -19,7 +19,8 @@ def plan(quick):
                     mobility_calls=5, engine_calls=2, graph={100: 1.5, 1000: 1.5},
                     bags={'1 min': 6.0, '10 min': 12.0}, bag_runs=1, read_runs=1,
                     recorder_rates=[1000], recorder_seconds=1.0, kill_seconds=1.5,
-                    recorder_runs=1, stream_fuzz=2000)
+                    recorder_runs=1, stream_fuzz=2000, long_durations=[30, 60],
+                    long_hour=120)
     return dict(runs=5, sizes=[10**3, 10**4, 10**5, 10**6, 10**7], loop_n=20000, min_time=0.3,
                 ticks=200000, latency={250: 3.0, 1000: 3.0},
                 ladder=[1000, 1500, 2000, 2500, 3000, 3500, 4000, 5000, 6000, 7000, 8000, 10000,
@@ -28,7 +29,8 @@ def plan(quick):
                 graph={100: 10.0, 1000: 10.0},
                 bags={'1 min': 60.0, '10 min': 600.0}, bag_runs=5, read_runs=3,
                 recorder_rates=[1000, 2000, 3000, 4000, 6000, 8000], recorder_seconds=10.0,
-                kill_seconds=3.0, recorder_runs=3, stream_fuzz=10**5)
+                kill_seconds=3.0, recorder_runs=3, stream_fuzz=10**5,
+                long_durations=[120, 240, 480], long_hour=3600)
 
 
 def main(argv=None):
@@ -45,7 +47,7 @@ def main(argv=None):
     os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
     os.environ['ROS_DOMAIN_ID'] = str(args.domain)
 
-    from . import bagbench, core, mobility, pipeline, recorder, report, stream
+    from . import bagbench, core, long_recording, mobility, pipeline, recorder, report, stream
 
     p = plan(args.quick)
     started = time.perf_counter()
@@ -75,6 +77,9 @@ def main(argv=None):
         log)
     log('9. setpoint stream fuzz')
     results['stream'] = stream.bench(p['stream_fuzz'])
+    log('10. an hour-long recording, offline')
+    results['long_recording'] = long_recording.bench_long(p['long_durations'], p['long_hour'],
+                                                          log)
     results['load_after'] = os.getloadavg()
     results['elapsed_s'] = time.perf_counter() - started
     results['notes'] = report.NOTES

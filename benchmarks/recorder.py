@@ -14,9 +14,10 @@ this process, with `rosbags.rosbag2.Writer.write` into a zstd MCAP bag (no DDS, 
 recorder), messages per second.  A recorder cannot be faster than its writer; the
 ratio says how much of that the DDS receive path leaves.
 
-At 1 kHz the section also kills the recorder (SIGKILL) after a few seconds and
-counts the seconds of phases lost, and compares the recorded receive times' gaps
-with the gaps of the phases' own stamps (the publisher's schedule).
+At 1 kHz the section also kills the recorder (SIGKILL) after a few seconds, recovers
+its bag (`vcable_record --recover`) and counts the seconds of phases lost, and compares
+the recorded receive times' gaps with the gaps of the phases' own stamps (the
+publisher's schedule).
 """
 
 import json
@@ -47,7 +48,7 @@ STREAMS = (PHASE, *SETPOINTS, *STATES, DIAGNOSTICS)
 KILL_RATE = 1000.0
 
 
-def _templates():
+def templates():
     """Serialised messages per topic, realistic sizes; the stamp is bytes 4..12 of each
     (Header is the first field of all three types, after the 4-byte CDR header)."""
     from builtin_interfaces.msg import Duration
@@ -80,13 +81,13 @@ def write_floor(seconds):
     from rosbags.typesys import Stores, get_typestore
 
     typestore = get_typestore(Stores.ROS2_JAZZY)
-    templates, _ = _templates()
+    messages, _ = templates()
     with tempfile.TemporaryDirectory(prefix='vcable_floor_') as tmp:
         writer = Writer(Path(tmp) / 'floor', version=9, storage_plugin=StoragePlugin.MCAP)
         writer.set_compression(CompressionMode.STORAGE, CompressionFormat.ZSTD)
         with writer:
             rows = [(writer.add_connection(resolve(name), CONTRACT[name], typestore=typestore),
-                     bytes(data)) for name, data in templates.items()]
+                     bytes(data)) for name, data in messages.items()]
             count, stamp = 0, 1_700_000_000_000_000_000
             start = time.perf_counter()
             while time.perf_counter() - start < seconds:
@@ -109,7 +110,7 @@ class _Load:
         from vcable_ros.nodes.recorder import message_class
 
         self.node = Node('bench_load', namespace='vcable', context=context)
-        self.templates, config = _templates()
+        self.messages, config = templates()
         publisher = self.node.create_publisher
         self.pubs = {name: publisher(message_class(CONTRACT[name]), name, STREAM_QOS)
                      for name in STREAMS}
@@ -123,7 +124,7 @@ class _Load:
 
     def run(self, rate, seconds, stop=lambda: False):
         pack = struct.Struct('<iI').pack_into
-        rows = [(self.pubs[name].publish, self.templates[name]) for name in STREAMS]
+        rows = [(self.pubs[name].publish, self.messages[name]) for name in STREAMS]
         start = time.monotonic()
         while time.monotonic() - start < seconds and not stop():
             due = int((time.monotonic() - start) * rate) + 1
@@ -184,7 +185,7 @@ def record_once(env, rate, seconds, kill=False):
 
     with tempfile.TemporaryDirectory(prefix='vcable_rec_') as tmp:
         bag = Path(tmp) / 'bag'
-        process, matched = _recorder(bag, env, *(['--no-merge'] if kill else []))
+        process, matched = _recorder(bag, env)
         context = Context()
         rclpy.init(context=context)
         executor = SingleThreadedExecutor(context=context)
@@ -215,6 +216,9 @@ def record_once(env, rate, seconds, kill=False):
             executor.shutdown()
             load.node.destroy_node()
             rclpy.try_shutdown(context=context)
+        if kill:
+            subprocess.run([str(BIN / 'vcable_record'), '--recover', str(bag)], env=env,
+                           capture_output=True, check=True, timeout=STOP_TIMEOUT)
         times = _bag_times(bag)
     kept = {topic: len(received) for topic, (received, _) in times.items()}
     sent = {resolve(name): load.sent for name in STREAMS}

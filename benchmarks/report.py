@@ -188,6 +188,10 @@ def figures(results):
         'recorder_lost_1khz': next((r.get('lost', -1) for r in results['recorder']['ladder']
                                     if r.get('rate') == 1000), -1),
         'recorder_kill_s': results['recorder']['kill_lost_s'].max,
+        'long_minutes': results['long_recording']['hour'] / 60,
+        'long_files': tuple(results['long_recording'][p]['splits_before_stop']
+                            for p in ('before', 'now')),
+        'long_stop_s': tuple(results['long_recording'][p]['stop_s'] for p in ('before', 'now')),
     }
 
 
@@ -271,6 +275,10 @@ def markdown(results, line):
          f'{f["recorder_lost_1khz"]} lost', '0', f['recorder_lost_1khz'] == 0),
         ('vcable_record SIGKILL loss at 1 kHz (worst run)', f'{f["recorder_kill_s"]:.2f} s',
          '≤ 1 s', f['recorder_kill_s'] <= 1.0),
+        (f'(reported) a {f["long_minutes"]:g}-minute 100 Hz recording: split files, seconds to '
+         'stop, before (extrapolated) → now', f'{f["long_files"][0]:.0f} → '
+         f'{f["long_files"][1]} files, '
+         f'{f["long_stop_s"][0]:.1f} → {f["long_stop_s"][1]:.2f} s', '—', None),
     ]
     for name, value, target, ok in rows:
         w(f'| {name} | {value} | {target} | {_met(ok)} |')
@@ -284,6 +292,7 @@ def markdown(results, line):
     out.extend(_section_memory(results))
     out.extend(_section_recorder(results))
     out.extend(section_stream(results['stream']))
+    out.extend(_section_long_recording(results))
     notes = results.get('notes')
     if notes:
         w('## Findings and changes\n')
@@ -493,7 +502,8 @@ def _section_recorder(results):
            f'- highest lossless rate: **{rec["lossless_msg_s"]:.0f} msg/s** '
            f'({rec["lossless_msg_s"] / floor.median:.2f} of the floor)',
            f'- SIGKILL after {results["plan"]["kill_seconds"]} s at 1 kHz: '
-           f'{rec["kill_lost_s"].fmt(".2f", "s")} of phases lost (split every 0.5 s)\n',
+           f'{rec["kill_lost_s"].fmt(".2f", "s")} of phases lost once the bag is recovered '
+           '(`vcable_record --recover`; the open split written out every 0.5 s)\n',
            '| ticks/s asked | ticks/s sent | msg/s | sent | kept | lost | receive gaps p50 / p99 '
            '/ max ms | stamp gaps p50 / p99 / max ms |', '|---|---|---|---|---|---|---|---|']
     for r in rec['ladder'] + rec['kills']:
@@ -510,5 +520,58 @@ def _section_recorder(results):
     out += ['', 'Receive gaps are those of the recorded receive times of `ellipse_phase` (the '
             'bag\'s timestamps, the middleware\'s `received_timestamp`), stamp gaps those of '
             'the same messages\' header stamps (the publisher\'s schedule): the first should '
-            'follow the second, with no freeze at the 0.5 s rotations.\n']
+            'follow the second, with no freeze at the 0.5 s chunk flushes.\n']
     return out
+
+
+def _section_long_recording(results):
+    long = results['long_recording']
+    before, now = long['before'], long['now']
+    minutes = long['hour'] / 60
+    fitted = ', '.join(f'{d / 60:.3g}' for d in long['durations'])
+
+    def row(label, key, spec):
+        ratio = before[key] / now[key] if now[key] else math.inf
+        return f'| {label} | {before[key]:{spec}} | {now[key]:{spec}} | {ratio:.3g} |'
+    out = [f'## 10. A {minutes:g}-minute recording at {long["rate"]} Hz, offline: how the bag '
+           'scales\n',
+           f'`benchmarks/long_recording.py`: the recorder\'s load at {long["rate"]} ticks/s (the '
+           'seven streaming contract topics and `vcable_config`, '
+           f'{now["messages"]:,} messages in {minutes:g} minutes) fed to `SplitBag` in this '
+           'process with fake receive times, as `vcable_record` drives it; no DDS, so a run '
+           'takes what writing it costs. *before*: the former policy (a split closed every 0.5 s, '
+           'a `metadata.yaml` listing every split rewritten and fsynced at each, the splits '
+           'merged at the stop); *now*: `--max-bag-duration 60` (rosbag2\'s rule), the open '
+           'split written out and fsynced every 0.5 s, no merge. Both on the current writer '
+           '(which fsyncs a split before listing it, as the former did not), so they differ by '
+           f'the policy alone; one run each, written in {long["directory"]} (in /dev/shm an '
+           'fsync costs nothing: they are counted; each costs the disk\'s latency on a real '
+           f'one). *now* is measured over the {minutes:g} minutes; *before* over {fitted} '
+           'minutes and extrapolated (least squares in t and t² for the writing and the '
+           f'metadata, in t for the rest): its hour would take {before["write_cpu_s"] / 60:.0f} '
+           'CPU-minutes to simulate, the quadratic metadata. The bag is larger *now*: chunks '
+           'of 0.5 s compress less than the 1 MB ones of a merged file.\n',
+           f'| figure, {minutes:g} minutes | before (extrapolated) | now (measured) | '
+           'before / now |', '|---|---|---|---|',
+           row('split files when the stop begins', 'splits_before_stop', '.0f'),
+           row('bag MB after the stop', 'mb', '.1f'),
+           row('metadata.yaml written over the run, MB', 'metadata_mb', '.1f'),
+           row('fsyncs over the run', 'fsyncs', '.0f'),
+           row('CPU seconds writing the run (splits and flushes included)', 'write_cpu_s',
+               '.1f'),
+           row('seconds writing the run', 'write_s', '.1f'),
+           row('seconds to stop (close the bag: what a Ctrl-C waits for)', 'stop_s', '.2f'),
+           row('CPU seconds to stop', 'stop_cpu_s', '.2f'),
+           '', f'From minute {long["before_full_core_s"] / 60:.0f} of a recording on, *before* '
+           'needs more than a whole core of this machine to write what a second brings (the '
+           'derivative of its fit): from there the recorder falls behind for good. *now* '
+           f'takes {now["write_cpu_s"] / long["hour"] * 100:.1f} % of a core, the same at any '
+           'minute.\n', 'The runs:\n',
+           '| policy | minutes | splits at the stop | MB | metadata MB | fsyncs | CPU-s writing '
+           '| s writing | s to stop |', '|---|---|---|---|---|---|---|---|---|']
+    for policy, runs in long['runs'].items():
+        for seconds, r in sorted(runs.items()):
+            out.append(f'| {policy} | {seconds / 60:.3g} | {r["splits_before_stop"]} | '
+                       f'{r["mb"]:.1f} | {r["metadata_mb"]:.2f} | {r["fsyncs"]} | '
+                       f'{r["write_cpu_s"]:.1f} | {r["write_s"]:.1f} | {r["stop_s"]:.2f} |')
+    return out + ['']
