@@ -9,6 +9,7 @@ import threading
 import time
 import zlib
 
+import pytest
 import yaml
 from builtin_interfaces.msg import Time
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
@@ -348,28 +349,20 @@ def test_a_recorded_bag_decodes_with_the_official_mcap_libraries(tmp_path, sessi
     assert log_times == sorted(log_times)
 
 
-def test_invalid_namespace_or_topic_is_a_usage_error(tmp_path):
-    for args in (['--namespace', 'bad ns'], ['--topics', 'bad topic']):
-        out = tmp_path / 'bag'
-        result = subprocess.run([str(BIN / 'vcable_record'), '-o', str(out), *args],
-                                capture_output=True, text=True, timeout=60)
-        assert result.returncode == 2, result.stderr
-        lines = result.stderr.strip().splitlines()
-        assert len(lines) == 1 and lines[0].startswith('vcable_record: error: ') and \
-            'bad ' in lines[0], result.stderr
-        assert not out.exists()
-
-
-def test_bad_splitting_options_and_recovering_no_bag_are_one_line(tmp_path):
-    for args, words in ((['--chunk-seconds', '2'], '--chunk-seconds'),
-                        (['--max-bag-size', '100'], '1024'),
-                        (['--max-bag-duration', '-1'], '--max-bag-duration'),
-                        (['--recover', str(tmp_path)], 'no metadata.yaml')):
-        out = tmp_path / 'bag'
-        result = subprocess.run([str(BIN / 'vcable_record'), '-o', str(out), *args],
-                                capture_output=True, text=True, timeout=60)
-        assert result.returncode == 2, result.stderr
-        lines = result.stderr.strip().splitlines()
-        assert len(lines) == 1 and lines[0].startswith('vcable_record: error: ') and \
-            words in lines[0], result.stderr
-        assert not out.exists()
+@pytest.mark.parametrize('args, words', [
+    (['--namespace', 'bad ns'], 'bad '),
+    (['--topics', 'bad topic'], 'bad '),
+    (['--chunk-seconds', '2'], '--chunk-seconds'),
+    (['--max-bag-size', '100'], '1024'),
+    (['--max-bag-duration', '-1'], '--max-bag-duration'),
+    (['--recover', '.'], 'no metadata.yaml'),
+])
+def test_a_usage_error_is_one_line_and_creates_nothing(tmp_path, args, words):
+    out = tmp_path / 'bag'
+    result = subprocess.run([str(BIN / 'vcable_record'), '-o', str(out), *args],
+                            capture_output=True, text=True, timeout=60, cwd=tmp_path)
+    assert result.returncode == 2, result.stderr
+    lines = result.stderr.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith('vcable_record: error: ') and \
+        words in lines[0], result.stderr
+    assert not out.exists()
