@@ -17,6 +17,7 @@ from mcap.reader import make_reader
 from mcap.records import Chunk, DataEnd, Footer
 from mcap.stream_reader import StreamReader
 from mcap_ros2.decoder import DecoderFactory
+from rclpy.duration import Duration
 from rclpy.node import Node
 from rosbags.rosbag2 import Reader
 from rosgraph_msgs.msg import Clock
@@ -136,6 +137,9 @@ def _start(session, tmp_path, name, *extra):
 def test_counts_under_load_equal_counts_published(tmp_path, session):
     recorder, publisher = _start(session, tmp_path, 'load')
     _publish(session, publisher, LOAD_TICKS)
+    # The stop comes after the recorder's readers have every message (reliable: each
+    # acknowledged); what is still in flight at a SIGINT is no recorder's to keep.
+    assert all(p.wait_for_all_acked(Duration(seconds=30)) for p in publisher.pubs.values())
     recorder.send_signal(signal.SIGINT)
     out, err = recorder.communicate(timeout=60)
     assert recorder.returncode == 0, err
