@@ -1,7 +1,8 @@
 # bags/paper_eq20: preset paper_eq20 (anchors ±0.5 m, attachments ±0.05 m) with the default
 # limits, which refuse the phases that bring a cable within length_min of its anchor: the
-# first refusal stops the cables and holds them; rejoin auto (the default is manual) lets
-# the next valid phase rejoin by an approach, so the bag shows stop, hold and rejoin;
+# first refusal (a fault) stops the cables along the curve and holds them; fault_rejoin
+# auto (the default is manual) lets the next valid phase rejoin by an approach along the
+# curve, so the bag shows stop, hold and rejoin;
 # the motion waits for two subscribers of ellipse_phase (ik_node and vcable_record).
 # Node sections carry the namespace: rcl matches them against /vcable/<node>.
 /**:
@@ -23,7 +24,7 @@
     speed_max: 0.5
     accel_max: 1.0
     input_timeout: 0.1
-    rejoin: auto
+    fault_rejoin: auto
 /vcable/winch_sim_1:
   ros__parameters:
     winch: 1

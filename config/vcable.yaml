@@ -35,7 +35,11 @@
     input_timeout: 0.1            # ten phase periods at 100 Hz
     lookahead: 0.2                # time_from_start: each point is the model at stamp + 0.2 s
     max_phase_age: 0.1            # older (or newer) phases are refused: no backlog replayed
-    rejoin: manual                # after a hold: manual (the resume service) | auto
+    fault_rejoin: manual          # after a fault stop: manual (the resume service) | auto
+    stall_rejoin: auto            # after a stall stop: auto (when phases return) | manual
+    catchup_max: 1.5707963267948966  # rad: a larger jump while moving is a fault
+    pose_tolerance: 0.001         # m: measured lengths further from every pose are a fault
+    require_measured: true        # send nothing until both winch lengths are measured
     # Cable tensions (docs/model.md 6): platform dynamics and the taut-tension box.
     mass: 1.0                     # kg, at the platform centre
     inertia: 0.02                 # kg m^2 about the platform centre

@@ -1,7 +1,10 @@
-"""The ROS-free setpoint stream: rules, stop, approach, the state machine, a seeded fuzz.
+"""The ROS-free setpoint stream: rules, the state machine over the commanded phase, the
+brittle sources of issue 18, a seeded fuzz.
 
 Every stream the machine emits is checked by `independent_violations`, a vectorised
-re-statement of interfaces.md's rules written here, not the module's own guard.
+re-statement of interfaces.md's rules written here, not the module's own guard, and by
+benchmarks.stream.curve_residuals: every point a pose (CableModel.phase_from_lengths) in
+a motion along the curve.
 """
 
 import math
@@ -16,34 +19,32 @@ from vcable_ros.profiles import PhaseProfile
 from vcable_ros.stream import (
     POSITION_ROUNDING,
     SPEED_SLACK,
-    Approach,
+    Cause,
     Point,
     Refusal,
-    SetpointStream,
     State,
     StreamChecker,
-    approach_duration,
-    brake_from,
     phase_at,
     rule_violation,
-    serve_model,
 )
 
 LIMITS = Limits()
 MODEL = CableModel(Geometry())
 PERIOD_NS = 10_000_000
 T0 = 50_000_000_000
+# interfaces.md: every point l(α) of some α within 1e-9 m.  l̇ and l̈ are l′α̇ and
+# l′α̈ + l″α̇² of floats near 1: their least-squares remainder is rounding, ~1e-16.
+CURVE_TOLERANCE = 1e-9
 
 
-def machine(rejoin='auto', limits=LIMITS, lookahead=0.2, max_age=0.1, timeout=0.1):
-    state = {'limits': limits}
-    stream = SetpointStream(lambda *phase: serve_model(MODEL, state['limits'], *phase), limits,
-                            lookahead=lookahead, max_age=max_age, timeout=timeout,
-                            period=PERIOD_NS * 1e-9, rejoin=rejoin)
-    return stream
+def machine(limits=LIMITS, measured=None, **overrides):
+    """The IK node's stream at 100 Hz (its defaults); the winches at `measured` lengths, or
+    at the start pose of the smooth profile."""
+    return stream_bench.machine(PERIOD_NS, limits=limits, measured=measured or START_POSE,
+                                **overrides)
 
 
-def independent_violations(points, limits, first_at=None):
+def independent_violations(points, limits, first_at=None, first_tolerance=SPEED_SLACK):
     """interfaces.md's rules over a whole stream, with numpy: a list of (index, rule)."""
     t = np.array([p.due_ns for p in points], dtype=np.int64)
     length = np.array([p.lengths for p in points])
@@ -63,8 +64,12 @@ def independent_violations(points, limits, first_at=None):
     tolerance = 4 * POSITION_ROUNDING / (dt[1:] * dt[:-1])
     bad += [(int(i) + 2, 'accel') for i in
             np.flatnonzero(np.abs(accel).max(axis=1) > limits.accel_max + tolerance)]
-    if first_at is not None and np.abs(length[0] - first_at).max() > SPEED_SLACK:
+    if first_at is not None and np.abs(length[0] - first_at).max() > first_tolerance:
         bad.append((0, 'first point not at the measured length'))
+    residual, speed_left, accel_left = stream_bench.curve_residuals(points)
+    bad += [(int(i), 'off the curve') for i in np.flatnonzero(residual > CURVE_TOLERANCE)]
+    bad += [(int(i), 'l̇ not along the curve') for i in np.flatnonzero(speed_left > 1e-12)]
+    bad += [(int(i), 'l̈ not along the curve') for i in np.flatnonzero(accel_left > 1e-12)]
     return bad
 
 
@@ -88,6 +93,7 @@ def profile_phases(profile, seconds, offset=0.0):
 
 
 SMOOTH = PhaseProfile(period=20.0, cycles=1, profile='smooth', ramp_time=2.0)
+START_POSE = MODEL.sample(0.0, 0.0, 0.0)[:2]
 
 
 def test_rules_catch_each_kind_of_break():
@@ -134,77 +140,127 @@ def test_phase_at_is_exact_at_constant_acceleration_and_third_order_otherwise():
     assert 0.5 * bound < worst <= bound
 
 
-def test_stop_is_a_deceleration_within_the_limits_from_the_streams_own_speed():
-    points = [Point(k * PERIOD_NS, (0.5 + 0.002 * k, 0.7 - 0.001 * k), (0.2, -0.1), (0.0, 0.0))
-              for k in range(3)]
-    brake = brake_from(points, LIMITS)
-    assert brake.speeds == pytest.approx((0.2, -0.1))
-    assert brake.duration == pytest.approx(0.2)         # 0.2 m/s at 1 m/s^2
-    assert brake.rest_lengths == pytest.approx((0.504 + 0.02, 0.698 - 0.01))
-    stream = points + [brake.at(points[-1].due_ns + k * PERIOD_NS) for k in range(1, 40)]
-    assert independent_violations(stream, LIMITS) == []
-    assert stream[-1].at_rest and stream[-1].lengths == pytest.approx(brake.rest_lengths)
-
-
-def test_approach_from_rest_ends_on_the_moving_trajectory_with_its_speed():
-    origin = (0.6, 0.6)
-    target = serve_model(MODEL, LIMITS, 1.0, 0.3, 0.0, 0)
-    duration = approach_duration(origin, target, LIMITS)
-    approach = Approach(0, origin, duration)
-    points = []
-    for k in range(int(duration * 100) + 5):
-        due = k * PERIOD_NS
-        t = due * 1e-9
-        points.append(approach.blend(serve_model(MODEL, LIMITS, 1.0 + 0.3 * t, 0.3, 0.0, due)))
-    assert points[0].lengths == origin and points[0].at_rest
-    assert independent_violations(points, LIMITS) == []
-    last = serve_model(MODEL, LIMITS, 1.0 + 0.3 * points[-1].due_ns * 1e-9, 0.3, 0.0, 0)
-    assert points[-1].lengths == pytest.approx(last.lengths, abs=1e-15)
-    assert points[-1].speeds == pytest.approx(last.speeds, abs=1e-15)
-    # The blend's l̇ is its derivative: central differences of the lengths.
-    length = np.array([p.lengths for p in points])
-    fd = (length[2:] - length[:-2]) / 0.02
-    assert np.array([p.speeds for p in points[1:-1]]) == pytest.approx(fd, abs=2e-4)
-
-
-def test_start_away_from_the_trajectory_approaches_then_tracks_then_is_ready():
-    stream = machine()
-    stream.measured((0.62, 0.55))
-    points, refusals = run(stream, profile_phases(SMOOTH, 6.0))
-    assert refusals == []
-    assert points[0].lengths == (0.62, 0.55)
-    assert independent_violations(points, LIMITS, first_at=(0.62, 0.55)) == []
+def test_start_away_from_the_trajectory_approaches_along_the_curve_then_tracks():
+    """Parked at the pose of phase 2: the first point is that pose (the measured lengths to
+    their residual), every point a pose, then the model at the due time, ready."""
+    parked = MODEL.sample(2.0, 0.0, 0.0)[:2]
+    stream = machine(measured=parked)
+    points, refusals = run(stream, profile_phases(SMOOTH, 8.0))
+    assert refusals == [] and stream.holds == 0
+    assert stream.first_pose[0] == pytest.approx(2.0, abs=1e-12)
+    assert independent_violations(points, LIMITS, first_at=parked) == []
     assert stream.state is State.TRACKING and stream.ready
-    # Tracking: the model at the phase extrapolated to the due time.
-    due_phase = phase_at(*SMOOTH.at(599 * 0.01), 0.2)
+    due_phase = phase_at(*SMOOTH.at(799 * 0.01), 0.2)
     assert points[-1].lengths == pytest.approx(MODEL.sample(*due_phase)[0:2], abs=1e-15)
 
 
-def test_stall_stops_then_manual_rejoin_only_after_resume():
-    stream = machine(rejoin='manual')
+def test_measured_lengths_off_every_pose_send_nothing_and_say_why():
+    off = (START_POSE[0] + 0.005, START_POSE[1])
+    stream = machine(measured=off)
+    points, refusals = run(stream, profile_phases(SMOOTH, 1.0))
+    assert points == [] and refusals == ['no_pose']
+    assert stream.state is State.HELD and stream.cause is Cause.FAULT
+    # A fault: a good measurement alone does not restart it; resume does.
+    stream.measured(START_POSE)
+    assert run(stream, profile_phases(SMOOTH, 0.5, offset=1.0), start_ns=T0 + 10**9)[0] == []
+    assert stream.resume()[0]
+    points, refusals = run(stream, profile_phases(SMOOTH, 3.0, offset=2.0),
+                           start_ns=T0 + 2 * 10**9)
+    assert refusals == [] and points and stream.ready
+
+
+def test_no_measured_lengths_send_nothing_unless_not_required():
+    waiting = machine()
+    waiting._measured = None
+    points, _ = run(waiting, profile_phases(SMOOTH, 1.0))
+    assert points == [] and waiting.waits_for_measured
+    unrequired = machine(require_measured=False)
+    unrequired._measured = None
+    points, _ = run(unrequired, profile_phases(SMOOTH, 1.0))
+    assert len(points) == 100
+    assert points[0].lengths == MODEL.sample(*phase_at(*SMOOTH.at(0.0), 0.2))[:2]
+
+
+@pytest.mark.parametrize('name', list(stream_bench.SCENARIOS))
+def test_brittle_sources_are_followed_without_a_hold(name, record_property):
+    """Issue 18's sources: every point a pose within the rules, no fault, and once caught up
+    at least 99 % of the phases give the model at the due time (within the source's own
+    wobble where its stamps are jittered)."""
+    r = stream_bench.run_scenario(stream_bench.SCENARIOS[name])
+    record_property('catch_up_s', r['catch_up_s'])
+    assert r['violations'] == [] and r['refusals'] == {}
+    assert r['curve_residual'] <= CURVE_TOLERANCE
+    assert r['speed_residual'] <= 1e-12 and r['accel_residual'] <= 1e-12
+    stalls = 1 if name.startswith('stall') and 'mid' in name else 0
+    assert r['holds'] == stalls            # a stall stops (and rejoins), nothing else does
+    assert r['state'] in ('tracking', 'approaching')
+    assert r['on_model_after_catch_up'] >= 0.99
+    assert r['served_on_model'] >= 0.8 * r['phases']
+
+
+def test_a_stall_stops_along_the_curve_from_one_period_after_the_last_point():
+    stream = machine()
+    points, _ = run(stream, profile_phases(SMOOTH, 5.0))
+    last = points[-1]
+    more, refusals = run(stream, [None] * 60, start_ns=T0 + 500 * PERIOD_NS)
+    assert refusals == [] and stream.state is State.HELD and stream.cause is Cause.STALL
+    assert more[0].due_ns == last.due_ns + PERIOD_NS
+    assert more[-1].at_rest and not more[-2].at_rest
+    assert independent_violations(points + more, LIMITS) == []
+
+
+def test_a_stall_rejoins_by_itself_and_manual_stall_rejoin_waits_for_resume():
     phases = profile_phases(SMOOTH, 5.0)
-    stalled = phases[:300] + [None] * 100 + profile_phases(SMOOTH, 3.0, offset=8.0)
-    points, refusals = run(stream, stalled)
-    assert refusals == [] and stream.state is State.HELD and stream.holds == 1
+    # The source stalls for 1 s while its trajectory goes on.
+    stalled = phases[:300] + [None] * 100 + profile_phases(SMOOTH, 3.0, offset=4.0)
+    auto = machine()
+    points, refusals = run(auto, stalled)
+    assert refusals == [] and auto.ready and auto.holds == 1
     assert independent_violations(points, LIMITS) == []
-    assert points[-1].at_rest
-    served = len(points)
-    accepted, _ = stream.resume()
-    assert accepted
-    more, refusals = run(stream, profile_phases(SMOOTH, 6.0, offset=11.0), start_ns=T0 + 10**10)
-    assert refusals == [] and stream.state is State.TRACKING
-    assert independent_violations(points[:served] + more, LIMITS) == []
+    manual = machine(stall_rejoin='manual')
+    points, refusals = run(manual, stalled)
+    assert refusals == [] and manual.state is State.HELD and points[-1].at_rest
+    assert manual.resume()[0]
+    more, refusals = run(manual, profile_phases(SMOOTH, 8.0, offset=8.0), start_ns=T0 + 8 * 10**9)
+    assert refusals == [] and manual.ready
+    assert independent_violations(points + more, LIMITS) == []
 
 
-def test_a_jump_to_the_far_side_is_refused_and_the_node_stops():
-    stream = machine(rejoin='manual')
+def test_a_jump_beyond_the_catch_up_bound_is_a_fault_that_holds_until_resume():
+    stream = machine()
     phases = profile_phases(SMOOTH, 4.0)
-    alpha, alpha_dot, alpha_ddot = phases[300]
-    phases[300] = (alpha + math.pi, alpha_dot, alpha_ddot)
+    for k in range(300, 400):
+        alpha, alpha_dot, alpha_ddot = phases[k]
+        phases[k] = (alpha + 2.0, alpha_dot, alpha_ddot)      # catchup_max is pi/2
     points, refusals = run(stream, phases)
-    assert refusals == ['discontinuous']
-    assert stream.state is State.HELD and points[-1].at_rest
+    assert refusals[0] == 'jump' and set(refusals) == {'jump'} and len(refusals) == 1
+    assert stream.state is State.HELD and stream.cause is Cause.FAULT and points[-1].at_rest
     assert independent_violations(points, LIMITS) == []
+
+
+def test_a_full_turn_is_the_same_pose_not_a_jump():
+    stream = machine()
+    phases = [(a + (2 * math.pi if k >= 300 else 0.0), r, acc)
+              for k, (a, r, acc) in enumerate(profile_phases(SMOOTH, 5.0))]
+    points, refusals = run(stream, phases)
+    assert refusals == [] and stream.holds == 0 and stream.ready
+    assert independent_violations(points, LIMITS) == []
+
+
+def test_a_stop_on_request_is_a_deceleration_to_rest_within_the_longest_stop():
+    stream = machine()
+    points, _ = run(stream, profile_phases(SMOOTH, 5.0))
+    now = T0 + 500 * PERIOD_NS
+    assert stream.stop(now)
+    more = []
+    for k in range(200):
+        more += stream.tick(now + k * PERIOD_NS)
+        if stream.state is not State.STOPPING:
+            break
+    assert stream.state is State.HELD and stream.cause is Cause.REQUEST and more[-1].at_rest
+    assert (more[-1].due_ns - points[-1].due_ns) * 1e-9 <= LIMITS.speed_max / LIMITS.accel_max
+    assert independent_violations(points + more, LIMITS) == []
+    assert not stream.resume()[0] or stream.state is State.HELD
 
 
 @pytest.mark.parametrize('age_ns, kind', [(150_000_000, 'stamp_age'),
@@ -212,7 +268,7 @@ def test_a_jump_to_the_far_side_is_refused_and_the_node_stops():
 def test_old_future_and_repeated_stamps_are_refused_without_a_hold(age_ns, kind):
     stream = machine()
     points, _ = run(stream, profile_phases(SMOOTH, 3.0))
-    now = T0 + 300 * PERIOD_NS
+    now = T0 + 299 * PERIOD_NS
     stamp = points[-1].due_ns - stream.lookahead_ns if age_ns is None else now - age_ns
     with pytest.raises(Refusal) as refusal:
         stream.phase(now, stamp, 0.5, 0.0, 0.0)
@@ -226,15 +282,22 @@ def test_lower_limits_mid_motion_are_admitted_only_if_a_stop_is_possible():
     speed = max(abs(v) for v in points[-1].speeds)
     assert 'beyond speed_max' in stream.admits(Limits(speed_max=0.9 * speed))
     assert stream.admits(Limits(speed_max=1.1 * speed, accel_max=0.5)) is None
+    # An accel_max that holds the last point but not the centrifugal L2·α̇² of a stop at
+    # its speed (curve_bounds: the brake of that speed is zero).
+    assert max(abs(a) for a in points[-1].accels) < 0.05
+    assert 'no stop within them' in stream.admits(Limits(accel_max=0.05))
 
 
-def test_fuzz_ten_thousand_mixed_phases_keep_the_stream_and_end_serving():
+def test_fuzz_ten_thousand_mixed_phases_keep_the_stream_on_the_curve_and_end_serving():
     """benchmarks.stream's seeded fuzz (sequential phases mixed with random ones, jumps,
-    stalls, stale stamps) at 10^4: every emitted point keeps the rules, checked by the
-    independent numpy restatement; then a clean run is rejoined and tracked."""
+    stalls, stale stamps; faults rejoin by themselves) at 10^4: every emitted point keeps
+    the rules and is a pose, checked by the independent restatement; then a clean run is
+    rejoined and tracked."""
     points, refusals, stream = stream_bench.fuzz(10_000)
-    assert independent_violations(points, LIMITS, first_at=stream_bench.MEASURED) == []
-    assert len(points) > 3000 and set(refusals) >= {'stamp_age', 'discontinuous', 'limit'}
+    assert independent_violations(points, LIMITS, first_at=stream_bench.MEASURED,
+                                  first_tolerance=1e-3) == []
+    assert len(points) > 3000 and set(refusals) >= {'stamp_age', 'jump', 'limit'}
+    assert 'discontinuous' not in refusals       # the guard never caught a point
     assert stream.holds > 100
     tail, state = stream_bench.clean_tail(stream)
     assert state is State.TRACKING and len(tail) == 800

@@ -19,13 +19,15 @@ WINCH_SETPOINTS = ('winch_1/setpoint', 'winch_2/setpoint')
 CABLE_SETPOINTS = 'cable_setpoints'
 SETPOINTS = (*WINCH_SETPOINTS, CABLE_SETPOINTS)
 STATES = ('winch_1/state', 'winch_2/state')
+# ros2_control's joint_state_broadcaster: the IK node reads cable_1 and cable_2 from it.
+JOINT_STATES = 'joint_states'
 CONFIG = 'vcable_config'
 READY = 'ik_ready'              # std_msgs/Bool, latched: the IK node tracks the phases
-RESUME = 'resume'               # std_srvs/Trigger: rejoin after a hold (rejoin: manual)
+RESUME = 'resume'               # std_srvs/Trigger: rejoin after a stop (fault_rejoin: manual)
 DIAGNOSTICS = '/diagnostics'
 CHECK_MOBILITY = 'check_mobility'
 # The IK node: std_msgs/Bool, latched, true while it tracks the phases (a trajectory may
-# start moving); std_srvs/Trigger, rejoin after a hold (rejoin: manual).
+# start moving); std_srvs/Trigger, rejoin after a stop (fault_rejoin: manual).
 READY = 'ik_ready'
 RESUME = 'resume'
 MARKERS = 'markers'
@@ -78,6 +80,9 @@ LATCHED_QOS = Qos(depth=1, durability='transient_local')
 # The contract's least: what /diagnostics is published with, and what a recorder notes
 # for a topic nobody offers yet.
 MINIMUM_QOS = Qos(depth=10)
+# Measured winch lengths: best effort, which a reliable writer (winch_sim_node) matches too,
+# as does a SensorDataQoS driver; a state replaces the last, so a short queue.
+STATE_QOS = Qos(depth=10, reliability='best_effort')
 # The live view (markers_node): each message replaces the last, so a short queue.
 MARKERS_QOS = Qos(depth=10)
 

@@ -137,9 +137,10 @@ class TensionModel:
         tension2 = ops.where(feasible, mid + ops.where(first, dB, dA), math.nan)
         return Tensions(M, dM, Q, J1, J2, F, F_min, F_max, tension1, tension2, feasible, margin)
 
-    def sample(self, alpha, alpha_dot, alpha_ddot):
-        """One tick, floats."""
-        _, _, J1, J2, _, _ = self.cables.sample(alpha, 1.0, 0.0)
+    def sample(self, alpha, alpha_dot, alpha_ddot, derivatives=None):
+        """One tick, floats.  `derivatives`: CableModel.sample(alpha, 1, 0) when the caller
+        has it (the IK node serves the cables from it), so the model is evaluated once."""
+        _, _, J1, J2, _, _ = derivatives or self.cables.sample(alpha, 1.0, 0.0)
         return self._evaluate(_MATH, alpha, alpha_dot, alpha_ddot, J1, J2)
 
     def batch(self, alpha, alpha_dot, alpha_ddot):

@@ -87,9 +87,24 @@ STREAM = {
     'max_phase_age': Spec(0.1, 'a phase stamped further than this from the node clock (s), in '
                           'the past or the future, is refused: a backlog is dropped, not '
                           'replayed', (1e-3, 10.0)),
-    'rejoin': Spec('manual', 'after a hold: manual (stay held until the resume service) or '
-                   'auto (rejoin the live trajectory by a bounded approach)',
-                   choices=('manual', 'auto')),
+    # A fault (a phase outside the limits, tension_check refuse, a jump beyond catchup_max,
+    # measured lengths that are no pose) needs resume unless fault_rejoin says auto; a stall
+    # of the input rejoins by itself unless stall_rejoin says manual.
+    'fault_rejoin': Spec('manual', 'after a stop for a fault: manual (stay held until the resume '
+                         'service) or auto (rejoin at the next valid phase)',
+                         choices=('manual', 'auto')),
+    'stall_rejoin': Spec('auto', 'after a stop for a stall of the input (input_timeout): auto '
+                         '(rejoin when fresh phases return) or manual (stay held until resume)',
+                         choices=('auto', 'manual')),
+    'catchup_max': Spec(math.pi / 2, 'largest phase error (rad) the stream catches up with '
+                        'while moving; a jump beyond it is a fault (an approach from rest may '
+                        'start up to pi away)', (1e-6, math.pi)),
+    'pose_tolerance': Spec(1e-3, 'largest distance (m) of the measured winch lengths from every '
+                           'pose for the stream to start there; further is a fault (a slack cable '
+                           'or a wrong calibration)', (1e-9, 0.1)),
+    'require_measured': Spec(True, 'send nothing until both winch lengths are measured '
+                             '(winch_i/state or joint_states); false: without them the first '
+                             'point is the model, wherever the cables are'),
     'rate_hz': Spec(100.0, 'stream period of stops (points per second), the phase rate',
                     (1.0, 10000.0)),
 }
@@ -114,8 +129,9 @@ WINCH = {
     'accel_max': Spec(1.0, 'the simulated winch acceleration limit (m/s^2)', (1e-6, 1000.0)),
     'rate_hz': Spec(100.0, 'state messages per second', (1.0, 10000.0)),
     'initial_length': Spec(-1.0, 'cable length (m) the winch is at on start-up, published on '
-                           'winch_i/state before any setpoint; negative: unknown, the winch '
-                           'starts where its first setpoint is', (-1.0, 100.0)),
+                           'winch_i/state before any setpoint; negative: parked at the pose of '
+                           'start_phase in the geometry the IK node publishes (vcable_config), '
+                           'or, before that, where its first setpoint is', (-1.0, 100.0)),
 }
 
 MARKERS = {
@@ -129,7 +145,7 @@ NODE_SPECS = {
     'trajectory_node': MOTION,
     'ik_node': {**GEOMETRY, **LIMITS, **STREAM, **DYNAMICS},
     'mobility_node': {**GEOMETRY, 'start_phase': MOTION['start_phase'], **MOBILITY},
-    'winch_sim_node': WINCH,
+    'winch_sim_node': {**WINCH, 'start_phase': MOTION['start_phase']},
     'markers_node': MARKERS,
 }
 
@@ -236,6 +252,19 @@ class Limits:
 def limits_from(values):
     return Limits(*(float(values[k]) for k in ('length_min', 'length_max', 'speed_max',
                                                 'accel_max')))
+
+
+def stream_settings(values):
+    """SetpointStream.configure's settings from ik_node's parameter values."""
+    return dict(lookahead=values['lookahead'], max_age=values['max_phase_age'],
+                timeout=values['input_timeout'], period=1.0 / values['rate_hz'],
+                catchup_max=values['catchup_max'], pose_tolerance=values['pose_tolerance'],
+                require_measured=values['require_measured'],
+                fault_rejoin=values['fault_rejoin'], stall_rejoin=values['stall_rejoin'])
+
+
+# Changed only at rest: each moves every pose (the geometry) or every due time (lookahead).
+AT_REST = (*GEOMETRY, 'lookahead')
 
 
 def dynamics_from(values):

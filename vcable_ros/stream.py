@@ -16,23 +16,19 @@ points sampled from such a curve keep the rule exactly; what remains is the
 rounding of each length, POSITION_ROUNDING, amplified by the divided difference.
 
 `SetpointStream` is the IK node's whole stream logic as a state machine
-(waiting, approaching, tracking, stopping, held); the node only adapts messages
-and timers to it.
+(waiting, approaching, tracking, stopping, held) over a commanded phase
+(generator.py) within the bounds along the curve (curve_bounds.py); the node only
+adapts messages and timers to it.
 """
 
 import enum
 from dataclasses import dataclass
 
-import numpy as np
+from .curve_bounds import TWO_PI, CurveBounds
+from .generator import Command, braking, toward
 
 SPEED_SLACK = 1e-6          # m, interfaces.md
 POSITION_ROUNDING = 1e-12   # m: float64 lengths near 1 m are exact to 2e-16; the model to ~1e-14
-# The approach is planned to stay within this fraction of the speed and accel limits, leaving
-# room for a trajectory that speeds up while the approach runs (the guard still checks).
-APPROACH_MARGIN = 0.8
-APPROACH_LONGEST = 120.0    # s: a target that needs longer is refused
-# Two lengths this close are the same place: no approach needed.
-SAME_PLACE = 1e-9           # m
 
 
 class Refusal(Exception):
@@ -110,9 +106,11 @@ class StreamChecker:
     """Checks the points of one topic, in order, against the stream rules; keeps the worst
     ratios of step to speed_max·Δt and of implied acceleration to accel_max."""
 
-    def __init__(self, limits, cables=None, first_at=None):
+    def __init__(self, limits, cables=None, first_at=None, first_tolerance=SPEED_SLACK):
         self.limits, self.cables = limits, cables
-        self.first_at = first_at     # measured lengths the first point must start at
+        # Measured lengths the first point must start at, to within `first_tolerance` (the
+        # IK node's pose_tolerance: it starts at the pose nearest to them).
+        self.first_at, self.first_tolerance = first_at, first_tolerance
         self.recent = []
         self.checked = 0
         self.violations = []
@@ -124,7 +122,7 @@ class StreamChecker:
         why = rule_violation(self.limits, self.recent, point, self.cables)
         if why is None and not self.recent and self.first_at is not None:
             gaps = [abs(a - b) for a, b in zip(point.lengths, self.first_at)]
-            if max(gaps) > SPEED_SLACK:
+            if max(gaps) > self.first_tolerance:
                 why = f'first point {max(gaps):.6f} m from the measured length'
         self._measure(point)
         self.checked += 1
@@ -152,181 +150,89 @@ class StreamChecker:
                 self.worst_accel = max(self.worst_accel, accel / self.limits.accel_max)
 
 
-@dataclass(frozen=True)
-class Brake:
-    """A synchronised stop: every cable decelerates at a constant rate from its speed at
-    `start_ns` and all are at rest after `duration`, the fastest at accel_max."""
-
-    start_ns: int
-    lengths: tuple
-    speeds: tuple
-    duration: float
-
-    def at(self, due_ns):
-        tau = min(max((due_ns - self.start_ns) * 1e-9, 0.0), self.duration)
-        if self.duration == 0.0:
-            return Point(due_ns, self.lengths, (0.0,) * len(self.lengths),
-                         (0.0,) * len(self.lengths))
-        left = self.duration - tau
-        lengths = tuple(length + v * (tau - 0.5 * tau * tau / self.duration)
-                        for length, v in zip(self.lengths, self.speeds))
-        speeds = tuple(v * left / self.duration for v in self.speeds)
-        accels = tuple(-v / self.duration if left > 0.0 else 0.0 for v in self.speeds)
-        return Point(due_ns, lengths, speeds, accels)
-
-    @property
-    def rest_lengths(self):
-        return tuple(length + 0.5 * v * self.duration
-                     for length, v in zip(self.lengths, self.speeds))
-
-
-def brake_from(recent, limits):
-    """The stop from the last of the `recent` points.  Its starting speed is the one the
-    stream itself implies (the chord of the last two points advanced half a step at the
-    last acceleration), not the point's own l̇: then the three points around the start of
-    the stop imply a weighted mean of that acceleration and the braking one, never more."""
-    last = recent[-1]
-    if len(recent) >= 2:
-        dt = (last.due_ns - recent[-2].due_ns) * 1e-9
-        speeds = tuple((length - l0) / dt + 0.5 * a * dt for length, l0, a in
-                       zip(last.lengths, recent[-2].lengths, last.accels))
-    else:
-        speeds = last.speeds
-    speeds = tuple(max(-limits.speed_max, min(limits.speed_max, v)) for v in speeds)
-    fastest = max(abs(v) for v in speeds)
-    duration = fastest / limits.accel_max if fastest > 0.0 and limits.accel_max > 0.0 else 0.0
-    return Brake(last.due_ns, last.lengths, speeds, duration)
-
-
-def stop_violation(recent, limits):
-    """Why stopping from the last of `recent` would leave the length limits, or None."""
-    for i, length in enumerate(brake_from(recent, limits).rest_lengths, start=1):
-        if not limits.length_min <= length <= limits.length_max:
-            return (f'cable_{i}: a stop from here ends at {length:.6f} m, outside '
-                    f'[{limits.length_min}, {limits.length_max}] m')
-    return None
-
-
-def _quintic(u):
-    """σ, σ', σ'' of the quintic smoothstep on [0, 1] (σ' = σ'' = 0 at both ends)."""
-    u = np.clip(u, 0.0, 1.0)
-    return (u ** 3 * (10.0 + u * (-15.0 + 6.0 * u)), 30.0 * u * u * (1.0 - u) ** 2,
-            60.0 * u * (1.0 - u) * (1.0 - 2.0 * u))
-
-
-@dataclass(frozen=True)
-class Approach:
-    """From rest at `origin` into a moving trajectory m(t):
-    c(t) = origin + σ(u)·(m(t) − origin), u = (t − start)/duration, σ the quintic
-    smoothstep.  c starts at rest at origin and, as σ' = σ'' = 0 at u = 1, ends on m with
-    m's speed and acceleration; lengths stay between origin and m."""
-
-    start_ns: int
-    origin: tuple
-    duration: float
-
-    def progress(self, due_ns):
-        return (due_ns - self.start_ns) * 1e-9 / self.duration
-
-    def blend(self, target):
-        s, ds, dds = (float(x) for x in _quintic(self.progress(target.due_ns)))
-        ds, dds = ds / self.duration, dds / self.duration ** 2
-        gaps = [m - o for m, o in zip(target.lengths, self.origin)]
-        return Point(target.due_ns,
-                     tuple(o + s * g for o, g in zip(self.origin, gaps)),
-                     tuple(ds * g + s * v for g, v in zip(gaps, target.speeds)),
-                     tuple(dds * g + 2.0 * ds * v + s * a
-                           for g, v, a in zip(gaps, target.speeds, target.accels)))
-
-
-def approach_duration(origin, target, limits):
-    """The shortest approach (on a 10 % ladder) whose speed and acceleration stay within
-    APPROACH_MARGIN of the limits for a trajectory that keeps its sampled |l̇| and |l̈|
-    (so |m(t) − origin| ≤ gap + |l̇|·t); None if none up to APPROACH_LONGEST; 0 when
-    already there at rest.  A trajectory that speeds up beyond the margin is caught by
-    the guard, which then stops."""
-    gaps = np.abs(np.subtract(target.lengths, origin))
-    speeds, accels = np.abs(target.speeds), np.abs(target.accels)
-    if gaps.max() <= SAME_PLACE and target.at_rest:
-        return 0.0
-    s, ds, dds = _quintic(np.linspace(0.0, 1.0, 65))
-    duration = 0.02
-    while duration <= APPROACH_LONGEST:
-        gap = gaps + speeds * np.linspace(0.0, duration, 65)[:, None]   # |m(t) − origin|
-        c_speed = ds[:, None] / duration * gap + s[:, None] * speeds
-        c_accel = (np.abs(dds)[:, None] / duration ** 2 * gap
-                   + 2.0 * ds[:, None] / duration * speeds + s[:, None] * accels)
-        if (c_speed.max() <= APPROACH_MARGIN * limits.speed_max
-                and c_accel.max() <= APPROACH_MARGIN * limits.accel_max):
-            return duration
-        duration *= 1.1
-    return None
+def point_of(derivatives, due_ns, rate, accel):
+    """The setpoint of a commanded phase: l(α), l′ α̇, l′ α̈ + l″ α̇² (a pose, in motion)."""
+    l1, l2, d1, d2, dd1, dd2 = derivatives
+    centrifugal = rate * rate
+    return Point(due_ns, (l1, l2), (d1 * rate, d2 * rate),
+                 (d1 * accel + dd1 * centrifugal, d2 * accel + dd2 * centrifugal))
 
 
 class State(enum.Enum):
-    WAITING = 'waiting'          # no motion yet, or at rest after a completed one
-    APPROACHING = 'approaching'  # a bounded approach into the trajectory
+    WAITING = 'waiting'          # nothing to follow yet, or at rest after a motion or a stall
+    APPROACHING = 'approaching'  # the commanded phase moves toward the trajectory
     TRACKING = 'tracking'        # one point per phase, the model at its due time
-    STOPPING = 'stopping'        # a Brake, one point per tick
-    HELD = 'held'                # at rest after a fault, until a rejoin
+    STOPPING = 'stopping'        # a deceleration along the curve, one point per tick
+    HELD = 'held'                # at rest after a stop, until a rejoin
 
 
-# Rejoin after a hold: automatically by an approach, or only after `resume`.
+class Cause(enum.Enum):
+    """Why the stream stopped: what it takes to move again."""
+
+    FAULT = 'fault'              # the trajectory cannot be served: fault_rejoin, or resume
+    STALL = 'stall'              # no valid phase for input_timeout: stall_rejoin, or resume
+    REQUEST = 'request'          # asked to (shutdown, deactivate): resume
+
+
+# How the stream rejoins after a stop: by itself at the next valid phase, or after `resume`.
 REJOIN = ('manual', 'auto')
 
 
 class SetpointStream:
-    """The IK node's stream, ROS-free.
+    """The IK node's stream, ROS-free: a commanded phase that follows the trajectory.
 
     `phase(received_ns, stamp_ns, alpha, alpha_dot, alpha_ddot)` returns the points to
     publish for one well-formed phase or raises Refusal; `tick(now_ns)` (every stream
     period) returns the points of a stop; `measured(lengths)` reports where the winches
-    are; `resume()` asks for a manual rejoin.  `serve(alpha, alpha_dot, alpha_ddot, due_ns)`
-    (the node's) turns a phase at its due time into a Point within the pointwise limits or
-    raises Refusal.  Every point it returns keeps the stream rules after the previous one
-    (the guard is `rule_violation` itself) and can be stopped from within the length limits.
+    are; `resume()` asks for a rejoin; `stop(now_ns)` begins a stop on request.
+    `serve(alpha, alpha_dot, alpha_ddot, due_ns)` (the node's) turns a phase at its due
+    time into a Point within the pointwise limits or raises Refusal.
+
+    Where the trajectory's point can follow the last one within the stream rules, it is
+    sent as it is; otherwise the commanded phase steps toward it (generator.toward) and
+    joins it.  Every point is l(α_c) of the command, keeps the stream rules (the guard is
+    `rule_violation` itself) and leaves a stop along the curve possible.
     """
 
-    def __init__(self, serve, limits, *, lookahead, max_age, timeout, period, rejoin='manual'):
+    def __init__(self, serve, model, limits, **settings):
         self._serve = serve
+        self.model = model
         self.state = State.WAITING
         self.recent = []             # the last two published points
+        self.command = None          # the commanded phase of the last point
+        self._derivatives = []       # (α, bounds.derivatives(α)) of the last phases asked
         self._measured = None
-        # Set by the adapter: a winch state is on its way (a driver publishes one), so the
-        # first point waits for it rather than start wherever the phase is.
-        self.expect_measured = False
         self._last_stamp = None
         self._last_valid_ns = None   # node-clock receipt of the last valid phase
-        self._brake = None
-        self._approach = None
         self._resume = False
+        self._bound = 0.0            # |α_c − α| beyond which the trajectory has jumped
+        self.cause = None            # of the last stop
         self.holds = 0
-        self.stale = False           # a hold for lack of input is on
-        self.configure(limits, lookahead=lookahead, max_age=max_age, timeout=timeout,
-                       period=period, rejoin=rejoin)
+        self.first_pose = None       # (phase, residual) the first point started from
+        self.configure(model, limits, **settings)
 
-    def configure(self, limits, *, lookahead, max_age, timeout, period, rejoin):
-        self.limits = limits
+    def configure(self, model, limits, *, lookahead, max_age, timeout, period, catchup_max,
+                  pose_tolerance, require_measured, fault_rejoin, stall_rejoin):
+        if model is not self.model or not hasattr(self, 'bounds') or limits != self.limits:
+            self.bounds = CurveBounds(model, limits)
+            self._derivatives = []
+        if model is not self.model and self.command is not None:
+            # A new geometry at rest (the node refuses one while moving): the same lengths
+            # are another phase of it (admits_model checked they are a pose).
+            (alpha,), _ = model.phase_from_lengths(self.recent[-1].lengths)
+            self.command = Command(self.command.due_ns, float(alpha), 0.0, 0.0)
+        self.model, self.limits = model, limits
         self.lookahead_ns = int(round(lookahead * 1e9))
         self.max_age_ns = int(round(max_age * 1e9))
         self.timeout_ns = int(round(timeout * 1e9))
         self.period_ns = int(round(period * 1e9))
-        self.rejoin = rejoin
-        if self.state is State.STOPPING:
-            # Re-plan the stop within the new limits from where it is now.
-            self._brake = brake_from(self.recent, limits)
+        self.catchup_max = catchup_max
+        self.pose_tolerance = pose_tolerance
+        self.require_measured = require_measured
+        self.rejoin = {Cause.FAULT: fault_rejoin, Cause.STALL: stall_rejoin,
+                       Cause.REQUEST: 'manual'}
 
-    def admits(self, limits):
-        """Why the last point could not be held within `limits`, or None: new limits must
-        contain where the cables are and let them stop from there."""
-        if not self.recent:
-            return None
-        last = self.recent[-1]
-        for i, (length, v, a) in enumerate(zip(last.lengths, last.speeds, last.accels), start=1):
-            why = limits.violation(i, length, v, a)
-            if why is not None:
-                return f'{why} (the last setpoint)'
-        return stop_violation(self.recent, limits)
+    # -- what the node asks ----------------------------------------------------------
 
     @property
     def ready(self):
@@ -334,20 +240,67 @@ class SetpointStream:
         return self.state is State.TRACKING
 
     @property
+    def moving(self):
+        """The last point is not at rest (l̇ or l̈ not zero)."""
+        return bool(self.recent) and not self.recent[-1].at_rest
+
+    @property
+    def stale(self):
+        """Stopped, or stopping, for lack of input."""
+        return self.cause is Cause.STALL and self.state in (State.STOPPING, State.HELD)
+
+    @property
     def waits_for_measured(self):
-        """Nothing sent yet, and the winch lengths are expected but not known."""
-        return (self.state is State.WAITING and not self.recent and self._measured is None
-                and self.expect_measured)
+        """Nothing sent yet, and the winch lengths are required but not known."""
+        return self.command is None and self._measured is None and self.require_measured
+
+    def admits(self, limits):
+        """Why the command could not go on within `limits`, or None: new limits must contain
+        the last point and let the stream stop from there."""
+        if not self.recent:
+            return None
+        for i, (length, v, a) in enumerate(zip(*(getattr(self.recent[-1], f) for f in
+                                                 ('lengths', 'speeds', 'accels'))), start=1):
+            why = limits.violation(i, length, v, a)
+            if why is not None:
+                return f'{why} (the last setpoint)'
+        if not CurveBounds(self.model, limits).stoppable(self.command.alpha, self.command.rate):
+            return (f'no stop within them from phase {self.command.alpha:.6f} rad at '
+                    f'{self.command.rate:.6f} rad/s')
+        return None
+
+    def admits_model(self, model, pose_tolerance):
+        """Why a new geometry cannot take over, or None: the cables must be at one of its
+        poses, where they are now (the last point, else the measured lengths)."""
+        lengths = self.recent[-1].lengths if self.recent else self._measured
+        if lengths is None:
+            return None
+        _, (residual,) = model.phase_from_lengths(lengths)
+        if residual > pose_tolerance:
+            return (f'the cables at {lengths[0]:.6f}, {lengths[1]:.6f} m are '
+                    f'{residual * 1e3:.3f} mm from every pose of the new geometry '
+                    f'(pose_tolerance {pose_tolerance * 1e3:g} mm)')
+        return None
 
     def measured(self, lengths):
         self._measured = tuple(lengths)
 
     def resume(self):
-        """A manual rejoin: (accepted, message)."""
+        """A rejoin after a stop: (accepted, message)."""
         if self.state is not State.HELD:
             return False, f'not held (state {self.state.value})'
         self._resume = True
         return True, 'rejoining the trajectory at the next valid phase'
+
+    def stop(self, now_ns):
+        """Stop along the curve on request (shutdown, deactivate); True while points follow."""
+        if self.state in (State.APPROACHING, State.TRACKING):
+            self._stop(Cause.REQUEST)
+        elif self.state is State.WAITING and self.command is not None:
+            self.state, self.cause = State.HELD, Cause.REQUEST
+        return self.state is State.STOPPING
+
+    # -- phases ------------------------------------------------------------------------
 
     def phase(self, received_ns, stamp_ns, alpha, alpha_dot, alpha_ddot):
         age = received_ns - stamp_ns
@@ -359,85 +312,197 @@ class SetpointStream:
             raise Refusal('stale_stamp', f'stamp {stamp_ns} ns not after the last, '
                           f'{self._last_stamp} ns')
         self._last_stamp = stamp_ns
+        # A phase after a gap the watchdog would have stopped for (this process stalled, so
+        # its tick did not run): the stall comes first, as the tick would have seen it.
+        self._watch(received_ns)
         due = stamp_ns + self.lookahead_ns
+        target_phase = phase_at(alpha, alpha_dot, alpha_ddot, self.lookahead_ns * 1e-9)
         try:
-            target = self._serve(*phase_at(alpha, alpha_dot, alpha_ddot,
-                                           self.lookahead_ns * 1e-9), due)
+            target = self._serve(*target_phase, due)
         except Refusal:
-            self._hold()
+            self._fault()
             raise
         self._last_valid_ns = received_ns
-        self.stale = False
-        if self.state is State.STOPPING or (self.state is State.HELD and not (
-                self._resume or self.rejoin == 'auto')) or self.waits_for_measured:
+        if self.state is State.STOPPING or self.waits_for_measured:
             return []
+        if self.state is State.HELD:
+            if not (self._resume or self.rejoin[self.cause] == 'auto'):
+                return []
+            self._resume = False
+        if self.command is not None and due <= self.command.due_ns:
+            return []       # a rejoin before the stop's last point is due
         if self.state in (State.WAITING, State.HELD):
-            origin = (self.recent[-1].lengths if self.recent else self._measured)
-            if origin is None:
-                self.state = State.TRACKING
-            else:
-                self._begin_approach(origin, target)
-        point = target
-        if self.state is State.APPROACHING:
-            point = self._approach.blend(target)
-            if self._approach.progress(due) >= 1.0:
-                self.state = State.TRACKING
-        why = rule_violation(self.limits, self.recent, point) or stop_violation(
-            [*self.recent[-1:], point], self.limits)
-        if why is not None:
-            self._hold()
-            raise Refusal('discontinuous', why)
+            first = self._begin(target_phase, due)
+            if first:
+                return first
+        return self._follow(target, target_phase)
+
+    def _begin(self, target_phase, due):
+        """Start toward the trajectory from rest: from the last point, or from the pose of
+        the measured lengths, which is then the first point (or at the target, when they
+        are not required and unknown); returns the points sent."""
+        if self.command is None and self._measured is not None:
+            (origin,), (residual,) = self.model.phase_from_lengths(self._measured)
+            if residual > self.pose_tolerance:
+                self.state, self.cause = State.HELD, Cause.FAULT
+                raise Refusal('no_pose', f'measured lengths {self._measured[0]:.6f}, '
+                              f'{self._measured[1]:.6f} m are {residual * 1e3:.3f} mm from '
+                              f'every pose (pose_tolerance {self.pose_tolerance * 1e3:g} mm): '
+                              f'a slack cable or a wrong calibration')
+            self.first_pose = (float(origin), float(residual))
+            start = self._unwrapped(Command(due, float(origin), 0.0, 0.0), target_phase[0])
+            self._bound = self.catchup_max + abs(start.alpha - target_phase[0])
+            return self._send(point_of(self._derivatives_at(start.alpha), due, 0.0, 0.0),
+                              start, State.APPROACHING)
+        self.state = State.APPROACHING
+        if self.command is not None:
+            # At rest, the command holds at any time: it starts one period before the first
+            # point, so the first step is a step, not a chord over the time spent at rest.
+            self.command = self._unwrapped(
+                Command(max(self.command.due_ns, due - self.period_ns), self.command.alpha,
+                        0.0, 0.0), target_phase[0])
+            self._bound = self.catchup_max + abs(self.command.alpha - target_phase[0])
+
+    @staticmethod
+    def _unwrapped(command, alpha):
+        """The same pose with α_c within π of α: lengths repeat every cycle."""
+        turns = round((command.alpha - alpha) / TWO_PI)
+        if turns == 0:
+            return command
+        return Command(command.due_ns, command.alpha - turns * TWO_PI, command.rate,
+                       command.accel)
+
+    def _follow(self, target, target_phase):
+        alpha_t, rate_t, accel_t = target_phase
+        if self.command is None:    # no lengths to start from: the first point is the model
+            self._bound = self.catchup_max
+            return self._send(target, Command(target.due_ns, alpha_t, rate_t, accel_t),
+                              State.TRACKING)
+        self.command = self._unwrapped(self.command, alpha_t)
+        error = abs(self.command.alpha - alpha_t)
+        if error > self._bound:
+            self._fault()
+            raise Refusal('jump', f'the trajectory is {error:.6f} rad from the commanded phase, '
+                          f'beyond the catch-up bound {self._bound:.6f} rad (catchup_max)')
+        if self._joins(target, target_phase):
+            self._bound = self.catchup_max
+            return self._send(target, self.command.after(target.due_ns, alpha_t, accel_t),
+                              State.TRACKING)
+        dt = (target.due_ns - self.command.due_ns) * 1e-9
+        accel = toward(self.bounds, self._derivatives_at, self.command, target_phase, dt)
+        return self._step(target.due_ns, accel, State.APPROACHING)
+
+    def _joins(self, target, target_phase):
+        """The trajectory's own point can come next: it keeps the stream rules after the
+        last points, in lengths and as a motion of the phase, and can be stopped from."""
+        dt = (target.due_ns - self.command.due_ns) * 1e-9
+        alpha_t, rate_t, accel_t = target_phase
+        implied = 2.0 * (alpha_t - self.command.alpha - self.command.rate * dt) / dt ** 2
+        # And the rate the stream then implies is the trajectory's own, to what a motion
+        # can change in dt, and within the speed limit (the point's l̇ scaled to it): a
+        # chord over a gap is no rate.
+        implied_rate = (alpha_t - self.command.alpha) / dt + 0.5 * accel_t * dt
+        scale = abs(implied_rate / rate_t) if rate_t else 1.0
+        return (abs(implied) <= self.bounds.phase_accel_max
+                and abs(implied_rate - rate_t) <= 0.5 * self.bounds.phase_accel_max * dt
+                and all(abs(v) * scale <= self.limits.speed_max for v in target.speeds)
+                and rule_violation(self.limits, self.recent, target) is None
+                and self.bounds.stoppable(target_phase[0], target_phase[1]))
+
+    def _derivatives_at(self, alpha):
+        """bounds.derivatives, kept for the last two phases asked: a step asks at the
+        command and at its end, which the next step starts from."""
+        for known, values in self._derivatives:
+            if known == alpha:
+                return values
+        values = self.bounds.derivatives(alpha)
+        self._derivatives = [*self._derivatives[-1:], (alpha, values)]
+        return values
+
+    def _step(self, due_ns, accel, state):
+        """Advance the command to `due_ns` at constant `accel` and send its point."""
+        command = self.command
+        dt = (due_ns - command.due_ns) * 1e-9
+        rate = command.rate + accel * dt
+        if state is State.STOPPING and accel == -command.rate / dt:
+            rate = 0.0      # braking's stop at this step's end (exactly, not to rounding)
+        alpha = command.alpha + (command.rate + 0.5 * accel * dt) * dt
+        if state is State.STOPPING and rate == 0.0:
+            accel = 0.0     # at rest: the last point of a stop
+        point = point_of(self._derivatives_at(alpha), due_ns, rate, accel)
+        return self._send(point, Command(due_ns, alpha, rate, accel), state)
+
+    def _send(self, point, command, state):
+        why = rule_violation(self.limits, self.recent, point)
+        if why is not None:     # a bug, not an input: never sent
+            self._fault()
+            raise Refusal('discontinuous', f'internal: {why}')
         self.recent = [*self.recent[-1:], point]
+        self.command = command
+        self.state = state
+        if state is State.STOPPING and not self.moving:
+            self.state = State.HELD
         return [point]
 
-    def _begin_approach(self, origin, target):
-        duration = approach_duration(origin, target, self.limits)
-        if duration is None:
-            raise Refusal('discontinuous', f'the trajectory moves too fast to be joined within '
-                          f'{APPROACH_MARGIN:.0%} of the limits')
-        self._resume = False
-        if duration == 0.0:
-            self.state = State.TRACKING
-            return
-        self._approach = Approach(target.due_ns, tuple(origin), duration)
-        self.state = State.APPROACHING
+    # -- stops -------------------------------------------------------------------------
 
-    def _hold(self):
-        """Stop from the last point, if moving towards or along the trajectory."""
-        if self.state not in (State.APPROACHING, State.TRACKING):
-            return
+    def _fault(self):
+        if self.state in (State.APPROACHING, State.TRACKING):
+            self._stop(Cause.FAULT)
+
+    def _stop(self, cause):
         self.holds += 1
-        if not self.recent:
-            self.state = State.HELD
-            return
-        self._brake = brake_from(self.recent, self.limits)
-        self.state = State.STOPPING
+        self.cause = cause
+        self.state = State.STOPPING if self.moving else State.HELD
 
-    def tick(self, now_ns):
+    def _watch(self, now_ns):
+        """The watchdog: no valid phase for input_timeout while following one stops the
+        stream (at rest it only waits: not a fault)."""
         if (self.state in (State.APPROACHING, State.TRACKING)
                 and now_ns - self._last_valid_ns > self.timeout_ns):
-            if self.state is State.TRACKING and self.recent[-1].at_rest:
-                self.state = State.WAITING     # input quiet at rest: not a fault
-                return []
-            self.stale = True
-            self._hold()
+            if self.state is State.TRACKING and not self.moving:
+                self.state = State.WAITING
+            else:
+                self._stop(Cause.STALL)
+
+    def tick(self, now_ns):
+        self._watch(now_ns)
         if self.state is not State.STOPPING:
             return []
-        due = max(now_ns + self.lookahead_ns, self.recent[-1].due_ns + 1)
-        point = self._brake.at(due)
-        self.recent = [*self.recent[-1:], point]
-        if point.at_rest:
+        # One stream period after the last point; a tick that comes late (the process
+        # stalled) is due a lookahead after now, like a phase, so it is still ahead.
+        due = self.command.due_ns + self.period_ns
+        if due <= now_ns:
+            due = now_ns + self.lookahead_ns
+        dt = (due - self.command.due_ns) * 1e-9
+        accel = braking(self.bounds, self._derivatives_at, self.command, dt)
+        try:
+            return self._step(due, accel, State.STOPPING)
+        except Refusal:
+            # The guard caught a stop point (a bug, never seen in the fuzz): nothing more
+            # is sent, the winches hold the last point.
             self.state = State.HELD
-        return [point]
+            return []
+
+
+def model_derivatives(model, alpha):
+    """(l1, l2, l1′, l2′, l1″, l2″) at α, or Refusal('limit') where a cable has no length."""
+    try:
+        return model.sample(alpha, 1.0, 0.0)
+    except ZeroDivisionError:   # an attachment on its anchor: no cable direction
+        raise Refusal('limit', f'a cable has zero length at phase {alpha}') from None
+
+
+def point_within(limits, derivatives, due_ns, alpha_dot, alpha_ddot):
+    """The point of a phase with these derivatives, or Refusal('limit') with the reason."""
+    point = point_of(derivatives, due_ns, alpha_dot, alpha_ddot)
+    for cable, length, v, a in zip((1, 2), point.lengths, point.speeds, point.accels):
+        why = limits.violation(cable, length, v, a)
+        if why is not None:
+            raise Refusal('limit', why)
+    return point
 
 
 def serve_model(model, limits, alpha, alpha_dot, alpha_ddot, due_ns):
     """The model's point for a phase (at its due time), or Refusal('limit') with the reason."""
-    try:
-        l1, l2, v1, v2, a1, a2 = model.sample(alpha, alpha_dot, alpha_ddot)
-    except ZeroDivisionError:   # an attachment on its anchor: no cable direction
-        raise Refusal('limit', f'a cable has zero length at phase {alpha}') from None
-    why = limits.violation(1, l1, v1, a1) or limits.violation(2, l2, v2, a2)
-    if why is not None:
-        raise Refusal('limit', why)
-    return Point(due_ns, (l1, l2), (v1, v2), (a1, a2))
+    return point_within(limits, model_derivatives(model, alpha), due_ns, alpha_dot, alpha_ddot)

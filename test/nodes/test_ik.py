@@ -40,7 +40,9 @@ def graph(request):
     session = RosSession()
     ik = session.add(IkNode(context=session.context, parameter_overrides=[
         Parameter('input_timeout', value=timeout), Parameter('lookahead', value=LOOKAHEAD),
-        Parameter('max_phase_age', value=MAX_AGE)]))
+        Parameter('max_phase_age', value=MAX_AGE),
+        # No winch states here: the first point is the model (require_measured off).
+        Parameter('require_measured', value=False)]))
     probe = session.add(Probe(session.context))
     probe.ready = []
     probe.create_subscription(Bool, READY, lambda m: probe.ready.append(m.data),
@@ -170,27 +172,25 @@ def call_resume(session, probe):
 
 @pytest.mark.parametrize('kind, fields', [('limit', dict(velocities=(50.0,))),
                                           ('limit', dict(accelerations=(100.0,))),
-                                          ('discontinuous', dict(positions=(0.4 + math.pi,)))])
+                                          ('jump', dict(positions=(0.4 + math.pi,)))])
 def test_an_unservable_phase_stops_the_node_until_resume(graph, kind, fields):
-    """Manual rejoin (the default): held after the refusal, valid phases are not served
-    until `resume`, then the next one is."""
+    """fault_rejoin manual (the default): held after the refusal, valid phases are not
+    served until `resume`, then the next one is."""
     session, ik, probe = graph
     probe.publish_phase(0.4)
     wait_setpoints(session, probe, 1)
     probe.publish_phase(None, msg=msg_factory(probe)(**fields))
-    # From rest the stop is one point at rest where the cables are.
-    wait_setpoints(session, probe, 2)
+    # At rest there is nothing to stop: held where the cables are, no point sent.
     session.spin_until(lambda: ik.stream.state.value == 'held', what='held')
-    assert setpoint_values(probe.setpoints[CABLE_SETPOINTS][1]) == pytest.approx(
-        [*setpoint_values(probe.setpoints[CABLE_SETPOINTS][0])[0:2], 0, 0, 0, 0])
+    assert len(probe.setpoints[CABLE_SETPOINTS]) == 1
     assert ik.counts[kind] == 1 and ik.counts['holds'] == 1
     assert kind in ik.last_refusal or ik.last_refusal
     probe.publish_phase(0.4)
     session.spin_until(lambda: ik.counts['held'] == 1, what='a phase not served while held')
     assert call_resume(session, probe).success
     served = probe.publish_phase(0.4)
-    wait_setpoints(session, probe, 3)
-    assert stamp_ns(probe.setpoints[CABLE_SETPOINTS][2].header.stamp) == served
+    wait_setpoints(session, probe, 2)
+    assert stamp_ns(probe.setpoints[CABLE_SETPOINTS][1].header.stamp) == served
     assert not call_resume(session, probe).success     # not held any more
     assert_stream_kept(probe)
 
@@ -213,9 +213,13 @@ def test_watchdog_stops_by_a_deceleration_within_accel_max(graph):
     speeds = [max(abs(v) for v in setpoint_values(m)[2:4]) for m in stop]
     assert len(stop) >= 3 and speeds[-1] == 0.0
     assert all(b <= a for a, b in zip(speeds, speeds[1:]))     # slowing down, never faster
-    fastest = max(abs(v) for v in setpoint_values(points[moving - 1])[2:4])
-    # From ~0.16 m/s at 1 m/s^2: 0.16 s, one point per stream period (10 ms) at most.
-    assert len(stop) <= fastest / 1.0 / 0.01 + 2
+    # A stop along the curve takes at most rate/D(rate) at the phase deceleration every
+    # state below the stop curve has (curve_bounds.CurveBounds.brake), one point per
+    # stream period (10 ms), the first one period after the last point sent.
+    rate = 3 * RATE
+    assert len(stop) <= rate / ik.stream.bounds.brake(rate) / 0.01 + 2
+    due = [stamp_ns(m.header.stamp) + stamp_ns(m.points[0].time_from_start) for m in points]
+    assert due[moving] - due[moving - 1] == 10_000_000
     assert_stream_kept(probe)
     assert ik.counts['holds'] == 1 and ik.stale
     session.spin_until(lambda: (probe.latest_diagnostic('ik_node') or {}).get('input') == 'stale',
@@ -237,7 +241,7 @@ def test_no_hold_when_the_platform_is_at_rest(graph):
 
 
 @pytest.mark.input_timeout(0.3)
-def test_parameter_changes_refused_with_reason_or_approached_boundedly(graph):
+def test_parameter_changes_refused_with_reason_or_at_a_pose_only(graph):
     session, ik, probe = graph
     client = AsyncParameterClient(probe, 'ik_node')
     session.spin_until(lambda: client.services_are_ready(), what='parameter services')
@@ -245,7 +249,8 @@ def test_parameter_changes_refused_with_reason_or_approached_boundedly(graph):
                         (Parameter('orientation', value='sideways'), 'orientation must be one of'),
                         (Parameter('max_phase_age', value=LOOKAHEAD + 0.5),
                          'must be below lookahead'),
-                        (Parameter('rejoin', value='sometimes'), 'rejoin must be one of'),
+                        (Parameter('fault_rejoin', value='sometimes'),
+                         'fault_rejoin must be one of'),
                         (Parameter('m', value=-0.1), None),
                         (Parameter('anchors', value=[0.0, 0.0, 1.0]), None)):
         future = client.set_parameters([bad])
@@ -259,22 +264,18 @@ def test_parameter_changes_refused_with_reason_or_approached_boundedly(graph):
     wait_setpoints(session, probe, 1)
     assert setpoint_values(probe.setpoints[CABLE_SETPOINTS][0]) == pytest.approx(
         CableModel(Geometry()).sample(0.7, 0.0, 0.0), abs=1e-12)
-    # Accepted: a new trammel rod and the rod orientation.  The cables move there by an
-    # approach from where they are, not a step.
+    # A new trammel rod and the rod orientation: the cables at rest are no pose of that
+    # mechanism (its curve passes elsewhere), so the change is refused with the distance.
     future = client.set_parameters([Parameter('m', value=0.3),
                                     Parameter('orientation', value='rod')])
-    session.spin_until(future.done, what='accepted change')
-    assert all(r.successful for r in future.result().results)
-    target = CableModel(Geometry(m=0.3, orientation='rod')).sample(0.7, 0.0, 0.0)
-    session.spin_until(lambda: ik.stream.state.value == 'waiting', what='at rest, waiting')
-
-    def arrived():
-        paced(probe, lambda: probe.publish_phase(0.7))
-        last = probe.setpoints[CABLE_SETPOINTS][-1]
-        return setpoint_values(last) == pytest.approx(target, abs=1e-12)
-    session.spin_until(arrived, timeout=20.0, what='the approach to end on the new model')
+    session.spin_until(future.done, what='refused change')
+    result = future.result().results[0]
+    assert not result.successful and 'from every pose of the new geometry' in result.reason
+    _, (residual,) = CableModel(Geometry(m=0.3, orientation='rod')).phase_from_lengths(
+        setpoint_values(probe.setpoints[CABLE_SETPOINTS][0])[0:2])
+    assert f'{residual * 1e3:.3f} mm' in result.reason
+    assert ik.parameters.values['m'] == 0.25
     assert ik.counts['holds'] == 0
-    assert len(probe.setpoints[CABLE_SETPOINTS]) > 3
     assert_stream_kept(probe)
 
 

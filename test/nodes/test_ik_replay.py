@@ -18,6 +18,7 @@ from vcable_ros.bag import reader
 from vcable_ros.contract import CABLE_SETPOINTS, PHASE
 from vcable_ros.nodes.common import stamp_ns
 from vcable_ros.nodes.ik import IkNode
+from vcable_ros.params import NODE_SPECS
 from vcable_ros.stream import phase_at
 
 SECONDS = 2.0
@@ -31,9 +32,11 @@ def test_replayed_phases_give_the_reference_model_at_their_due_time(session, nam
     config = recorded.config['parameters']
     stamps = phases.stamp_ns - phases.stamp_ns[0]
     chosen = np.flatnonzero((stamps >= FROM * 1e9) & (stamps < (FROM + SECONDS) * 1e9))
-    wide = {'max_phase_age': 0.25, 'lookahead': 0.3, 'input_timeout': 1.0}
+    wide = {'max_phase_age': 0.25, 'lookahead': 0.3, 'input_timeout': 1.0,
+            'require_measured': False}
     ik = session.add(IkNode(context=session.context, parameter_overrides=[
-        Parameter(k, value=v) for k, v in {**config, **wide}.items()]))
+        Parameter(k, value=v) for k, v in {**config, **wide}.items()
+        if k in NODE_SPECS['ik_node']]))
     probe = session.add(Probe(session.context))
     session.spin_until(probe.matched, what='probe and ik_node')
     t0, first = probe.get_clock().now().nanoseconds, int(phases.stamp_ns[chosen[0]])

@@ -28,7 +28,8 @@ START, END = 0.30, 0.60
 def graph(request, session):
     check = request.node.get_closest_marker('tension_check').args[0]
     ik = session.add(IkNode(context=session.context, parameter_overrides=[
-        Parameter('input_timeout', value=60.0), Parameter('tension_check', value=check)]))
+        Parameter('input_timeout', value=60.0), Parameter('tension_check', value=check),
+        Parameter('require_measured', value=False)]))
     probe = session.add(Probe(session.context))
     session.spin_until(probe.matched, what='probe and ik_node to match')
     return session, ik, probe

@@ -40,9 +40,10 @@ def ros():
     session.close()
 
 
-def ik_node(session, rejoin='auto', **extra):
+def ik_node(session, **extra):
+    """The IK node; without winch states (the probe alone) the first point is the model."""
     return session.add(IkNode(context=session.context, parameter_overrides=parameters(
-        {**WIDE, 'rejoin': rejoin, **extra})))
+        {**WIDE, 'require_measured': False, **extra})))
 
 
 def winches(session, lengths):
@@ -86,18 +87,18 @@ class PhaseSource:
 
 def test_winches_away_from_the_start_are_approached_then_the_motion_served(ros):
     session, probe = ros
-    away = (0.62, 0.55)
+    away = MODEL.sample(2.0, 0.0, 0.0)[0:2]     # parked at a pose 2 rad from the start
     winches(session, away)
-    ik = ik_node(session)
+    ik = ik_node(session, require_measured=True)
     session.spin_until(lambda: ik.stream._measured == away, what='the winch states')
     trajectory = trajectory_node(session, wait_for_subscribers=2)
     session.spin_until(lambda: len(moving_phases(probe)) > 100, timeout=30.0,
                        what='the motion to run for a second')
     first = probe.setpoints[CABLE_SETPOINTS][0]
-    assert setpoint_values(first)[0:2] == list(away)
+    assert setpoint_values(first)[0:2] == pytest.approx(away, abs=1e-12)
     # The first moving phase is served: the IK node was ready before the motion began.
     assert stamp_ns(moving_phases(probe)[0].header.stamp) in served_stamps(probe)
-    assert trajectory.ik_ready and ik.counts['discontinuous'] == 0
+    assert trajectory.ik_ready and ik.counts['discontinuous'] == 0 and ik.counts['holds'] == 0
     assert_stream_kept(probe, first_at=away)
     winch_report = probe.latest_diagnostic('winch_sim_1')
     assert winch_report is None or winch_report['stream_violations'] == '0'
@@ -105,7 +106,7 @@ def test_winches_away_from_the_start_are_approached_then_the_motion_served(ros):
 
 def test_stalled_input_stops_and_rejoins_the_advanced_trajectory(ros):
     session, probe = ros
-    ik = ik_node(session, rejoin='auto')
+    ik = ik_node(session)      # stall_rejoin auto, the default
     session.spin_until(probe.matched, what='probe and ik_node')
     source = PhaseSource(probe, offset=3.0)
     source.run(session, lambda: ik.counts['setpoints'] > 100, what='tracking')
@@ -121,7 +122,7 @@ def test_stalled_input_stops_and_rejoins_the_advanced_trajectory(ros):
 
 def test_trajectory_node_killed_and_restarted_mid_motion(ros):
     session, probe = ros
-    ik = ik_node(session, rejoin='manual')
+    ik = ik_node(session, stall_rejoin='manual')
     trajectory = trajectory_node(session)
     session.spin_until(lambda: len(moving_phases(probe)) > 150, timeout=30.0, what='motion')
     session.executor.remove_node(trajectory)
@@ -134,7 +135,7 @@ def test_trajectory_node_killed_and_restarted_mid_motion(ros):
     restarted = trajectory_node(session)
     seen = len(probe.phases)
     session.spin_until(lambda: len(probe.phases) > seen + 50, what='the restarted start phase')
-    # Manual rejoin: held, the new trajectory waits at its start (ik_ready false).
+    # stall_rejoin manual: held, the new trajectory waits at its start (ik_ready false).
     assert len(probe.setpoints[CABLE_SETPOINTS]) == held_at and not restarted.ik_ready
     client = probe.create_client(Trigger, RESUME)
     session.spin_until(client.service_is_ready, what='resume service')
@@ -149,21 +150,21 @@ def test_trajectory_node_killed_and_restarted_mid_motion(ros):
 
 def test_one_phase_on_the_far_side_is_refused_and_the_node_stops(ros):
     session, probe = ros
-    ik = ik_node(session, rejoin='manual')
+    ik = ik_node(session)      # fault_rejoin manual, the default
     session.spin_until(probe.matched, what='probe and ik_node')
     source = PhaseSource(probe, offset=4.0)
     source.run(session, lambda: ik.counts['setpoints'] > 50, what='tracking')
     alpha, alpha_dot, alpha_ddot = PROFILE.at(4.0 + (source.last - source.t0) * 1e-9)
     probe.publish_phase(alpha + math.pi, alpha_dot, alpha_ddot)
     source.run(session, lambda: ik.stream.state.value == 'held', what='the stop')
-    assert ik.counts['discontinuous'] == 1 and 'beyond' in ik.last_refusal
+    assert ik.counts['jump'] == 1 and 'catch-up bound' in ik.last_refusal
     source.run(session, lambda: ik.counts['held'] > 20, what='phases not served while held')
     assert_stream_kept(probe)
 
 
 def test_limits_lowered_mid_motion_stop_within_the_new_limits(ros):
     session, probe = ros
-    ik = ik_node(session, rejoin='manual')
+    ik = ik_node(session)
     session.spin_until(probe.matched, what='probe and ik_node')
     source = PhaseSource(probe, offset=2.0)     # cruise starts: cable speeds rise
     source.run(session, lambda: ik.counts['setpoints'] > 30, what='tracking')
@@ -189,16 +190,16 @@ def test_limits_lowered_mid_motion_stop_within_the_new_limits(ros):
 
 def test_ik_node_started_after_the_trajectory_runs(ros):
     session, probe = ros
-    away = (0.5, 0.7)
+    away = MODEL.sample(1.0, 0.0, 0.0)[0:2]
     winches(session, away)
     trajectory_node(session, wait_for_ready=False)    # a recorder (the probe) is enough
     session.spin_until(lambda: len(moving_phases(probe)) > 100, timeout=30.0, what='motion')
-    ik = ik_node(session)
+    ik = ik_node(session, require_measured=True)
     session.spin_until(lambda: ik.stream.state.value == 'tracking', timeout=30.0,
                        what='the late ik_node to join the live motion')
     # The probe discovers the new publishers while their first points go out: the approach
     # began at the measured lengths (white box), and what arrived keeps the rules.
-    assert ik.stream._approach.origin == away
+    assert ik.stream.first_pose[0] == pytest.approx(1.0, abs=1e-9)
     session.spin_until(lambda: len(probe.setpoints[CABLE_SETPOINTS]) > 10, what='setpoints')
     assert_stream_kept(probe)
 

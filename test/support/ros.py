@@ -19,6 +19,7 @@ from rclpy.node import Node
 from sensor_msgs.msg import JointState
 from trajectory_msgs.msg import JointTrajectory
 
+from benchmarks.stream import curve_residuals
 from vcable_ros.contract import (
     CABLE_SETPOINTS,
     DIAGNOSTICS,
@@ -29,6 +30,7 @@ from vcable_ros.contract import (
     STATES,
     WINCH_SETPOINTS,
 )
+from vcable_ros.kinematics import CableModel, Geometry
 from vcable_ros.nodes.common import (
     STREAM_QOS,
     duration_msg,
@@ -130,10 +132,18 @@ def stream_checkers(probe, limits=Limits(), first_at=None):
     return checkers
 
 
-def assert_stream_kept(probe, limits=Limits(), first_at=None):
+def assert_stream_kept(probe, limits=Limits(), first_at=None, model=None):
+    """Every setpoint the probe received keeps the stream rules, and each of
+    cable_setpoints is a pose in a motion along the curve (interfaces.md: within 1e-9 m;
+    l̇ and l̈ to rounding)."""
     for topic, checker in stream_checkers(probe, limits, first_at).items():
         assert checker.checked == len(probe.setpoints[topic])
         assert checker.violations == [], (topic, checker.violations[:3])
+    points = [setpoint_of(msg) for msg in probe.setpoints[CABLE_SETPOINTS]]
+    if points:
+        residual, speed_left, accel_left = curve_residuals(points, model or CableModel(Geometry()))
+        assert residual.max() <= 1e-9, f'{residual.max():.3g} m off the curve'
+        assert speed_left.max() <= 1e-12 and accel_left.max() <= 1e-12
 
 
 def stamp_msg(ns):

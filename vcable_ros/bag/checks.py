@@ -10,7 +10,7 @@ import functools
 
 import numpy as np
 
-from ..stream import Point, brake_from, step_violation
+from ..stream import Point, step_violation
 from .rows import INT64_MAX, Rows
 from .violations import (
     BadApproach,
@@ -318,10 +318,12 @@ class StopsCheck:
     the approach under way and the held stretches of phases (for one_per_phase)."""
 
     def __init__(self, report, topic, limits, phases, *, timeout_ns, slack_ns, rejoin,
-                 tolerance, first_at=None):
+                 tolerance, model, first_at=None, pose_tolerance=STATE_MATCH):
         self.report, self.topic, self.limits, self.phases = report, topic, limits, phases
+        # rejoin: {'fault': fault_rejoin, 'stall': stall_rejoin} (manual or auto).
         self.timeout_ns, self.slack_ns, self.rejoin = timeout_ns, slack_ns, rejoin
-        self.tolerance = tolerance
+        self.tolerance, self.model, self.pose_tolerance = tolerance, model, pose_tolerance
+        self.cause = None              # of the stop under way or held: 'fault' or 'stall'
         self.first_at = first_at       # where the winches were measured before the first point
         self.mode = 'run'
         self.last = None               # the last Point
@@ -366,15 +368,10 @@ class StopsCheck:
                     f'moving')), (index,))
                 return
             self.mode, self.origin = 'stopping', None
+            self.cause = 'stall' if self._cause(stamp) == 'watchdog' else 'fault'
             self.stops += 1
             self.held.append((self.served[0] if self.served else -1, None))
-            # The stop starts from the speed the stream implies at its last point
-            # (stream.brake_from: the chord of the last two points), not from that point's l̇.
-            start = brake_from([p for p in (self.before_last, self.last) if p is not None],
-                               self.limits).speeds
-        else:
-            start = self.last.speeds
-        why = self._deceleration(self.last, start, point)
+        why = self._deceleration(self.last, point)
         if why is not None:
             self.report.fail(StopNotDecelerating(self.topic, index, stamp, why), (index,))
         if point.at_rest:
@@ -397,28 +394,27 @@ class StopsCheck:
             return 'watchdog'
         return None
 
-    def _deceleration(self, last, speeds, point):
-        """Why `point` is not the next point of a stop from `last` (whose speeds are
-        `speeds`), or None: every cable's l̇ keeps its sign, shrinks by at most
-        accel_max·Δt, and l̈ opposes it."""
-        dt = (point.due_ns - last.due_ns) * 1e-9
-        for cable, (v0, v1, a1) in enumerate(zip(speeds, point.speeds, point.accels),
-                                             start=1):
-            if abs(v1) > abs(v0) + STOP_SPEED_SLACK or v0 * v1 < -STOP_SPEED_SLACK ** 2:
-                return f'cable {cable}: speed {v0:.6f} -> {v1:.6f} m/s does not slow down'
-            if abs(v1 - v0) > self.limits.accel_max * dt + STOP_SPEED_SLACK:
-                return (f'cable {cable}: speed {v0:.6f} -> {v1:.6f} m/s in {dt * 1e3:.3f} ms, '
-                        f'{abs(v1 - v0) / max(dt, 1e-12):.4f} m/s^2 beyond accel_max '
-                        f'{self.limits.accel_max} m/s^2')
-            if a1 * v1 > STOP_SPEED_SLACK ** 2:
-                return f'cable {cable}: acceleration {a1:.6f} m/s^2 speeds it up'
+    def _deceleration(self, last, point):
+        """Why `point` is not the next point of a stop along the curve from `last`, or None:
+        both are poses, and the phase rate α̇ (common to both cables: l̇ = l′α̇) keeps its
+        sign and shrinks, by at most what the phase can lose in Δt, while α̈ opposes it.
+        Cable speeds alone may grow in a stop: l′ changes along the curve.  A one-cable
+        topic has no phase to read: cable_setpoints carries the check."""
+        if len(point.lengths) != 2:
+            return None
+        (alpha0, rate0, _), (alpha1, rate1, accel1) = (
+            phase_motion(self.model, p) for p in (last, point))
+        if abs(rate1) > abs(rate0) + STOP_SPEED_SLACK or rate0 * rate1 < -STOP_SPEED_SLACK ** 2:
+            return f'phase rate {rate0:.6f} -> {rate1:.6f} rad/s does not slow down'
+        if accel1 * rate1 > STOP_SPEED_SLACK ** 2:
+            return f'phase acceleration {accel1:.6f} rad/s^2 speeds it up'
         return None
 
     # -- phase points ------------------------------------------------------------------
 
     def _phase_point(self, index, point, phase, model, recv):
         joins = _equal(point, model, self.tolerance)
-        starts = point.at_rest and not joins and self._at_start(point)
+        starts = not joins and self._at_start(point)
         if self.mode == 'stopping':
             self.report.fail(ServedWhileHeld(self.topic, index, phase,
                                              'before its stop came to rest'), (index,))
@@ -429,7 +425,7 @@ class StopsCheck:
                 self.report.fail(ServedWhileHeld(self.topic, index, phase, (
                     'while held, not by an approach from rest at the held lengths')),
                     (index,))
-            elif self.rejoin == 'auto':
+            elif self.rejoin[self.cause] == 'auto':
                 after = self.held[-1][0]
                 missed = self.phases.accepted_after(after, upto_phase=phase,
                                                     received_after=self.rest_ns + self.slack_ns)
@@ -445,7 +441,7 @@ class StopsCheck:
             self.approaches += 1
         if self.origin is None:
             return False
-        why = self._blend(point, model)
+        why = self._along_the_curve(point)
         if why is not None:
             self.report.fail(BadApproach(self.topic, index, phase, why), (index,))
         if joins:
@@ -453,12 +449,16 @@ class StopsCheck:
         return not joins
 
     def _at_start(self, point):
-        """An approach may start here: from rest at the last point, or at the winch lengths
-        measured before the first point."""
+        """An approach may start here: at rest at the pose of the winch lengths measured
+        before the first point (to pose_tolerance), or one step of at most accel_max from
+        rest at the last point."""
         if self.last is None:
-            return self.first_at is not None and all(
-                abs(a - b) <= STATE_MATCH for a, b in zip(point.lengths, self.first_at))
-        return self.last.at_rest and _same_place(point, self.last, self.tolerance)
+            return point.at_rest and self.first_at is not None and all(
+                abs(a - b) <= self.pose_tolerance for a, b in zip(point.lengths, self.first_at))
+        dt = (point.due_ns - self.last.due_ns) * 1e-9
+        reach = 0.5 * self.limits.accel_max * dt * dt + self.tolerance
+        return self.last.at_rest and all(
+            abs(a - b) <= reach for a, b in zip(point.lengths, self.last.lengths))
 
     def _missing_stop(self, phase, recv):
         """Between two phase points of a run, no refusal that stops and no quiet input while
@@ -504,32 +504,27 @@ class StopsCheck:
         elif not self.last.at_rest:
             self._quiet(recv, end_ns)
 
-    def _blend(self, point, model):
-        """Why `point` is not c = o + σ·(m − o) (with ċ = σ'·g + σ·ṁ, c̈ = σ''·g + 2σ'·ṁ + σ·m̈,
-        g = m − o) for one σ, σ', σ'' common to every cable, σ in [0, 1], or None.  σ is
-        read off the cable with the largest gap; with every gap below the tolerance any σ
-        fits."""
-        gaps = [m - o for m, o in zip(model.lengths, self.origin)]
-        ref = max(range(len(gaps)), key=lambda i: abs(gaps[i]))
-        g = gaps[ref]
-        if abs(g) <= self.tolerance:
+    def _along_the_curve(self, point):
+        """Why an approach point is not a pose in a motion along the curve, or None (a
+        one-cable topic: cable_setpoints carries the check)."""
+        if len(point.lengths) != 2:
             return None
-        s = (point.lengths[ref] - self.origin[ref]) / g
-        ds = (point.speeds[ref] - s * model.speeds[ref]) / g
-        dds = (point.accels[ref] - 2.0 * ds * model.speeds[ref] - s * model.accels[ref]) / g
-        if not -BLEND_SLACK <= s <= 1.0 + BLEND_SLACK:
-            return f'sigma {s:.9f} outside [0, 1]'
-        for i, gi in enumerate(gaps):
-            expected = (self.origin[i] + s * gi,
-                        ds * gi + s * model.speeds[i],
-                        dds * gi + 2.0 * ds * model.speeds[i] + s * model.accels[i])
-            actual = (point.lengths[i], point.speeds[i], point.accels[i])
-            scale = 1.0 + abs(gi) / abs(g)
-            for quantity, e, a in zip(('length', 'speed', 'acceleration'), expected, actual):
-                if abs(e - a) > BLEND_SLACK * scale:
-                    return (f'cable {i + 1} {quantity} {a:.9f}, expected {e:.9f} for the '
-                            f'sigma of cable {ref + 1} ({s:.6f})')
+        (alpha,), (residual,) = self.model.phase_from_lengths(point.lengths)
+        if residual > self.tolerance:
+            return f'{residual:.3g} m from every pose'
         return None
+
+
+def phase_motion(model, point):
+    """(α, α̇, α̈) of a point that is a pose: α by CableModel.phase_from_lengths, α̇ and α̈ by
+    least squares on l̇ = l′α̇ and l̈ − l″α̇² = l′α̈."""
+    (alpha,), _ = model.phase_from_lengths(point.lengths)
+    _, _, d1, d2, dd1, dd2 = model.sample(float(alpha), 1.0, 0.0)
+    norm = d1 * d1 + d2 * d2
+    rate = (d1 * point.speeds[0] + d2 * point.speeds[1]) / norm
+    accel = (d1 * (point.accels[0] - dd1 * rate * rate)
+             + d2 * (point.accels[1] - dd2 * rate * rate)) / norm
+    return float(alpha), rate, accel
 
 
 def _same_place(point, other, tolerance):

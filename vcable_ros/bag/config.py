@@ -20,6 +20,13 @@ class Config:
         # recorded before it, when a setpoint was the model at its phase's stamp).
         self.lookahead = float(values.get('lookahead', 0.0))
         self.source = source
+        # How the stream rejoins after each cause of a stop, and how far from a pose the
+        # first point may start (a bag recorded before them: one `rejoin` for both, 1e-6 m).
+        defaults = params.defaults('ik_node')
+        legacy = values.get('rejoin')
+        self.rejoin = {cause: values.get(f'{cause}_rejoin', legacy or defaults[f'{cause}_rejoin'])
+                       for cause in ('fault', 'stall')}
+        self.pose_tolerance = float(values.get('pose_tolerance', 1e-6))
         # A bag recorded before the tension parameters existed: their defaults.
         self.tensions = TensionModel(geometry, params.dynamics_from(
             {**params.defaults('ik_node'), **values}))

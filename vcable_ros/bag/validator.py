@@ -102,8 +102,8 @@ class SetpointTopic:
         self.stream = StreamCheck(report, name, self.cols, config.limits)
         self.stops = StopsCheck(report, name, config.limits, phase_log,
                                 timeout_ns=int(config.timeout * 1e9), slack_ns=int(slack * 1e9),
-                                rejoin=config.values.get('rejoin', 'manual'),
-                                tolerance=tolerance)
+                                rejoin=config.rejoin, tolerance=tolerance,
+                                model=config.model, pose_tolerance=config.pose_tolerance)
 
 
 class Validator:

@@ -37,6 +37,7 @@ def qos_profile(qos):
 
 STREAM_QOS = qos_profile(contract.STREAM_QOS)
 LATCHED_QOS = qos_profile(contract.LATCHED_QOS)
+STATE_QOS = qos_profile(contract.STATE_QOS)
 # Longest wait in a spin loop before a stop request is seen (s).
 STOP_LATENCY = 0.05
 
@@ -171,6 +172,11 @@ class VcableNode(Node):
         """Publish this node's status on /diagnostics (every DIAGNOSTICS_PERIOD)."""
         raise NotImplementedError
 
+    def wind_down(self):
+        """On SIGINT or SIGTERM: (condition, seconds) to spin on until the condition holds
+        (a motion to finish first), or None to exit at once."""
+        return None
+
     def warn_throttled(self, kind, text, period=1.0):
         """Log a warning of `kind` at most once per `period` s.  rclpy's own
         throttle_duration_sec inspects the caller's frame on every call, logged or not
@@ -276,6 +282,12 @@ def spin_node(make_node, name, args=None):
         node = make_node()
         executor.add_node(node)
         spin_until(executor, stop)
+        wind_down = node.wind_down()
+        if wind_down is not None:
+            # A second SIGINT/SIGTERM ends the wind-down at once.
+            stop.clear()
+            done, seconds = wind_down
+            spin_until(executor, stop, done, timeout=seconds)
     except USER_ERRORS as error:
         print(f'{name}: error: {error}', file=sys.stderr)
         return 2

@@ -1,15 +1,18 @@
-"""ik_node: ellipse phase in, winch setpoints out: a stream a winch can follow from any state.
+"""ik_node: ellipse phase in, winch setpoints out: every point a pose, from where the winches are.
 
-The stream logic (approach, tracking, stop, hold, rejoin) is vcable_ros.stream's
-SetpointStream; this node adapts messages, the winch states, a timer at the
-stream period and the resume service to it.
+The stream logic (a commanded phase that approaches, tracks, stops and rejoins the
+trajectory within the bounds along the curve) is vcable_ros.stream's SetpointStream;
+this node adapts messages, the measured winch lengths, a timer at the stream period,
+the resume service and the stop on shutdown to it.
 """
 
 import json
 import math
+import time
 
 import numpy as np
 from diagnostic_msgs.msg import DiagnosticStatus
+from rclpy.event_handler import SubscriptionEventCallbacks
 from rclpy.serialization import deserialize_message
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Bool, String
@@ -18,19 +21,20 @@ from trajectory_msgs.msg import JointTrajectory
 
 from .. import params
 from ..contract import (
+    CABLE_JOINTS,
     CABLE_SETPOINTS,
     CONFIG,
+    JOINT_STATES,
     PHASE,
     READY,
     RESUME,
     STATES,
     WINCH_SETPOINTS,
-    resolve,
 )
 from ..dynamics import TensionModel
 from ..kinematics import CableModel
-from ..stream import Refusal, SetpointStream, State, serve_model
-from .common import LATCHED_QOS, STREAM_QOS, SchemaParameters, VcableNode, main_for
+from ..stream import Cause, Refusal, SetpointStream, State, model_derivatives, point_within
+from .common import LATCHED_QOS, STATE_QOS, STREAM_QOS, SchemaParameters, VcableNode, main_for
 from .health import RECENT_WINDOW
 from .wire import (
     CABLE_SETPOINTS_LAYOUT,
@@ -41,12 +45,17 @@ from .wire import (
     time_parts,
 )
 
+# A measured length older than this (s) is reported stale in /diagnostics: a driver that
+# stopped publishing.  Drivers publish at 50-1000 Hz.
+STATE_STALE_AFTER = 1.0
+
 # Every reason a phase is not served.  shape, non_finite, stamp_age and stale_stamp concern
 # the message alone and are dropped (the watchdog covers input that stops); limit, tension
-# (tension_check refuse: no taut pair of cable tensions) and discontinuous mean the
-# trajectory itself cannot be served: the node stops and holds.
-REFUSALS = ('shape', 'non_finite', 'stamp_age', 'stale_stamp', 'limit', 'tension',
-            'discontinuous')
+# (tension_check refuse: no taut pair of cable tensions), jump (beyond catchup_max),
+# no_pose (measured lengths off every pose) and discontinuous (a point the guard caught)
+# are faults: the node stops along the curve and holds until resume (fault_rejoin).
+REFUSALS = ('shape', 'non_finite', 'stamp_age', 'stale_stamp', 'limit', 'tension', 'jump',
+            'no_pose', 'discontinuous')
 
 
 class IkNode(VcableNode):
@@ -54,14 +63,16 @@ class IkNode(VcableNode):
 
     def __init__(self, **kwargs):
         super().__init__(**kwargs)
-        self.winch_publishers = [self.create_publisher(JointTrajectory, topic, STREAM_QOS)
+        self.winch_publishers = [self.create_publisher(JointTrajectory, topic,
+                                                       STREAM_QOS)
                                  for topic in WINCH_SETPOINTS]
-        self._both_pub = self.create_publisher(JointTrajectory, CABLE_SETPOINTS, STREAM_QOS)
+        self._both_pub = self.create_publisher(JointTrajectory, CABLE_SETPOINTS,
+                                               STREAM_QOS)
         self._config_pub = self.create_publisher(String, CONFIG, LATCHED_QOS)
         self._ready_pub = self.create_publisher(Bool, READY, LATCHED_QOS)
         # phases: received; setpoints: points sent; held: valid phases not served (stopping,
-        # held, or waiting for the winch states a driver publishes); holds: stops begun;
-        # tension_infeasible: phases with no taut pair of tensions (warn or refuse).
+        # held, or waiting for measured lengths); holds: stops begun; tension_infeasible:
+        # phases with no taut pair of tensions (warn or refuse).
         self.counts = dict.fromkeys(('phases', 'setpoints', 'held', 'holds',
                                      'tension_infeasible', *REFUSALS), 0)
         self.last_refusal = ''
@@ -69,17 +80,30 @@ class IkNode(VcableNode):
         self._slack = False            # the last phase checked had no taut pair
         self._last_phase = None        # α of the last served phase
         self._measured = [None, None]
+        self._measured_at = [None, None]   # time.monotonic() of each winch's last length
+        self.incompatible_qos = {}     # state topic: the policy a driver offers that we can't
         self._timer = None
         self.stream = None
         self._shown = (None, None)     # (state, ready) last logged and published
         self.parameters = SchemaParameters(self, self.NODE_NAME, self._configure,
-                                           check=self._holdable)
+                                           check=self._admissible)
         # Phases and states arrive as CDR bytes (nodes.wire).
         subscribe_raw(self, JointTrajectory, PHASE, self._on_phase)
-        for i, topic in enumerate(STATES, start=1):
-            subscribe_raw(self, JointState, topic, lambda data, i=i: self._on_state(i, data))
+        for i, topic in enumerate(STATES):
+            subscribe_raw(self, JointState, topic,
+                          lambda data, i=i: self._on_state(data, WINCH_STATE_LAYOUTS[i], i),
+                          qos=STATE_QOS, event_callbacks=self._qos_events(topic))
+        subscribe_raw(self, JointState, JOINT_STATES, lambda data: self._on_state(data),
+                      qos=STATE_QOS, event_callbacks=self._qos_events(JOINT_STATES))
         self.create_service(Trigger, RESUME, self._on_resume)
         self._show()
+
+    def _qos_events(self, topic):
+        def incompatible(event):
+            self.incompatible_qos[topic] = str(event.last_policy_kind)
+            self.get_logger().error(f'{topic}: a publisher offers an incompatible QoS '
+                                    f'({event.last_policy_kind}): its lengths are not received')
+        return SubscriptionEventCallbacks(incompatible_qos=incompatible)
 
     @property
     def stale(self):
@@ -92,13 +116,11 @@ class IkNode(VcableNode):
         self._limits = params.limits_from(values)
         self._tensions = TensionModel(self._geometry, params.dynamics_from(values))
         self._tension_check = values['tension_check']
-        settings = dict(lookahead=values['lookahead'], max_age=values['max_phase_age'],
-                        timeout=values['input_timeout'], period=1.0 / values['rate_hz'],
-                        rejoin=values['rejoin'])
+        settings = params.stream_settings(values)
         if self.stream is None:
-            self.stream = SetpointStream(self._serve, self._limits, **settings)
+            self.stream = SetpointStream(self._serve, self._model, self._limits, **settings)
         else:
-            self.stream.configure(self._limits, **settings)
+            self.stream.configure(self._model, self._limits, **settings)
         if self._timer is not None:
             self.destroy_timer(self._timer)
         # One tick per stream period: the watchdog and the points of a stop.
@@ -108,17 +130,19 @@ class IkNode(VcableNode):
             f'{values["preset"]} geometry, {values["orientation"]} orientation; limits '
             f'length [{values["length_min"]}, {values["length_max"]}] m, speed '
             f'{values["speed_max"]} m/s, accel {values["accel_max"]} m/s^2; lookahead '
-            f'{values["lookahead"]} s, rejoin {values["rejoin"]}; tension_check '
-            f'{values["tension_check"]}')
+            f'{values["lookahead"]} s; catchup_max {values["catchup_max"]:.4g} rad; rejoin '
+            f'after a fault {values["fault_rejoin"]}, after a stall {values["stall_rejoin"]}; '
+            f'tension_check {values["tension_check"]}')
 
     def _serve(self, alpha, alpha_dot, alpha_ddot, due_ns):
         """The point of a phase at its due time (SetpointStream's `serve`); the tension
-        check on that phase: refuse raises Refusal('tension') (the stream stops and holds,
-        as for a limit), warn logs and counts, off does nothing."""
-        point = serve_model(self._model, self._limits, alpha, alpha_dot, alpha_ddot, due_ns)
+        check on that phase from the same model evaluation: refuse raises
+        Refusal('tension') (a fault, as a limit), warn logs and counts, off does nothing."""
+        derivatives = model_derivatives(self._model, alpha)
+        point = point_within(self._limits, derivatives, due_ns, alpha_dot, alpha_ddot)
         if self._tension_check == 'off':
             return point
-        tensions = self._tensions.sample(alpha, alpha_dot, alpha_ddot)
+        tensions = self._tensions.sample(alpha, alpha_dot, alpha_ddot, derivatives)
         self.tension_margin = tensions.margin
         slack, self._slack = self._slack, not tensions.feasible
         if tensions.feasible:
@@ -133,8 +157,20 @@ class IkNode(VcableNode):
             self.get_logger().warning(f'tension_check warn: {reason}; serving on')
         return point
 
-    def _holdable(self, values):
-        """New limits must let the node stop from its last setpoint within them."""
+    def _admissible(self, values):
+        """A change must keep every point a pose and a stop possible: the geometry and the
+        lookahead change only at rest, new limits must let the stream stop within them."""
+        changed = [name for name in params.AT_REST
+                   if values[name] != self.parameters.values[name]]
+        if changed and self.stream.moving:
+            raise params.ParameterError(
+                f'{", ".join(changed)} change only at rest (state {self.stream.state.value}): '
+                f'each moves every pose or due time; stop the motion first')
+        if set(changed) & set(params.GEOMETRY):
+            why = self.stream.admits_model(CableModel(params.geometry_from(values)),
+                                           values['pose_tolerance'])
+            if why is not None:
+                raise params.ParameterError(why)
         why = self.stream.admits(params.limits_from(values))
         if why is not None:
             raise params.ParameterError(f'{why}: a stop from there would break the new limits')
@@ -160,10 +196,6 @@ class IkNode(VcableNode):
             if not (math.isfinite(alpha) and math.isfinite(alpha_dot)
                     and math.isfinite(alpha_ddot)):
                 raise Refusal('non_finite', f'phase ({alpha}, {alpha_dot}, {alpha_ddot})')
-            if self.stream.state is State.WAITING and not self.stream.recent:
-                namespace = self.get_namespace()
-                self.stream.expect_measured = any(
-                    self.count_publishers(resolve(topic, namespace)) for topic in STATES)
             points = self.stream.phase(now, stamp_sec * 1_000_000_000 + stamp_nanosec, alpha,
                                        alpha_dot, alpha_ddot)
         except Refusal as refusal:
@@ -176,14 +208,27 @@ class IkNode(VcableNode):
             self._publish(points)
         self._show()
 
-    def _on_state(self, winch, data):
-        fields = WINCH_STATE_LAYOUTS[winch - 1].unpack(data)
-        positions = (fields[2] if fields is not None else
-                     deserialize_message(data, JointState).position)
-        if len(positions) == 1 and math.isfinite(positions[0]):
-            self._measured[winch - 1] = positions[0]
-            if None not in self._measured:
-                self.stream.measured(self._measured)
+    def _on_state(self, data, layout=None, winch=None):
+        """A measured length: winch_i/state (one joint), or joint_states (cable_1, cable_2
+        picked by name among whatever joints the broadcaster holds)."""
+        fields = layout.unpack(data) if layout is not None else None
+        if fields is not None:
+            found = {winch: fields[2][0]} if len(fields[2]) == 1 else {}
+        else:
+            msg = deserialize_message(data, JointState)
+            if winch is not None:
+                found = {winch: msg.position[0]} if len(msg.position) == 1 else {}
+            else:
+                names = list(msg.name)
+                found = {i: msg.position[names.index(joint)] for i, joint in
+                         enumerate(CABLE_JOINTS)
+                         if joint in names and names.index(joint) < len(msg.position)}
+        now = time.monotonic()
+        for i, length in found.items():
+            if math.isfinite(length):
+                self._measured[i], self._measured_at[i] = length, now
+        if None not in self._measured:
+            self.stream.measured(self._measured)
 
     def _tick(self):
         self._publish(self.stream.tick(self.get_clock().now().nanoseconds))
@@ -193,6 +238,19 @@ class IkNode(VcableNode):
         response.success, response.message = self.stream.resume()
         self.get_logger().info(f'resume: {response.message}')
         return response
+
+    def wind_down(self):
+        """On SIGINT or SIGTERM: stop along the curve to rest, then exit (common.spin_node
+        spins until then, bounded by the longest stop, speed_max/accel_max, and the
+        lookahead that its last point is due after)."""
+        if not self.stream.stop(self.get_clock().now().nanoseconds):
+            return None
+        self.get_logger().info('stopping along the curve before exiting')
+        self._show()
+        limits = self._limits
+        longest = limits.speed_max / limits.accel_max if limits.accel_max > 0 else 0.0
+        return (lambda: self.stream.state is not State.STOPPING,
+                2.0 * longest + 1.0)
 
     def _publish(self, points):
         """Each point as a setpoint: header.stamp = the time its sample belongs to,
@@ -211,6 +269,10 @@ class IkNode(VcableNode):
                                                                *from_start))
             self.counts['setpoints'] += 1
 
+    def _needs_resume(self):
+        stream = self.stream
+        return stream.state is State.HELD and stream.rejoin[stream.cause] == 'manual'
+
     def _show(self):
         """Log each change of state; publish ik_ready when it changes."""
         state, ready = self.stream.state, self.stream.ready
@@ -224,15 +286,35 @@ class IkNode(VcableNode):
             return
         log = self.get_logger()
         last = self.stream.recent[-1].lengths if self.stream.recent else None
+        where = f' from {last[0]:.6f}, {last[1]:.6f} m' if last else ''
         if state is State.STOPPING:
-            cause = (f'no valid phase for {self.parameters.values["input_timeout"]} s'
-                     if self.stream.stale else f'refused: {self.last_refusal}')
-            log.warning(f'stopping ({cause}) from {last[0]:.6f}, {last[1]:.6f} m')
+            cause = {Cause.STALL: f'no valid phase for {self.parameters.values["input_timeout"]}'
+                                  f' s', Cause.REQUEST: 'on request',
+                     Cause.FAULT: f'refused: {self.last_refusal}'}[self.stream.cause]
+            log.warning(f'stopping along the curve ({cause}){where}')
         elif state is State.HELD:
-            log.warning(f'held at {last[0]:.6f}, {last[1]:.6f} m' +
-                        (', call resume to rejoin' if self.stream.rejoin == 'manual' else ''))
+            message = f'held{where.replace(" from", " at")} ({self.stream.cause.value})'
+            if self._needs_resume():
+                log.error(f'{message}: call {self.resolve_service_name(RESUME)} to rejoin')
+            else:
+                log.warning(f'{message}: rejoins at the next valid phase')
         else:
             log.info(f'{state.value}' + (' (ready)' if ready else ''))
+
+    def _state_health(self):
+        """(problems, values) of the measured lengths: stale drivers, incompatible QoS."""
+        now = time.monotonic()
+        values, problems = {}, []
+        for i, at in enumerate(self._measured_at):
+            name = f'{CABLE_JOINTS[i]}_measured_age_s'
+            if at is None:
+                continue
+            values[name] = now - at
+            if now - at > STATE_STALE_AFTER:
+                problems.append(f'{CABLE_JOINTS[i]} length stale ({now - at:.1f} s old)')
+        for topic, policy in self.incompatible_qos.items():
+            problems.append(f'{topic}: incompatible QoS ({policy})')
+        return problems, values
 
     def report(self):
         refused = sum(self.counts[k] for k in REFUSALS)
@@ -240,25 +322,42 @@ class IkNode(VcableNode):
         # last RECENT_WINDOW s, not ever.
         recent = self.recent('refused', refused)
         slack = self.recent('tension_infeasible', self.counts['tension_infeasible'])
-        state = self.stream.state
+        stream = self.stream
+        state = stream.state
+        problems, state_values = self._state_health()
         values = {'phase_rate_hz': self.rate('phases', self.counts['phases']),
                   'setpoint_rate_hz': self.rate('setpoints', self.counts['setpoints']),
                   **self.counts, 'refused': refused, f'refused_last_{RECENT_WINDOW:g}s': recent,
                   'state': state.value, 'input': 'stale' if self.stale else 'ok',
-                  'last_refusal': self.last_refusal, 'tension_check': self._tension_check}
+                  'last_refusal': self.last_refusal, 'tension_check': self._tension_check,
+                  **state_values}
+        if stream.cause is not None:
+            values['stop_cause'] = stream.cause.value
+        if stream.first_pose is not None:
+            values['start_phase'], values['start_pose_residual_m'] = stream.first_pose
         if self.tension_margin is not None:
             values['tension_margin'] = self.tension_margin
         if self._last_phase is not None:
             singular = np.linalg.svd(self._model.jacobian(self._last_phase), compute_uv=False)
             values.update(phase=self._last_phase, jacobian_sigma_min=float(singular[-1]),
                           jacobian_condition=float(singular[0] / singular[-1]))
-        holding = state in (State.STOPPING, State.HELD)
-        level = (DiagnosticStatus.WARN if holding or self.stale or recent or slack
-                 else DiagnosticStatus.OK)
-        message = ('input stale: holding' if self.stale else f'{state.value}' if holding else
-                   f'{recent} phases refused in the last {RECENT_WINDOW:g} s' if recent else
-                   f'{slack} phases without taut cable tensions in the last '
-                   f'{RECENT_WINDOW:g} s' if slack else 'ok')
+        waiting = stream.waits_for_measured and self.counts['held'] > 0
+        if self._needs_resume():
+            level = DiagnosticStatus.ERROR
+            message = f'held ({stream.cause.value}): {self.last_refusal or "stopped"}; call resume'
+        elif state in (State.STOPPING, State.HELD) or self.stale:
+            level = DiagnosticStatus.WARN
+            message = ('input stale: stopped, rejoins when phases return' if self.stale
+                       else f'{state.value} ({stream.cause.value})')
+        elif problems or waiting or recent or slack:
+            level = DiagnosticStatus.WARN
+            message = ('; '.join(problems) if problems else
+                       'waiting for measured winch lengths (require_measured)' if waiting else
+                       f'{recent} phases refused in the last {RECENT_WINDOW:g} s' if recent else
+                       f'{slack} phases without taut cable tensions in the last '
+                       f'{RECENT_WINDOW:g} s')
+        else:
+            level, message = DiagnosticStatus.OK, 'ok'
         self.publish_diagnostics('setpoints', level, message, values)
 
 

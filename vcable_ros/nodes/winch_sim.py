@@ -6,17 +6,20 @@ receives against its own speed and acceleration limits (vcable_ros.stream rules)
 reporting every break on /diagnostics.
 """
 
+import json
 import math
 
 from diagnostic_msgs.msg import DiagnosticStatus
 from rclpy.serialization import deserialize_message
 from sensor_msgs.msg import JointState
+from std_msgs.msg import String
 from trajectory_msgs.msg import JointTrajectory
 
-from ..contract import CABLE_JOINTS, STATES, WINCH_SETPOINTS
+from ..contract import CABLE_JOINTS, CONFIG, STATES, WINCH_SETPOINTS
+from ..kinematics import CableModel, Geometry
 from ..params import Limits
 from ..stream import Point, StreamChecker
-from .common import STREAM_QOS, SchemaParameters, VcableNode, main_for, stamp_ns
+from .common import LATCHED_QOS, STREAM_QOS, SchemaParameters, VcableNode, main_for, stamp_ns
 from .health import setpoint_input
 from .wire import WINCH_SETPOINT_LAYOUTS, WINCH_STATE_LAYOUTS, subscribe_raw, time_parts
 
@@ -60,6 +63,10 @@ class WinchSimNode(VcableNode):
         self._state_pub = None
         if initial >= 0.0:
             self._start_at(initial)
+        else:
+            # Parked at the pose of start_phase, in the geometry the IK node runs.
+            self._config_sub = self.create_subscription(String, CONFIG, self._on_config,
+                                                        LATCHED_QOS)
         subscribe_raw(self, JointTrajectory, WINCH_SETPOINTS[winch - 1], self._on_setpoint)
 
     def _configure(self, values):
@@ -103,6 +110,17 @@ class WinchSimNode(VcableNode):
         if self.position is None:
             self._start_at(target)   # the winch starts where it is first told to be
         self._due.append(point)
+
+    def _on_config(self, msg):
+        if self.position is not None:
+            return
+        try:
+            geometry = Geometry.from_dict(json.loads(msg.data)['geometry'])
+        except (ValueError, KeyError, TypeError) as error:
+            self.warn_throttled('config', f'ignored an unreadable {CONFIG}: {error}')
+            return
+        lengths = CableModel(geometry).sample(self.parameters.values['start_phase'], 0.0, 0.0)
+        self._start_at(lengths[self.parameters.values['winch'] - 1])
 
     def _start_at(self, length):
         """The winch's length is known from now on.  Only then is its state publisher

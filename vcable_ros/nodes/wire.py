@@ -32,11 +32,13 @@ def phase_from_bytes(data):
     return (msg.header.stamp.sec, msg.header.stamp.nanosec, *phase_of(msg))
 
 
-def subscribe_raw(node, msg_type, topic, callback):
-    """A stream subscription whose callback receives the message's CDR bytes.  A backlog is
-    taken in one go by the package's executor (common.make_executor: every message an
-    event announces), so a node that fell behind catches up."""
-    return node.create_subscription(msg_type, topic, callback, STREAM_QOS, raw=True)
+def subscribe_raw(node, msg_type, topic, callback, qos=STREAM_QOS, event_callbacks=None):
+    """A subscription (the stream's QoS unless told) whose callback receives the message's
+    CDR bytes.  A backlog is taken in one go by the package's executor
+    (common.make_executor: every message an event announces), so a node that fell behind
+    catches up."""
+    return node.create_subscription(msg_type, topic, callback, qos, raw=True,
+                                    event_callbacks=event_callbacks)
 
 
 def take_queue(subscription):
