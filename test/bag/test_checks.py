@@ -27,10 +27,11 @@ def run(rejoin, stall=(1.0, 1.5), resume_at=None, measured=None):
     def serve(alpha, alpha_dot, alpha_ddot, due_ns):
         return serve_model(model, limits, alpha, alpha_dot, alpha_ddot, due_ns)
 
-    stream = SetpointStream(serve, limits, lookahead=LOOKAHEAD, max_age=0.1, timeout=TIMEOUT,
-                            period=PERIOD, rejoin=rejoin)
+    settings = params.stream_settings({**values, 'lookahead': LOOKAHEAD, 'input_timeout': TIMEOUT,
+                                       'rate_hz': 1 / PERIOD, 'stall_rejoin': rejoin,
+                                       'require_measured': measured is not None})
+    stream = SetpointStream(serve, model, limits, **settings)
     if measured is not None:
-        stream.expect_measured = True
         stream.measured(measured)
     phases, sent = [], []
     for k in range(600):
@@ -55,7 +56,9 @@ def check(limits, phases, sent, rejoin, first_at=None):
     log.add(index, recv, stamp, ~none, none, none)
     report = Report()
     stops = StopsCheck(report, TOPIC, limits, log, timeout_ns=int(TIMEOUT * 1e9),
-                       slack_ns=50 * MS, rejoin=rejoin, tolerance=1e-9, first_at=first_at)
+                       slack_ns=50 * MS, rejoin={'fault': 'manual', 'stall': rejoin},
+                       tolerance=1e-9, model=CableModel(Geometry()), first_at=first_at,
+                       pose_tolerance=1e-3)
     receipt = {k: r for k, r, _, _ in phases}
     approach = [stops.feed(j, point, phase, model, receipt.get(phase, point.due_ns))
                 for j, (point, phase, model) in enumerate(sent)]
@@ -73,7 +76,8 @@ def test_stall_and_auto_rejoin_pass():
     stop = [p for p, phase, _ in sent if phase is None]
     assert len(stop) > 1 and stop[-1].at_rest and not stop[0].at_rest
     held_phase = next(k for k, *_ in phases if k * PERIOD >= 1.5)
-    # Approach points are the blend, then the model: values resume at the join.
+    # Approach points are the commanded phase's poses, then the model: values resume at
+    # the join.
     first = approach.index(True)
     assert sent[first][1] == held_phase and not any(approach[approach.index(False, first):])
 
@@ -92,11 +96,12 @@ def test_manual_rejoin_passes_manual_and_is_held_too_long_for_auto():
 
 
 def test_approach_at_the_start_from_the_measured_lengths():
-    measured = (0.9, 0.6)
+    measured = CableModel(Geometry()).sample(2.0, 0.0, 0.0)[:2]    # a pose 1.5 rad away
     limits, phases, sent = run('manual', stall=(9.0, 9.0), measured=measured)
     stops, approach, failed, _ = check(limits, phases, sent, 'manual', first_at=measured)
     assert failed == {} and stops.approaches == 1 and stops.stops == 0
-    assert approach[0] and sent[0][0].lengths == measured and sent[0][0].at_rest
+    assert approach[0] and sent[0][0].at_rest
+    assert np.allclose(sent[0][0].lengths, measured, atol=1e-12, rtol=0)
     # Without the measured lengths the first point is no approach: values judge it.
     _, approach, _, _ = check(limits, phases, sent, 'manual')
     assert not approach[0]
