@@ -42,15 +42,15 @@ def run(rejoin, stall=(1.0, 1.5), resume_at=None, measured=None):
             due = stamp + int(LOOKAHEAD * 1e9)
             target = serve(*phase_at(*alpha, LOOKAHEAD), due)
             phases.append((k, stamp + MS, stamp, target))
-            sent += [(p, k, target) for p in stream.phase(stamp + MS, stamp, *alpha)]
+            sent += [(p, k, target, stamp) for p in stream.phase(stamp + MS, stamp, *alpha)]
         if resume_at is not None and abs(t - resume_at) < 1e-9:
             assert stream.resume()[0]
-        sent += [(p, None, None) for p in stream.tick(stamp + 5 * MS)]
+        sent += [(p, None, None, stamp + 5 * MS) for p in stream.tick(stamp + 5 * MS)]
     return limits, phases, sent
 
 
 def check(limits, phases, sent, rejoin, first_at=None):
-    log = PhaseLog(int(LOOKAHEAD * 1e9))
+    log = PhaseLog()
     index, recv, stamp, _ = (np.array(x) for x in zip(*phases))
     none = np.zeros(len(phases), bool)
     log.add(index, recv, stamp, ~none, none, none)
@@ -60,8 +60,8 @@ def check(limits, phases, sent, rejoin, first_at=None):
                        tolerance=1e-9, model=CableModel(Geometry()), first_at=first_at,
                        pose_tolerance=1e-3)
     receipt = {k: r for k, r, _, _ in phases}
-    approach = [stops.feed(j, point, phase, model, receipt.get(phase, point.due_ns))
-                for j, (point, phase, model) in enumerate(sent)]
+    approach = [stops.feed(j, point, phase, model, receipt.get(phase, point.due_ns), stamp)
+                for j, (point, phase, model, stamp) in enumerate(sent)]
     stops.end(phases[-1][1])     # the bag ends with the last phase
     failed = {check: row[1] for (check, _), row in report.rows.items() if row[1]}
     return stops, approach, failed, report
@@ -73,7 +73,7 @@ def test_stall_and_auto_rejoin_pass():
     assert failed == {}
     assert stops.stops == 1 and stops.approaches == 1
     # The stop's points decelerate to rest; the phases while held are exempt, not missing.
-    stop = [p for p, phase, _ in sent if phase is None]
+    stop = [p for p, phase, _, _ in sent if phase is None]
     assert len(stop) > 1 and stop[-1].at_rest and not stop[0].at_rest
     held_phase = next(k for k, *_ in phases if k * PERIOD >= 1.5)
     # Approach points are the commanded phase's poses, then the model: values resume at

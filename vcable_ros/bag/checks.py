@@ -10,7 +10,11 @@ import functools
 
 import numpy as np
 
+from ..contract import WINCH_SETPOINTS
+from ..curve import curve_fit
+from ..curve_bounds import CurveBounds
 from ..stream import Point, step_violation
+from .report import WINCH_PAIR
 from .rows import INT64_MAX, Rows
 from .violations import (
     BadApproach,
@@ -21,6 +25,7 @@ from .violations import (
     MissingSetpoint,
     MissingStop,
     NoTautTensions,
+    OffCurve,
     OutOfOrder,
     OutsideLimits,
     ServedWhileHeld,
@@ -45,6 +50,13 @@ BLEND_SLACK = 1e-8
 # An approach at the start begins at the winch lengths the node measured; the validator
 # has the recorded states before the first point, the node perhaps a later one (m).
 STATE_MATCH = 1e-6
+# What the validator's match makes of a setpoint (the kinds on_curve reports apart): the
+# model of its phase, an approach into it, a stop point (no phase), the stamp of a refused
+# phase, a stamp before the first phase recorded.
+KINDS = ('tracking', 'approach', 'stop', 'refused', 'before the first phase')
+TRACKING, APPROACH, STOP, REFUSED, EARLY = range(len(KINDS))
+# A pair of winch setpoints: both kinds (one name when they agree).
+PAIR_KINDS = tuple(a if a == b else f'{a}/{b}' for a in KINDS for b in KINDS)
 
 
 # -- checks of one setpoint topic -------------------------------------------------------
@@ -198,6 +210,76 @@ class ValuesCheck:
                              model[quantity_index][m, c], diff[m, c], self.tolerance)
 
 
+class OnCurveCheck:
+    """Every setpoint is a pose of the mechanism moving along its curve (vcable_ros.curve):
+    within the tolerance of l(α) for some α, and l̇, l̈ those of a motion through it within
+    the tolerances derived from that one.  Per kind of point the report gets the count, the
+    points off the curve and the largest residuals."""
+
+    QUANTITIES = (('length', 'm'), ('speed', 'm/s'), ('accel', 'm/s^2'))
+
+    def __init__(self, report, topic, model, tolerance, kinds=KINDS):
+        self.report, self.topic, self.model = report, topic, model
+        self.tolerance, self.kinds = tolerance, kinds
+
+    def feed(self, keys, dues, kinds, lengths, speeds, accels, label):
+        """Points (N, 2) each; `keys` their sort keys (row indices, increasing), `dues`
+        their due times, `kinds` indices into self.kinds; label(m): how the report names
+        point m."""
+        fit = curve_fit(self.model, lengths, speeds, accels, self.tolerance)
+        residuals = (fit.residual_l, fit.residual_v, fit.residual_a)
+        off = ~fit.on_curve
+        self.report.checked('on_curve', self.topic, len(keys), float(fit.residual_l.max()))
+        for kind in np.unique(kinds):
+            rows = np.flatnonzero(kinds == kind)
+            largest = {}
+            for quantity, values in zip(self.QUANTITIES, residuals):
+                m = int(rows[np.argmax(values[rows])])     # the first of equal ones (or a NaN)
+                largest[quantity] = (float(values[m]), int(keys[m]), label(m))
+            self.report.by_kind('on_curve', self.topic, self.kinds[kind], len(rows),
+                                int(off[rows].sum()), largest)
+        self.report.fail_all('on_curve', self.topic, list(np.flatnonzero(off)), lambda m: (
+            OffCurve(self.topic, label(m), int(dues[m]), self.kinds[kinds[m]],
+                     float(fit.alpha[m]), tuple(float(r[m]) for r in residuals),
+                     (float(fit.tolerance_l[m]), float(fit.tolerance_v[m]),
+                      float(fit.tolerance_a[m])))), key=lambda m: (int(keys[m]),))
+
+
+class WinchPairs:
+    """On the winch topics a pose needs both: their setpoints paired by due time (stamp +
+    time_from_start) for on_curve.  Carries each topic's matched setpoints whose partner
+    has not been matched yet; one a horizon older (receipt) than the newest match has none
+    (the recorder receives a pair ms apart)."""
+
+    def __init__(self, report, model, tolerance, horizon_ns):
+        self.check = OnCurveCheck(report, WINCH_PAIR, model, tolerance, PAIR_KINDS)
+        self.horizon_ns = horizon_ns
+        self.waiting = [Rows(), Rows()]
+
+    def add(self, cable, **cols):
+        """Matched setpoints of winch `cable` (0, 1): j, recv, due, kind, pos, vel, acc."""
+        self.waiting[cable].add(**cols)
+
+    def pair(self, cutoff, final):
+        """Check the pairs both of whose setpoints are matched; drop the setpoints received
+        a horizon before `cutoff` (all when `final`) that found no partner."""
+        first, second = (w.cols if len(w) else None for w in self.waiting)
+        if first is not None and second is not None:
+            _, a, b = np.intersect1d(first['due'], second['due'], return_indices=True)
+            if len(a):
+                order = np.argsort(first['j'][a], kind='stable')
+                a, b = a[order], b[order]
+                j1, j2 = first['j'][a], second['j'][b]
+                self.check.feed(
+                    j1, first['due'][a], first['kind'][a] * len(KINDS) + second['kind'][b],
+                    *(np.stack((first[k][a], second[k][b]), -1) for k in ('pos', 'vel', 'acc')),
+                    lambda m: f'{WINCH_SETPOINTS[0]}[{j1[m]}] + {WINCH_SETPOINTS[1]}[{j2[m]}]')
+                for rows, paired in ((self.waiting[0], a), (self.waiting[1], b)):
+                    rows.cols = {k: np.delete(v, paired) for k, v in rows.cols.items()}
+        for rows in self.waiting:
+            rows.take(len(rows) if final else rows.until('recv', cutoff - self.horizon_ns))
+
+
 # -- checks over the phases and every setpoint topic -----------------------------------
 
 class OnePerPhaseCheck:
@@ -246,8 +328,7 @@ class PhaseLog:
     a kind that may stop (those, and the ones the node may have refused for their age
     first).  Rows in phase order; the validator drops those a horizon old."""
 
-    def __init__(self, lookahead_ns):
-        self.lookahead_ns = lookahead_ns   # a stop point's stamp is its due time less this
+    def __init__(self):
         self.index = np.empty(0, np.int64)
         self.recv = np.empty(0, np.int64)
         self.stamp = np.empty(0, np.int64)
@@ -322,7 +403,8 @@ class StopsCheck:
         self.report, self.topic, self.limits, self.phases = report, topic, limits, phases
         # rejoin: {'fault': fault_rejoin, 'stall': stall_rejoin} (manual or auto).
         self.timeout_ns, self.slack_ns, self.rejoin = timeout_ns, slack_ns, rejoin
-        self.tolerance, self.model, self.pose_tolerance = tolerance, model, pose_tolerance
+        self.tolerance, self.pose_tolerance = tolerance, pose_tolerance
+        self.cables, self.bounds = model, CurveBounds(model, limits)
         self.cause = None              # of the stop under way or held: 'fault' or 'stall'
         self.first_at = first_at       # where the winches were measured before the first point
         self.mode = 'run'
@@ -339,13 +421,14 @@ class StopsCheck:
         return any(after < phase and (until is None or phase < until)
                    for after, until in self.held)
 
-    def feed(self, index, point, phase, model, recv):
+    def feed(self, index, point, phase, model, recv, stamp):
         """One setpoint: its row index, Point, its accepted phase (or None: a stop point)
-        and that phase's model Point, its receipt.  True when it is an approach point (not
-        the model; the values check skips it)."""
+        and that phase's model Point, its receipt and stamp (a stop point's: the node-clock
+        time of the tick that sent it).  True when it is an approach point (not the model;
+        the values check skips it)."""
         approach = False
         if phase is None:
-            self._stop_point(index, point)
+            self._stop_point(index, point, stamp)
         else:
             approach = self._phase_point(index, point, phase, model, recv)
         self.before_last, self.last = self.last, point
@@ -353,8 +436,7 @@ class StopsCheck:
 
     # -- stops -------------------------------------------------------------------------
 
-    def _stop_point(self, index, point):
-        stamp = point.due_ns - self.phases.lookahead_ns
+    def _stop_point(self, index, point, stamp):
         if self.mode == 'held' or self.last is None:
             why = ('the stop before it had come to rest' if self.last is not None
                    else 'no point before it to stop from')
@@ -402,8 +484,8 @@ class StopsCheck:
         topic has no phase to read: cable_setpoints carries the check."""
         if len(point.lengths) != 2:
             return None
-        (alpha0, rate0, _), (alpha1, rate1, accel1) = (
-            phase_motion(self.model, p) for p in (last, point))
+        (_, rate0, _), (_, rate1, accel1) = (
+            curve_fit(self.cables, p.lengths, p.speeds, p.accels)[:3] for p in (last, point))
         if abs(rate1) > abs(rate0) + STOP_SPEED_SLACK or rate0 * rate1 < -STOP_SPEED_SLACK ** 2:
             return f'phase rate {rate0:.6f} -> {rate1:.6f} rad/s does not slow down'
         if accel1 * rate1 > STOP_SPEED_SLACK ** 2:
@@ -415,6 +497,7 @@ class StopsCheck:
     def _phase_point(self, index, point, phase, model, recv):
         joins = _equal(point, model, self.tolerance)
         starts = not joins and self._at_start(point)
+        running = self.mode == 'run'
         if self.mode == 'stopping':
             self.report.fail(ServedWhileHeld(self.topic, index, phase,
                                              'before its stop came to rest'), (index,))
@@ -435,18 +518,33 @@ class StopsCheck:
             self.mode = 'run'
         elif self.served is not None and self.origin is None:
             self._missing_stop(phase, recv)
+        if running and self.origin is None and not (joins or starts) and self.last is not None:
+            # Leaving the model while tracking: only where its point cannot come next.
+            if self._followable(model) is None:
+                self.report.fail(BadApproach(self.topic, index, phase), (index,))
+            starts = True
         self.served = (phase, recv)
         if self.origin is None and starts:
             self.origin = point.lengths
             self.approaches += 1
         if self.origin is None:
             return False
-        why = self._along_the_curve(point)
-        if why is not None:
-            self.report.fail(BadApproach(self.topic, index, phase, why), (index,))
+        # An approach point is the commanded phase's pose: the on_curve check judges it,
+        # the stream check its steps.
         if joins:
             self.origin = None
         return not joins
+
+    def _followable(self, model):
+        """Why the model's point could not follow the last points (the stream then moves
+        toward it instead), or None: it breaks the rules after them, or no stop along the
+        curve is sure from it (curve_bounds: the same bound as the IK node's)."""
+        previous = [p for p in (self.before_last, self.last) if p is not None]
+        why = step_violation(self.limits, previous, model)
+        if why is not None or len(model.lengths) != 2:
+            return why or 'one cable'
+        alpha, rate, _ = curve_fit(self.cables, model.lengths, model.speeds, model.accels)[:3]
+        return None if self.bounds.stoppable(alpha, rate) else 'no stop sure from it'
 
     def _at_start(self, point):
         """An approach may start here: at rest at the pose of the winch lengths measured
@@ -503,28 +601,6 @@ class StopsCheck:
                 (0, served))
         elif not self.last.at_rest:
             self._quiet(recv, end_ns)
-
-    def _along_the_curve(self, point):
-        """Why an approach point is not a pose in a motion along the curve, or None (a
-        one-cable topic: cable_setpoints carries the check)."""
-        if len(point.lengths) != 2:
-            return None
-        (alpha,), (residual,) = self.model.phase_from_lengths(point.lengths)
-        if residual > self.tolerance:
-            return f'{residual:.3g} m from every pose'
-        return None
-
-
-def phase_motion(model, point):
-    """(α, α̇, α̈) of a point that is a pose: α by CableModel.phase_from_lengths, α̇ and α̈ by
-    least squares on l̇ = l′α̇ and l̈ − l″α̇² = l′α̈."""
-    (alpha,), _ = model.phase_from_lengths(point.lengths)
-    _, _, d1, d2, dd1, dd2 = model.sample(float(alpha), 1.0, 0.0)
-    norm = d1 * d1 + d2 * d2
-    rate = (d1 * point.speeds[0] + d2 * point.speeds[1]) / norm
-    accel = (d1 * (point.accels[0] - dd1 * rate * rate)
-             + d2 * (point.accels[1] - dd2 * rate * rate)) / norm
-    return float(alpha), rate, accel
 
 
 def _same_place(point, other, tolerance):

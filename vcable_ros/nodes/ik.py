@@ -231,7 +231,8 @@ class IkNode(VcableNode):
             self.stream.measured(self._measured)
 
     def _tick(self):
-        self._publish(self.stream.tick(self.get_clock().now().nanoseconds))
+        now = self.get_clock().now().nanoseconds
+        self._publish(self.stream.tick(now), now)
         self._show()
 
     def _on_resume(self, request, response):
@@ -252,13 +253,15 @@ class IkNode(VcableNode):
         return (lambda: self.stream.state is not State.STOPPING,
                 2.0 * longest + 1.0)
 
-    def _publish(self, points):
-        """Each point as a setpoint: header.stamp = the time its sample belongs to,
-        time_from_start = lookahead, so it is due at stamp + lookahead."""
+    def _publish(self, points, sent_ns=None):
+        """Each point as a setpoint due at header.stamp + time_from_start: a phase's with
+        the stamp of its sample and time_from_start = lookahead; a stop point's (a tick's,
+        `sent_ns`) with the node-clock time it is sent and the rest of the way to its due
+        time, one stream period after the point before it."""
         lookahead = self.stream.lookahead_ns
-        from_start = time_parts(lookahead)
         for point in points:
-            stamp = time_parts(point.due_ns - lookahead)
+            sent = point.due_ns - lookahead if sent_ns is None else sent_ns
+            stamp, from_start = time_parts(sent), time_parts(point.due_ns - sent)
             # Winch topics first: they are what a driver waits for.
             for i, pub in enumerate(self.winch_publishers):
                 pub.publish(WINCH_SETPOINT_LAYOUTS[i].pack(*stamp, (point.lengths[i],),
