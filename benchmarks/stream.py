@@ -16,6 +16,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from vcable_ros.curve import curve_residual
 from vcable_ros.kinematics import CableModel, Geometry
 from vcable_ros.params import Limits, defaults, stream_settings
 from vcable_ros.profiles import PhaseProfile
@@ -89,20 +90,11 @@ def clean_tail(stream, seconds=8.0):
 
 
 def curve_residuals(points, model=MODEL):
-    """How far the points are from a motion along the curve, each a separate figure:
-    lengths from the nearest pose (m, CableModel.phase_from_lengths), and the l̇ and l̈
-    left over by the best α̇ and α̈ there (least squares on l̇ = l′α̇, l̈ − l″α̇² = l′α̈)."""
-    lengths = np.array([p.lengths for p in points])
-    speeds = np.array([p.speeds for p in points])
-    accels = np.array([p.accels for p in points])
-    alpha, residual = model.phase_from_lengths(lengths)
-    _, d1, d2 = model.batch(alpha, 1.0, 0.0)
-    norm = np.maximum((d1 * d1).sum(-1), 1e-300)
-    rate = (d1 * speeds).sum(-1) / norm
-    speed_left = np.abs(speeds - d1 * rate[:, None]).max(-1)
-    rest = accels - d2 * (rate * rate)[:, None]
-    accel_left = np.abs(rest - d1 * ((d1 * rest).sum(-1) / norm)[:, None]).max(-1)
-    return residual, speed_left, accel_left
+    """How far the points are from a motion along the curve (vcable_ros.curve): lengths
+    from the nearest pose (m), and the l̇ and l̈ left over by the best α̇ and α̈ there."""
+    fit = curve_residual(model, *(np.array([getattr(p, f) for p in points])
+                                  for f in ('lengths', 'speeds', 'accels')))
+    return fit.residual_l, fit.residual_v, fit.residual_a
 
 
 # -- the brittle sources (issue 18): each a phase function of time and a way to sample it --
