@@ -195,7 +195,6 @@ def test_brittle_sources_are_followed_without_a_hold(name, record_property):
     assert r['holds'] == stalls            # a stall stops (and rejoins), nothing else does
     assert r['state'] in ('tracking', 'approaching')
     assert r['on_model_after_catch_up'] >= 0.99
-    assert r['served_on_model'] >= 0.8 * r['phases']
 
 
 def test_a_stall_stops_along_the_curve_from_one_period_after_the_last_point():

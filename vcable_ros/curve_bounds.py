@@ -80,7 +80,10 @@ class CurveBounds:
         return bool(self._room[cells].min() >= 0.0)
 
     def stoppable(self, alpha, rate):
-        """A stop from (α, α̇) exists within the limits: the brake, and lengths on its arc."""
+        """A stop from (α, α̇) exists within the limits: the brake, and lengths on its arc
+        (at rest there is nothing to stop: the point itself is checked pointwise)."""
+        if rate == 0.0:
+            return True
         arc = self.stop_arc(rate)
         return math.isfinite(arc) and self.room(alpha, math.copysign(arc, rate))
 

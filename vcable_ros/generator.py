@@ -7,8 +7,8 @@ picks it as the limits allow (curve_bounds.CurveBounds):
 
 - toward a moving target, by Han's discrete time-optimal synthesis `fhan` on the error
   (Han 2009, "From PID to active disturbance rejection control", IEEE TIE 56(3), eq. 17):
-  bang-bang far from the target, a linear law inside one step's reach, so it settles on
-  the target without chatter; the target's own α̈ is fed forward;
+  bang-bang far from the target, a two-step deadbeat within reach, so it settles on the
+  target and its rate without chatter; the target's own α̈ is fed forward;
 - toward rest, by the strongest deceleration within the limits.
 
 Both keep |α̇| within the speed bound and never enter a state from which no stop exists.
@@ -39,7 +39,16 @@ class Command:
 
 def fhan(error, error_rate, r, h):
     """Han's time-optimal control of a discrete double integrator (step h, |u| ≤ r) that
-    brings (error, error_rate) to zero: the acceleration to apply."""
+    brings (error, error_rate) to zero: the acceleration to apply.
+
+    Within reach, the two-step deadbeat of the exact (zero-order-hold) integrator the
+    commanded phase follows, e' = e + h ė + ½h²u: u = −(e + 1.5 h ė)/h² then u = −ė'/h
+    land on the target with its rate.  Han's own linear zone, −(e + 2 h ė)/h², is the
+    deadbeat of the Euler integrator; under the exact one it halves e each step but leaves
+    ė oscillating undamped, so the command would never join the target's rate."""
+    deadbeat = -(error + 1.5 * h * error_rate) / (h * h)
+    if abs(deadbeat) <= r:
+        return deadbeat
     d = r * h
     y = error + h * error_rate
     if abs(y) > d * h:

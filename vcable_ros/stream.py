@@ -22,9 +22,10 @@ adapts messages and timers to it.
 """
 
 import enum
+import math
 from dataclasses import dataclass
 
-from .curve_bounds import TWO_PI, CurveBounds
+from .curve_bounds import ACCEL_MARGIN, TWO_PI, CurveBounds
 from .generator import Command, braking, toward
 
 SPEED_SLACK = 1e-6          # m, interfaces.md
@@ -203,6 +204,7 @@ class SetpointStream:
         self._derivatives = []       # (α, bounds.derivatives(α)) of the last phases asked
         self._measured = None
         self._last_stamp = None
+        self._previous_target = None  # (due, α) of the last trajectory point followed
         self._last_valid_ns = None   # node-clock receipt of the last valid phase
         self._resume = False
         self._bound = 0.0            # |α_c − α| beyond which the trajectory has jumped
@@ -378,36 +380,52 @@ class SetpointStream:
             self._bound = self.catchup_max
             return self._send(target, Command(target.due_ns, alpha_t, rate_t, accel_t),
                               State.TRACKING)
+        followed = (alpha_t, self._trajectory_rate(target.due_ns, *target_phase), accel_t)
         self.command = self._unwrapped(self.command, alpha_t)
         error = abs(self.command.alpha - alpha_t)
         if error > self._bound:
             self._fault()
             raise Refusal('jump', f'the trajectory is {error:.6f} rad from the commanded phase, '
                           f'beyond the catch-up bound {self._bound:.6f} rad (catchup_max)')
-        if self._joins(target, target_phase):
+        if self._joins(target, followed, rate_t):
             self._bound = self.catchup_max
             return self._send(target, self.command.after(target.due_ns, alpha_t, accel_t),
                               State.TRACKING)
         dt = (target.due_ns - self.command.due_ns) * 1e-9
-        accel = toward(self.bounds, self._derivatives_at, self.command, target_phase, dt)
+        accel = toward(self.bounds, self._derivatives_at, self.command, followed, dt)
         return self._step(target.due_ns, accel, State.APPROACHING)
 
-    def _joins(self, target, target_phase):
+    def _trajectory_rate(self, due_ns, alpha, rate, accel):
+        """The trajectory's rate as its own points imply it (their chord advanced half a
+        step at its α̈), which is what its next point will follow on from: the lookahead's
+        extrapolation reports α̇ + α̈Δ while its points move at α̇ + α̈Δ + ½α⃛Δ², 0.03 rad/s
+        apart on the smooth profile's ramps.  The reported rate after a gap or a jump."""
+        previous, self._previous_target = self._previous_target, (due_ns, alpha)
+        if previous is None:
+            return rate
+        dt = (due_ns - previous[0]) * 1e-9
+        if not 0.0 < dt <= self.timeout_ns * 1e-9 or abs(alpha - previous[1]) > math.pi:
+            return rate
+        return (alpha - previous[1]) / dt + 0.5 * accel * dt
+
+    def _joins(self, target, followed, reported_rate):
         """The trajectory's own point can come next: it keeps the stream rules after the
         last points, in lengths and as a motion of the phase, and can be stopped from."""
         dt = (target.due_ns - self.command.due_ns) * 1e-9
-        alpha_t, rate_t, accel_t = target_phase
+        alpha_t, rate_t, accel_t = followed
         implied = 2.0 * (alpha_t - self.command.alpha - self.command.rate * dt) / dt ** 2
-        # And the rate the stream then implies is the trajectory's own, to what a motion
-        # can change in dt, and within the speed limit (the point's l̇ scaled to it): a
-        # chord over a gap is no rate.
+        # And the rate the stream then implies is the trajectory's own (as its points
+        # imply it) so closely that its next point can follow too: the mismatch costs that
+        # step about l′·Δα̇/Δt, within the acceleration the plan leaves free; and within
+        # the speed limit (the point's l̇ scaled to it).  A chord over a gap is no rate.
         implied_rate = (alpha_t - self.command.alpha) / dt + 0.5 * accel_t * dt
-        scale = abs(implied_rate / rate_t) if rate_t else 1.0
+        scale = abs(implied_rate / reported_rate) if reported_rate else 1.0
         return (abs(implied) <= self.bounds.phase_accel_max
-                and abs(implied_rate - rate_t) <= 0.5 * self.bounds.phase_accel_max * dt
+                and abs(implied_rate - rate_t) * self.bounds.l1
+                <= (1.0 - ACCEL_MARGIN) * self.limits.accel_max * dt
                 and all(abs(v) * scale <= self.limits.speed_max for v in target.speeds)
                 and rule_violation(self.limits, self.recent, target) is None
-                and self.bounds.stoppable(target_phase[0], target_phase[1]))
+                and self.bounds.stoppable(alpha_t, implied_rate))
 
     def _derivatives_at(self, alpha):
         """bounds.derivatives, kept for the last two phases asked: a step asks at the
