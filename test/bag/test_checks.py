@@ -71,20 +71,15 @@ def test_stall_and_auto_rejoin_pass():
     limits, phases, sent = run('auto')
     stops, approach, failed, _ = check(limits, phases, sent, 'auto')
     assert failed == {}
-    assert stops.stops == 1 and stops.approaches >= 1
+    assert stops.stops == 1 and stops.approaches == 1
     # The stop's points decelerate to rest; the phases while held are exempt, not missing.
     stop = [p for p, phase, _, _ in sent if phase is None]
     assert len(stop) > 1 and stop[-1].at_rest and not stop[0].at_rest
     held_phase = next(k for k, *_ in phases if k * PERIOD >= 1.5)
     # Approach points are the commanded phase's poses, then the model: values resume at
-    # the join.  At the join the stream may leave the model for a few points (its point
-    # could not follow the last ones: the approaches check judges each); within 0.1 s
-    # it is on the model for good.
+    # the join.
     first = approach.index(True)
-    joined = approach.index(False, first)
-    last = len(approach) - 1 - approach[::-1].index(True)
-    assert sent[first][1] == held_phase
-    assert (sent[last][0].due_ns - sent[joined][0].due_ns) * 1e-9 <= 0.1
+    assert sent[first][1] == held_phase and not any(approach[approach.index(False, first):])
 
 
 def test_manual_rejoin_passes_manual_and_is_held_too_long_for_auto():
