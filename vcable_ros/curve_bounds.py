@@ -25,6 +25,9 @@ GRID = 4096                 # phases of the cycle in the tables
 # Plan within this fraction of accel_max: the acceleration of a cable changes along one
 # step of constant α̈ by about 3 l″ α̇ α̈ Δt + l‴ α̇³ Δt, a few % of the limit at 100 Hz.
 ACCEL_MARGIN = 0.95
+# m: float64 lengths near 1 m are exact to 2e-16, the model to ~1e-14 (the stream rules'
+# tolerance, stream.POSITION_ROUNDING)
+LENGTH_ROUNDING = 1e-12
 
 
 class CurveBounds:
@@ -67,25 +70,29 @@ class CurveBounds:
         decel = self.brake(rate)
         return rate * rate / (2.0 * decel) if decel > 0.0 else math.inf
 
-    def room(self, alpha, arc):
+    def room(self, alpha, arc, lengths):
         """Whether every length stays within its limits over the phases alpha .. alpha + arc
-        (either sign).  O(1) where the cell has room for the whole arc at the steepest l′."""
-        cell = int(round(alpha / self.spacing)) % len(self._room)
-        if self._room[cell] >= self.l1 * (abs(arc) + self.spacing):
+        (either sign), from `lengths` at alpha.  O(1) where they have room for the whole arc
+        at the steepest l′; else from the table of the cycle."""
+        limits = self.limits
+        here = min(min(length - limits.length_min, limits.length_max - length)
+                   for length in lengths)
+        # To the lengths' rounding (stream.POSITION_ROUNDING): a pose on a limit, at rest
+        # to the last digit of its rate, stops where it is.
+        if here >= self.l1 * abs(arc) - LENGTH_ROUNDING:
             return True
+        cell = int(round(alpha / self.spacing)) % len(self._room)
         if not math.isfinite(arc) or abs(arc) >= TWO_PI:
             return bool(self._room.min() >= 0.0)
         span = int(math.ceil(abs(arc) / self.spacing)) + 1
         cells = (cell + np.arange(-1, span + 1) * (1 if arc >= 0 else -1)) % len(self._room)
         return bool(self._room[cells].min() >= 0.0)
 
-    def stoppable(self, alpha, rate):
-        """A stop from (α, α̇) exists within the limits: the brake, and lengths on its arc
-        (at rest there is nothing to stop: the point itself is checked pointwise)."""
-        if rate == 0.0:
-            return True
+    def stoppable(self, alpha, rate, lengths):
+        """A stop from (α, α̇), where the cables are at `lengths`, exists within the limits:
+        the brake, and lengths on its arc."""
         arc = self.stop_arc(rate)
-        return math.isfinite(arc) and self.room(alpha, math.copysign(arc, rate))
+        return math.isfinite(arc) and self.room(alpha, math.copysign(arc, rate), lengths)
 
     def accel_interval(self, derivatives, rate, margin=ACCEL_MARGIN):
         """[lo, hi] of α̈ at (α, α̇) for which every |l̈_i| ≤ accel_max·margin (lo > hi: none)."""

@@ -107,6 +107,7 @@ def toward(bounds: CurveBounds, derivatives_at, command, target, dt):
         rate = math.copysign(rate_max, command.rate + accel * dt)
         accel = min(max((rate - command.rate) / dt, lo), hi)
     accel = within_at_end(bounds, derivatives_at, command, accel, dt)
-    if not bounds.stoppable(*end_state(command, accel, dt)):
+    alpha, rate = end_state(command, accel, dt)
+    if not bounds.stoppable(alpha, rate, derivatives_at(alpha)[:2]):
         return braking(bounds, derivatives_at, command, dt)
     return accel

@@ -26,10 +26,10 @@ import math
 from dataclasses import dataclass
 
 from .curve_bounds import ACCEL_MARGIN, TWO_PI, CurveBounds
+from .curve_bounds import LENGTH_ROUNDING as POSITION_ROUNDING
 from .generator import Command, braking, toward
 
 SPEED_SLACK = 1e-6          # m, interfaces.md
-POSITION_ROUNDING = 1e-12   # m: float64 lengths near 1 m are exact to 2e-16; the model to ~1e-14
 
 
 class Refusal(Exception):
@@ -266,7 +266,8 @@ class SetpointStream:
             why = limits.violation(i, length, v, a)
             if why is not None:
                 return f'{why} (the last setpoint)'
-        if not CurveBounds(self.model, limits).stoppable(self.command.alpha, self.command.rate):
+        if not CurveBounds(self.model, limits).stoppable(self.command.alpha, self.command.rate,
+                                                         self.recent[-1].lengths):
             return (f'no stop within them from phase {self.command.alpha:.6f} rad at '
                     f'{self.command.rate:.6f} rad/s')
         return None
@@ -425,7 +426,7 @@ class SetpointStream:
                 <= (1.0 - ACCEL_MARGIN) * self.limits.accel_max * dt
                 and all(abs(v) * scale <= self.limits.speed_max for v in target.speeds)
                 and rule_violation(self.limits, self.recent, target) is None
-                and self.bounds.stoppable(alpha_t, implied_rate))
+                and self.bounds.stoppable(alpha_t, implied_rate, target.lengths))
 
     def _derivatives_at(self, alpha):
         """bounds.derivatives, kept for the last two phases asked: a step asks at the
@@ -487,11 +488,13 @@ class SetpointStream:
         self._watch(now_ns)
         if self.state is not State.STOPPING:
             return []
-        # One stream period after the last point; a tick that comes late (the process
-        # stalled) is due a lookahead after now, like a phase, so it is still ahead.
+        # One stream period after the last point; a tick that comes later than that (the
+        # process stalled for a lookahead) is due one period after now, so it is still
+        # ahead and the phases that come next (due a lookahead after their stamps) can
+        # follow it.
         due = self.command.due_ns + self.period_ns
         if due <= now_ns:
-            due = now_ns + self.lookahead_ns
+            due = now_ns + self.period_ns
         dt = (due - self.command.due_ns) * 1e-9
         accel = braking(self.bounds, self._derivatives_at, self.command, dt)
         try:

@@ -8,11 +8,10 @@ from .package_files import ROOT
 
 BAGS = sorted(p for p in (ROOT / 'bags').iterdir() if (p / 'metadata.yaml').is_file())
 
-# The kinds of point on_curve fails at, per bag: these were recorded by the stream before
-# every setpoint was a pose, whose approaches blend the lengths and whose stops brake each
-# cable on its own, both off the curve.  Re-recorded by a stream that keeps to the curve,
-# this becomes {} and every bag must validate.
-OFF_CURVE = {'paper_eq20': ('approach', 'stop'), 'watchdog_fault': ('stop',)}
+# The kinds of point on_curve fails at, per bag: none since the bags were recorded by the
+# stream that keeps every setpoint a pose (a bag recorded before it fails at its approach
+# and stop points, which blend the lengths and brake each cable on its own).
+OFF_CURVE = {}
 ON_CURVE_TOPICS = ('winch_1+2/setpoint', 'cable_setpoints')
 
 
