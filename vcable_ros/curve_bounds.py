@@ -70,16 +70,22 @@ class CurveBounds:
         decel = self.brake(rate)
         return rate * rate / (2.0 * decel) if decel > 0.0 else math.inf
 
-    def room(self, alpha, arc, lengths):
+    def room(self, alpha, arc, lengths, derivatives_at):
         """Whether every length stays within its limits over the phases alpha .. alpha + arc
-        (either sign), from `lengths` at alpha.  O(1) where they have room for the whole arc
-        at the steepest l′; else from the table of the cycle."""
+        (either sign).  O(1) where the lengths at alpha have room for the whole arc at the
+        steepest l′, or by Taylor's bound l(α + s) within l + l′s ∓ ½L2 s² (which lets a
+        pose on a limit move away from it); else from the table of the cycle.  To the
+        lengths' rounding (stream.POSITION_ROUNDING)."""
         limits = self.limits
         here = min(min(length - limits.length_min, limits.length_max - length)
                    for length in lengths)
-        # To the lengths' rounding (stream.POSITION_ROUNDING): a pose on a limit, at rest
-        # to the last digit of its rate, stops where it is.
         if here >= self.l1 * abs(arc) - LENGTH_ROUNDING:
+            return True
+        l1, l2, d1, d2, _, _ = derivatives_at(alpha)
+        curvature = 0.5 * self.l2 * arc * arc
+        if all(length + min(0.0, d * arc) - curvature >= limits.length_min - LENGTH_ROUNDING
+               and length + max(0.0, d * arc) + curvature
+               <= limits.length_max + LENGTH_ROUNDING for length, d in ((l1, d1), (l2, d2))):
             return True
         cell = int(round(alpha / self.spacing)) % len(self._room)
         if not math.isfinite(arc) or abs(arc) >= TWO_PI:
@@ -88,11 +94,12 @@ class CurveBounds:
         cells = (cell + np.arange(-1, span + 1) * (1 if arc >= 0 else -1)) % len(self._room)
         return bool(self._room[cells].min() >= 0.0)
 
-    def stoppable(self, alpha, rate, lengths):
-        """A stop from (α, α̇), where the cables are at `lengths`, exists within the limits:
-        the brake, and lengths on its arc."""
+    def stoppable(self, alpha, rate, lengths, derivatives_at):
+        """A stop from (α, α̇), the cables at `lengths`, exists within the limits: the brake,
+        and lengths on its arc.  `derivatives_at(α)`: self.derivatives, or a cache of it."""
         arc = self.stop_arc(rate)
-        return math.isfinite(arc) and self.room(alpha, math.copysign(arc, rate), lengths)
+        return math.isfinite(arc) and self.room(alpha, math.copysign(arc, rate), lengths,
+                                                derivatives_at)
 
     def accel_interval(self, derivatives, rate, margin=ACCEL_MARGIN):
         """[lo, hi] of α̈ at (α, α̇) for which every |l̈_i| ≤ accel_max·margin (lo > hi: none)."""

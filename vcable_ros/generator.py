@@ -108,6 +108,6 @@ def toward(bounds: CurveBounds, derivatives_at, command, target, dt):
         accel = min(max((rate - command.rate) / dt, lo), hi)
     accel = within_at_end(bounds, derivatives_at, command, accel, dt)
     alpha, rate = end_state(command, accel, dt)
-    if not bounds.stoppable(alpha, rate, derivatives_at(alpha)[:2]):
+    if not bounds.stoppable(alpha, rate, derivatives_at(alpha)[:2], derivatives_at):
         return braking(bounds, derivatives_at, command, dt)
     return accel

@@ -266,8 +266,9 @@ class SetpointStream:
             why = limits.violation(i, length, v, a)
             if why is not None:
                 return f'{why} (the last setpoint)'
-        if not CurveBounds(self.model, limits).stoppable(self.command.alpha, self.command.rate,
-                                                         self.recent[-1].lengths):
+        bounds = CurveBounds(self.model, limits)
+        if not bounds.stoppable(self.command.alpha, self.command.rate, self.recent[-1].lengths,
+                                bounds.derivatives):
             return (f'no stop within them from phase {self.command.alpha:.6f} rad at '
                     f'{self.command.rate:.6f} rad/s')
         return None
@@ -426,7 +427,8 @@ class SetpointStream:
                 <= (1.0 - ACCEL_MARGIN) * self.limits.accel_max * dt
                 and all(abs(v) * scale <= self.limits.speed_max for v in target.speeds)
                 and rule_violation(self.limits, self.recent, target) is None
-                and self.bounds.stoppable(alpha_t, implied_rate, target.lengths))
+                and self.bounds.stoppable(alpha_t, implied_rate, target.lengths,
+                                          self._derivatives_at))
 
     def _derivatives_at(self, alpha):
         """bounds.derivatives, kept for the last two phases asked: a step asks at the
@@ -470,9 +472,11 @@ class SetpointStream:
             self._stop(Cause.FAULT)
 
     def _stop(self, cause):
+        """Stop from the last point: to rest along the curve, or at rest one point where
+        the cables are (the tick sends it), so every stop has a point."""
         self.holds += 1
         self.cause = cause
-        self.state = State.STOPPING if self.moving else State.HELD
+        self.state = State.STOPPING if self.recent else State.HELD
 
     def _watch(self, now_ns):
         """The watchdog: no valid phase for input_timeout while following one stops the

@@ -180,17 +180,19 @@ def test_an_unservable_phase_stops_the_node_until_resume(graph, kind, fields):
     probe.publish_phase(0.4)
     wait_setpoints(session, probe, 1)
     probe.publish_phase(None, msg=msg_factory(probe)(**fields))
-    # At rest there is nothing to stop: held where the cables are, no point sent.
+    # From rest the stop is one point at rest where the cables are.
+    wait_setpoints(session, probe, 2)
     session.spin_until(lambda: ik.stream.state.value == 'held', what='held')
-    assert len(probe.setpoints[CABLE_SETPOINTS]) == 1
+    assert setpoint_values(probe.setpoints[CABLE_SETPOINTS][1]) == pytest.approx(
+        [*setpoint_values(probe.setpoints[CABLE_SETPOINTS][0])[0:2], 0, 0, 0, 0])
     assert ik.counts[kind] == 1 and ik.counts['holds'] == 1
     assert kind in ik.last_refusal or ik.last_refusal
     probe.publish_phase(0.4)
     session.spin_until(lambda: ik.counts['held'] == 1, what='a phase not served while held')
     assert call_resume(session, probe).success
     served = probe.publish_phase(0.4)
-    wait_setpoints(session, probe, 2)
-    assert stamp_ns(probe.setpoints[CABLE_SETPOINTS][1].header.stamp) == served
+    wait_setpoints(session, probe, 3)
+    assert stamp_ns(probe.setpoints[CABLE_SETPOINTS][2].header.stamp) == served
     assert not call_resume(session, probe).success     # not held any more
     assert_stream_kept(probe)
 

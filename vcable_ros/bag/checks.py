@@ -544,7 +544,7 @@ class StopsCheck:
         if why is not None or len(model.lengths) != 2:
             return why or 'one cable'
         alpha, rate, _ = curve_fit(self.cables, model.lengths, model.speeds, model.accels)[:3]
-        return (None if self.bounds.stoppable(alpha, rate, model.lengths)
+        return (None if self.bounds.stoppable(alpha, rate, model.lengths, self.bounds.derivatives)
                 else 'no stop sure from it')
 
     def _at_start(self, point):
