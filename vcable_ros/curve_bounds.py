@@ -25,9 +25,6 @@ GRID = 4096                 # phases of the cycle in the tables
 # Plan within this fraction of accel_max: the acceleration of a cable changes along one
 # step of constant α̈ by about 3 l″ α̇ α̈ Δt + l‴ α̇³ Δt, a few % of the limit at 100 Hz.
 ACCEL_MARGIN = 0.95
-# m: float64 lengths near 1 m are exact to 2e-16, the model to ~1e-14 (the stream rules'
-# tolerance, stream.POSITION_ROUNDING)
-LENGTH_ROUNDING = 1e-12
 
 
 class CurveBounds:
@@ -74,18 +71,18 @@ class CurveBounds:
         """Whether every length stays within its limits over the phases alpha .. alpha + arc
         (either sign).  O(1) where the lengths at alpha have room for the whole arc at the
         steepest l′, or by Taylor's bound l(α + s) within l + l′s ∓ ½L2 s² (which lets a
-        pose on a limit move away from it); else from the table of the cycle.  To the
-        lengths' rounding (stream.POSITION_ROUNDING)."""
+        pose on a limit stay there, or move away from it); else from the table of the
+        cycle."""
         limits = self.limits
         here = min(min(length - limits.length_min, limits.length_max - length)
                    for length in lengths)
-        if here >= self.l1 * abs(arc) - LENGTH_ROUNDING:
+        if here >= self.l1 * abs(arc):
             return True
         l1, l2, d1, d2, _, _ = derivatives_at(alpha)
         curvature = 0.5 * self.l2 * arc * arc
-        if all(length + min(0.0, d * arc) - curvature >= limits.length_min - LENGTH_ROUNDING
-               and length + max(0.0, d * arc) + curvature
-               <= limits.length_max + LENGTH_ROUNDING for length, d in ((l1, d1), (l2, d2))):
+        if all(length + min(0.0, d * arc) - curvature >= limits.length_min
+               and length + max(0.0, d * arc) + curvature <= limits.length_max
+               for length, d in ((l1, d1), (l2, d2))):
             return True
         cell = int(round(alpha / self.spacing)) % len(self._room)
         if not math.isfinite(arc) or abs(arc) >= TWO_PI:

@@ -26,10 +26,10 @@ import math
 from dataclasses import dataclass
 
 from .curve_bounds import ACCEL_MARGIN, TWO_PI, CurveBounds
-from .curve_bounds import LENGTH_ROUNDING as POSITION_ROUNDING
 from .generator import Command, braking, toward
 
 SPEED_SLACK = 1e-6          # m, interfaces.md
+POSITION_ROUNDING = 1e-12   # m: float64 lengths near 1 m are exact to 2e-16; the model to ~1e-14
 
 
 class Refusal(Exception):
@@ -483,7 +483,7 @@ class SetpointStream:
         stream (at rest it only waits: not a fault)."""
         if (self.state in (State.APPROACHING, State.TRACKING)
                 and now_ns - self._last_valid_ns > self.timeout_ns):
-            if self.state is State.TRACKING and not self.moving:
+            if not self.moving:
                 self.state = State.WAITING
             else:
                 self._stop(Cause.STALL)

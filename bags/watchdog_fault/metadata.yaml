@@ -4,10 +4,10 @@ rosbag2_bagfile_information:
   relative_file_paths:
   - watchdog_fault.mcap
   duration:
-    nanoseconds: 10910012137
+    nanoseconds: 12960006939
   starting_time:
-    nanoseconds_since_epoch: 1797469869636294817
-  message_count: 5249
+    nanoseconds_since_epoch: 1797470061665660750
+  message_count: 5559
   topics_with_message_count:
   - topic_metadata:
       name: /vcable/ellipse_phase
@@ -30,7 +30,7 @@ rosbag2_bagfile_information:
           nsec: 854775807
         avoid_ros_namespace_conventions: false
       type_description_hash: RIHS01_179b33eba59d676f6d967ac71fe35e7ca2f64b2f3928f4a018cec115e213796e
-    message_count: 702
+    message_count: 703
   - topic_metadata:
       name: /vcable/winch_1/setpoint
       type: trajectory_msgs/msg/JointTrajectory
@@ -52,7 +52,7 @@ rosbag2_bagfile_information:
           nsec: 854775807
         avoid_ros_namespace_conventions: false
       type_description_hash: RIHS01_179b33eba59d676f6d967ac71fe35e7ca2f64b2f3928f4a018cec115e213796e
-    message_count: 713
+    message_count: 712
   - topic_metadata:
       name: /vcable/winch_2/setpoint
       type: trajectory_msgs/msg/JointTrajectory
@@ -74,7 +74,7 @@ rosbag2_bagfile_information:
           nsec: 854775807
         avoid_ros_namespace_conventions: false
       type_description_hash: RIHS01_179b33eba59d676f6d967ac71fe35e7ca2f64b2f3928f4a018cec115e213796e
-    message_count: 713
+    message_count: 712
   - topic_metadata:
       name: /vcable/cable_setpoints
       type: trajectory_msgs/msg/JointTrajectory
@@ -96,7 +96,7 @@ rosbag2_bagfile_information:
           nsec: 854775807
         avoid_ros_namespace_conventions: false
       type_description_hash: RIHS01_179b33eba59d676f6d967ac71fe35e7ca2f64b2f3928f4a018cec115e213796e
-    message_count: 713
+    message_count: 712
   - topic_metadata:
       name: /vcable/winch_1/state
       type: sensor_msgs/msg/JointState
@@ -118,7 +118,7 @@ rosbag2_bagfile_information:
           nsec: 854775807
         avoid_ros_namespace_conventions: false
       type_description_hash: RIHS01_a13ee3a330e346c9d87b5aa18d24e11690752bd33a0350f11c5882bc9179260e
-    message_count: 1107
+    message_count: 1268
   - topic_metadata:
       name: /vcable/winch_2/state
       type: sensor_msgs/msg/JointState
@@ -140,7 +140,7 @@ rosbag2_bagfile_information:
           nsec: 854775807
         avoid_ros_namespace_conventions: false
       type_description_hash: RIHS01_a13ee3a330e346c9d87b5aa18d24e11690752bd33a0350f11c5882bc9179260e
-    message_count: 1087
+    message_count: 1234
   - topic_metadata:
       name: /vcable/vcable_config
       type: std_msgs/msg/String
@@ -229,7 +229,7 @@ rosbag2_bagfile_information:
           nsec: 854775807
         avoid_ros_namespace_conventions: false
       type_description_hash: RIHS01_5a8a36efb05fb25070fa0fb3810290c0e6cd4862b54a8fb975a1ee8dc55a333e
-    message_count: 52
+    message_count: 60
   - topic_metadata:
       name: /vcable/markers
       type: visualization_msgs/msg/MarkerArray
@@ -251,15 +251,15 @@ rosbag2_bagfile_information:
           nsec: 854775807
         avoid_ros_namespace_conventions: false
       type_description_hash: RIHS01_86cb8800b6fb05b5eff1abd7a56f62a5641d3ae9a1c29e78e67e704f1d067dcf
-    message_count: 161
+    message_count: 157
   compression_format: ''
   compression_mode: ''
   files:
   - path: watchdog_fault.mcap
     starting_time:
-      nanoseconds_since_epoch: 1797469869636294817
+      nanoseconds_since_epoch: 1797470061665660750
     duration:
-      nanoseconds: 10910012137
-    message_count: 5249
+      nanoseconds: 12960006939
+    message_count: 5559
   custom_data: null
   ros_distro: jazzy
