@@ -30,8 +30,10 @@ ACCEL_MARGIN = 0.95
 class CurveBounds:
     """The phase bounds of one model and one set of limits (both fixed)."""
 
-    def __init__(self, model, limits: Limits, grid=GRID):
-        self.model, self.limits = model, limits
+    def __init__(self, model, limits: Limits, step=0.0, grid=GRID):
+        # step: the stream period (s); a stop's last step, at constant α̈ to rest, travels
+        # up to ½|α̇|·step beyond the arc of a continuous brake.
+        self.model, self.limits, self.step = model, limits, step
         self.spacing = TWO_PI / grid
         phases = np.arange(grid) * self.spacing
         lengths, d1, d2 = model.batch(phases, 1.0, 0.0)
@@ -65,23 +67,23 @@ class CurveBounds:
         if rate == 0.0:
             return 0.0
         decel = self.brake(rate)
-        return rate * rate / (2.0 * decel) if decel > 0.0 else math.inf
+        return (rate * rate / (2.0 * decel) + 0.5 * abs(rate) * self.step if decel > 0.0
+                else math.inf)
 
-    def room(self, alpha, arc, lengths, derivatives_at):
+    def room(self, alpha, arc, lengths, derivatives_at, margin=0.0):
         """Whether every length stays within its limits over the phases alpha .. alpha + arc
         (either sign).  O(1) where the lengths at alpha have room for the whole arc at the
         steepest l′, or by Taylor's bound l(α + s) within l + l′s ∓ ½L2 s² (which lets a
         pose on a limit stay there, or move away from it); else from the table of the
-        cycle."""
-        limits = self.limits
-        here = min(min(length - limits.length_min, limits.length_max - length)
-                   for length in lengths)
+        cycle.  `margin`: room to keep besides (m)."""
+        low, high = self.limits.length_min + margin, self.limits.length_max - margin
+        here = min(min(length - low, high - length) for length in lengths)
         if here >= self.l1 * abs(arc):
             return True
         l1, l2, d1, d2, _, _ = derivatives_at(alpha)
         curvature = 0.5 * self.l2 * arc * arc
-        if all(length + min(0.0, d * arc) - curvature >= limits.length_min
-               and length + max(0.0, d * arc) + curvature <= limits.length_max
+        if all(length + min(0.0, d * arc) - curvature >= low
+               and length + max(0.0, d * arc) + curvature <= high
                for length, d in ((l1, d1), (l2, d2))):
             return True
         cell = int(round(alpha / self.spacing)) % len(self._room)
@@ -91,12 +93,13 @@ class CurveBounds:
         cells = (cell + np.arange(-1, span + 1) * (1 if arc >= 0 else -1)) % len(self._room)
         return bool(self._room[cells].min() >= 0.0)
 
-    def stoppable(self, alpha, rate, lengths, derivatives_at):
-        """A stop from (α, α̇), the cables at `lengths`, exists within the limits: the brake,
-        and lengths on its arc.  `derivatives_at(α)`: self.derivatives, or a cache of it."""
+    def stoppable(self, alpha, rate, lengths, derivatives_at, margin=0.0):
+        """A stop from (α, α̇), the cables at `lengths`, exists within the limits (less
+        `margin`): the brake, and lengths on its arc.  `derivatives_at(α)`:
+        self.derivatives, or a cache of it."""
         arc = self.stop_arc(rate)
         return math.isfinite(arc) and self.room(alpha, math.copysign(arc, rate), lengths,
-                                                derivatives_at)
+                                                derivatives_at, margin)
 
     def accel_interval(self, derivatives, rate, margin=ACCEL_MARGIN):
         """[lo, hi] of α̈ at (α, α̇) for which every |l̈_i| ≤ accel_max·margin (lo > hi: none)."""

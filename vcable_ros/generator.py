@@ -19,6 +19,10 @@ from dataclasses import dataclass
 
 from .curve_bounds import CurveBounds
 
+# A generated state keeps this much room to the length limits (m), so its stop, stepped in
+# floats, ends inside them; only the trajectory's own point may lie on a limit.
+GENERATED_ROOM = 1e-9
+
 
 @dataclass(frozen=True)
 class Command:
@@ -108,6 +112,7 @@ def toward(bounds: CurveBounds, derivatives_at, command, target, dt):
         accel = min(max((rate - command.rate) / dt, lo), hi)
     accel = within_at_end(bounds, derivatives_at, command, accel, dt)
     alpha, rate = end_state(command, accel, dt)
-    if not bounds.stoppable(alpha, rate, derivatives_at(alpha)[:2], derivatives_at):
+    if not bounds.stoppable(alpha, rate, derivatives_at(alpha)[:2], derivatives_at,
+                            GENERATED_ROOM):
         return braking(bounds, derivatives_at, command, dt)
     return accel

@@ -215,8 +215,9 @@ class SetpointStream:
 
     def configure(self, model, limits, *, lookahead, max_age, timeout, period, catchup_max,
                   pose_tolerance, require_measured, fault_rejoin, stall_rejoin):
-        if model is not self.model or not hasattr(self, 'bounds') or limits != self.limits:
-            self.bounds = CurveBounds(model, limits)
+        if (model is not self.model or not hasattr(self, 'bounds') or limits != self.limits
+                or period != self.bounds.step):
+            self.bounds = CurveBounds(model, limits, period)
             self._derivatives = []
         if model is not self.model and self.command is not None:
             # A new geometry at rest (the node refuses one while moving): the same lengths
@@ -266,7 +267,7 @@ class SetpointStream:
             why = limits.violation(i, length, v, a)
             if why is not None:
                 return f'{why} (the last setpoint)'
-        bounds = CurveBounds(self.model, limits)
+        bounds = CurveBounds(self.model, limits, self.bounds.step)
         if not bounds.stoppable(self.command.alpha, self.command.rate, self.recent[-1].lengths,
                                 bounds.derivatives):
             return (f'no stop within them from phase {self.command.alpha:.6f} rad at '

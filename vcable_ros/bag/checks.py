@@ -399,12 +399,12 @@ class StopsCheck:
     the approach under way and the held stretches of phases (for one_per_phase)."""
 
     def __init__(self, report, topic, limits, phases, *, timeout_ns, slack_ns, rejoin,
-                 tolerance, model, first_at=None, pose_tolerance=STATE_MATCH):
+                 tolerance, model, period, first_at=None, pose_tolerance=STATE_MATCH):
         self.report, self.topic, self.limits, self.phases = report, topic, limits, phases
         # rejoin: {'fault': fault_rejoin, 'stall': stall_rejoin} (manual or auto).
         self.timeout_ns, self.slack_ns, self.rejoin = timeout_ns, slack_ns, rejoin
         self.tolerance, self.pose_tolerance = tolerance, pose_tolerance
-        self.cables, self.bounds = model, CurveBounds(model, limits)
+        self.cables, self.bounds = model, CurveBounds(model, limits, period)
         self.cause = None              # of the stop under way or held: 'fault' or 'stall'
         self.first_at = first_at       # where the winches were measured before the first point
         self.mode = 'run'

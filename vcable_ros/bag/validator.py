@@ -119,7 +119,8 @@ class SetpointTopic:
         self.stops = StopsCheck(report, name, config.limits, phase_log,
                                 timeout_ns=int(config.timeout * 1e9), slack_ns=int(slack * 1e9),
                                 rejoin=config.rejoin, tolerance=tolerance,
-                                model=config.model, pose_tolerance=config.pose_tolerance)
+                                model=config.model, period=config.period,
+                                pose_tolerance=config.pose_tolerance)
 
 
 class Validator:
