@@ -428,8 +428,9 @@ class SetpointStream:
                 <= (1.0 - ACCEL_MARGIN) * self.limits.accel_max * dt
                 and all(abs(v) * scale <= self.limits.speed_max for v in target.speeds)
                 and rule_violation(self.limits, self.recent, target) is None
-                and self.bounds.stoppable(alpha_t, implied_rate, target.lengths,
-                                          self._derivatives_at))
+                and (target.at_rest    # the command comes to rest there: nothing to stop
+                     or self.bounds.stoppable(alpha_t, implied_rate, target.lengths,
+                                              self._derivatives_at)))
 
     def _derivatives_at(self, alpha):
         """bounds.derivatives, kept for the last two phases asked: a step asks at the
