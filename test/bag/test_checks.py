@@ -57,7 +57,8 @@ def check(limits, phases, sent, rejoin, first_at=None):
     report = Report()
     stops = StopsCheck(report, TOPIC, limits, log, timeout_ns=int(TIMEOUT * 1e9),
                        slack_ns=50 * MS, rejoin={'fault': 'manual', 'stall': rejoin},
-                       tolerance=1e-9, model=CableModel(Geometry()), first_at=first_at,
+                       tolerance=1e-9, model=CableModel(Geometry()), period=PERIOD,
+                       first_at=first_at,
                        pose_tolerance=1e-3)
     receipt = {k: r for k, r, _, _ in phases}
     approach = [stops.feed(j, point, phase, model, receipt.get(phase, point.due_ns), stamp)

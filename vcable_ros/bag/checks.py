@@ -12,10 +12,12 @@ import numpy as np
 
 from ..contract import WINCH_SETPOINTS
 from ..curve import curve_fit
+from ..curve_bounds import TWO_PI, CurveBounds
 from ..stream import Point, step_violation
 from .report import WINCH_PAIR
 from .rows import INT64_MAX, Rows
 from .violations import (
+    BadApproach,
     ExtraSetpoints,
     HeldTooLong,
     MalformedSetpoint,
@@ -397,12 +399,12 @@ class StopsCheck:
     the approach under way and the held stretches of phases (for one_per_phase)."""
 
     def __init__(self, report, topic, limits, phases, *, timeout_ns, slack_ns, rejoin,
-                 tolerance, model, first_at=None, pose_tolerance=STATE_MATCH):
+                 tolerance, model, period, first_at=None, pose_tolerance=STATE_MATCH):
         self.report, self.topic, self.limits, self.phases = report, topic, limits, phases
         # rejoin: {'fault': fault_rejoin, 'stall': stall_rejoin} (manual or auto).
         self.timeout_ns, self.slack_ns, self.rejoin = timeout_ns, slack_ns, rejoin
         self.tolerance, self.pose_tolerance = tolerance, pose_tolerance
-        self.cables = model
+        self.cables, self.bounds = model, CurveBounds(model, limits, period)
         self.cause = None              # of the stop under way or held: 'fault' or 'stall'
         self.first_at = first_at       # where the winches were measured before the first point
         self.mode = 'run'
@@ -517,9 +519,9 @@ class StopsCheck:
         elif self.served is not None and self.origin is None:
             self._missing_stop(phase, recv)
         if running and self.origin is None and not (joins or starts) and self.last is not None:
-            # Leaving the model while tracking: where its point could not come next, which
-            # the stream judges on its commanded phase (stream.SetpointStream._joins), not
-            # seen here; on_curve and stream judge every point of the catch-up.
+            # Leaving the model while tracking: only where its point cannot come next.
+            if self._followable(model) is None:
+                self.report.fail(BadApproach(self.topic, index, phase), (index,))
             starts = True
         self.served = (phase, recv)
         if self.origin is None and starts:
@@ -532,6 +534,24 @@ class StopsCheck:
         if joins:
             self.origin = None
         return not joins
+
+    def _followable(self, model):
+        """Why the model's point could not follow the last points (the stream then moves
+        toward it instead), or None: it breaks the rules after them, or no stop along the
+        curve is sure from the rate the stream would then imply (the chord from the last
+        point advanced half a step at its α̈; curve_bounds: the IK node's own bound; a
+        point at rest needs none)."""
+        previous = [p for p in (self.before_last, self.last) if p is not None]
+        why = step_violation(self.limits, previous, model)
+        if why is not None or len(model.lengths) != 2 or model.at_rest:
+            return why if why is not None or model.at_rest else 'one cable'
+        (alpha, _, accel), (alpha_last, _, _) = (
+            curve_fit(self.cables, p.lengths, p.speeds, p.accels)[:3] for p in (model, self.last))
+        alpha_last += TWO_PI * round((alpha - alpha_last) / TWO_PI)
+        dt = (model.due_ns - self.last.due_ns) * 1e-9
+        rate = (alpha - alpha_last) / dt + 0.5 * accel * dt
+        return (None if self.bounds.stoppable(alpha, rate, model.lengths, self.bounds.derivatives)
+                else 'no stop sure from it')
 
     def _at_start(self, point):
         """An approach may start here: at rest at the pose of the winch lengths measured

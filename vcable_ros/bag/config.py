@@ -27,6 +27,7 @@ class Config:
         self.rejoin = {cause: values.get(f'{cause}_rejoin', legacy or defaults[f'{cause}_rejoin'])
                        for cause in ('fault', 'stall')}
         self.pose_tolerance = float(values.get('pose_tolerance', 1e-6))
+        self.period = 1.0 / float(values.get('rate_hz', params.defaults('ik_node')['rate_hz']))
         # A bag recorded before the tension parameters existed: their defaults.
         self.tensions = TensionModel(geometry, params.dynamics_from(
             {**params.defaults('ik_node'), **values}))

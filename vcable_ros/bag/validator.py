@@ -28,9 +28,9 @@ cable_setpoints, the checks of checks.py:
                  moving is followed by a stop
   held           after a stop no phase is served until a rejoin by an approach from rest
                  at the held lengths (rejoin auto: the first valid phase after rest)
-  approaches     a phase point off the model starts an approach (from rest at the held
-                 or measured lengths, or a catch-up while tracking) that ends at the first
-                 point on the model; its points are poses (on_curve) within the rules
+  approaches     a phase point leaves the model only where the model's point could not
+                 follow the last ones (the stream rules, or no stop sure from it: the IK
+                 node's curve_bounds); the points until it joins are poses (on_curve)
 
 and, where winch_i/state is recorded, `tracking`: the measured length against the
 setpoint (extrapolated to the state's stamp with its l̇) while the setpoints run
@@ -119,7 +119,8 @@ class SetpointTopic:
         self.stops = StopsCheck(report, name, config.limits, phase_log,
                                 timeout_ns=int(config.timeout * 1e9), slack_ns=int(slack * 1e9),
                                 rejoin=config.rejoin, tolerance=tolerance,
-                                model=config.model, pose_tolerance=config.pose_tolerance)
+                                model=config.model, period=config.period,
+                                pose_tolerance=config.pose_tolerance)
 
 
 class Validator:

@@ -192,6 +192,19 @@ class HeldTooLong:
 
 
 @dataclass(frozen=True)
+class BadApproach:
+    check = 'approaches'
+    topic: str
+    index: int
+    phase: int
+
+    def __str__(self):
+        return (f'approaches: {self.topic}[{self.index}] (phase {self.phase}) leaves the '
+                f'model, whose point could follow the last ones within the stream rules '
+                f'with a stop possible from it')
+
+
+@dataclass(frozen=True)
 class MalformedState:
     check = 'tracking'
     topic: str
