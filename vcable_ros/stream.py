@@ -421,6 +421,8 @@ class SetpointStream:
         # imply it) so closely that its next point can follow too: the mismatch costs that
         # step about l′·Δα̇/Δt, within the acceleration the plan leaves free; and within
         # the speed limit (the point's l̇ scaled to it).  A chord over a gap is no rate.
+        # A stop is sure from the implied rate, or from the point's own (the trajectory
+        # coming to rest on a length limit is its own stop).
         implied_rate = (alpha_t - self.command.alpha) / dt + 0.5 * accel_t * dt
         scale = abs(implied_rate / reported_rate) if reported_rate else 1.0
         return (abs(implied) <= self.bounds.phase_accel_max
@@ -429,8 +431,9 @@ class SetpointStream:
                 and all(abs(v) * scale <= self.limits.speed_max for v in target.speeds)
                 and rule_violation(self.limits, self.recent, target) is None
                 and (target.at_rest    # the command comes to rest there: nothing to stop
-                     or self.bounds.stoppable(alpha_t, implied_rate, target.lengths,
-                                              self._derivatives_at)))
+                     or any(self.bounds.stoppable(alpha_t, rate, target.lengths,
+                                                  self._derivatives_at)
+                            for rate in (implied_rate, reported_rate))))
 
     def _derivatives_at(self, alpha):
         """bounds.derivatives, kept for the last two phases asked: a step asks at the

@@ -540,11 +540,11 @@ class StopsCheck:
         toward it instead), or None: it breaks the rules after them, or no stop along the
         curve is sure from the rate the stream would then imply (the chord from the last
         point advanced half a step at its α̈; curve_bounds: the IK node's own bound; a
-        point at rest needs none)."""
+        point at rest needs none).  A one-cable topic has no phase: the rules alone."""
         previous = [p for p in (self.before_last, self.last) if p is not None]
         why = step_violation(self.limits, previous, model)
         if why is not None or len(model.lengths) != 2 or model.at_rest:
-            return why if why is not None or model.at_rest else 'one cable'
+            return why
         (alpha, _, accel), (alpha_last, _, _) = (
             curve_fit(self.cables, p.lengths, p.speeds, p.accels)[:3] for p in (model, self.last))
         alpha_last += TWO_PI * round((alpha - alpha_last) / TWO_PI)

@@ -201,7 +201,7 @@ class BadApproach:
     def __str__(self):
         return (f'approaches: {self.topic}[{self.index}] (phase {self.phase}) leaves the '
                 f'model, whose point could follow the last ones within the stream rules '
-                f'with a stop possible from it')
+                f'(on both cables: with a stop possible from it)')
 
 
 @dataclass(frozen=True)
