@@ -215,11 +215,12 @@ class SetpointStream:
 
     def configure(self, model, limits, *, lookahead, max_age, timeout, period, catchup_max,
                   pose_tolerance, require_measured, fault_rejoin, stall_rejoin):
-        if (model is not self.model or not hasattr(self, 'bounds') or limits != self.limits
+        moved = model.geometry != self.model.geometry
+        if (moved or not hasattr(self, 'bounds') or limits != self.limits
                 or period != self.bounds.step):
             self.bounds = CurveBounds(model, limits, period)
             self._derivatives = []
-        if model is not self.model and self.command is not None:
+        if moved and self.command is not None:
             # A new geometry at rest (the node refuses one while moving): the same lengths
             # are another phase of it (admits_model checked they are a pose).
             (alpha,), _ = model.phase_from_lengths(self.recent[-1].lengths)

@@ -19,6 +19,7 @@ from vcable_ros.contract import (
     SETPOINTS,
     WINCH_SETPOINTS,
 )
+from vcable_ros.curve import curve_fit
 from vcable_ros.kinematics import CableModel, Geometry
 from vcable_ros.nodes.common import LATCHED_QOS, stamp_ns, trajectory_msg
 from vcable_ros.nodes.ik import REFUSALS, IkNode
@@ -217,8 +218,12 @@ def test_watchdog_stops_by_a_deceleration_within_accel_max(graph):
     assert all(b <= a for a, b in zip(speeds, speeds[1:]))     # slowing down, never faster
     # A stop along the curve takes at most rate/D(rate) at the phase deceleration every
     # state below the stop curve has (curve_bounds.CurveBounds.brake), one point per
-    # stream period (10 ms), the first one period after the last point sent.
-    rate = 3 * RATE
+    # stream period (10 ms), the first one period after the last point sent.  The rate is
+    # the command's at the last point sent (3·RATE is above the stop curve: the stream
+    # approaches it from below), read back from that point along the curve.
+    values = setpoint_values(points[moving - 1])
+    rate = abs(curve_fit(ik.stream.model, values[0:2], values[2:4], values[4:6]).alpha_dot)
+    assert 0.0 < rate <= 3 * RATE and ik.stream.bounds.brake(rate) > 0.0
     assert len(stop) <= rate / ik.stream.bounds.brake(rate) / 0.01 + 2
     due = [stamp_ns(m.header.stamp) + stamp_ns(m.points[0].time_from_start) for m in points]
     assert due[moving] - due[moving - 1] == 10_000_000
@@ -268,10 +273,10 @@ def test_parameter_changes_refused_with_reason_or_at_a_pose_only(graph):
         CableModel(Geometry()).sample(0.7, 0.0, 0.0), abs=1e-12)
     # A new trammel rod and the rod orientation: the cables at rest are no pose of that
     # mechanism (its curve passes elsewhere), so the change is refused with the distance.
-    future = client.set_parameters([Parameter('m', value=0.3),
-                                    Parameter('orientation', value='rod')])
+    future = client.set_parameters_atomically([Parameter('m', value=0.3),
+                                               Parameter('orientation', value='rod')])
     session.spin_until(future.done, what='refused change')
-    result = future.result().results[0]
+    result = future.result().result
     assert not result.successful and 'from every pose of the new geometry' in result.reason
     _, (residual,) = CableModel(Geometry(m=0.3, orientation='rod')).phase_from_lengths(
         setpoint_values(probe.setpoints[CABLE_SETPOINTS][0])[0:2])

@@ -175,8 +175,9 @@ def test_a_live_stream_is_accepted_whole_and_followed_like_the_ideal_one(tmp_pat
     params = write_params(tmp_path / 'jtc.yaml', {
         'trajectory_node': {'cycles': 0, 'rate_hz': rate_hz, 'start_delay': 0.5,
                             'wait_for_subscribers': 2},
+        # No winch driver here: the first point is the model (require_measured off).
         'ik_node': {'rate_hz': rate_hz, 'lookahead': LOOKAHEAD,
-                    'max_phase_age': MAX_PHASE_AGE}})
+                    'max_phase_age': MAX_PHASE_AGE, 'require_measured': False}})
     session = RosSession()
     recorder = session.add(Recorder(session.context))
     processes = [NodeProcess('ik_node', '--params-file', str(params), log_dir=tmp_path)]

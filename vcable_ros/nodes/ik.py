@@ -84,6 +84,7 @@ class IkNode(VcableNode):
         self.incompatible_qos = {}     # state topic: the policy a driver offers that we can't
         self._timer = None
         self.stream = None
+        self._geometry = self._model = None
         self._shown = (None, None)     # (state, ready) last logged and published
         self.parameters = SchemaParameters(self, self.NODE_NAME, self._configure,
                                            check=self._admissible)
@@ -111,8 +112,9 @@ class IkNode(VcableNode):
 
     def _configure(self, values):
         """(Re)build the model, limits and stream settings from checked parameter values."""
-        self._geometry = params.geometry_from(values)
-        self._model = CableModel(self._geometry)
+        geometry = params.geometry_from(values)
+        if geometry != self._geometry:     # the same geometry keeps its model (and phase)
+            self._geometry, self._model = geometry, CableModel(geometry)
         self._limits = params.limits_from(values)
         self._tensions = TensionModel(self._geometry, params.dynamics_from(values))
         self._tension_check = values['tension_check']
