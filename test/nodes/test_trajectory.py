@@ -1,4 +1,5 @@
-"""trajectory_node over DDS: a new profile restarts the motion, other changes do not."""
+"""trajectory_node over DDS: a new profile restarts the motion (only at rest), other changes
+do not."""
 
 import math
 import time
@@ -24,9 +25,10 @@ def from_start(msg):
     return duration.sec + duration.nanosec * 1e-9
 
 
-def test_rate_change_keeps_the_motion_a_profile_change_restarts_it(session):
+def test_rate_change_keeps_the_motion_a_profile_change_waits_for_rest(session):
     trajectory = session.add(TrajectoryNode(context=session.context, parameter_overrides=[
-        Parameter('start_delay', value=0.0), Parameter('cycles', value=0),
+        Parameter('start_delay', value=0.0), Parameter('cycles', value=1),
+        Parameter('period', value=1.0), Parameter('profile', value='constant'),
         Parameter('wait_for_ready', value=False)]))
     probe = session.add(Probe(session.context))
     client = AsyncParameterClient(probe, 'trajectory_node')
@@ -36,18 +38,25 @@ def test_rate_change_keeps_the_motion_a_profile_change_restarts_it(session):
     def change(**values):
         future = client.set_parameters([Parameter(k, value=v) for k, v in values.items()])
         session.spin_until(future.done, what=f'set {values}')
-        assert all(r.successful for r in future.result().results)
+        return future.result().results[0]
+
+    def more_phases():
         count = len(probe.phases)
         session.spin_until(lambda: len(probe.phases) >= count + 20, what='more phases')
         return [from_start(m) for m in probe.phases[count:]]
 
     before = from_start(probe.phases[-1])
-    after_rate = change(rate_hz=200.0)
-    assert after_rate[0] > before          # the same motion, going on
-    after_profile = change(period=10.0)
-    # Restarted: the first phase of the new motion is its start, t = 0 exactly (however long
-    # the machine took to deliver the 20 phases).
-    assert 0.0 in after_profile
+    assert change(rate_hz=200.0).successful
+    assert more_phases()[0] > before          # the same motion, going on
+    # Mid-motion a new profile would restart at start_phase: a jump of the phase.
+    refused = change(period=10.0)
+    assert trajectory.moving and not refused.successful
+    assert 'changes only at rest' in refused.reason and 'into the motion' in refused.reason
+    assert trajectory.parameters.values['period'] == 1.0
+    session.spin_until(lambda: trajectory.done, what='the motion to end')
+    assert change(period=10.0).successful
+    # Restarted: the first phase of the new motion is its start, t = 0 exactly.
+    assert 0.0 in more_phases()
     assert trajectory.parameters.values['period'] == 10.0
 
 

@@ -53,6 +53,7 @@ class TrajectoryNode(VcableNode):
         self._pub = self.create_publisher(JointTrajectory, PHASE, STREAM_QOS)
         self._timer = None
         self._profile = None
+        self._start_ns = None          # node-clock start of the motion (None: not started)
         self.published = 0
         self.done = False
         self.ik_ready = False
@@ -64,7 +65,23 @@ class TrajectoryNode(VcableNode):
         self.create_subscription(Bool, READY, self._on_ready, LATCHED_QOS)
         self.create_subscription(DiagnosticArray, DIAGNOSTICS, self._on_diagnostics,
                                  qos_profile(MINIMUM_QOS))
-        self.parameters = SchemaParameters(self, self.NODE_NAME, self._configure)
+        self.parameters = SchemaParameters(self, self.NODE_NAME, self._configure,
+                                           check=self._admissible)
+
+    @property
+    def moving(self):
+        """The motion has started and not ended."""
+        return self._start_ns is not None and not self.done
+
+    def _admissible(self, values):
+        """A new profile restarts the motion at its start phase: while moving that is a
+        jump of the phase, which the IK node would stop for (beyond catchup_max) or chase."""
+        if self.moving and params.profile_from(values) != self._profile:
+            t = (self.get_clock().now().nanoseconds - self._start_ns) * 1e-9
+            raise params.ParameterError(
+                f'a new profile restarts the motion at start_phase, so it changes only at '
+                f'rest (moving, {t:.1f} s into the motion at phase '
+                f'{self._profile.at(t)[0]:.6f} rad); wait for the motion to end')
 
     def _configure(self, values):
         """A new profile restarts the motion from its start phase; other changes do not."""
