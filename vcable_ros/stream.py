@@ -397,6 +397,13 @@ class SetpointStream:
                               State.TRACKING)
         dt = (target.due_ns - self.command.due_ns) * 1e-9
         accel = toward(self.bounds, self._derivatives_at, self.command, followed, dt)
+        if accel == 0.0 and self.command.rate == 0.0:
+            # At rest and no step keeps a stop within the length limits: the curve between
+            # here and the target leaves them, and an approach would wait there for good.
+            self._fault()
+            raise Refusal('limit', f'no approach from phase {self.command.alpha:.6f} rad to '
+                          f'{alpha_t:.6f} rad within the length limits: the curve between '
+                          f'them leaves [{self.limits.length_min}, {self.limits.length_max}] m')
         return self._step(target.due_ns, accel, State.APPROACHING)
 
     def _trajectory_rate(self, due_ns, alpha, rate, accel):
