@@ -10,6 +10,9 @@ none is rejected, and the position it commands at every control tick stays withi
 a stated tolerance of the model at the time the command is for.
 """
 
+import signal
+
+import numpy as np
 import pytest
 from diagnostic_msgs.msg import DiagnosticArray
 from rclpy.node import Node
@@ -18,8 +21,10 @@ from trajectory_msgs.msg import JointTrajectory
 from support.jtc_standin import TrajectoryControllerStandIn
 from support.ros import NodeProcess, RosSession, write_params
 from vcable_ros.contract import CABLE_SETPOINTS, DIAGNOSTICS, PHASE
+from vcable_ros.curve import on_curve
 from vcable_ros.kinematics import CableModel, Geometry
 from vcable_ros.nodes.common import STREAM_QOS, stamp_ns
+from vcable_ros.params import Limits
 from vcable_ros.profiles import PhaseProfile
 from vcable_ros.stream import phase_at
 
@@ -170,8 +175,12 @@ def test_ideal_stream_commanded_within_the_stated_tolerance(rate_hz):
     assert worst <= TOLERANCE[rate_hz]
 
 
-@pytest.mark.parametrize('rate_hz', [100.0, 1000.0])
-def test_a_live_stream_is_accepted_whole_and_followed_like_the_ideal_one(tmp_path, rate_hz):
+def run_live(tmp_path, rate_hz, end='watchdog', motion_seconds=MOTION_SECONDS):
+    """trajectory_node and ik_node as processes, the motion run for `motion_seconds`, then
+    ended: 'watchdog' stops trajectory_node (ik_node's watchdog stops the cables), 'sigint'
+    interrupts ik_node (its shutdown stop).  Returns (recorder, live messages, ik_node's
+    exit code, the processes' logs); a live message is (receipt, stamp, time_from_start,
+    positions, velocities, accelerations)."""
     params = write_params(tmp_path / 'jtc.yaml', {
         'trajectory_node': {'cycles': 0, 'rate_hz': rate_hz, 'start_delay': 0.5,
                             'wait_for_subscribers': 2},
@@ -181,6 +190,7 @@ def test_a_live_stream_is_accepted_whole_and_followed_like_the_ideal_one(tmp_pat
     session = RosSession()
     recorder = session.add(Recorder(session.context))
     processes = [NodeProcess('ik_node', '--params-file', str(params), log_dir=tmp_path)]
+    ik_exit = None
     try:
         # The probe's reader is matched with ik_node's writer before the trajectory starts
         # (the motion waits for ellipse_phase subscribers only): what ik_node sends before
@@ -190,21 +200,33 @@ def test_a_live_stream_is_accepted_whole_and_followed_like_the_ideal_one(tmp_pat
                            timeout=20.0, what='ik_node\'s cable_setpoints to match')
         processes.append(NodeProcess('trajectory_node', '--params-file', str(params),
                                      log_dir=tmp_path))
-        session.spin_until(lambda: recorder.moved(MOTION_SECONDS), timeout=60.0,
-                           what=f'{MOTION_SECONDS} s of motion')
-        processes[1].stop()
-        # Without phases ik_node stops and holds: then every setpoint it sent has arrived.
-        session.spin_until(lambda: recorder.ik_report.get('state') == 'held' and not any(
-            recorder.setpoints[-1][1].points[0].velocities), timeout=30.0,
-            what='ik_node to hold and its last point, at rest, to arrive')
+        session.spin_until(lambda: recorder.moved(motion_seconds), timeout=60.0,
+                           what=f'{motion_seconds} s of motion')
+        if end == 'watchdog':
+            processes[1].stop()
+            # Without phases ik_node stops and holds: then every setpoint it sent has
+            # arrived.
+            session.spin_until(lambda: recorder.ik_report.get('state') == 'held' and not any(
+                recorder.setpoints[-1][1].points[0].velocities), timeout=30.0,
+                what='ik_node to hold and its last point, at rest, to arrive')
+        else:
+            ik_exit = processes[0].stop(signal.SIGINT, timeout=30.0)[0]
+            session.spin_until(lambda: not any(recorder.setpoints[-1][1].points[0].velocities),
+                               timeout=10.0, what='the last point of the stop to arrive')
     finally:
         logs = [process.stop()[2] for process in processes]
         session.close()
-    model = CableModel(Geometry())
     live = [(receipt, stamp_ns(m.header.stamp), stamp_ns(m.points[0].time_from_start),
              *(tuple(getattr(m.points[0], f)) for f in ('positions', 'velocities',
                                                         'accelerations')))
             for receipt, m in recorder.setpoints]
+    return recorder, live, ik_exit, logs
+
+
+@pytest.mark.parametrize('rate_hz', [100.0, 1000.0])
+def test_a_live_stream_is_accepted_whole_and_followed_like_the_ideal_one(tmp_path, rate_hz):
+    recorder, live, _, logs = run_live(tmp_path, rate_hz)
+    model = CableModel(Geometry())
     controller = TrajectoryControllerStandIn(UPDATE_PERIOD_NS, live[0][3])
     for message in live:
         controller.receive(*message)
@@ -238,3 +260,59 @@ def test_a_live_stream_is_accepted_whole_and_followed_like_the_ideal_one(tmp_pat
     # stream, for 2 s at least (the ramp's length).
     assert ticks >= 2000, f'only {ticks} control ticks of steady stream'
     assert worst <= TOLERANCE[rate_hz] + JITTER, logs[0][-2000:]
+
+
+def commanded(live):
+    """Every control cycle's command (time, positions, velocities) over the whole stream,
+    to a cycle past the last point's due time."""
+    controller = TrajectoryControllerStandIn(UPDATE_PERIOD_NS, live[0][3])
+    commands, k, tick = [], 0, live[0][0]
+    end = live[-1][1] + live[-1][2] + 2 * UPDATE_PERIOD_NS
+    while tick < end:
+        while k < len(live) and live[k][0] <= tick:
+            controller.receive(*live[k])
+            k += 1
+        command = controller.update(tick)
+        if command is not None:
+            commands.append((tick, command[0], command[1]))
+        tick += UPDATE_PERIOD_NS
+    return controller.rejected, commands
+
+
+@pytest.mark.parametrize('end', ['watchdog', 'sigint'])
+def test_a_stop_is_commanded_without_a_velocity_step_and_ends_at_rest(tmp_path, end):
+    """The motion ends by the watchdog (trajectory_node gone) or by SIGINT to ik_node: the
+    controller's commanded velocity changes by at most accel_max per control cycle from
+    the last tracking point's due time to rest (no hold of a moving point: the stop's
+    first point is due one stream period after it), and the last point is at rest."""
+    rate_hz = 100.0
+    recorder, live, ik_exit, logs = run_live(tmp_path, rate_hz, end, motion_seconds=3.0)
+    assert end == 'watchdog' or ik_exit == 0, logs[0][-2000:]
+    lookahead_ns = int(LOOKAHEAD * 1e9)
+    # Stop points are stamped when sent and due one stream period after the one before:
+    # their time_from_start is not the lookahead.
+    first_stop = next(i for i, m in enumerate(live) if i and m[2] != lookahead_ns)
+    stop = live[first_stop:]
+    assert len(stop) >= 3, stop
+    period_ns = int(1e9 / rate_hz)
+    due = [m[1] + m[2] for m in live]
+    assert all(b - a == period_ns for a, b in zip(due[first_stop - 1:], due[first_stop:]))
+    last = live[-1]
+    assert all(v == 0.0 for v in last[4]) and all(a == 0.0 for a in last[5])
+    model = CableModel(Geometry())
+    assert on_curve(model, *(np.array([m[k] for m in stop]) for k in (3, 4, 5))).all()
+    rejected, commands = commanded(live)
+    assert rejected == [], rejected
+    # The controller restarts its quintic at each message from its last command, dated one
+    # cycle early (module doc of support.jtc_standin): each segment of T = one stream
+    # period is covered in T − τ (τ the update period), which scales the accelerations it
+    # commands by up to (T / (T − τ))².
+    tau, T = UPDATE_PERIOD_NS * 1e-9, 1.0 / rate_hz
+    bound = Limits().accel_max * tau * (T / (T - tau)) ** 2
+    seam = due[first_stop - 1] - period_ns
+    steps = [max(abs(b - a) for a, b in zip(v0, v1))
+             for (t0, _, v0), (_, _, v1) in zip(commands, commands[1:]) if t0 >= seam]
+    print(f'JTC stand-in, {end} stop: {len(stop)} points, largest commanded velocity step '
+          f'{max(steps):.3e} m/s per cycle (bound {bound:.3e})')
+    assert max(steps) <= bound
+    assert all(v == 0.0 for v in commands[-1][2])

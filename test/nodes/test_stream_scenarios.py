@@ -9,11 +9,16 @@ windows are widened for a loaded machine (WIDE): the rules do not depend on them
 import math
 
 import pytest
+from diagnostic_msgs.msg import DiagnosticStatus
+from rcl_interfaces.msg import Log
+from rclpy.node import Node
 from rclpy.parameter import Parameter
+from rclpy.qos import qos_profile_sensor_data
+from sensor_msgs.msg import JointState
 from std_srvs.srv import Trigger
 
-from support.ros import Probe, RosSession, assert_stream_kept, setpoint_values
-from vcable_ros.contract import CABLE_SETPOINTS, RESUME
+from support.ros import Probe, RosSession, assert_stream_kept, setpoint_values, stamp_msg
+from vcable_ros.contract import CABLE_SETPOINTS, JOINT_STATES, RESUME
 from vcable_ros.kinematics import CableModel, Geometry
 from vcable_ros.nodes.common import stamp_ns
 from vcable_ros.nodes.ik import IkNode
@@ -215,3 +220,88 @@ def test_a_subscriber_matched_first_does_not_start_the_motion(ros):
     assert ik.counts['discontinuous'] == 0
     assert_stream_kept(probe)
     assert setpoint_values(probe.setpoints[CABLE_SETPOINTS][0])[0:2] == pytest.approx(START)
+
+
+class Lengths:
+    """A driver's measured lengths: joint_states as ros2_control's joint_state_broadcaster
+    publishes them (every joint of the robot, best effort: SensorDataQoS), every 10 ms."""
+
+    def __init__(self, probe, lengths, names=('shoulder', 'cable_2', 'wrist', 'cable_1')):
+        by_name = {'cable_1': lengths[0], 'cable_2': lengths[1]}
+        self.msg = JointState(name=list(names),
+                              position=[by_name.get(n, 0.25 * k) for k, n in enumerate(names)])
+        self.pub = probe.create_publisher(JointState, JOINT_STATES, qos_profile_sensor_data)
+        self.probe, self.last = probe, 0
+
+    def step(self):
+        now = self.probe.get_clock().now().nanoseconds
+        if now - self.last >= 10_000_000:
+            self.last = now
+            self.msg.header.stamp = stamp_msg(now)
+            self.pub.publish(self.msg)
+
+
+def test_lengths_from_joint_states_with_other_joints_best_effort_start_the_approach(ros):
+    session, probe = ros
+    parked = MODEL.sample(1.0, 0.0, 0.0)[0:2]
+    driver = Lengths(probe, parked)
+    ik = ik_node(session, require_measured=True)
+    source = PhaseSource(probe)
+    session.spin_until(lambda: driver.step() or ik.stream._measured is not None,
+                       what='the lengths from joint_states')
+    assert ik.stream._measured == pytest.approx(parked, abs=0.0)
+    source.run(session, lambda: driver.step() or ik.stream.ready, timeout=30.0,
+               what='the approach to the trajectory')
+    session.spin_until(lambda: len(probe.setpoints[CABLE_SETPOINTS]) >= ik.counts['setpoints'],
+                       what='every setpoint')
+    first = probe.setpoints[CABLE_SETPOINTS][0]
+    assert setpoint_values(first)[0:2] == pytest.approx(parked, abs=1e-12)
+    assert ik.incompatible_qos == {}
+    assert_stream_kept(probe, first_at=parked)
+
+
+def test_no_measured_lengths_nothing_is_sent(ros):
+    session, probe = ros
+    ik = ik_node(session, require_measured=True)
+    session.spin_until(probe.matched, what='probe and ik_node')
+    source = PhaseSource(probe)
+    source.run(session, lambda: ik.counts['held'] >= 100, what='100 phases counted')
+    session.spin_until(lambda: (probe.latest_diagnostic('ik_node') or {}).get('held')
+                       not in (None, '0'), what='a report with phases held')
+    assert probe.setpoints[CABLE_SETPOINTS] == [] and ik.counts['setpoints'] == 0
+    assert ik.stream.waits_for_measured and not ik.stream.ready
+
+
+class LogListener(Node):
+    """/rosout, as `ros2 topic echo /rosout` shows a node's log."""
+
+    def __init__(self, context):
+        super().__init__('log_listener', context=context)
+        self.logs = []
+        self.create_subscription(Log, '/rosout', self.logs.append, 1000)
+
+
+def test_lengths_off_every_pose_send_nothing_and_the_log_and_diagnostics_say_why(ros):
+    session, probe = ros
+    listener = session.add(LogListener(session.context))
+    off = (START[0] + 0.005, START[1])      # 5 mm: cable 1 slack, or a wrong calibration
+    _, (residual,) = MODEL.phase_from_lengths(off)
+    assert residual > 1e-3                  # pose_tolerance: no pose within it
+    winches(session, off)
+    ik = ik_node(session, require_measured=True)
+    session.spin_until(lambda: ik.stream._measured == off, what='the winch states')
+    source = PhaseSource(probe)
+    named = f'{residual * 1e3:.3f} mm from every pose'
+
+    def reported():
+        status = probe.latest_diagnostic('ik_node') or {}
+        return named in status.get('last_refusal', '')
+
+    source.run(session, reported, timeout=20.0, what='/diagnostics to name the residual')
+    session.spin_until(lambda: any(named in m.msg for m in listener.logs),
+                       what='the log to name the residual')
+    assert ik.counts['no_pose'] == 1 and ik.counts['setpoints'] == 0
+    assert probe.setpoints[CABLE_SETPOINTS] == []
+    errors = [s for a in probe.diagnostics for s in a.status
+              if s.name.startswith('ik_node:') and s.level == DiagnosticStatus.ERROR]
+    assert errors and named in errors[-1].message
