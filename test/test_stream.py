@@ -154,19 +154,23 @@ def test_start_away_from_the_trajectory_approaches_along_the_curve_then_tracks()
     assert points[-1].lengths == pytest.approx(MODEL.sample(*due_phase)[0:2], abs=1e-15)
 
 
-def test_an_approach_the_length_limits_cut_off_is_refused_not_left_waiting():
+def test_an_approach_the_length_limits_cut_off_waits_at_rest_and_says_so():
     """Parked at phase 1.2, the trajectory at rest at phase 0: along the curve between them
     cable 2 passes 0.786 m (phase 0.39), and the other way round 0.88 m; with length_max
-    0.77 m both ends are within the limits and no approach is.  The stream comes to rest
-    before the limit and refuses, rather than waiting there (approaching) for good."""
+    0.77 m both ends are within the limits and no approach is.  The stream stops short of
+    the limit and waits there at rest, saying which phases it cannot join (`blocked`), not
+    a fault; a target it can reach (phase 1.0) is then approached and tracked."""
     limits = Limits(length_max=0.77)
     parked = MODEL.sample(1.2, 0.0, 0.0)[:2]
     stream = machine(limits=limits, measured=parked)
-    points, refusals = run(stream, [(0.0, 0.0, 0.0)] * 500)
-    assert refusals == ['limit'] and stream.state is State.HELD
-    assert stream.cause is Cause.FAULT and not stream.moving
-    assert independent_violations(points, limits, first_at=parked) == []
-    assert max(p.lengths[1] for p in points) <= limits.length_max
+    points, refusals = run(stream, [(0.0, 0.0, 0.0)] * 300)
+    assert refusals == [] and stream.state is State.APPROACHING and not stream.moving
+    alpha_c, alpha_t = stream.blocked
+    assert alpha_t == 0.0 and 0.39 < alpha_c < 1.2
+    more, refusals = run(stream, [(1.0, 0.0, 0.0)] * 300, start_ns=T0 + 3 * 10**9)
+    assert refusals == [] and stream.ready and stream.blocked is None
+    assert independent_violations(points + more, limits, first_at=parked) == []
+    assert max(p.lengths[1] for p in points + more) <= limits.length_max
 
 
 def test_measured_lengths_off_every_pose_send_nothing_and_say_why():

@@ -211,6 +211,7 @@ class SetpointStream:
         self.cause = None            # of the last stop
         self.holds = 0
         self.first_pose = None       # (phase, residual) the first point started from
+        self.blocked = None          # (α_c, α): an approach the length limits cut off
         self.configure(model, limits, **settings)
 
     def configure(self, model, limits, *, lookahead, max_age, timeout, period, catchup_max,
@@ -393,17 +394,17 @@ class SetpointStream:
                           f'beyond the catch-up bound {self._bound:.6f} rad (catchup_max)')
         if self._joins(target, followed, rate_t):
             self._bound = self.catchup_max
+            self.blocked = None
             return self._send(target, self.command.after(target.due_ns, alpha_t, accel_t),
                               State.TRACKING)
         dt = (target.due_ns - self.command.due_ns) * 1e-9
         accel = toward(self.bounds, self._derivatives_at, self.command, followed, dt)
-        if accel == 0.0 and self.command.rate == 0.0:
-            # At rest and no step keeps a stop within the length limits: the curve between
-            # here and the target leaves them, and an approach would wait there for good.
-            self._fault()
-            raise Refusal('limit', f'no approach from phase {self.command.alpha:.6f} rad to '
-                          f'{alpha_t:.6f} rad within the length limits: the curve between '
-                          f'them leaves [{self.limits.length_min}, {self.limits.length_max}] m')
+        # At rest with no step that keeps a stop within the length limits: the curve from
+        # here to the target leaves them.  Not a fault (at rest nothing is to stop): the
+        # approach waits, at rest, for a target it can reach (the trajectory moves on, and
+        # beyond π ahead it is approached the other way round); the node reports it.
+        blocked = accel == 0.0 and self.command.rate == 0.0 and self.command.alpha != alpha_t
+        self.blocked = (self.command.alpha, alpha_t) if blocked else None
         return self._step(target.due_ns, accel, State.APPROACHING)
 
     def _trajectory_rate(self, due_ns, alpha, rate, accel):

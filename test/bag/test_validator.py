@@ -109,7 +109,7 @@ def _boundary_cases(bag, tmp_path):
             msg.points[0].positions = positions
 
     yield (rewrite(bag, tmp_path / 'nudged', nudge), stream_position(bag, WINCH_SETPOINTS[0], k),
-           f'values: winch_1/setpoint[{k}]')
+           f'on_curve: winch_1/setpoint[{k}] + winch_2/setpoint[{k}]')
     # A dropped message: the one after it opens the window.
     dropped = rewrite(bag, tmp_path / 'dropped', lambda t, i, m: not (
         t == WINCH_SETPOINTS[1] and i == k))
@@ -170,15 +170,24 @@ def test_violation_at_a_window_boundary_is_found(bag, tmp_path):
 
 
 def _stream_rule_cases(tmp_path):
-    """Doctored copies of paper_eq20 (stops, a hold, rejoins by approach) breaking one rule
-    of the stops, held and approaches checks on cable_setpoints: (copy, expected)."""
-    bag = next(b for b in BAGS if b.name == 'paper_eq20')
-    b = reader.read_bag(bag)
-    setpoints = b.trajectories[CABLE_SETPOINTS]
-    served = set(b.trajectories[PHASE].stamp_ns.tolist())
-    stop = [i for i, stamp in enumerate(setpoints.stamp_ns) if int(stamp) not in served]
+    """Doctored copies breaking one rule of the stops, held and approaches checks on
+    cable_setpoints: (copy, expected).  watchdog_fault's stop decelerates from the motion;
+    paper_eq20's faults come at rest (its limits stop it on length_min), then a hold and
+    rejoins by approach."""
+    def stop_points(name):
+        bag = next(b for b in BAGS if b.name == name)
+        b = reader.read_bag(bag)
+        setpoints = b.trajectories[CABLE_SETPOINTS]
+        served = set(b.trajectories[PHASE].stamp_ns.tolist())
+        return bag, setpoints, [i for i, stamp in enumerate(setpoints.stamp_ns)
+                                if int(stamp) not in served]
+
+    fault, setpoints, stop = stop_points('watchdog_fault')
     moving = next(i for i in stop if np.abs(setpoints.velocities[i]).max() > 0.02)
-    rest = next(i for i in stop if i > moving and not np.abs(setpoints.velocities[i]).any())
+    bag, setpoints, stop = stop_points('paper_eq20')
+    # A stop at rest right after a served point (a fault at rest: one point), the hold.
+    rest = next(i for i in stop if i > 0 and i - 1 not in stop
+                and not np.abs(setpoints.velocities[i]).any())
     rejoin = rest + 1      # the first point of the approach after the hold
 
     def edit(index, change):
@@ -200,17 +209,19 @@ def _stream_rule_cases(tmp_path):
         positions[1] += 1e-5
         return positions, velocities
 
-    yield (rewrite(bag, tmp_path / 'step_stop', edit(moving, to_rest)),
-           f'stops: cable_setpoints[{moving}]')
+    # The stop's point set to zero speed (its l̈ kept: no motion along the curve) makes the
+    # next one speed up again: no deceleration to rest.
+    yield (rewrite(fault, tmp_path / 'step_stop', edit(moving, to_rest)),
+           f'stops: cable_setpoints[{moving + 1}]')
     yield (rewrite(bag, tmp_path / 'served_held', edit(rejoin, nudge_first)),
            f'held: cable_setpoints[{rejoin}] serves phase')
     yield (rewrite(bag, tmp_path / 'unsynchronised', edit(rejoin + 5, nudge_second)),
-           f'approaches: cable_setpoints[{rejoin + 5}]')
+           f'on_curve: cable_setpoints[{rejoin + 5}]')
 
 
 def test_stream_rule_breaks_are_found(tmp_path):
     """A stop that steps to zero speed, a phase served while held (not from the held
-    lengths), an approach point off the common sigma: each fails its check, whatever the
+    lengths), an approach point that leaves the curve: each fails its check, whatever the
     window."""
     for doctored, expected in _stream_rule_cases(tmp_path):
         whole = report_text(doctored, window=WHOLE)
@@ -273,7 +284,9 @@ def test_on_curve_names_a_point_off_the_curve(tmp_path):
     assert len(fails) == 2, whole
     pair = f'{WINCH_SETPOINTS[0]}[{k + 7}] + {WINCH_SETPOINTS[1]}[{k + 7}]'
     for line, where in zip(fails, (pair, f'{CABLE_SETPOINTS}[{k}]')):
-        assert line.startswith(f'FAIL on_curve: {where} (due ') and ', tracking)' in line, line
+        # Off its phase's model, a point is judged as the stream leaving the model (an
+        # approach, which the approaches check refuses where the model could follow).
+        assert line.startswith(f'FAIL on_curve: {where} (due ') and ', approach)' in line, line
         # The distance to the curve is the offset: 1e-6 m (to the curve's curvature,
         # 1e-6² · |l″|/|l′|² ≈ 1e-11, and the 3 digits printed).
         assert 'length residual 1e-06 > 1e-09 m' in line, line
@@ -284,13 +297,14 @@ def test_on_curve_names_a_point_off_the_curve(tmp_path):
 
 def test_a_point_moved_along_the_curve_is_on_it(tmp_path):
     """cable_setpoints[k] replaced by another motion along the curve (α + 1e-3 rad, other
-    α̇, α̈): no longer its phase's model (values fails), yet a pose moving along the curve."""
+    α̇, α̈): no longer its phase's model where the model could follow (approaches fails),
+    yet a pose moving along the curve."""
     k = len(reader.read_bag(DEFAULT).trajectories[CABLE_SETPOINTS]) // 2
     model, (alpha, alpha_dot, alpha_ddot), _ = _pose_at(DEFAULT, k)
     moved = model.batch(alpha + 1e-3, 1.2 * alpha_dot, alpha_ddot + 0.1)
     whole = report_text(_replace(DEFAULT, tmp_path / 'along', {(CABLE_SETPOINTS, k): moved}),
                         window=WHOLE)
-    assert f'values: {CABLE_SETPOINTS}[{k}]' in whole, whole
+    assert f'approaches: {CABLE_SETPOINTS}[{k}] (phase ' in whole, whole
     checked, violations = _row(whole, 'on_curve', CABLE_SETPOINTS)
     assert checked == len(reader.read_bag(DEFAULT).trajectories[CABLE_SETPOINTS])
     assert violations == 0 and 'FAIL on_curve' not in whole, whole

@@ -111,9 +111,18 @@ def test_setpoints_are_drawn_at_their_due_time(tmp_path):
         t = t_ns * 1e-9
         return omega * t + accel * t * t / 2, omega + accel * t, accel
 
+    # Setpoints the recorder got before the first phase it got (an approach while its
+    # phase reader was still matching) are left out: one setpoint per phase.
+    recorded = read_bag(source).trajectories
+    early = int((recorded[CABLE_SETPOINTS].stamp_ns < recorded[PHASE].stamp_ns[0]).sum())
+
     def edit(topic, index, msg):
         if topic not in (PHASE, CABLE_SETPOINTS):
             return None
+        if topic == CABLE_SETPOINTS:
+            if index < early:
+                return False
+            index -= early
         stamp_ns = start_ns + index * period_ns
         msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(stamp_ns, 1_000_000_000)
         point = msg.points[0]

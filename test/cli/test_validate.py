@@ -1,5 +1,6 @@
 """vcable_validate on the bags of bags/, on doctored copies of them, and on broken bags."""
 
+import re
 import shutil
 import subprocess
 
@@ -67,7 +68,13 @@ def test_doctored_copies_fail_with_the_right_message(bag, tmp_path, capsys):
 
     code, out, _ = run_validate(rewrite(bag, tmp_path / 'nudged', nudge), capsys=capsys)
     assert code == 1
-    assert f'values: winch_1/setpoint[{k}]' in out and 'position' in out
+    # 1 µm off: no pose (on_curve, whatever the point was); a tracking point also leaves
+    # the model where the model's point could follow (approaches).
+    # The residual is the distance to the nearest pose: at most the 1 µm moved.
+    line = next(x for x in out.splitlines()
+                if x.startswith(f'FAIL on_curve: winch_1/setpoint[{k}] + winch_2/setpoint[{k}]'))
+    residual = float(re.search(r'length residual (\S+) >', line).group(1))
+    assert 1e-9 < residual <= 1e-6 * (1 + 1e-9), line
 
     def drop(topic, index, msg):
         return not (topic == WINCH_SETPOINTS[1] and index == k)

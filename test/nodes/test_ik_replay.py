@@ -64,4 +64,4 @@ def test_replayed_phases_give_the_reference_model_at_their_due_time(session, nam
                                      geometry['m'], geometry['n'], geometry['orientation'])
     got = np.array([setpoint_values(m) for m in probe.setpoints[CABLE_SETPOINTS]])
     np.testing.assert_allclose(got, np.hstack((lengths, speeds, accels)), rtol=0, atol=1e-12)
-    assert_stream_kept(probe)
+    assert_stream_kept(probe, model=ik.stream.model)

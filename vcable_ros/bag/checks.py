@@ -565,6 +565,13 @@ class StopsCheck:
         return self.last.at_rest and all(
             abs(a - b) <= reach for a, b in zip(point.lengths, self.last.lengths))
 
+    @property
+    def moving_since_served(self):
+        """Running, not at rest after the last phase point: a quiet input from there is a
+        missing stop (the phase log must keep the phases since)."""
+        return (self.mode == 'run' and self.served is not None and self.last is not None
+                and not self.last.at_rest)
+
     def _missing_stop(self, phase, recv):
         """Between two phase points of a run, no refusal that stops and no quiet input while
         moving longer than the watchdog's latest (1.25·input_timeout + slack)."""

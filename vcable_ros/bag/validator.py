@@ -368,7 +368,12 @@ class Validator:
                                   self.start_ns, self.end_ns, final, self._exempt)
         if len(rows) if rows else 0:
             self.uncertain.difference_update(int(i) for i in rows['index'])
-        self.phase_log.drop_before(before - self.horizon_ns if not final else INT64_MIN)
+        # A topic moving since its last phase point may have to measure the quiet input
+        # from there (StopsCheck._quiet): its rows stay, whatever the horizon.
+        quiet_since = min((t.stops.served[1] for t in self.topics.values()
+                           if t.stops.moving_since_served), default=INT64_MAX)
+        self.phase_log.drop_before(min(before - self.horizon_ns, quiet_since) if not final
+                                   else INT64_MIN)
         oldest = self.table.cols['index'][0] if len(self.table) else INT64_MAX
         while self.refused_order and (final or self.refused_order[0][0] < oldest):
             i, stamp = self.refused_order.popleft()

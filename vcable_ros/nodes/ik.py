@@ -85,7 +85,7 @@ class IkNode(VcableNode):
         self._timer = None
         self.stream = None
         self._geometry = self._model = None
-        self._shown = (None, None)     # (state, ready) last logged and published
+        self._shown = (None, None, True)   # (state, ready, not blocked) last shown
         self.parameters = SchemaParameters(self, self.NODE_NAME, self._configure,
                                            check=self._admissible)
         # Phases and states arrive as CDR bytes (nodes.wire).
@@ -274,17 +274,24 @@ class IkNode(VcableNode):
                                                                *from_start))
             self.counts['setpoints'] += 1
 
+    def _blocked_text(self, blocked):
+        limits = self.stream.limits
+        return (f'approach blocked at phase {blocked[0]:.6f} rad: the curve to the '
+                f'trajectory at {blocked[1]:.6f} rad leaves the length limits '
+                f'[{limits.length_min}, {limits.length_max}] m; waiting at rest for a '
+                f'phase it can reach')
+
     def _needs_resume(self):
         stream = self.stream
         return stream.state is State.HELD and stream.rejoin[stream.cause] == 'manual'
 
     def _show(self):
         """Log each change of state; publish ik_ready when it changes."""
-        state, ready = self.stream.state, self.stream.ready
-        if (state, ready) == self._shown:
+        state, ready, blocked = self.stream.state, self.stream.ready, self.stream.blocked
+        if (state, ready, blocked is None) == self._shown:
             return
         previous = self._shown[0]
-        self._shown = (state, ready)
+        self._shown = (state, ready, blocked is None)
         self.counts['holds'] = self.stream.holds
         self._ready_pub.publish(Bool(data=ready))
         if previous is None:
@@ -292,7 +299,9 @@ class IkNode(VcableNode):
         log = self.get_logger()
         last = self.stream.recent[-1].lengths if self.stream.recent else None
         where = f' from {last[0]:.6f}, {last[1]:.6f} m' if last else ''
-        if state is State.STOPPING:
+        if blocked is not None:
+            log.warning(self._blocked_text(blocked))
+        elif state is State.STOPPING:
             cause = {Cause.STALL: f'no valid phase for {self.parameters.values["input_timeout"]}'
                                   f' s', Cause.REQUEST: 'on request',
                      Cause.FAULT: f'refused: {self.last_refusal}'}[self.stream.cause]
@@ -354,9 +363,10 @@ class IkNode(VcableNode):
             level = DiagnosticStatus.WARN
             message = ('input stale: stopped, rejoins when phases return' if self.stale
                        else f'{state.value} ({stream.cause.value})')
-        elif problems or waiting or recent or slack:
+        elif problems or waiting or recent or slack or stream.blocked:
             level = DiagnosticStatus.WARN
             message = ('; '.join(problems) if problems else
+                       self._blocked_text(stream.blocked) if stream.blocked else
                        'waiting for measured winch lengths (require_measured)' if waiting else
                        f'{recent} phases refused in the last {RECENT_WINDOW:g} s' if recent else
                        f'{slack} phases without taut cable tensions in the last '
