@@ -112,6 +112,7 @@ def _wait_for_line(log_path, text, timeout):
 
 def record(name):
     from vcable_ros import params
+    from vcable_ros.contract import NAMESPACE
 
     params_file, fault = BAGS[name]
     params_path = HERE / params_file
@@ -123,7 +124,8 @@ def record(name):
         shutil.rmtree(recording)
     recording.parent.mkdir(exist_ok=True)
     log_path = HERE / f'.{name}.log'
-    ros = ['--ros-args', '--params-file', str(params_path)]
+    # In /vcable, as the launch file and vcable_bringup put the nodes.
+    ros = ['--ros-args', '-r', f'__ns:=/{NAMESPACE}', '--params-file', str(params_path)]
     with open(log_path, 'w', encoding='utf-8') as log:
         recorder = _start([str(BIN / 'vcable_record'), '-o', str(recording), '--quiet'], log)
         nodes = [_start([str(BIN / 'ik_node'), *ros], log),

@@ -1,6 +1,7 @@
 # vcable_ros defaults: every value of the paper (Wu et al., Machines 2023, 11, 710)
 # and of interfaces.md.  ROS 2 params format; run a node with
-#   ros2 run vcable_ros ik_node --ros-args --params-file config/vcable.yaml
+#   ros2 run vcable_ros ik_node --ros-args -r __ns:=/vcable --params-file config/vcable.yaml
+# (no node hard-codes its namespace: the launch file and vcable_bringup put them in /vcable)
 /**:
   ros__parameters:
     # Geometry (paper 5.1, 5.4): trammel rods m, n; ellipse semi-axes m+n and n.
@@ -28,6 +29,7 @@
 
 /**/ik_node:
   ros__parameters:
+    autostart: true               # configure and activate at start (docs/lifecycle.md)
     length_min: 0.05
     length_max: 1.5
     speed_max: 0.5

@@ -123,11 +123,17 @@ MARKERS = {
                            (0.1, 100.0)),
     'frame_id': Spec('vcable_base', 'frame of the markers: the base frame O-XY'),
 }
+# A managed node's own (nodes.common.ManagedVcableNode, docs/lifecycle.md).
+LIFECYCLE = {
+    'autostart': Spec(True, 'drive configure then activate at start-up; false leaves the node '
+                      'unconfigured for a lifecycle manager or `ros2 lifecycle set`',
+                      read_only=True),
+}
 
 # The parameters each node declares.
 NODE_SPECS = {
     'trajectory_node': MOTION,
-    'ik_node': {**GEOMETRY, **LIMITS, **STREAM, **DYNAMICS},
+    'ik_node': {**GEOMETRY, **LIMITS, **STREAM, **DYNAMICS, **LIFECYCLE},
     'mobility_node': {**GEOMETRY, 'start_phase': MOTION['start_phase'], **MOBILITY},
     'winch_sim_node': WINCH,
     'markers_node': MARKERS,

@@ -41,14 +41,20 @@ from vcable_ros.stream import StreamChecker
 
 from .package_files import BIN, ROOT
 
+# The namespace every node of a test runs in, as launch's PushRosNamespace and vcable_bringup
+# put them (the nodes hard-code none).
+NAMESPACE_ARGS = ('-r', f'__ns:=/{NAMESPACE}')
+
 
 class RosSession:
-    """One rclpy Context with an executor: nodes added here share nothing with other tests."""
+    """One rclpy Context with an executor: nodes added here share nothing with other tests.
+    Every node of the context is in /vcable (a global `__ns` remap, which also overrides a
+    node's own `namespace=`); `executor` is the package's (make_executor) or another."""
 
-    def __init__(self):
+    def __init__(self, executor=SingleThreadedExecutor):
         self.context = Context()
-        rclpy.init(context=self.context)
-        self.executor = SingleThreadedExecutor(context=self.context)
+        rclpy.init(context=self.context, args=['--ros-args', *NAMESPACE_ARGS])
+        self.executor = executor(context=self.context)
         self.nodes = []
 
     def add(self, node):
@@ -158,14 +164,16 @@ def write_params(path, sections):
 
 
 class NodeProcess:
-    """A console script of the package run as its own process, as deployed."""
+    """A console script of the package run as its own process, as deployed: in /vcable,
+    as the launch file puts it."""
 
     def __init__(self, executable, *ros_args, log_dir):
         self.name = executable
         self.stderr_path = Path(log_dir) / f'{executable}-{time.monotonic_ns()}.log'
         self._stderr = open(self.stderr_path, 'w')
         self.process = subprocess.Popen(
-            [str(BIN / executable), '--ros-args', *ros_args], stdout=subprocess.PIPE,
+            [str(BIN / executable), '--ros-args', *NAMESPACE_ARGS, *ros_args],
+            stdout=subprocess.PIPE,
             stderr=self._stderr, text=True, env=dict(os.environ))
 
     def log(self):

@@ -2,7 +2,10 @@
 
 Every message still crosses DDS.  With `cycles` > 0 it runs the motion, asks
 check_mobility, prints a summary and exits; with `cycles: 0` it runs until
-SIGINT/SIGTERM and prints the summary then.
+SIGINT/SIGTERM and prints the summary then.  Every node is in the /vcable namespace
+(`-r __ns:=/other` moves them all); `--autostart false` leaves ik_node unconfigured
+until `ros2 lifecycle set /vcable/ik_node configure`, then `activate`
+(docs/lifecycle.md), and the motion waits for it.
 """
 
 import argparse
@@ -61,8 +64,14 @@ class Monitor(Node):
                    for state, setpoints in zip(self.last_state, self.setpoints))
 
 
+def _bool(text):
+    if text.lower() not in ('true', 'false'):
+        raise argparse.ArgumentTypeError(f'expected true or false, got {text!r}')
+    return text.lower() == 'true'
+
+
 def build_parser():
-    return argparse.ArgumentParser(
+    parser = argparse.ArgumentParser(
         prog='vcable_bringup',
         description='Run trajectory_node, ik_node, mobility_node, markers_node and two '
                     'winch_sim_node (named '
@@ -70,6 +79,11 @@ def build_parser():
                     'ROS arguments follow --ros-args, e.g. '
                     '`vcable_bringup --ros-args --params-file config/vcable.yaml '
                     '-p trajectory_node.cycles:=1`.')
+    parser.add_argument('--autostart', type=_bool, default=None, metavar='true|false',
+                        help="ik_node's autostart (default: the params file's, else true): "
+                             'false leaves it unconfigured until a lifecycle transition '
+                             '(docs/lifecycle.md)')
+    return parser
 
 
 def _summary(trajectory, ik, monitor, mobility_report):
@@ -107,13 +121,19 @@ def _summary(trajectory, ik, monitor, mobility_report):
 
 
 def run(args=None):
-    build_parser().parse_args(remove_ros_args(args if args is not None else sys.argv)[1:])
+    options = build_parser().parse_args(
+        remove_ros_args(args if args is not None else sys.argv)[1:])
     stop = init_with_stop_signals(args)
     executor = make_executor()
     nodes = []
     try:
-        ik, mobility, monitor, markers = IkNode(), MobilityNode(), Monitor(), MarkersNode()
-        winches = [WinchSimNode(node_name=name, parameter_overrides=[Parameter('winch', value=i)])
+        autostart = ([] if options.autostart is None else
+                     [Parameter('autostart', value=options.autostart)])
+        ik = IkNode(namespace=NAMESPACE, parameter_overrides=autostart)
+        mobility, monitor = MobilityNode(namespace=NAMESPACE), Monitor()
+        markers = MarkersNode(namespace=NAMESPACE)
+        winches = [WinchSimNode(node_name=name, namespace=NAMESPACE,
+                                parameter_overrides=[Parameter('winch', value=i)])
                    for i, name in enumerate(WINCH_NODE_NAMES, start=1)]
         nodes = [ik, mobility, monitor, markers, *winches]
         for node in nodes:
@@ -125,7 +145,7 @@ def run(args=None):
                 return 0
             ik.get_logger().error('winch setpoint subscribers did not appear within 10 s')
             return 1
-        trajectory = TrajectoryNode()
+        trajectory = TrajectoryNode(namespace=NAMESPACE)
         # At least ik_node and mobility_node must hear the first phase.
         in_process = 2
         if trajectory.get_parameter('wait_for_subscribers').value < in_process:

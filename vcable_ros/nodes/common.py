@@ -1,9 +1,11 @@
-"""What every node shares: QoS, parameters from the schema, messages, diagnostics, main()."""
+"""What every node shares: QoS, parameters from the schema, messages, diagnostics, the
+managed-node base, main()."""
 
 import argparse
 import math
 import sys
 import time
+import traceback
 
 import rclpy
 from builtin_interfaces.msg import Duration, Time
@@ -16,6 +18,8 @@ from rcl_interfaces.msg import (
 )
 from rclpy.exceptions import InvalidParameterTypeException, InvalidParameterValueException
 from rclpy.experimental import EventsExecutor
+from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
+from rclpy.lifecycle import LifecycleNode, TransitionCallbackReturn
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.signals import SignalHandlerOptions
@@ -23,7 +27,7 @@ from rclpy.utilities import remove_ros_args
 from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 
 from .. import contract, params, stop
-from ..contract import DIAGNOSTICS, NAMESPACE, PHASE_JOINT
+from ..contract import DIAGNOSTICS, PHASE_JOINT
 from ..stream import Point
 from .health import RECENT_WINDOW, RecentCount, status_name
 
@@ -56,6 +60,11 @@ def _descriptor(name, spec):
     return descriptor
 
 
+def declare(node, name, spec):
+    """Declare parameter `name` of `spec` on `node`; returns its value."""
+    return node.declare_parameter(name, spec.default, _descriptor(name, spec)).value
+
+
 class SchemaParameters:
     """Declares a node's parameters from params.NODE_SPECS and guards every change.
 
@@ -71,7 +80,9 @@ class SchemaParameters:
         self._check_running = check
         specs = params.NODE_SPECS[schema]
         for name, spec in specs.items():
-            node.declare_parameter(name, spec.default, _descriptor(name, spec))
+            # A base class may have declared its own already (ManagedVcableNode: autostart).
+            if not node.has_parameter(name):
+                declare(node, name, spec)
         self.values = params.validate(schema, {n: node.get_parameter(n).value for n in specs})
         node.add_on_set_parameters_callback(self._check)
         node.add_post_set_parameters_callback(self._changed)
@@ -149,14 +160,16 @@ def phase_of(msg):
 
 
 class VcableNode(Node):
-    """A node of this package: in the /vcable namespace by default, reporting on /diagnostics."""
+    """A node of this package, reporting on /diagnostics.  Its namespace is the caller's:
+    the ROS arguments (`-r __ns:=/vcable`, which launch's PushRosNamespace passes), or
+    `namespace=` (vcable_bringup); none is hard-coded here."""
 
     NODE_NAME = None
 
     DIAGNOSTICS_PERIOD = 1.0   # s
 
-    def __init__(self, node_name=None, *, namespace=NAMESPACE, **kwargs):
-        super().__init__(node_name or self.NODE_NAME, namespace=namespace, **kwargs)
+    def __init__(self, node_name=None, **kwargs):
+        super().__init__(node_name or self.NODE_NAME, **kwargs)
         # The device this node's statuses are about (health.py): the node itself by default.
         self.hardware_id = self.get_fully_qualified_name()
         self._diagnostics_pub = self.create_publisher(DiagnosticArray, DIAGNOSTICS,
@@ -165,10 +178,14 @@ class VcableNode(Node):
         self._recent = {}
         self._warned_at = {}
         self._started_ns = self.get_clock().now().nanoseconds
-        self.create_timer(self.DIAGNOSTICS_PERIOD, self.report)
+        self.create_timer(self.DIAGNOSTICS_PERIOD, self.diagnose)
+
+    def diagnose(self):
+        """Every DIAGNOSTICS_PERIOD: this node's statuses on /diagnostics."""
+        self.report()
 
     def report(self):
-        """Publish this node's status on /diagnostics (every DIAGNOSTICS_PERIOD)."""
+        """Publish this node's status on /diagnostics."""
         raise NotImplementedError
 
     def warn_throttled(self, kind, text, period=1.0):
@@ -205,6 +222,225 @@ class VcableNode(Node):
         self._diagnostics_pub.publish(array)
 
 
+# Where a transition ends when its hook succeeds (design.ros2.org, "Managed nodes").
+GOALS = {'configure': 'inactive', 'activate': 'active', 'deactivate': 'inactive',
+         'cleanup': 'unconfigured', 'shutdown': 'finalized'}
+SUCCESS, FAILURE, ERROR = (TransitionCallbackReturn.SUCCESS, TransitionCallbackReturn.FAILURE,
+                           TransitionCallbackReturn.ERROR)
+
+
+class Refused(Exception):
+    """A transition a hook cannot make now, and why: rclpy's FAILURE, the node stays where
+    it was."""
+
+
+class StartFailed(Exception):
+    """autostart could not configure the node: the process has nothing to do (exit 2)."""
+
+
+class ManagedVcableNode(VcableNode, LifecycleNode):
+    """A VcableNode under the ROS 2 managed-node state machine (rclpy.lifecycle, rclpy
+    7.1.5).  As every rclpy LifecycleNode it answers `<node>/change_state`, `get_state`,
+    `get_available_states`, `get_available_transitions` and `get_transition_graph` and
+    publishes `<node>/transition_event`.  A subclass implements the hooks it needs; each
+    returns nothing, or raises Refused(reason) or any other exception:
+
+    configure()   unconfigured -> inactive: read and check the parameters, build the rest.
+    activate()    inactive -> active: check that the node may start.  Lifecycle publishers
+                  (create_lifecycle_publisher) are enabled only after it returns, so a
+                  refused activation cannot have sent anything through them.
+    deactivate()  active -> inactive: bring what the node drives to rest.  Lifecycle
+                  publishers are disabled only after it returns, so what it publishes goes
+                  out; a stop that takes time streams from here with `paced` (the executor
+                  waits on the transition, as on every rclpy transition).
+    release()     cleanup, shutdown, ErrorProcessing: drop what configure built.  It is
+                  also called after a refused configure, so it must cope with a partial one.
+
+    `active` is true from a successful activate until deactivate, shutdown or
+    ErrorProcessing begins: what a callback checks before it serves.
+    Refused is FAILURE: the node stays in its state (a refused shutdown still ends
+    finalized, as rcl_lifecycle has it).  Any other exception is ERROR: the
+    node goes through ErrorProcessing (lifecycle publishers disabled, release()) to
+    unconfigured, or to finalized if release() raises.  Each outcome is logged (a traceback
+    only for ERROR) and published as the `<node>: lifecycle` status, kept until the next
+    transition.  shutdown from active runs deactivate() first; destroy_node() shuts a node
+    down that is not finalized yet, so a stop goes out before the node does.  The
+    parameter `autostart` (params.LIFECYCLE) drives configure -> activate at the first
+    spin, as Nav2's does (nav2_util::LifecycleNode::autostart, a 0 s timer); a refused
+    configure there raises StartFailed, a refused activate leaves the node inactive.
+    """
+
+    def __init__(self, node_name=None, **kwargs):
+        super().__init__(node_name, **kwargs)
+        self._guard_change_state()
+        self.lifecycle_status = (DiagnosticStatus.OK, 'unconfigured', {})
+        # Active and serving: a plain attribute for the hot path (reading the state machine
+        # through rclpy costs ~2 us, measured).
+        self.active = False
+        self._autostart_timer = None
+        if declare(self, 'autostart', params.LIFECYCLE['autostart']):
+            self._autostart_timer = self.create_timer(0.0, self._autostart)
+
+    def _guard_change_state(self):
+        """rclpy 7.1.5 lets the RCLError of a transition that is not available from the
+        current state (ChangeState by id) escape the service callback, which ends the
+        executor's spin and the node (fixed after Jazzy's release, ros2/rclpy#1319): answer
+        success = false instead, as for an unknown label."""
+        service = self._service_change_state
+        answer = service.callback
+
+        def guarded(request, response):
+            try:
+                return answer(request, response)
+            except _rclpy.RCLError:
+                transition = request.transition.label or request.transition.id
+                self.get_logger().warning(f'change_state: no transition {transition} from '
+                                          f'{self.lifecycle_state}')
+                response.success = False
+                return response
+        service.callback = guarded
+
+    @property
+    def lifecycle_state(self):
+        """The label of the current state ('unconfigured', 'inactive', 'active', ...)."""
+        return self._state_machine.current_state[1]
+
+    # The hooks: what a subclass does in each transition (see the class docstring).
+    def configure(self):
+        pass
+
+    def activate(self):
+        pass
+
+    def deactivate(self):
+        pass
+
+    def release(self):
+        pass
+
+    # rclpy's transition callbacks, each `state` being the state the transition starts from.
+    def on_configure(self, state):
+        return self._transition('configure', state, self.configure, undo=self.release)
+
+    def on_activate(self, state):
+        return self._transition('activate', state, self.activate,
+                                lambda: self._entities(LifecycleNode.on_activate, state),
+                                self._serve)
+
+    def on_deactivate(self, state):
+        self.active = False
+        return self._transition('deactivate', state, self.deactivate,
+                                lambda: self._entities(LifecycleNode.on_deactivate, state))
+
+    def on_cleanup(self, state):
+        return self._transition('cleanup', state, self.release)
+
+    def on_shutdown(self, state):
+        self.active = False
+        steps = (self.release,)
+        if state.label == 'active':
+            steps = (self.deactivate,
+                     lambda: self._entities(LifecycleNode.on_deactivate, state), *steps)
+        return self._transition('shutdown', state, *steps)
+
+    def on_error(self, state):
+        """ErrorProcessing: nothing more goes out, release(); SUCCESS ends unconfigured."""
+        level, message, values = self.lifecycle_status
+        self.active = False
+        try:
+            self._entities(LifecycleNode.on_deactivate, state)
+            self.release()
+        except Exception as error:
+            self.get_logger().error(f'error processing failed, finalized: {error!r}\n'
+                                    f'{traceback.format_exc()}')
+            self._report_transition(level, f'{message}; error processing failed: {error}',
+                                    values, 'finalized')
+            return FAILURE
+        self.get_logger().info('error processed: released, unconfigured')
+        self._report_transition(level, f'{message}; released', values, 'unconfigured')
+        return SUCCESS
+
+    def _serve(self):
+        self.active = True
+
+    def _entities(self, callback, state):
+        """rclpy's own transition callback: every managed entity (lifecycle publisher)."""
+        if callback(self, state) is not SUCCESS:
+            raise RuntimeError(f'a managed entity failed {callback.__name__}')
+
+    def _transition(self, name, state, *steps, undo=None):
+        """Run a transition's steps; rclpy's return code, logged and reported."""
+        values = {'transition': name, 'from': state.label}
+        try:
+            try:
+                for step in steps:
+                    step()
+            except Refused:
+                if undo is not None:
+                    undo()
+                raise
+        except Refused as refusal:
+            message = f'{name} refused: {refusal}'
+            # rcl_lifecycle finalizes a node whose shutdown fails all the same.
+            after = 'finalized' if name == 'shutdown' else state.label
+            self.get_logger().warning(f'{message}; {after}')
+            self._report_transition(DiagnosticStatus.WARN, message, values, after)
+            return FAILURE
+        except Exception as error:
+            message = f'{name} failed: {error}'
+            self.get_logger().error(f'{message}\n{traceback.format_exc()}')
+            self._report_transition(DiagnosticStatus.ERROR, message, values, 'errorprocessing')
+            return ERROR
+        self.get_logger().info(f'{name}: {state.label} -> {GOALS[name]}')
+        self._report_transition(DiagnosticStatus.OK, GOALS[name], values, GOALS[name])
+        return SUCCESS
+
+    def _report_transition(self, level, message, values, state):
+        """Keep the outcome for every report and publish it now, in the state it leads to
+        (the state machine moves there only once the callback has returned)."""
+        self.lifecycle_status = (level, message, values)
+        self.publish_diagnostics('lifecycle', level, message, {'state': state, **values})
+
+    def diagnose(self):
+        """The lifecycle status in every state; report() once configured."""
+        level, message, values = self.lifecycle_status
+        state = self.lifecycle_state
+        self.publish_diagnostics('lifecycle', level, message, {'state': state, **values})
+        if state in ('inactive', 'active'):
+            self.report()
+
+    def paced(self, period, limit):
+        """Node-clock times t0, t0 + period, ... (ns), each yielded once the steady clock
+        reaches it, for a hook that streams (deactivate's stop).  The executor waits on the
+        transition, so no timer can pace it and, under use_sim_time, no /clock message moves
+        ROS time meanwhile: the times follow from t0.  TimeoutError past `limit` s."""
+        t0_ns = self.get_clock().now().nanoseconds
+        period_ns = int(round(period * 1e9))
+        start_ns = time.monotonic_ns()
+        for offset in range(0, int(limit * 1e9) + 1, period_ns):
+            wait = start_ns + offset - time.monotonic_ns()
+            if wait > 0:
+                time.sleep(wait * 1e-9)
+            yield t0_ns + offset
+        raise TimeoutError(f'still streaming after {limit} s')
+
+    def _autostart(self):
+        # The 0 s timer can fire again before its destruction reaches the executor.
+        if self._autostart_timer is None:
+            return
+        self.destroy_timer(self._autostart_timer)
+        self._autostart_timer = None
+        self.get_logger().info('autostart: configure, then activate')
+        if self.trigger_configure() is not SUCCESS:
+            raise StartFailed(self.lifecycle_status[1])
+        self.trigger_activate()
+
+    def destroy_node(self):
+        if self.context.ok() and self.lifecycle_state != 'finalized':
+            self.trigger_shutdown()
+        super().destroy_node()
+
+
 def _format(value):
     if isinstance(value, float):
         return f'{value:.6g}' if math.isfinite(value) else str(value)
@@ -213,7 +449,7 @@ def _format(value):
 
 # A node cannot start with these; the message says why (no traceback for a user mistake).
 USER_ERRORS = (params.ParameterError, InvalidParameterTypeException,
-               InvalidParameterValueException)
+               InvalidParameterValueException, StartFailed)
 
 
 def init_with_stop_signals(args=None):
@@ -232,7 +468,8 @@ def make_executor(context=None):
     costs about 90 µs a wake on its own and 200-290 µs with ik_node's entities (measured),
     several times the work of a phase.  It cannot run a guard condition nor a subscription
     callback that takes the message info (rclpy 7.1.5): no node here has either
-    (test/nodes/test_common.py)."""
+    (test/nodes/test_common.py).  It serves a LifecycleNode's services, which are plain
+    services (test/nodes/test_lifecycle.py)."""
     return EventsExecutor(context=context)
 
 

@@ -1,0 +1,62 @@
+"""A small managed node for the tests of nodes.common.ManagedVcableNode (test-only).
+
+It builds a `model` in configure, counts on a timer at PERIOD and tries to send each
+count through a lifecycle publisher in every state, and streams a stop of STOP_POINTS
+points with `paced` in deactivate.  A test makes any hook refuse or raise on purpose.
+"""
+
+from diagnostic_msgs.msg import DiagnosticStatus
+from std_msgs.msg import String
+
+from vcable_ros.nodes.common import STREAM_QOS, ManagedVcableNode, Refused
+
+OUTPUT = 'demo/output'
+PERIOD = 0.01      # s
+STOP_POINTS = 5
+
+
+class ManagedDemoNode(ManagedVcableNode):
+    NODE_NAME = 'managed_demo'
+
+    def __init__(self, **kwargs):
+        super().__init__(**kwargs)
+        self.refuse = set()     # hooks that raise Refused
+        self.fail = set()       # hooks that raise RuntimeError
+        self.calls = []         # hooks run, in order
+        self.model = None
+        self.attempts = 0       # counts sent to the publisher, delivered or not
+        self.stop_times = []    # node-clock ns of each stop point
+        self.output = self.create_lifecycle_publisher(String, OUTPUT, STREAM_QOS)
+        self.create_timer(PERIOD, self._tick)
+
+    def _hook(self, name):
+        self.calls.append(name)
+        if name in self.refuse:
+            raise Refused(f'{name} refused on purpose')
+        if name in self.fail:
+            raise RuntimeError(f'{name} broke on purpose')
+
+    def configure(self):
+        self.model = 'built'      # before the check: a refusal must release it
+        self._hook('configure')
+
+    def activate(self):
+        self._hook('activate')
+
+    def deactivate(self):
+        self._hook('deactivate')
+        for k, now_ns in zip(range(STOP_POINTS), self.paced(PERIOD, limit=1.0)):
+            self.stop_times.append(now_ns)
+            self.output.publish(String(data=f'stop {k}'))
+
+    def release(self):
+        self.calls.append('release')
+        self.model = None
+
+    def _tick(self):
+        if self.model is not None:
+            self.output.publish(String(data=f'tick {self.attempts}'))
+            self.attempts += 1
+
+    def report(self):
+        self.publish_diagnostics('demo', DiagnosticStatus.OK, 'ok', {'attempts': self.attempts})
