@@ -159,6 +159,25 @@ def test_a_refused_configure_stays_unconfigured_released_with_the_reason(graph):
     assert client.set_state(name, 'configure') and node.model == 'built'
 
 
+def test_configure_judges_the_parameters_set_while_unconfigured(graph):
+    """Unconfigured, each value rclpy's descriptors admit is taken; configure validates
+    them as a whole and refuses with the reason; configured, a change is judged at once."""
+    session, node, listener, client, name = graph
+    assert node.set_parameters([Parameter('length_min', value=2.0)])[0].successful
+    assert node.applied == [] and node.parameters.values is None
+    seen = len(listener.lifecycle_statuses())
+    assert not client.set_state(name, 'configure')
+    message = status_after(session, listener, seen)[2]
+    assert message.startswith('configure refused: ') and 'length_min' in message, message
+    assert node.calls == ['release'] and node.model is None
+    assert node.set_parameters([Parameter('length_min', value=0.05)])[0].successful
+    assert client.set_state(name, 'configure')
+    assert node.applied[-1]['length_min'] == 0.05 and node.parameters.values['autostart'] is False
+    refused = node.set_parameters([Parameter('length_min', value=2.0)])[0]
+    assert not refused.successful and 'length_min' in refused.reason
+    assert client.set_state(name, 'cleanup') and node.parameters.values is None
+
+
 def test_a_refused_activate_stays_inactive_and_sends_nothing(graph):
     session, node, listener, client, name = graph
     assert client.set_state(name, 'configure')

@@ -1,14 +1,16 @@
 """A small managed node for the tests of nodes.common.ManagedVcableNode (test-only).
 
-It builds a `model` in configure, counts on a timer at PERIOD and tries to send each
-count through a lifecycle publisher in every state, and streams a stop of STOP_POINTS
-points with `paced` in deactivate.  A test makes any hook refuse or raise on purpose.
+It declares ik_node's parameters (unloaded until configure, as ik_node's are), builds a
+`model` in configure, counts on a timer at PERIOD and tries to send each count through a
+lifecycle publisher in every state, and streams a stop of STOP_POINTS points with `paced`
+in deactivate.  A test makes any hook refuse or raise on purpose.
 """
 
 from diagnostic_msgs.msg import DiagnosticStatus
 from std_msgs.msg import String
 
-from vcable_ros.nodes.common import STREAM_QOS, ManagedVcableNode, Refused
+from vcable_ros import params
+from vcable_ros.nodes.common import STREAM_QOS, ManagedVcableNode, Refused, SchemaParameters
 
 OUTPUT = 'demo/output'
 PERIOD = 0.01      # s
@@ -27,6 +29,8 @@ class ManagedDemoNode(ManagedVcableNode):
         self.attempts = 0       # counts sent to the publisher, delivered or not
         self.stop_times = []    # node-clock ns of each stop point
         self.output = self.create_lifecycle_publisher(String, OUTPUT, STREAM_QOS)
+        self.applied = []       # the values of each load and accepted change
+        self.parameters = SchemaParameters(self, 'ik_node', self.applied.append, load=False)
         self.create_timer(PERIOD, self._tick)
 
     def _hook(self, name):
@@ -37,7 +41,11 @@ class ManagedDemoNode(ManagedVcableNode):
             raise RuntimeError(f'{name} broke on purpose')
 
     def configure(self):
-        self.model = 'built'      # before the check: a refusal must release it
+        self.model = 'built'      # before the checks: a refusal must release it
+        try:
+            self.parameters.load()
+        except params.ParameterError as error:
+            raise Refused(error) from None
         self._hook('configure')
 
     def activate(self):
@@ -51,6 +59,7 @@ class ManagedDemoNode(ManagedVcableNode):
 
     def release(self):
         self.calls.append('release')
+        self.parameters.unload()
         self.model = None
 
     def _tick(self):

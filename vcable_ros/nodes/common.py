@@ -71,22 +71,35 @@ class SchemaParameters:
     A proposed change is merged with the current values and validated as a
     whole, then by `check(values)` if given (what only the running node knows);
     an invalid one is refused with the reason and changes nothing.
-    `apply(values)` is called with the checked values at start and after each
-    accepted change.
+    `apply(values)` is called with the checked values on `load()` and after each
+    accepted change.  A plain node loads at once; a managed one passes load=False and
+    loads in configure (ParameterError: the reason to refuse it), `unload()` in release:
+    unloaded, any change rclpy's own descriptors admit is taken, for the next load to judge
+    as a whole.
     """
 
-    def __init__(self, node, schema, apply, check=None):
+    def __init__(self, node, schema, apply, check=None, load=True):
         self._node, self._schema, self._apply = node, schema, apply
         self._check_running = check
-        specs = params.NODE_SPECS[schema]
-        for name, spec in specs.items():
+        self._specs = params.NODE_SPECS[schema]
+        for name, spec in self._specs.items():
             # A base class may have declared its own already (ManagedVcableNode: autostart).
             if not node.has_parameter(name):
                 declare(node, name, spec)
-        self.values = params.validate(schema, {n: node.get_parameter(n).value for n in specs})
+        self.values = None
         node.add_on_set_parameters_callback(self._check)
         node.add_post_set_parameters_callback(self._changed)
-        apply(self.values)
+        if load:
+            self.load()
+
+    def load(self):
+        """Validate the current values as a whole and apply them (ParameterError)."""
+        self.values = params.validate(self._schema, {
+            n: self._node.get_parameter(n).value for n in self._specs})
+        self._apply(self.values)
+
+    def unload(self):
+        self.values = None
 
     def _proposed(self, parameters):
         values = dict(self.values)
@@ -94,6 +107,8 @@ class SchemaParameters:
         return values
 
     def _check(self, parameters):
+        if self.values is None:
+            return SetParametersResult(successful=True)
         try:
             values = params.validate(self._schema, self._proposed(parameters))
             if self._check_running is not None:
@@ -104,6 +119,8 @@ class SchemaParameters:
         return SetParametersResult(successful=True)
 
     def _changed(self, parameters):
+        if self.values is None:
+            return
         self.values = params.validate(self._schema, self._proposed(parameters))
         self._apply(self.values)
 
