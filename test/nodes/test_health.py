@@ -16,7 +16,7 @@ from rclpy.parameter import Parameter
 from trajectory_msgs.msg import JointTrajectory
 
 from support.package_files import ROOT
-from support.ros import Probe, RosSession, stamp_msg
+from support.ros import Probe, RosSession, activated, is_lifecycle, stamp_msg
 from vcable_ros.contract import WINCH_SETPOINTS
 from vcable_ros.nodes.common import STREAM_QOS, stamp_ns, trajectory_msg
 from vcable_ros.nodes.health import RECENT_WINDOW, RecentCount, setpoint_input
@@ -31,9 +31,11 @@ RECENT_KEY = f'refused_last_{RECENT_WINDOW:g}s'
 
 
 def statuses(probe, node_name):
-    """Every status of `node_name` received so far, with its array's stamp (ns)."""
+    """Every status of `node_name` received so far, with its array's stamp (ns), but a
+    managed node's lifecycle status."""
     return [(stamp_ns(array.header.stamp), status) for array in probe.diagnostics
-            for status in array.status if status.name.startswith(f'{node_name}:')]
+            for status in array.status
+            if status.name.startswith(f'{node_name}:') and not is_lifecycle(status)]
 
 
 def values(status):
@@ -60,7 +62,7 @@ def test_setpoint_input_warns_only_when_the_stream_stopped_mid_motion():
 
 
 def test_ik_node_warns_for_a_refusal_for_one_window_then_is_ok_again(session):
-    ik = session.add(IkNode(context=session.context))
+    ik = activated(session, IkNode(context=session.context))
     probe = session.add(Probe(session.context))
     session.spin_until(probe.matched, what='probe and ik_node to match')
     sent_ns = ik.get_clock().now().nanoseconds

@@ -10,7 +10,14 @@ from rclpy.parameter_client import AsyncParameterClient
 from std_msgs.msg import Bool
 from std_srvs.srv import Trigger
 
-from support.ros import Probe, RosSession, assert_stream_kept, setpoint_values, stamp_msg
+from support.ros import (
+    Probe,
+    RosSession,
+    activated,
+    assert_stream_kept,
+    setpoint_values,
+    stamp_msg,
+)
 from vcable_ros.contract import (
     CABLE_SETPOINTS,
     PHASE_JOINT,
@@ -39,7 +46,7 @@ def graph(request):
     marker = request.node.get_closest_marker('input_timeout')
     timeout = marker.args[0] if marker else 60.0
     session = RosSession()
-    ik = session.add(IkNode(context=session.context, parameter_overrides=[
+    ik = activated(session, IkNode(context=session.context, parameter_overrides=[
         Parameter('input_timeout', value=timeout), Parameter('lookahead', value=LOOKAHEAD),
         Parameter('max_phase_age', value=MAX_AGE),
         # No winch states here: the first point is the model (require_measured off).
@@ -239,9 +246,12 @@ def test_no_hold_when_the_platform_is_at_rest(graph):
     session, ik, probe = graph
     probe.publish_phase(0.5, 0.0, 0.0)
     wait_setpoints(session, probe, 1)
-    # Wait past several timeouts on a diagnostics report, not a sleep.
-    first = len(probe.diagnostics)
-    session.spin_until(lambda: len(probe.diagnostics) > first + 1, timeout=5.0,
+    # Wait past several timeouts on two setpoints reports (a period apart), not a sleep.
+
+    def reports():
+        return [s for a in probe.diagnostics for s in a.status if s.name == 'ik_node: setpoints']
+    first = len(reports())
+    session.spin_until(lambda: len(reports()) > first + 1, timeout=5.0,
                        what='two diagnostics reports')
     assert ik.counts['holds'] == 0 and ik.stream.state.value == 'waiting'
     assert all(len(probe.setpoints[t]) == 1 for t in SETPOINTS)

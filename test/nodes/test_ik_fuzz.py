@@ -12,7 +12,7 @@ import math
 import numpy as np
 from rclpy.parameter import Parameter
 
-from support.ros import Probe, assert_stream_kept, stamp_msg
+from support.ros import Probe, activated, assert_stream_kept, stamp_msg
 from vcable_ros.contract import CABLE_SETPOINTS, PHASE_JOINT
 from vcable_ros.nodes.common import trajectory_msg
 from vcable_ros.nodes.ik import IkNode
@@ -27,7 +27,7 @@ EXACT = ('shape', 'non_finite', 'stamp_age', 'stale_stamp')
 
 def test_ten_thousand_mixed_messages(session):
     rng = np.random.default_rng(10)
-    ik = session.add(IkNode(context=session.context, parameter_overrides=[
+    ik = activated(session, IkNode(context=session.context, parameter_overrides=[
         Parameter('fault_rejoin', value='auto'), Parameter('require_measured', value=False),
         Parameter('input_timeout', value=1.0),
         Parameter('max_phase_age', value=0.5), Parameter('lookahead', value=0.6)]))

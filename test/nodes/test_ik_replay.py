@@ -13,7 +13,7 @@ from rclpy.parameter import Parameter
 
 from support.package_files import ROOT
 from support.reference_model import cables
-from support.ros import Probe, assert_stream_kept, setpoint_values
+from support.ros import Probe, activated, assert_stream_kept, setpoint_values
 from vcable_ros.bag import reader
 from vcable_ros.contract import CABLE_SETPOINTS, PHASE
 from vcable_ros.nodes.common import stamp_ns
@@ -34,7 +34,7 @@ def test_replayed_phases_give_the_reference_model_at_their_due_time(session, nam
     chosen = np.flatnonzero((stamps >= FROM * 1e9) & (stamps < (FROM + SECONDS) * 1e9))
     wide = {'max_phase_age': 0.25, 'lookahead': 0.3, 'input_timeout': 1.0,
             'require_measured': False}
-    ik = session.add(IkNode(context=session.context, parameter_overrides=[
+    ik = activated(session, IkNode(context=session.context, parameter_overrides=[
         Parameter(k, value=v) for k, v in {**config, **wide}.items()
         if k in NODE_SPECS['ik_node']]))
     probe = session.add(Probe(session.context))

@@ -8,7 +8,7 @@ import pytest
 from rclpy.parameter import Parameter
 from rclpy.parameter_client import AsyncParameterClient
 
-from support.ros import Probe, assert_stream_kept
+from support.ros import Probe, activated, assert_stream_kept
 from vcable_ros.contract import CABLE_SETPOINTS, SETPOINTS
 from vcable_ros.dynamics import Dynamics, TensionModel
 from vcable_ros.kinematics import Geometry
@@ -27,7 +27,7 @@ START, END = 0.30, 0.60
 @pytest.fixture
 def graph(request, session):
     check = request.node.get_closest_marker('tension_check').args[0]
-    ik = session.add(IkNode(context=session.context, parameter_overrides=[
+    ik = activated(session, IkNode(context=session.context, parameter_overrides=[
         Parameter('input_timeout', value=60.0), Parameter('tension_check', value=check),
         Parameter('require_measured', value=False)]))
     probe = session.add(Probe(session.context))

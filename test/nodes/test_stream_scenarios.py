@@ -12,7 +12,7 @@ import pytest
 from rclpy.parameter import Parameter
 from std_srvs.srv import Trigger
 
-from support.ros import Probe, RosSession, assert_stream_kept, setpoint_values
+from support.ros import Probe, RosSession, activated, assert_stream_kept, setpoint_values
 from vcable_ros.contract import CABLE_SETPOINTS, RESUME
 from vcable_ros.kinematics import CableModel, Geometry
 from vcable_ros.nodes.common import stamp_ns
@@ -42,7 +42,7 @@ def ros():
 
 def ik_node(session, **extra):
     """The IK node; without winch states (the probe alone) the first point is the model."""
-    return session.add(IkNode(context=session.context, parameter_overrides=parameters(
+    return activated(session, IkNode(context=session.context, parameter_overrides=parameters(
         {**WIDE, 'require_measured': False, **extra})))
 
 

@@ -118,11 +118,18 @@ class Probe(Node):
             self.count_publishers(f'{self.get_namespace()}/{t}') >= 1 for t in SETPOINTS))
 
     def latest_diagnostic(self, node_name):
+        """The values of the node's latest status on its work (a managed node's lifecycle
+        status aside: see lifecycle_status)."""
         for array in reversed(self.diagnostics):
             for status in array.status:
-                if status.name.startswith(f'{node_name}:'):
+                if status.name.startswith(f'{node_name}:') and not is_lifecycle(status):
                     return {kv.key: kv.value for kv in status.values}
         return None
+
+
+def is_lifecycle(status):
+    """A managed node's `<node>: lifecycle` status (nodes.common.ManagedVcableNode)."""
+    return status.name.endswith(': lifecycle')
 
 
 def stream_checkers(probe, limits=Limits(), first_at=None):
@@ -150,6 +157,15 @@ def assert_stream_kept(probe, limits=Limits(), first_at=None, model=None):
         residual, speed_left, accel_left = curve_residuals(points, model or CableModel(Geometry()))
         assert residual.max() <= 1e-9, f'{residual.max():.3g} m off the curve'
         assert speed_left.max() <= 1e-12 and accel_left.max() <= 1e-12
+
+
+def activated(session, node, timeout=10.0):
+    """A managed node that autostarts (IkNode) added to `session`, spun until it is active:
+    a phase it receives before is counted, not served."""
+    session.add(node)
+    session.spin_until(lambda: node.lifecycle_state == 'active', timeout,
+                       what=f'{node.get_name()} to activate')
+    return node
 
 
 def stamp_msg(ns):

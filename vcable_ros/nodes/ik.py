@@ -3,7 +3,10 @@
 The stream logic (a commanded phase that approaches, tracks, stops and rejoins the
 trajectory within the bounds along the curve) is vcable_ros.stream's SetpointStream;
 this node adapts messages, the measured winch lengths, a timer at the stream period,
-the resume service and the stop on shutdown to it.
+the resume service and the managed-node transitions to it (docs/lifecycle.md):
+configure checks the parameters and builds the model, activate checks the measured
+lengths and starts a stream from where the cables are, deactivate (and shutdown, and
+the end of the process) stops along the curve to rest.
 """
 
 import json
@@ -31,10 +34,19 @@ from ..contract import (
     STATES,
     WINCH_SETPOINTS,
 )
+from ..curve_bounds import GRID, TWO_PI
 from ..dynamics import TensionModel
 from ..kinematics import CableModel
 from ..stream import Cause, Refusal, SetpointStream, State, model_derivatives, point_within
-from .common import LATCHED_QOS, STATE_QOS, STREAM_QOS, SchemaParameters, VcableNode, main_for
+from .common import (
+    LATCHED_QOS,
+    STATE_QOS,
+    STREAM_QOS,
+    ManagedVcableNode,
+    Refused,
+    SchemaParameters,
+    main_for,
+)
 from .health import RECENT_WINDOW
 from .wire import (
     CABLE_SETPOINTS_LAYOUT,
@@ -56,24 +68,46 @@ STATE_STALE_AFTER = 1.0
 # are faults: the node stops along the curve and holds until resume (fault_rejoin).
 REFUSALS = ('shape', 'non_finite', 'stamp_age', 'stale_stamp', 'limit', 'tension', 'jump',
             'no_pose', 'discontinuous')
+# The phases configure checks the length limits at: the stream's bounds grid.
+CYCLE = np.arange(GRID) * (TWO_PI / GRID)
 
 
-class IkNode(VcableNode):
+def unworkable(model, limits):
+    """Why no phase could ever be served with this model and these limits, or None: the
+    cables must be able to move, and some pose must have both lengths within the limits."""
+    if limits.speed_max <= 0.0 or limits.accel_max <= 0.0:
+        return (f'speed_max {limits.speed_max} m/s and accel_max {limits.accel_max} m/s^2 '
+                f'must be above 0: no cable could move')
+    with np.errstate(all='ignore'):     # a cable of zero length at a phase: NaN there
+        lengths, _, _ = model.batch(CYCLE, 1.0, 0.0)
+    inside = (limits.length_min <= lengths) & (lengths <= limits.length_max)
+    if inside.all(axis=1).any():
+        return None
+    low, high = np.nanmin(lengths, axis=0), np.nanmax(lengths, axis=0)
+    return (f'no pose has both cable lengths within [{limits.length_min}, '
+            f'{limits.length_max}] m (over a cycle cable_1 runs {low[0]:.4f}..{high[0]:.4f} m, '
+            f'cable_2 {low[1]:.4f}..{high[1]:.4f} m)')
+
+
+class IkNode(ManagedVcableNode):
     NODE_NAME = 'ik_node'
 
     def __init__(self, **kwargs):
         super().__init__(**kwargs)
-        self.winch_publishers = [self.create_publisher(JointTrajectory, topic,
-                                                       STREAM_QOS)
+        # Lifecycle publishers: outside active they drop every message, a net behind
+        # `active` (docs/lifecycle.md).
+        self.winch_publishers = [self.create_lifecycle_publisher(JointTrajectory, topic,
+                                                                 STREAM_QOS)
                                  for topic in WINCH_SETPOINTS]
-        self._both_pub = self.create_publisher(JointTrajectory, CABLE_SETPOINTS,
-                                               STREAM_QOS)
+        self._both_pub = self.create_lifecycle_publisher(JointTrajectory, CABLE_SETPOINTS,
+                                                         STREAM_QOS)
         self._config_pub = self.create_publisher(String, CONFIG, LATCHED_QOS)
         self._ready_pub = self.create_publisher(Bool, READY, LATCHED_QOS)
-        # phases: received; setpoints: points sent; held: valid phases not served (stopping,
-        # held, or waiting for measured lengths); holds: stops begun; tension_infeasible:
-        # phases with no taut pair of tensions (warn or refuse).
-        self.counts = dict.fromkeys(('phases', 'setpoints', 'held', 'holds',
+        # phases: received; inactive: of those, received while not active (not served);
+        # setpoints: points sent; held: valid phases not served (stopping, held, or waiting
+        # for measured lengths); holds: stops begun; tension_infeasible: phases with no
+        # taut pair of tensions (warn or refuse).
+        self.counts = dict.fromkeys(('phases', 'inactive', 'setpoints', 'held', 'holds',
                                      'tension_infeasible', *REFUSALS), 0)
         self.last_refusal = ''
         self.tension_margin = None     # of the last phase checked (N m/rad)
@@ -83,11 +117,14 @@ class IkNode(VcableNode):
         self._measured_at = [None, None]   # time.monotonic() of each winch's last length
         self.incompatible_qos = {}     # state topic: the policy a driver offers that we can't
         self._timer = None
-        self.stream = None
+        self.stream = None             # from configure to release
+        self._settings = None          # the stream's, from the parameters
+        self._past_holds = 0           # stops begun by the streams before this one
         self._geometry = self._model = None
         self._shown = (None, None)     # (state, ready) last logged and published
+        # Declared now, checked and applied in configure (load).
         self.parameters = SchemaParameters(self, self.NODE_NAME, self._configure,
-                                           check=self._admissible)
+                                           check=self._admissible, load=False)
         # Phases and states arrive as CDR bytes (nodes.wire).
         subscribe_raw(self, JointTrajectory, PHASE, self._on_phase)
         for i, topic in enumerate(STATES):
@@ -110,19 +147,96 @@ class IkNode(VcableNode):
     def stale(self):
         return self.stream.stale
 
+    # -- the managed-node transitions (ManagedVcableNode's hooks) -------------------------
+
+    def configure(self):
+        """The parameters checked as a whole, the model and the stream built, vcable_config
+        published; a geometry or limits that cannot work refused with the reason."""
+        try:
+            self.parameters.load()
+        except params.ParameterError as error:
+            raise Refused(error) from None
+
+    def activate(self):
+        """A fresh stream from where the cables are (the operator's go: a hold before needs
+        no resume): their measured lengths, refused unless a pose; else the last point
+        sent, or, with none and require_measured off, the model's first point.  With
+        require_measured and no lengths yet, the stream waits for them (and its first
+        point checks them)."""
+        lengths = None if None in self._measured else tuple(self._measured)
+        if lengths is not None:
+            _, (residual,) = self._model.phase_from_lengths(lengths)
+            tolerance = self._settings['pose_tolerance']
+            if residual > tolerance:
+                raise Refused(f'measured lengths {lengths[0]:.6f}, {lengths[1]:.6f} m are '
+                              f'{residual * 1e3:.3f} mm from every pose (pose_tolerance '
+                              f'{tolerance * 1e3:g} mm): a slack cable or a wrong calibration')
+        elif self.stream.recent:
+            lengths = self.stream.recent[-1].lengths
+        self._new_stream()
+        if lengths is not None:
+            self.stream.measured(lengths)
+        self._show()
+
+    def deactivate(self):
+        """A stop along the curve to rest, one point per stream period streamed from here
+        (paced: the executor waits on the transition), then nothing is sent."""
+        stream = self.stream
+        stopping = stream.stop(self.get_clock().now().nanoseconds)
+        self._show()       # ik_ready false (`active` already is), and the stop begun
+        if not stopping:
+            return
+        limits = self._limits
+        # The longest stop, speed_max/accel_max, twice over, and a second to spare.
+        for now_ns in self.paced(stream.period_ns * 1e-9,
+                                 2.0 * limits.speed_max / limits.accel_max + 1.0):
+            self._publish(stream.tick(now_ns), now_ns)
+            if stream.state is not State.STOPPING:
+                break
+        self._show()
+
+    def release(self):
+        """cleanup, shutdown, ErrorProcessing (and a refused configure): the stream, its
+        timer and the model dropped; the parameters unloaded, for the next configure."""
+        if self._timer is not None:
+            self.destroy_timer(self._timer)
+            self._timer = None
+        if self.stream is not None:
+            self._past_holds += self.stream.holds
+        self.stream = self._settings = None
+        self._geometry = self._model = None
+        self._last_phase = self.tension_margin = None
+        self.parameters.unload()
+        self._show()
+
+    def _new_stream(self):
+        if self.stream is not None:
+            self._past_holds += self.stream.holds
+        self.stream = SetpointStream(self._point, self._model, self._limits, **self._settings)
+
+    # -- parameters --------------------------------------------------------------------
+
     def _configure(self, values):
-        """(Re)build the model, limits and stream settings from checked parameter values."""
+        """(Re)build the model, limits and stream settings from checked parameter values
+        (configure's load, and every accepted change)."""
         geometry = params.geometry_from(values)
-        if geometry != self._geometry:     # the same geometry keeps its model (and phase)
-            self._geometry, self._model = geometry, CableModel(geometry)
-        self._limits = params.limits_from(values)
+        model = self._model if geometry == self._geometry else CableModel(geometry)
+        limits = params.limits_from(values)
+        # A change was judged by _admissible already; configure's load is judged here.
+        why = unworkable(model, limits)
+        if why is not None:
+            raise params.ParameterError(why)
+        # The same geometry keeps its model (and the stream its phase).
+        self._geometry, self._model, self._limits = geometry, model, limits
         self._tensions = TensionModel(self._geometry, params.dynamics_from(values))
         self._tension_check = values['tension_check']
-        settings = params.stream_settings(values)
+        self._settings = params.stream_settings(values)
         if self.stream is None:
-            self.stream = SetpointStream(self._serve, self._model, self._limits, **settings)
+            self._new_stream()
+            if None not in self._measured:
+                self.stream.measured(self._measured)
         else:
-            self.stream.configure(self._model, self._limits, **settings)
+            self.stream.configure(self._model, self._limits, **self._settings)
         if self._timer is not None:
             self.destroy_timer(self._timer)
         # One tick per stream period: the watchdog and the points of a stop.
@@ -136,7 +250,7 @@ class IkNode(VcableNode):
             f'after a fault {values["fault_rejoin"]}, after a stall {values["stall_rejoin"]}; '
             f'tension_check {values["tension_check"]}')
 
-    def _serve(self, alpha, alpha_dot, alpha_ddot, due_ns):
+    def _point(self, alpha, alpha_dot, alpha_ddot, due_ns):
         """The point of a phase at its due time (SetpointStream's `serve`); the tension
         check on that phase from the same model evaluation: refuse raises
         Refusal('tension') (a fault, as a limit), warn logs and counts, off does nothing."""
@@ -168,12 +282,16 @@ class IkNode(VcableNode):
             raise params.ParameterError(
                 f'{", ".join(changed)} change only at rest (state {self.stream.state.value}): '
                 f'each moves every pose or due time; stop the motion first')
+        model, limits = self._model, params.limits_from(values)
         if set(changed) & set(params.GEOMETRY):
-            why = self.stream.admits_model(CableModel(params.geometry_from(values)),
-                                           values['pose_tolerance'])
+            model = CableModel(params.geometry_from(values))
+            why = self.stream.admits_model(model, values['pose_tolerance'])
             if why is not None:
                 raise params.ParameterError(why)
-        why = self.stream.admits(params.limits_from(values))
+        why = unworkable(model, limits)
+        if why is not None:
+            raise params.ParameterError(why)
+        why = self.stream.admits(limits)
         if why is not None:
             raise params.ParameterError(f'{why}: a stop from there would break the new limits')
 
@@ -189,6 +307,9 @@ class IkNode(VcableNode):
 
     def _on_phase(self, data):
         self.counts['phases'] += 1
+        if not self.active:     # counted, not served
+            self.counts['inactive'] += 1
+            return
         now = self.get_clock().now().nanoseconds
         try:
             try:
@@ -229,7 +350,7 @@ class IkNode(VcableNode):
         for i, length in found.items():
             if math.isfinite(length):
                 self._measured[i], self._measured_at[i] = length, now
-        if None not in self._measured:
+        if None not in self._measured and self.stream is not None:
             self.stream.measured(self._measured)
 
     def _tick(self):
@@ -238,22 +359,13 @@ class IkNode(VcableNode):
         self._show()
 
     def _on_resume(self, request, response):
-        response.success, response.message = self.stream.resume()
+        if self.active:
+            response.success, response.message = self.stream.resume()
+        else:       # activate starts a fresh stream: nothing to resume before it
+            response.success = False
+            response.message = f'{self.lifecycle_state}: activate the node to start'
         self.get_logger().info(f'resume: {response.message}')
         return response
-
-    def wind_down(self):
-        """On SIGINT or SIGTERM: stop along the curve to rest, then exit (common.spin_node
-        spins until then, bounded by the longest stop, speed_max/accel_max, and the
-        lookahead that its last point is due after)."""
-        if not self.stream.stop(self.get_clock().now().nanoseconds):
-            return None
-        self.get_logger().info('stopping along the curve before exiting')
-        self._show()
-        limits = self._limits
-        longest = limits.speed_max / limits.accel_max if limits.accel_max > 0 else 0.0
-        return (lambda: self.stream.state is not State.STOPPING,
-                2.0 * longest + 1.0)
 
     def _publish(self, points, sent_ns=None):
         """Each point as a setpoint due at header.stamp + time_from_start: a phase's with
@@ -276,17 +388,22 @@ class IkNode(VcableNode):
 
     def _needs_resume(self):
         stream = self.stream
-        return stream.state is State.HELD and stream.rejoin[stream.cause] == 'manual'
+        return (self.active and stream.state is State.HELD
+                and stream.rejoin[stream.cause] == 'manual')
 
     def _show(self):
-        """Log each change of state; publish ik_ready when it changes."""
-        state, ready = self.stream.state, self.stream.ready
+        """Log each change of state; publish ik_ready (only ever true while active) when it
+        changes."""
+        state = None if self.stream is None else self.stream.state
+        ready = self.active and self.stream.ready
         if (state, ready) == self._shown:
             return
         previous = self._shown[0]
         self._shown = (state, ready)
-        self.counts['holds'] = self.stream.holds
         self._ready_pub.publish(Bool(data=ready))
+        if state is None:
+            return
+        self.counts['holds'] = self._past_holds + self.stream.holds
         if previous is None:
             return
         log = self.get_logger()
@@ -299,7 +416,9 @@ class IkNode(VcableNode):
             log.warning(f'stopping along the curve ({cause}){where}')
         elif state is State.HELD:
             message = f'held{where.replace(" from", " at")} ({self.stream.cause.value})'
-            if self._needs_resume():
+            if not self.active:
+                log.info(f'{message}: inactive, sending nothing until activate')
+            elif self._needs_resume():
                 log.error(f'{message}: call {self.resolve_service_name(RESUME)} to rejoin')
             else:
                 log.warning(f'{message}: rejoins at the next valid phase')
@@ -333,7 +452,9 @@ class IkNode(VcableNode):
         values = {'phase_rate_hz': self.rate('phases', self.counts['phases']),
                   'setpoint_rate_hz': self.rate('setpoints', self.counts['setpoints']),
                   **self.counts, 'refused': refused, f'refused_last_{RECENT_WINDOW:g}s': recent,
-                  'state': state.value, 'input': 'stale' if self.stale else 'ok',
+                  # What trajectory_node reads: the stream's, or why none is served.
+                  'state': state.value if self.active else self.lifecycle_state,
+                  'input': 'stale' if self.stale else 'ok',
                   'last_refusal': self.last_refusal, 'tension_check': self._tension_check,
                   **state_values}
         if stream.cause is not None:
@@ -347,7 +468,10 @@ class IkNode(VcableNode):
             values.update(phase=self._last_phase, jacobian_sigma_min=float(singular[-1]),
                           jacobian_condition=float(singular[0] / singular[-1]))
         waiting = stream.waits_for_measured and self.counts['held'] > 0
-        if self._needs_resume():
+        if not self.active:
+            level = DiagnosticStatus.OK
+            message = f'{self.lifecycle_state}: phases counted, not served; activate to start'
+        elif self._needs_resume():
             level = DiagnosticStatus.ERROR
             message = f'held ({stream.cause.value}): {self.last_refusal or "stopped"}; call resume'
         elif state in (State.STOPPING, State.HELD) or self.stale:
