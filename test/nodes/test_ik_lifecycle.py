@@ -1,0 +1,242 @@
+"""ik_node as a managed node over real DDS, driven from outside with lifecycle_msgs'
+ChangeState as `ros2 lifecycle` drives it (support/lifecycle.py), on the package's
+executor: nothing is sent before activate, deactivate is a stop along the curve to rest
+and then silence, activate starts from where the winches are or refuses lengths that are
+no pose, and configure and a change while active judge the parameters.  Every stream
+received is checked against the stream rules and the curve (support.ros.assert_stream_kept).
+"""
+
+import itertools
+import math
+
+import pytest
+from diagnostic_msgs.msg import DiagnosticStatus
+from rclpy.parameter import Parameter
+from rclpy.parameter_client import AsyncParameterClient
+from std_msgs.msg import Bool
+
+from support.lifecycle import LifecycleClient
+from support.ros import Probe, RosSession, assert_stream_kept, is_lifecycle, setpoint_values
+from vcable_ros.contract import CABLE_SETPOINTS, READY, SETPOINTS
+from vcable_ros.kinematics import CableModel, Geometry
+from vcable_ros.nodes.common import LATCHED_QOS, make_executor, setpoint_of
+from vcable_ros.nodes.ik import IkNode
+from vcable_ros.nodes.winch_sim import WinchSimNode
+
+MODEL = CableModel(Geometry())
+RATE = 2 * math.pi / 20      # rad/s: the default cruise
+# Timing windows for one process shared by the node, the winches and the probe (as in
+# test_ik.py): a phase waits for the executor, and for a transition it runs.
+WIDE = {'lookahead': 2.0, 'max_phase_age': 1.9, 'input_timeout': 60.0, 'autostart': False}
+# Each test's node a name of its own (test_lifecycle.py: a client of a node gone away was
+# seen to wait for a service of a new one of the same name).
+SERIAL = itertools.count()
+
+
+@pytest.fixture
+def ros():
+    session = RosSession(executor=make_executor)
+    probe = session.add(Probe(session.context))
+    probe.ready = []
+    probe.create_subscription(Bool, READY, lambda m: probe.ready.append(m.data), LATCHED_QOS)
+    yield session, probe, LifecycleClient(session)
+    session.close()
+
+
+def ik_node(session, probe, **values):
+    """ik_node, unconfigured (autostart false), matched with the probe; its full name."""
+    name = f'ik_node_{next(SERIAL)}'
+    ik = session.add(IkNode(node_name=name, context=session.context, parameter_overrides=[
+        Parameter(k, value=v) for k, v in {**WIDE, **values}.items()]))
+    session.spin_until(probe.matched, what='probe and ik_node to match')
+    return ik, ik.get_fully_qualified_name()
+
+
+def winches(session, lengths):
+    """Two simulated winches parked at `lengths`, publishing their state."""
+    return [session.add(WinchSimNode(node_name=f'winch_sim_{i}', context=session.context,
+                                     parameter_overrides=[Parameter('winch', value=i),
+                                                          Parameter('initial_length',
+                                                                    value=length)]))
+            for i, length in enumerate(lengths, start=1)]
+
+
+class Motion:
+    """Phases at RATE on the probe's clock, one per 10 ms of it (the trajectory's rate)."""
+
+    def __init__(self, probe, start=0.5):
+        self.probe, self.start, self.first, self.published = probe, start, None, 0
+
+    def step(self):
+        probe = self.probe
+        if probe.get_clock().now().nanoseconds < probe._stamp + 10_000_000:
+            return
+        stamp = probe.next_stamp()
+        self.first = stamp if self.first is None else self.first
+        probe.publish_phase(self.start + RATE * (stamp - self.first) * 1e-9, RATE, 0.0,
+                            stamp=stamp)
+        self.published += 1
+
+    def run(self, session, condition, timeout=10.0, what='condition'):
+        session.spin_until(lambda: self.step() or condition(), timeout, what)
+
+
+def sent(probe):
+    return sum(len(probe.setpoints[t]) for t in SETPOINTS)
+
+
+def lifecycle_statuses(probe, after=0):
+    """ik_node's lifecycle statuses received, but the first `after`."""
+    statuses = [s for a in probe.diagnostics for s in a.status
+                if is_lifecycle(s) and s.name.startswith('ik_node')]
+    return statuses[after:]
+
+
+def test_nothing_is_sent_before_activate(ros):
+    session, probe, client = ros
+    ik, name = ik_node(session, probe, require_measured=False)
+    motion = Motion(probe)
+    motion.run(session, lambda: ik.counts['phases'] >= 20, what='phases while unconfigured')
+    assert client.get_state(name) == 'unconfigured'
+    assert client.set_state(name, 'configure') and client.get_state(name) == 'inactive'
+    seen = ik.counts['phases']
+    motion.run(session, lambda: ik.counts['phases'] >= seen + 20, what='phases while inactive')
+    # Every phase counted, none served; ik_ready never true.
+    assert ik.counts['inactive'] == ik.counts['phases'] and ik.counts['setpoints'] == 0
+    assert sent(probe) == 0 and True not in probe.ready
+    assert client.set_state(name, 'activate')
+    motion.run(session, lambda: len(probe.setpoints[CABLE_SETPOINTS]) >= 20,
+               what='setpoints once active')
+    session.spin_until(lambda: probe.ready and probe.ready[-1], what='ik_ready true')
+    assert ik.counts['inactive'] == ik.counts['phases'] - ik.counts['setpoints']
+    assert_stream_kept(probe)
+
+
+def test_deactivate_mid_cycle_stops_along_the_curve_then_sends_nothing(ros):
+    session, probe, client = ros
+    ik, name = ik_node(session, probe, require_measured=False)
+    for transition in ('configure', 'activate'):
+        assert client.set_state(name, transition)
+    motion = Motion(probe)
+    motion.run(session, lambda: len(probe.setpoints[CABLE_SETPOINTS]) >= 50 and ik.stream.ready,
+               what='tracking at the cruise')
+    # Every phase published taken (one point each): the stop follows the last of them.
+    session.spin_until(lambda: ik.counts['phases'] == motion.published, what='the phases')
+    served = ik.counts['setpoints']
+    assert client.set_state(name, 'deactivate')
+    assert client.get_state(name) == 'inactive'
+    # The stop went out from the transition: every point sent has arrived, the last at rest.
+    count = ik.counts['setpoints']
+    session.spin_until(lambda: all(len(probe.setpoints[t]) == count for t in SETPOINTS),
+                       what='every setpoint of the stop')
+    points = [setpoint_of(m) for m in probe.setpoints[CABLE_SETPOINTS]]
+    stop = points[served - 1:]       # from the last point served while tracking
+    assert len(stop) > 2 and not stop[0].at_rest and stop[-1].at_rest
+    # A deceleration: the cable speeds fall point by point, to 0.
+    speeds = [max(map(abs, p.speeds)) for p in stop]
+    assert speeds == sorted(speeds, reverse=True) and speeds[-1] == 0.0
+    assert_stream_kept(probe)        # the stream rules, and every point a pose on the curve
+    assert ik.stream.state.value == 'held' and ik.stream.cause.value == 'request'
+    session.spin_until(lambda: probe.ready and probe.ready[-1] is False, what='ik_ready false')
+    # Inactive: the phases go on, none is served.
+    seen = ik.counts['inactive']
+    motion.run(session, lambda: ik.counts['inactive'] >= seen + 30, what='phases, inactive')
+    assert ik.counts['setpoints'] == count and sent(probe) == 3 * count
+    # A fresh activate is the go: no resume, the motion approached from where the stop ended.
+    assert client.set_state(name, 'activate')
+    motion.run(session, lambda: ik.stream.ready and len(
+        probe.setpoints[CABLE_SETPOINTS]) >= count + 20, what='tracking again')
+    restart = setpoint_of(probe.setpoints[CABLE_SETPOINTS][count])
+    # The pose of those lengths, to rounding (phase_from_lengths).
+    assert restart.lengths == pytest.approx(stop[-1].lengths, abs=1e-12) and restart.at_rest
+    assert_stream_kept(probe)
+
+
+def test_activate_from_parked_winches_approaches_from_their_pose(ros):
+    session, probe, client = ros
+    away = MODEL.sample(2.0, 0.0, 0.0)[0:2]     # parked at a pose 2 rad from the motion
+    winches(session, away)
+    ik, name = ik_node(session, probe)          # require_measured, the default
+    assert client.set_state(name, 'configure')
+    session.spin_until(lambda: tuple(ik._measured) == away, what='the winch states')
+    assert client.set_state(name, 'activate')
+    motion = Motion(probe)
+    motion.run(session, lambda: ik.stream.ready and ik.counts['setpoints'] > 20,
+               timeout=20.0, what='the approach to join the motion')
+    first = probe.setpoints[CABLE_SETPOINTS][0]
+    assert setpoint_values(first)[0:2] == pytest.approx(away, abs=1e-12)
+    assert setpoint_of(first).at_rest
+    assert ik.stream.first_pose[0] == pytest.approx(2.0, abs=1e-9)
+    assert ik.counts['holds'] == 0 and ik.counts['discontinuous'] == 0
+    assert_stream_kept(probe, first_at=away)
+
+
+def test_activate_with_lengths_that_are_no_pose_fails_and_sends_nothing(ros):
+    session, probe, client = ros
+    pose = MODEL.sample(2.0, 0.0, 0.0)[0:2]
+    slack = (pose[0] + 0.01, pose[1] - 0.01)     # about 14 mm from the curve
+    winches(session, slack)
+    ik, name = ik_node(session, probe)
+    assert client.set_state(name, 'configure')
+    session.spin_until(lambda: tuple(ik._measured) == slack, what='the winch states')
+    _, (residual,) = MODEL.phase_from_lengths(slack)
+    seen = len(lifecycle_statuses(probe, 0))
+    assert not client.set_state(name, 'activate')
+    assert client.get_state(name) == 'inactive' and not ik.active
+    session.spin_until(lambda: len(lifecycle_statuses(probe, seen)) > 0,
+                       what='the refusal on /diagnostics')
+    status = lifecycle_statuses(probe, seen)[0]
+    assert status.level == DiagnosticStatus.WARN
+    assert status.message == (
+        f'activate refused: measured lengths {slack[0]:.6f}, {slack[1]:.6f} m are '
+        f'{residual * 1e3:.3f} mm from every pose (pose_tolerance 1 mm): a slack cable or '
+        'a wrong calibration')
+    motion = Motion(probe)
+    motion.run(session, lambda: ik.counts['inactive'] >= 30, what='phases after the refusal')
+    assert ik.counts['setpoints'] == 0 and sent(probe) == 0 and True not in probe.ready
+
+
+@pytest.mark.parametrize('values, reason', [
+    ({'length_max': 0.3}, 'no pose has both cable lengths within [0.05, 0.3] m'),
+    ({'speed_max': 0.0}, 'no cable could move'),
+    ({'lookahead': 0.1}, 'must be below lookahead'),
+    ({'preset': 'custom', 'anchors': [0.0, 0.0, 0.0]}, 'anchors'),
+])
+def test_configure_refuses_a_geometry_or_limits_that_cannot_work(ros, values, reason):
+    session, probe, client = ros
+    ik, name = ik_node(session, probe, require_measured=False)
+    # Unconfigured, rclpy's own descriptors alone judge a value: configure judges them all.
+    result = ik.set_parameters([Parameter(k, value=v) for k, v in values.items()])
+    assert all(r.successful for r in result), result
+    seen = len(lifecycle_statuses(probe, 0))
+    assert not client.set_state(name, 'configure')
+    assert client.get_state(name) == 'unconfigured' and ik.stream is None
+    session.spin_until(lambda: len(lifecycle_statuses(probe, seen)) > 0,
+                       what='the refusal on /diagnostics')
+    message = lifecycle_statuses(probe, seen)[0].message
+    assert message.startswith('configure refused: ') and reason in message, message
+
+
+def test_a_parameter_change_while_active_is_validated_as_before(ros):
+    session, probe, client = ros
+    ik, name = ik_node(session, probe, require_measured=False)
+    for transition in ('configure', 'activate'):
+        assert client.set_state(name, transition)
+    motion = Motion(probe)
+    motion.run(session, lambda: ik.counts['setpoints'] >= 20, what='the motion')
+    parameters = AsyncParameterClient(probe, name.rpartition('/')[2])
+    session.spin_until(parameters.services_are_ready, what='parameter services')
+    for change, reason in (([Parameter('length_min', value=2.0)], 'must be below length_max'),
+                           ([Parameter('m', value=0.3)], 'change only at rest'),
+                           ([Parameter('length_max', value=0.3)], 'no pose has both cable')):
+        future = parameters.set_parameters(change)
+        motion.run(session, future.done, what=f'set {change[0].name}')
+        result = future.result().results[0]
+        assert not result.successful and reason in result.reason, result.reason
+    future = parameters.set_parameters([Parameter('speed_max', value=0.6)])
+    motion.run(session, future.done, what='a change it takes')
+    assert future.result().results[0].successful and ik.parameters.values['speed_max'] == 0.6
+    served = ik.counts['setpoints']
+    motion.run(session, lambda: ik.counts['setpoints'] >= served + 20, what='served on')
+    assert ik.counts['holds'] == 0 and ik.parameters.values['m'] == 0.25
+    assert_stream_kept(probe)
