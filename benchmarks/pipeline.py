@@ -34,9 +34,11 @@ RECEIVE_PERIOD = 0.002
 
 # ik_node's stream timing for the harness, whose phases pause between runs (while the other
 # node's run goes on, up to a ladder run): no stop in a pause (input_timeout), and a phase
-# is served up to 1 s late (max_phase_age) before it is refused as a backlog.
+# is served up to 1 s late (max_phase_age) before it is refused as a backlog.  No winch
+# driver here: the first point is the model's (require_measured off; on, nothing is sent).
+# ik_node is the managed node as deployed: it autostarts, configure then activate.
 IK_TIMING = ('-p', 'lookahead:=10.0', '-p', 'input_timeout:=9.5', '-p', 'max_phase_age:=1.0',
-             '-p', 'rejoin:=auto')
+             '-p', 'fault_rejoin:=auto', '-p', 'require_measured:=false')
 
 NODE_COMMANDS = {
     'ik': 'import sys; from vcable_ros.nodes.ik import main; sys.exit(main())',
