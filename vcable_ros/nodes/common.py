@@ -206,11 +206,6 @@ class VcableNode(Node):
         """Publish this node's status on /diagnostics."""
         raise NotImplementedError
 
-    def wind_down(self):
-        """On SIGINT or SIGTERM: (condition, seconds) to spin on until the condition holds
-        (a motion to finish first), or None to exit at once."""
-        return None
-
     def due(self, kind, period):
         """True at most once per `period` s (monotonic) for `kind`: a throttled log is due.
         rclpy's own throttle_duration_sec inspects the caller's frame on every call, logged
@@ -534,7 +529,8 @@ def node_help(prog, description, schema):
 
 def spin_node(make_node, name, args=None):
     """Create a node and spin it until SIGINT/SIGTERM: exit code 0, no traceback; 2 (one
-    line naming the reason) when its parameters are invalid."""
+    line naming the reason) when its parameters are invalid.  A managed node's shutdown
+    on destroy_node is its last word (ik_node: the stop along the curve)."""
     stop = init_with_stop_signals(args)
     executor = make_executor()
     node = None
@@ -542,12 +538,6 @@ def spin_node(make_node, name, args=None):
         node = make_node()
         executor.add_node(node)
         spin_until(executor, stop)
-        wind_down = node.wind_down()
-        if wind_down is not None:
-            # A second SIGINT/SIGTERM ends the wind-down at once.
-            stop.clear()
-            done, seconds = wind_down
-            spin_until(executor, stop, done, timeout=seconds)
     except USER_ERRORS as error:
         print(f'{name}: error: {error}', file=sys.stderr)
         return 2
