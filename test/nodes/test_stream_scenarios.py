@@ -17,7 +17,14 @@ from rclpy.qos import qos_profile_sensor_data
 from sensor_msgs.msg import JointState
 from std_srvs.srv import Trigger
 
-from support.ros import Probe, RosSession, assert_stream_kept, setpoint_values, stamp_msg
+from support.ros import (
+    Probe,
+    RosSession,
+    activated,
+    assert_stream_kept,
+    setpoint_values,
+    stamp_msg,
+)
 from vcable_ros.contract import CABLE_SETPOINTS, JOINT_STATES, RESUME
 from vcable_ros.kinematics import CableModel, Geometry
 from vcable_ros.nodes.common import stamp_ns
@@ -47,7 +54,7 @@ def ros():
 
 def ik_node(session, **extra):
     """The IK node; without winch states (the probe alone) the first point is the model."""
-    return session.add(IkNode(context=session.context, parameter_overrides=parameters(
+    return activated(session, IkNode(context=session.context, parameter_overrides=parameters(
         {**WIDE, 'require_measured': False, **extra})))
 
 

@@ -43,14 +43,20 @@ from vcable_ros.stream import StreamChecker
 
 from .package_files import BIN, ROOT
 
+# The namespace every node of a test runs in, as launch's PushRosNamespace and vcable_bringup
+# put them (the nodes hard-code none).
+NAMESPACE_ARGS = ('-r', f'__ns:=/{NAMESPACE}')
+
 
 class RosSession:
-    """One rclpy Context with an executor: nodes added here share nothing with other tests."""
+    """One rclpy Context with an executor: nodes added here share nothing with other tests.
+    Every node of the context is in /vcable (a global `__ns` remap, which also overrides a
+    node's own `namespace=`); `executor` is the package's (make_executor) or another."""
 
-    def __init__(self):
+    def __init__(self, executor=SingleThreadedExecutor):
         self.context = Context()
-        rclpy.init(context=self.context)
-        self.executor = SingleThreadedExecutor(context=self.context)
+        rclpy.init(context=self.context, args=['--ros-args', *NAMESPACE_ARGS])
+        self.executor = executor(context=self.context)
         self.nodes = []
 
     def add(self, node):
@@ -112,11 +118,18 @@ class Probe(Node):
             self.count_publishers(f'{self.get_namespace()}/{t}') >= 1 for t in SETPOINTS))
 
     def latest_diagnostic(self, node_name):
+        """The values of the node's latest status on its work (a managed node's lifecycle
+        status aside: see lifecycle_status)."""
         for array in reversed(self.diagnostics):
             for status in array.status:
-                if status.name.startswith(f'{node_name}:'):
+                if status.name.startswith(f'{node_name}:') and not is_lifecycle(status):
                     return {kv.key: kv.value for kv in status.values}
         return None
+
+
+def is_lifecycle(status):
+    """A managed node's `<node>: lifecycle` status (nodes.common.ManagedVcableNode)."""
+    return status.name.endswith(': lifecycle')
 
 
 def stream_checkers(probe, limits=Limits(), first_at=None):
@@ -146,6 +159,15 @@ def assert_stream_kept(probe, limits=Limits(), first_at=None, model=None):
         assert speed_left.max() <= 1e-12 and accel_left.max() <= 1e-12
 
 
+def activated(session, node, timeout=10.0):
+    """A managed node that autostarts (IkNode) added to `session`, spun until it is active:
+    a phase it receives before is counted, not served."""
+    session.add(node)
+    session.spin_until(lambda: node.lifecycle_state == 'active', timeout,
+                       what=f'{node.get_name()} to activate')
+    return node
+
+
 def stamp_msg(ns):
     return Time(sec=ns // 1_000_000_000, nanosec=ns % 1_000_000_000)
 
@@ -168,14 +190,16 @@ def write_params(path, sections):
 
 
 class NodeProcess:
-    """A console script of the package run as its own process, as deployed."""
+    """A console script of the package run as its own process, as deployed: in /vcable,
+    as the launch file puts it."""
 
     def __init__(self, executable, *ros_args, log_dir):
         self.name = executable
         self.stderr_path = Path(log_dir) / f'{executable}-{time.monotonic_ns()}.log'
         self._stderr = open(self.stderr_path, 'w')
         self.process = subprocess.Popen(
-            [str(BIN / executable), '--ros-args', *ros_args], stdout=subprocess.PIPE,
+            [str(BIN / executable), '--ros-args', *NAMESPACE_ARGS, *ros_args],
+            stdout=subprocess.PIPE,
             stderr=self._stderr, text=True, env=dict(os.environ))
 
     def log(self):
