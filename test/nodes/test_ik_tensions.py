@@ -96,6 +96,33 @@ def test_warn_serves_every_phase_and_counts_the_slack_ones(graph):
     assert_stream_kept(probe)
 
 
+class Counted:
+    """A model whose `sample` records the phases it is asked for."""
+
+    def __init__(self, model):
+        self.model, self.phases = model, []
+
+    def __call__(self, alpha, *args):
+        self.phases.append(alpha)
+        return self.model.__class__.sample(self.model, alpha, *args)
+
+
+@pytest.mark.tension_check('warn')
+def test_warn_evaluates_the_cable_model_once_per_phase(graph):
+    """The tension check takes J from the point's own evaluation of the cable model: per
+    served phase one evaluation at its due phase, none by the tension model itself."""
+    session, ik, probe = graph
+    points, tensions = Counted(ik._model), Counted(ik._tensions.cables)
+    ik._model.sample, ik._tensions.cables.sample = points, tensions
+    published = run_motion(session, probe, lambda: False)
+    wait_all_arrived(session, ik, probe)
+    phases = served(probe, published)
+    assert ik.counts['tension_infeasible'] > 10 and len(phases) > 20
+    assert tensions.phases == []
+    due = [phase_at(*p, LOOKAHEAD)[0] for p in phases]
+    assert all(points.phases.count(alpha) == 1 for alpha in due)
+
+
 @pytest.mark.tension_check('refuse')
 def test_refuse_stops_at_the_first_slack_phase_and_holds(graph):
     session, ik, probe = graph

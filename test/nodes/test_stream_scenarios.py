@@ -312,3 +312,28 @@ def test_lengths_off_every_pose_send_nothing_and_the_log_and_diagnostics_say_why
     errors = [s for a in probe.diagnostics for s in a.status
               if s.name.startswith('ik_node:') and s.level == DiagnosticStatus.ERROR]
     assert errors and named in errors[-1].message
+
+
+def test_a_driver_that_stops_publishing_is_reported_stale(ros):
+    session, probe = ros
+    drivers = winches(session, START)
+    ik = ik_node(session, require_measured=True)
+    session.spin_until(lambda: ik.stream._measured == START, what='the winch states')
+    session.spin_until(lambda: 'cable_1_measured_age_s' in (probe.latest_diagnostic('ik_node')
+                                                            or {}),
+                       what='the measured ages on /diagnostics')
+    assert 'stale' not in probe.latest_diagnostic_status('ik_node').message
+    gone = drivers[0]
+    session.executor.remove_node(gone)
+    gone.destroy_node()          # winch_1's driver stops publishing
+    session.nodes.remove(gone)
+
+    def stale():
+        status = probe.latest_diagnostic_status('ik_node')
+        return status is not None and 'cable_1 length stale' in status.message
+
+    session.spin_until(stale, timeout=10.0, what='/diagnostics to report cable_1 stale')
+    status = probe.latest_diagnostic_status('ik_node')
+    assert status.level == DiagnosticStatus.WARN and 'cable_2' not in status.message
+    values = {kv.key: float(kv.value) for kv in status.values if kv.key.endswith('_age_s')}
+    assert values['cable_1_measured_age_s'] > 1.0 > values['cable_2_measured_age_s']

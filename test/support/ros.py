@@ -117,14 +117,19 @@ class Probe(Node):
         return (self.phase_pub.get_subscription_count() >= count and all(
             self.count_publishers(f'{self.get_namespace()}/{t}') >= 1 for t in SETPOINTS))
 
-    def latest_diagnostic(self, node_name):
-        """The values of the node's latest status on its work (a managed node's lifecycle
-        status aside: see lifecycle_status)."""
+    def latest_diagnostic_status(self, node_name):
+        """The node's latest DiagnosticStatus on its work (a managed node's lifecycle
+        status aside: see lifecycle_status), or None."""
         for array in reversed(self.diagnostics):
             for status in array.status:
                 if status.name.startswith(f'{node_name}:') and not is_lifecycle(status):
-                    return {kv.key: kv.value for kv in status.values}
+                    return status
         return None
+
+    def latest_diagnostic(self, node_name):
+        """The values of latest_diagnostic_status, as a dict."""
+        status = self.latest_diagnostic_status(node_name)
+        return None if status is None else {kv.key: kv.value for kv in status.values}
 
 
 def is_lifecycle(status):
