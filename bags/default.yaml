@@ -1,6 +1,6 @@
 # bags/default: the default cycle (paper_text, smooth, 100 Hz, 20 s period, default limits).
-# Same values as config/vcable.yaml, except that the motion waits for two subscribers
-# of ellipse_phase (ik_node and vcable_record), so the bag holds every phase.
+# Same values as config/vcable.yaml, except that the motion waits for three subscribers
+# of ellipse_phase (ik_node, markers_node and vcable_record), so the bag holds every phase.
 # Node sections carry the namespace: rcl matches them against /vcable/<node>.
 /**:
   ros__parameters:
@@ -13,7 +13,7 @@
     cycles: 1
     profile: smooth
     ramp_time: 2.0
-    wait_for_subscribers: 2
+    wait_for_subscribers: 3
 /vcable/ik_node:
   ros__parameters:
     length_min: 0.05

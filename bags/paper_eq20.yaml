@@ -3,7 +3,8 @@
 # first refusal (a fault) stops the cables along the curve and holds them; fault_rejoin
 # auto (the default is manual) lets the next valid phase rejoin by an approach along the
 # curve, so the bag shows stop, hold and rejoin;
-# the motion waits for two subscribers of ellipse_phase (ik_node and vcable_record).
+# the motion waits for three subscribers of ellipse_phase (ik_node, markers_node and
+# vcable_record).
 # Node sections carry the namespace: rcl matches them against /vcable/<node>.
 /**:
   ros__parameters:
@@ -16,7 +17,7 @@
     cycles: 1
     profile: smooth
     ramp_time: 2.0
-    wait_for_subscribers: 2
+    wait_for_subscribers: 3
 /vcable/ik_node:
   ros__parameters:
     length_min: 0.05

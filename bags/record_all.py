@@ -131,20 +131,14 @@ def _wait_for_line(log_path, text, timeout):
         time.sleep(0.1)
 
 
-def record(name):
+def record_graph(params_path, recording, log_path, fault=False):
+    """Record the running graph with `params_path` into the bag directory `recording`
+    (module doc), the nodes' output in `log_path`; `fault`: trajectory_node is killed
+    mid-cycle.  Raises RuntimeError, every process stopped, if the graph fails."""
     from vcable_ros import params
     from vcable_ros.contract import NAMESPACE
 
-    params_file, fault = BAGS[name]
-    params_path = HERE / params_file
     motion = params.profile_from(params.load_params_file(params_path, 'trajectory_node'))
-    output = HERE / name
-    # Recorded beside the committed bag, which is replaced only by a complete recording.
-    recording = HERE / '.recording' / name
-    if recording.exists():
-        shutil.rmtree(recording)
-    recording.parent.mkdir(exist_ok=True)
-    log_path = HERE / f'.{name}.log'
     # In /vcable, as the launch file and vcable_bringup put the nodes.
     ros = ['--ros-args', '-r', f'__ns:=/{NAMESPACE}', '--params-file', str(params_path)]
     started = []     # every process started, stopped whatever happens
@@ -157,7 +151,7 @@ def record(name):
                            for i in (1, 2))):
                 started.append(_start(args, log))
             if not _wait_for_graph():
-                raise RuntimeError(f'{name}: the graph did not come up; see {log_path}')
+                raise RuntimeError(f'the graph did not come up; see {log_path}')
             trajectory = _start([str(BIN / 'trajectory_node'), *ros], log)
             started.append(trajectory)
             _wait_for_line(log_path, 'motion started', timeout=20.0)
@@ -174,7 +168,22 @@ def record(name):
             # The recorder first (it closes the bag), then the nodes, last started first.
             codes = _stop_all(started[:1] + started[:0:-1])
     if codes[0] != 0:
-        raise RuntimeError(f'{name}: vcable_record exited with {codes[0]}; see {log_path}')
+        raise RuntimeError(f'vcable_record exited with {codes[0]}; see {log_path}')
+
+
+def record(name):
+    params_file, fault = BAGS[name]
+    output = HERE / name
+    # Recorded beside the committed bag, which is replaced only by a complete recording.
+    recording = HERE / '.recording' / name
+    if recording.exists():
+        shutil.rmtree(recording)
+    recording.parent.mkdir(exist_ok=True)
+    log_path = HERE / f'.{name}.log'
+    try:
+        record_graph(HERE / params_file, recording, log_path, fault)
+    except RuntimeError as error:
+        raise RuntimeError(f'{name}: {error}') from None
     if output.exists():
         shutil.rmtree(output)
     recording.rename(output)

@@ -1,7 +1,7 @@
 # bags/watchdog_fault: the default cycle, but trajectory_node is killed (SIGKILL) 7 s
 # into it, while moving; ik_node stops and holds once the input is quiet for
 # input_timeout (0.1 s). The motion
-# waits for two subscribers of ellipse_phase (ik_node and vcable_record).
+# waits for three subscribers of ellipse_phase (ik_node, markers_node and vcable_record).
 # Node sections carry the namespace: rcl matches them against /vcable/<node>.
 /**:
   ros__parameters:
@@ -14,7 +14,7 @@
     cycles: 1
     profile: smooth
     ramp_time: 2.0
-    wait_for_subscribers: 2
+    wait_for_subscribers: 3
 /vcable/ik_node:
   ros__parameters:
     length_min: 0.05

@@ -20,7 +20,7 @@ def plan(quick):
                     bags={'1 min': 6.0, '10 min': 12.0}, bag_runs=1, read_runs=1,
                     recorder_rates=[1000], recorder_seconds=1.0, kill_seconds=1.5,
                     recorder_runs=1, stream_fuzz=2000, long_durations=[30, 60],
-                    long_hour=120)
+                    long_hour=120, parked_runs=1)
     return dict(runs=5, sizes=[10**3, 10**4, 10**5, 10**6, 10**7], loop_n=20000, min_time=0.3,
                 ticks=200000, latency={250: 3.0, 1000: 3.0},
                 ladder=[1000, 1500, 2000, 2500, 3000, 3500, 4000, 5000, 6000, 7000, 8000, 10000,
@@ -30,7 +30,7 @@ def plan(quick):
                 bags={'1 min': 60.0, '10 min': 600.0}, bag_runs=5, read_runs=3,
                 recorder_rates=[1000, 2000, 3000, 4000, 6000, 8000], recorder_seconds=10.0,
                 kill_seconds=3.0, recorder_runs=3, stream_fuzz=10**5,
-                long_durations=[120, 240, 480], long_hour=3600)
+                long_durations=[120, 240, 480], long_hour=3600, parked_runs=20)
 
 
 def main(argv=None):
@@ -47,7 +47,17 @@ def main(argv=None):
     os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
     os.environ['ROS_DOMAIN_ID'] = str(args.domain)
 
-    from . import bagbench, core, long_recording, mobility, pipeline, recorder, report, stream
+    from . import (
+        bagbench,
+        core,
+        long_recording,
+        mobility,
+        parked,
+        pipeline,
+        recorder,
+        report,
+        stream,
+    )
 
     p = plan(args.quick)
     started = time.perf_counter()
@@ -80,6 +90,8 @@ def main(argv=None):
     log('10. an hour-long recording, offline')
     results['long_recording'] = long_recording.bench_long(p['long_durations'], p['long_hour'],
                                                           log)
+    log('11. parked starts over the graph')
+    results['parked'] = parked.bench_parked(p['parked_runs'], log)
     results['load_after'] = os.getloadavg()
     results['elapsed_s'] = time.perf_counter() - started
     results['notes'] = report.NOTES

@@ -279,6 +279,13 @@ def markdown(results, line):
          'stop, before (extrapolated) → now', f'{f["long_files"][0]:.0f} → '
          f'{f["long_files"][1]} files, '
          f'{f["long_stop_s"][0]:.1f} → {f["long_stop_s"][1]:.2f} s', '—', None),
+        (f'stream fuzz ({results["stream"]["phases"]:,} phases): violations, largest distance '
+         'from the curve', f'{results["stream"]["violations"]}, '
+         f'{results["stream"]["curve_residual"]:.2g} m', '0, ≤ 1e-9 m',
+         results['stream']['violations'] == 0 and results['stream']['curve_residual'] <= 1e-9),
+        ('parked starts 2 rad from the start, complete and valid',
+         f'{sum(r["complete"] for r in results["parked"])} of {len(results["parked"])}',
+         'all', all(r['complete'] for r in results['parked'])),
     ]
     for name, value, target, ok in rows:
         w(f'| {name} | {value} | {target} | {_met(ok)} |')
@@ -293,6 +300,7 @@ def markdown(results, line):
     out.extend(_section_recorder(results))
     out.extend(section_stream(results['stream']))
     out.extend(_section_long_recording(results))
+    out.extend(section_parked(results['parked']))
     notes = results.get('notes')
     if notes:
         w('## Findings and changes\n')
@@ -316,8 +324,56 @@ def section_stream(r):
             f'| worst step / (speed_max·Δt) | {r["worst_speed"]:.4f} |',
             f'| worst implied acceleration / accel_max | {r["worst_accel"]:.12f} |',
             f'| clean tail | {r["tail_points"]} points, ends {r["tail_state"]} |',
+            f'| largest distance of a point from the curve (every point a pose: ≤ 1e-9 m) | '
+            f'{r["curve_residual"]:.3g} m (l̇ off l′α̇: {r["speed_residual"]:.2g} m/s, l̈: '
+            f'{r["accel_residual"]:.2g} m/s²) |',
             f'| fuzz time | {r["seconds"]:.1f} s ({r["phases"] / r["seconds"]:,.0f} phases/s) '
-            '|', '']
+            '|', '',
+            'The brittle sources of issue 18, each fed alone (ROS-free, the IK node\'s '
+            'defaults): the phases whose point is the model at its due time, the time from '
+            'the first phase to the last point off the model (the catch-up), and how much of '
+            'what follows is on it.\n',
+            '| source | phases | on the model | caught up after | on the model after | holds '
+            '| refusals | violations | off the curve | ends |',
+            '|---|---|---|---|---|---|---|---|---|---|',
+            *(f'| {name} | {c["phases"]} | {c["served_on_model"]} | {c["catch_up_s"]:.2f} s | '
+              f'{c["on_model_after_catch_up"]:.2%} | {c["holds"]} | '
+              f'{", ".join(f"{k} {v}" for k, v in c["refusals"].items()) or "none"} | '
+              f'{len(c["violations"])} | {c["curve_residual"]:.2g} m | {c["state"]} |'
+              for name, c in r['scenarios'].items()), '']
+
+
+def section_parked(runs):
+    """Parked starts over the graph (benchmarks/parked.py)."""
+    from .parked import PARKED_PHASE, PERIOD, RAMP
+
+    complete = sum(r['complete'] for r in runs)
+    done = [r for r in runs if 'setpoints' in r]
+    out = ['## 11. Parked starts over the graph (issue 18)\n',
+           f'`benchmarks.parked`: the graph of `bags/record_all` (each node its own process) '
+           f'started {len(runs)} times with the winches parked at the pose of phase '
+           f'{PARKED_PHASE:g} rad (2 rad from the start), one smooth cycle of {PERIOD:g} s '
+           f'(ramp {RAMP:g} s); each run recorded and put through `vcable_validate`\'s '
+           'checks (`on_curve`: every setpoint a pose).\n',
+           '| figure | value |', '|---|---|',
+           f'| runs complete and valid (motion complete, 0 violations) | {complete} of '
+           f'{len(runs)} |']
+    if done:
+        out += [f'| setpoints per run | {min(r["setpoints"] for r in done)}–'
+                f'{max(r["setpoints"] for r in done)} |',
+                f'| setpoints off the curve, all runs | '
+                f'{sum(r["on_curve_off"] for r in done)} of '
+                f'{sum(r["on_curve_checked"] for r in done)} |',
+                f'| first point from the parked lengths, worst | '
+                f'{max(r["first_at_parked"] for r in done):.2g} m |',
+                f'| stops, refusals (all runs) | {sum(r["stops"] for r in done)}, '
+                f'{sum(r["refused"] for r in done)} |',
+                f'| seconds per run (start, approach, cycle, validation) | '
+                f'{min(r["seconds"] for r in runs):.1f}–{max(r["seconds"] for r in runs):.1f} |']
+    failed = [r['error'] for r in runs if 'error' in r]
+    if failed:
+        out.append(f'| failures | {"; ".join(failed[:3])} |')
+    return out + ['']
 
 
 def _load(load):

@@ -434,6 +434,11 @@ class StopsCheck:
         self.before_last, self.last = self.last, point
         return approach
 
+    def preceding(self, point):
+        """A point sent before the bag's first phase: unjudged, the last point of what
+        follows (a bag that begins inside an approach continues it)."""
+        self.before_last, self.last = self.last, point
+
     # -- stops -------------------------------------------------------------------------
 
     def _stop_point(self, index, point, stamp):
@@ -540,10 +545,13 @@ class StopsCheck:
         toward it instead), or None: it breaks the rules after them, or no stop along the
         curve is sure from the rate the stream would then imply (the chord from the last
         point advanced half a step at its α̈; curve_bounds: the IK node's own bound; a
-        point at rest needs none).  A one-cable topic has no phase: the rules alone."""
+        point at rest needs none).  A one-cable topic has no phase, and the stream leaves
+        the model for either cable's sake: cable_setpoints carries the check."""
+        if len(model.lengths) != 2:
+            return 'one cable of two: judged on cable_setpoints'
         previous = [p for p in (self.before_last, self.last) if p is not None]
         why = step_violation(self.limits, previous, model)
-        if why is not None or len(model.lengths) != 2 or model.at_rest:
+        if why is not None or model.at_rest:
             return why
         (alpha, _, accel), (alpha_last, _, _) = (
             curve_fit(self.cables, p.lengths, p.speeds, p.accels)[:3] for p in (model, self.last))

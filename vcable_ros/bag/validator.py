@@ -322,13 +322,18 @@ class Validator:
         recv, phase_list, js_list = rows['recv'].tolist(), phase_of.tolist(), js.tolist()
         kinds = np.where(is_phase, TRACKING, STOP)
         kinds[head] = EARLY
-        for m in np.flatnonzero(~head).tolist():
+        for m in range(len(stamps)):
+            point = Point(due[m], *(tuple(x[m]) for x in recorded))
+            if head[m]:
+                # Sent before the bag's first phase (the recorder's phase reader matched
+                # later): no phase to judge it by, but what follows steps from it.
+                topic.stops.preceding(point)
+                continue
             j = js_list[m]
             if not is_phase[m] and topic.refusals.feed(j, int(stamps[m]),
                                                        self.refused.get(int(stamps[m]))):
                 kinds[m] = REFUSED
                 continue
-            point = Point(due[m], *(tuple(x[m]) for x in recorded))
             target = Point(due[m], *(tuple(x[m]) for x in model)) if is_phase[m] else None
             approach[m] = topic.stops.feed(j, point, phase_list[m] if is_phase[m] else None,
                                            target, recv[m], int(stamps[m]))
