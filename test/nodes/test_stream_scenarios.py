@@ -13,7 +13,12 @@ from diagnostic_msgs.msg import DiagnosticStatus
 from rcl_interfaces.msg import Log
 from rclpy.node import Node
 from rclpy.parameter import Parameter
-from rclpy.qos import qos_profile_sensor_data
+from rclpy.qos import (
+    DurabilityPolicy,
+    QoSProfile,
+    ReliabilityPolicy,
+    qos_profile_sensor_data,
+)
 from sensor_msgs.msg import JointState
 from std_srvs.srv import Trigger
 
@@ -279,13 +284,19 @@ def test_no_measured_lengths_nothing_is_sent(ros):
     assert ik.stream.waits_for_measured and not ik.stream.ready
 
 
+# rcl's rosout publisher keeps its last 1000 messages for late readers (transient local,
+# rcl_qos_profile_rosout_default): a line logged before this reader matched still comes.
+ROSOUT_QOS = QoSProfile(depth=1000, durability=DurabilityPolicy.TRANSIENT_LOCAL,
+                        reliability=ReliabilityPolicy.RELIABLE)
+
+
 class LogListener(Node):
     """/rosout, as `ros2 topic echo /rosout` shows a node's log."""
 
     def __init__(self, context):
         super().__init__('log_listener', context=context)
         self.logs = []
-        self.create_subscription(Log, '/rosout', self.logs.append, 1000)
+        self.create_subscription(Log, '/rosout', self.logs.append, ROSOUT_QOS)
 
 
 def test_lengths_off_every_pose_send_nothing_and_the_log_and_diagnostics_say_why(ros):
