@@ -2,12 +2,12 @@ rosbag2_bagfile_information:
   version: 9
   storage_identifier: mcap
   relative_file_paths:
-  - default.mcap
+  - default_0.mcap
   duration:
-    nanoseconds: 28336096265
+    nanoseconds: 27612988867
   starting_time:
-    nanoseconds_since_epoch: 1797469991223200210
-  message_count: 14799
+    nanoseconds_since_epoch: 1797477205715426937
+  message_count: 14962
   topics_with_message_count:
   - topic_metadata:
       name: /vcable/ellipse_phase
@@ -30,7 +30,7 @@ rosbag2_bagfile_information:
           nsec: 854775807
         avoid_ros_namespace_conventions: false
       type_description_hash: RIHS01_179b33eba59d676f6d967ac71fe35e7ca2f64b2f3928f4a018cec115e213796e
-    message_count: 2125
+    message_count: 2204
   - topic_metadata:
       name: /vcable/winch_1/setpoint
       type: trajectory_msgs/msg/JointTrajectory
@@ -118,7 +118,7 @@ rosbag2_bagfile_information:
           nsec: 854775807
         avoid_ros_namespace_conventions: false
       type_description_hash: RIHS01_a13ee3a330e346c9d87b5aa18d24e11690752bd33a0350f11c5882bc9179260e
-    message_count: 2876
+    message_count: 2763
   - topic_metadata:
       name: /vcable/winch_2/state
       type: sensor_msgs/msg/JointState
@@ -140,7 +140,7 @@ rosbag2_bagfile_information:
           nsec: 854775807
         avoid_ros_namespace_conventions: false
       type_description_hash: RIHS01_a13ee3a330e346c9d87b5aa18d24e11690752bd33a0350f11c5882bc9179260e
-    message_count: 2599
+    message_count: 2763
   - topic_metadata:
       name: /vcable/vcable_config
       type: std_msgs/msg/String
@@ -183,8 +183,53 @@ rosbag2_bagfile_information:
           sec: 9223372036
           nsec: 854775807
         avoid_ros_namespace_conventions: false
+      - history: unknown
+        depth: 0
+        reliability: reliable
+        durability: volatile
+        deadline:
+          sec: 9223372036
+          nsec: 854775807
+        lifespan:
+          sec: 9223372036
+          nsec: 854775807
+        liveliness: automatic
+        liveliness_lease_duration:
+          sec: 9223372036
+          nsec: 854775807
+        avoid_ros_namespace_conventions: false
+      - history: unknown
+        depth: 0
+        reliability: reliable
+        durability: volatile
+        deadline:
+          sec: 9223372036
+          nsec: 854775807
+        lifespan:
+          sec: 9223372036
+          nsec: 854775807
+        liveliness: automatic
+        liveliness_lease_duration:
+          sec: 9223372036
+          nsec: 854775807
+        avoid_ros_namespace_conventions: false
+      - history: unknown
+        depth: 0
+        reliability: reliable
+        durability: volatile
+        deadline:
+          sec: 9223372036
+          nsec: 854775807
+        lifespan:
+          sec: 9223372036
+          nsec: 854775807
+        liveliness: automatic
+        liveliness_lease_duration:
+          sec: 9223372036
+          nsec: 854775807
+        avoid_ros_namespace_conventions: false
       type_description_hash: RIHS01_5a8a36efb05fb25070fa0fb3810290c0e6cd4862b54a8fb975a1ee8dc55a333e
-    message_count: 129
+    message_count: 161
   - topic_metadata:
       name: /vcable/markers
       type: visualization_msgs/msg/MarkerArray
@@ -206,15 +251,15 @@ rosbag2_bagfile_information:
           nsec: 854775807
         avoid_ros_namespace_conventions: false
       type_description_hash: RIHS01_86cb8800b6fb05b5eff1abd7a56f62a5641d3ae9a1c29e78e67e704f1d067dcf
-    message_count: 457
+    message_count: 458
   compression_format: ''
   compression_mode: ''
   files:
-  - path: default.mcap
+  - path: default_0.mcap
     starting_time:
-      nanoseconds_since_epoch: 1797469991223200210
+      nanoseconds_since_epoch: 1797477205715426937
     duration:
-      nanoseconds: 28336096265
-    message_count: 14799
+      nanoseconds: 27612988867
+    message_count: 14962
   custom_data: null
   ros_distro: jazzy

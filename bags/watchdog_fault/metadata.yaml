@@ -2,12 +2,12 @@ rosbag2_bagfile_information:
   version: 9
   storage_identifier: mcap
   relative_file_paths:
-  - watchdog_fault.mcap
+  - watchdog_fault_0.mcap
   duration:
-    nanoseconds: 12960006939
+    nanoseconds: 11993316988
   starting_time:
-    nanoseconds_since_epoch: 1797470061665660750
-  message_count: 5559
+    nanoseconds_since_epoch: 1797477267497555338
+  message_count: 5028
   topics_with_message_count:
   - topic_metadata:
       name: /vcable/ellipse_phase
@@ -30,7 +30,7 @@ rosbag2_bagfile_information:
           nsec: 854775807
         avoid_ros_namespace_conventions: false
       type_description_hash: RIHS01_179b33eba59d676f6d967ac71fe35e7ca2f64b2f3928f4a018cec115e213796e
-    message_count: 703
+    message_count: 709
   - topic_metadata:
       name: /vcable/winch_1/setpoint
       type: trajectory_msgs/msg/JointTrajectory
@@ -52,7 +52,7 @@ rosbag2_bagfile_information:
           nsec: 854775807
         avoid_ros_namespace_conventions: false
       type_description_hash: RIHS01_179b33eba59d676f6d967ac71fe35e7ca2f64b2f3928f4a018cec115e213796e
-    message_count: 712
+    message_count: 720
   - topic_metadata:
       name: /vcable/winch_2/setpoint
       type: trajectory_msgs/msg/JointTrajectory
@@ -74,7 +74,7 @@ rosbag2_bagfile_information:
           nsec: 854775807
         avoid_ros_namespace_conventions: false
       type_description_hash: RIHS01_179b33eba59d676f6d967ac71fe35e7ca2f64b2f3928f4a018cec115e213796e
-    message_count: 712
+    message_count: 720
   - topic_metadata:
       name: /vcable/cable_setpoints
       type: trajectory_msgs/msg/JointTrajectory
@@ -96,7 +96,7 @@ rosbag2_bagfile_information:
           nsec: 854775807
         avoid_ros_namespace_conventions: false
       type_description_hash: RIHS01_179b33eba59d676f6d967ac71fe35e7ca2f64b2f3928f4a018cec115e213796e
-    message_count: 712
+    message_count: 720
   - topic_metadata:
       name: /vcable/winch_1/state
       type: sensor_msgs/msg/JointState
@@ -118,7 +118,7 @@ rosbag2_bagfile_information:
           nsec: 854775807
         avoid_ros_namespace_conventions: false
       type_description_hash: RIHS01_a13ee3a330e346c9d87b5aa18d24e11690752bd33a0350f11c5882bc9179260e
-    message_count: 1268
+    message_count: 966
   - topic_metadata:
       name: /vcable/winch_2/state
       type: sensor_msgs/msg/JointState
@@ -140,7 +140,7 @@ rosbag2_bagfile_information:
           nsec: 854775807
         avoid_ros_namespace_conventions: false
       type_description_hash: RIHS01_a13ee3a330e346c9d87b5aa18d24e11690752bd33a0350f11c5882bc9179260e
-    message_count: 1234
+    message_count: 967
   - topic_metadata:
       name: /vcable/vcable_config
       type: std_msgs/msg/String
@@ -198,38 +198,8 @@ rosbag2_bagfile_information:
           sec: 9223372036
           nsec: 854775807
         avoid_ros_namespace_conventions: false
-      - history: unknown
-        depth: 0
-        reliability: reliable
-        durability: volatile
-        deadline:
-          sec: 9223372036
-          nsec: 854775807
-        lifespan:
-          sec: 9223372036
-          nsec: 854775807
-        liveliness: automatic
-        liveliness_lease_duration:
-          sec: 9223372036
-          nsec: 854775807
-        avoid_ros_namespace_conventions: false
-      - history: unknown
-        depth: 0
-        reliability: reliable
-        durability: volatile
-        deadline:
-          sec: 9223372036
-          nsec: 854775807
-        lifespan:
-          sec: 9223372036
-          nsec: 854775807
-        liveliness: automatic
-        liveliness_lease_duration:
-          sec: 9223372036
-          nsec: 854775807
-        avoid_ros_namespace_conventions: false
       type_description_hash: RIHS01_5a8a36efb05fb25070fa0fb3810290c0e6cd4862b54a8fb975a1ee8dc55a333e
-    message_count: 60
+    message_count: 64
   - topic_metadata:
       name: /vcable/markers
       type: visualization_msgs/msg/MarkerArray
@@ -251,15 +221,15 @@ rosbag2_bagfile_information:
           nsec: 854775807
         avoid_ros_namespace_conventions: false
       type_description_hash: RIHS01_86cb8800b6fb05b5eff1abd7a56f62a5641d3ae9a1c29e78e67e704f1d067dcf
-    message_count: 157
+    message_count: 161
   compression_format: ''
   compression_mode: ''
   files:
-  - path: watchdog_fault.mcap
+  - path: watchdog_fault_0.mcap
     starting_time:
-      nanoseconds_since_epoch: 1797470061665660750
+      nanoseconds_since_epoch: 1797477267497555338
     duration:
-      nanoseconds: 12960006939
-    message_count: 5559
+      nanoseconds: 11993316988
+    message_count: 5028
   custom_data: null
   ros_distro: jazzy
