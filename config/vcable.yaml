@@ -1,6 +1,7 @@
 # vcable_ros defaults: every value of the paper (Wu et al., Machines 2023, 11, 710)
 # and of interfaces.md.  ROS 2 params format; run a node with
-#   ros2 run vcable_ros ik_node --ros-args --params-file config/vcable.yaml
+#   ros2 run vcable_ros ik_node --ros-args -r __ns:=/vcable --params-file config/vcable.yaml
+# (no node hard-codes its namespace: the launch file and vcable_bringup put them in /vcable)
 /**:
   ros__parameters:
     # Geometry (paper 5.1, 5.4): trammel rods m, n; ellipse semi-axes m+n and n.
@@ -28,6 +29,7 @@
 
 /**/ik_node:
   ros__parameters:
+    autostart: true               # configure and activate at start (docs/lifecycle.md)
     length_min: 0.05
     length_max: 1.5
     speed_max: 0.5
@@ -35,7 +37,11 @@
     input_timeout: 0.1            # ten phase periods at 100 Hz
     lookahead: 0.2                # time_from_start: each point is the model at stamp + 0.2 s
     max_phase_age: 0.1            # older (or newer) phases are refused: no backlog replayed
-    rejoin: manual                # after a hold: manual (the resume service) | auto
+    fault_rejoin: manual          # after a fault stop: manual (the resume service) | auto
+    stall_rejoin: auto            # after a stall stop: auto (when phases return) | manual
+    catchup_max: 1.5707963267948966  # rad: a larger jump while moving is a fault
+    pose_tolerance: 0.001         # m: measured lengths further from every pose are a fault
+    require_measured: true        # send nothing until both winch lengths are measured
     # Cable tensions (docs/model.md 6): platform dynamics and the taut-tension box.
     mass: 1.0                     # kg, at the platform centre
     inertia: 0.02                 # kg m^2 about the platform centre

@@ -10,7 +10,14 @@ from rclpy.parameter_client import AsyncParameterClient
 from std_msgs.msg import Bool
 from std_srvs.srv import Trigger
 
-from support.ros import Probe, RosSession, assert_stream_kept, setpoint_values, stamp_msg
+from support.ros import (
+    Probe,
+    RosSession,
+    activated,
+    assert_stream_kept,
+    setpoint_values,
+    stamp_msg,
+)
 from vcable_ros.contract import (
     CABLE_SETPOINTS,
     PHASE_JOINT,
@@ -19,6 +26,7 @@ from vcable_ros.contract import (
     SETPOINTS,
     WINCH_SETPOINTS,
 )
+from vcable_ros.curve import curve_fit
 from vcable_ros.kinematics import CableModel, Geometry
 from vcable_ros.nodes.common import LATCHED_QOS, stamp_ns, trajectory_msg
 from vcable_ros.nodes.ik import REFUSALS, IkNode
@@ -38,9 +46,11 @@ def graph(request):
     marker = request.node.get_closest_marker('input_timeout')
     timeout = marker.args[0] if marker else 60.0
     session = RosSession()
-    ik = session.add(IkNode(context=session.context, parameter_overrides=[
+    ik = activated(session, IkNode(context=session.context, parameter_overrides=[
         Parameter('input_timeout', value=timeout), Parameter('lookahead', value=LOOKAHEAD),
-        Parameter('max_phase_age', value=MAX_AGE)]))
+        Parameter('max_phase_age', value=MAX_AGE),
+        # No winch states here: the first point is the model (require_measured off).
+        Parameter('require_measured', value=False)]))
     probe = session.add(Probe(session.context))
     probe.ready = []
     probe.create_subscription(Bool, READY, lambda m: probe.ready.append(m.data),
@@ -170,10 +180,10 @@ def call_resume(session, probe):
 
 @pytest.mark.parametrize('kind, fields', [('limit', dict(velocities=(50.0,))),
                                           ('limit', dict(accelerations=(100.0,))),
-                                          ('discontinuous', dict(positions=(0.4 + math.pi,)))])
+                                          ('jump', dict(positions=(0.4 + math.pi,)))])
 def test_an_unservable_phase_stops_the_node_until_resume(graph, kind, fields):
-    """Manual rejoin (the default): held after the refusal, valid phases are not served
-    until `resume`, then the next one is."""
+    """fault_rejoin manual (the default): held after the refusal, valid phases are not
+    served until `resume`, then the next one is."""
     session, ik, probe = graph
     probe.publish_phase(0.4)
     wait_setpoints(session, probe, 1)
@@ -213,9 +223,17 @@ def test_watchdog_stops_by_a_deceleration_within_accel_max(graph):
     speeds = [max(abs(v) for v in setpoint_values(m)[2:4]) for m in stop]
     assert len(stop) >= 3 and speeds[-1] == 0.0
     assert all(b <= a for a, b in zip(speeds, speeds[1:]))     # slowing down, never faster
-    fastest = max(abs(v) for v in setpoint_values(points[moving - 1])[2:4])
-    # From ~0.16 m/s at 1 m/s^2: 0.16 s, one point per stream period (10 ms) at most.
-    assert len(stop) <= fastest / 1.0 / 0.01 + 2
+    # A stop along the curve takes at most rate/D(rate) at the phase deceleration every
+    # state below the stop curve has (curve_bounds.CurveBounds.brake), one point per
+    # stream period (10 ms), the first one period after the last point sent.  The rate is
+    # the command's at the last point sent (3·RATE is above the stop curve: the stream
+    # approaches it from below), read back from that point along the curve.
+    values = setpoint_values(points[moving - 1])
+    rate = abs(curve_fit(ik.stream.model, values[0:2], values[2:4], values[4:6]).alpha_dot)
+    assert 0.0 < rate <= 3 * RATE and ik.stream.bounds.brake(rate) > 0.0
+    assert len(stop) <= rate / ik.stream.bounds.brake(rate) / 0.01 + 2
+    due = [stamp_ns(m.header.stamp) + stamp_ns(m.points[0].time_from_start) for m in points]
+    assert due[moving] - due[moving - 1] == 10_000_000
     assert_stream_kept(probe)
     assert ik.counts['holds'] == 1 and ik.stale
     session.spin_until(lambda: (probe.latest_diagnostic('ik_node') or {}).get('input') == 'stale',
@@ -228,16 +246,19 @@ def test_no_hold_when_the_platform_is_at_rest(graph):
     session, ik, probe = graph
     probe.publish_phase(0.5, 0.0, 0.0)
     wait_setpoints(session, probe, 1)
-    # Wait past several timeouts on a diagnostics report, not a sleep.
-    first = len(probe.diagnostics)
-    session.spin_until(lambda: len(probe.diagnostics) > first + 1, timeout=5.0,
+    # Wait past several timeouts on two setpoints reports (a period apart), not a sleep.
+
+    def reports():
+        return [s for a in probe.diagnostics for s in a.status if s.name == 'ik_node: setpoints']
+    first = len(reports())
+    session.spin_until(lambda: len(reports()) > first + 1, timeout=5.0,
                        what='two diagnostics reports')
     assert ik.counts['holds'] == 0 and ik.stream.state.value == 'waiting'
     assert all(len(probe.setpoints[t]) == 1 for t in SETPOINTS)
 
 
 @pytest.mark.input_timeout(0.3)
-def test_parameter_changes_refused_with_reason_or_approached_boundedly(graph):
+def test_parameter_changes_refused_with_reason_or_at_a_pose_only(graph):
     session, ik, probe = graph
     client = AsyncParameterClient(probe, 'ik_node')
     session.spin_until(lambda: client.services_are_ready(), what='parameter services')
@@ -245,7 +266,8 @@ def test_parameter_changes_refused_with_reason_or_approached_boundedly(graph):
                         (Parameter('orientation', value='sideways'), 'orientation must be one of'),
                         (Parameter('max_phase_age', value=LOOKAHEAD + 0.5),
                          'must be below lookahead'),
-                        (Parameter('rejoin', value='sometimes'), 'rejoin must be one of'),
+                        (Parameter('fault_rejoin', value='sometimes'),
+                         'fault_rejoin must be one of'),
                         (Parameter('m', value=-0.1), None),
                         (Parameter('anchors', value=[0.0, 0.0, 1.0]), None)):
         future = client.set_parameters([bad])
@@ -259,22 +281,18 @@ def test_parameter_changes_refused_with_reason_or_approached_boundedly(graph):
     wait_setpoints(session, probe, 1)
     assert setpoint_values(probe.setpoints[CABLE_SETPOINTS][0]) == pytest.approx(
         CableModel(Geometry()).sample(0.7, 0.0, 0.0), abs=1e-12)
-    # Accepted: a new trammel rod and the rod orientation.  The cables move there by an
-    # approach from where they are, not a step.
-    future = client.set_parameters([Parameter('m', value=0.3),
-                                    Parameter('orientation', value='rod')])
-    session.spin_until(future.done, what='accepted change')
-    assert all(r.successful for r in future.result().results)
-    target = CableModel(Geometry(m=0.3, orientation='rod')).sample(0.7, 0.0, 0.0)
-    session.spin_until(lambda: ik.stream.state.value == 'waiting', what='at rest, waiting')
-
-    def arrived():
-        paced(probe, lambda: probe.publish_phase(0.7))
-        last = probe.setpoints[CABLE_SETPOINTS][-1]
-        return setpoint_values(last) == pytest.approx(target, abs=1e-12)
-    session.spin_until(arrived, timeout=20.0, what='the approach to end on the new model')
+    # A new trammel rod and the rod orientation: the cables at rest are no pose of that
+    # mechanism (its curve passes elsewhere), so the change is refused with the distance.
+    future = client.set_parameters_atomically([Parameter('m', value=0.3),
+                                               Parameter('orientation', value='rod')])
+    session.spin_until(future.done, what='refused change')
+    result = future.result().result
+    assert not result.successful and 'from every pose of the new geometry' in result.reason
+    _, (residual,) = CableModel(Geometry(m=0.3, orientation='rod')).phase_from_lengths(
+        setpoint_values(probe.setpoints[CABLE_SETPOINTS][0])[0:2])
+    assert f'{residual * 1e3:.3f} mm' in result.reason
+    assert ik.parameters.values['m'] == 0.25
     assert ik.counts['holds'] == 0
-    assert len(probe.setpoints[CABLE_SETPOINTS]) > 3
     assert_stream_kept(probe)
 
 

@@ -13,11 +13,12 @@ from rclpy.parameter import Parameter
 
 from support.package_files import ROOT
 from support.reference_model import cables
-from support.ros import Probe, assert_stream_kept, setpoint_values
+from support.ros import Probe, activated, assert_stream_kept, setpoint_values
 from vcable_ros.bag import reader
 from vcable_ros.contract import CABLE_SETPOINTS, PHASE
 from vcable_ros.nodes.common import stamp_ns
 from vcable_ros.nodes.ik import IkNode
+from vcable_ros.params import NODE_SPECS
 from vcable_ros.stream import phase_at
 
 SECONDS = 2.0
@@ -31,9 +32,11 @@ def test_replayed_phases_give_the_reference_model_at_their_due_time(session, nam
     config = recorded.config['parameters']
     stamps = phases.stamp_ns - phases.stamp_ns[0]
     chosen = np.flatnonzero((stamps >= FROM * 1e9) & (stamps < (FROM + SECONDS) * 1e9))
-    wide = {'max_phase_age': 0.25, 'lookahead': 0.3, 'input_timeout': 1.0}
-    ik = session.add(IkNode(context=session.context, parameter_overrides=[
-        Parameter(k, value=v) for k, v in {**config, **wide}.items()]))
+    wide = {'max_phase_age': 0.25, 'lookahead': 0.3, 'input_timeout': 1.0,
+            'require_measured': False}
+    ik = activated(session, IkNode(context=session.context, parameter_overrides=[
+        Parameter(k, value=v) for k, v in {**config, **wide}.items()
+        if k in NODE_SPECS['ik_node']]))
     probe = session.add(Probe(session.context))
     session.spin_until(probe.matched, what='probe and ik_node')
     t0, first = probe.get_clock().now().nanoseconds, int(phases.stamp_ns[chosen[0]])
@@ -61,4 +64,4 @@ def test_replayed_phases_give_the_reference_model_at_their_due_time(session, nam
                                      geometry['m'], geometry['n'], geometry['orientation'])
     got = np.array([setpoint_values(m) for m in probe.setpoints[CABLE_SETPOINTS]])
     np.testing.assert_allclose(got, np.hstack((lengths, speeds, accels)), rtol=0, atol=1e-12)
-    assert_stream_kept(probe)
+    assert_stream_kept(probe, model=ik.stream.model)

@@ -8,7 +8,7 @@ import pytest
 from rclpy.parameter import Parameter
 from rclpy.parameter_client import AsyncParameterClient
 
-from support.ros import Probe, assert_stream_kept
+from support.ros import Probe, activated, assert_stream_kept
 from vcable_ros.contract import CABLE_SETPOINTS, SETPOINTS
 from vcable_ros.dynamics import Dynamics, TensionModel
 from vcable_ros.kinematics import Geometry
@@ -27,8 +27,9 @@ START, END = 0.30, 0.60
 @pytest.fixture
 def graph(request, session):
     check = request.node.get_closest_marker('tension_check').args[0]
-    ik = session.add(IkNode(context=session.context, parameter_overrides=[
-        Parameter('input_timeout', value=60.0), Parameter('tension_check', value=check)]))
+    ik = activated(session, IkNode(context=session.context, parameter_overrides=[
+        Parameter('input_timeout', value=60.0), Parameter('tension_check', value=check),
+        Parameter('require_measured', value=False)]))
     probe = session.add(Probe(session.context))
     session.spin_until(probe.matched, what='probe and ik_node to match')
     return session, ik, probe
@@ -93,6 +94,33 @@ def test_warn_serves_every_phase_and_counts_the_slack_ones(graph):
     assert float(values['tension_margin']) < 0
     assert values['tension_check'] == 'warn'
     assert_stream_kept(probe)
+
+
+class Counted:
+    """A model whose `sample` records the phases it is asked for."""
+
+    def __init__(self, model):
+        self.model, self.phases = model, []
+
+    def __call__(self, alpha, *args):
+        self.phases.append(alpha)
+        return self.model.__class__.sample(self.model, alpha, *args)
+
+
+@pytest.mark.tension_check('warn')
+def test_warn_evaluates_the_cable_model_once_per_phase(graph):
+    """The tension check takes J from the point's own evaluation of the cable model: per
+    served phase one evaluation at its due phase, none by the tension model itself."""
+    session, ik, probe = graph
+    points, tensions = Counted(ik._model), Counted(ik._tensions.cables)
+    ik._model.sample, ik._tensions.cables.sample = points, tensions
+    published = run_motion(session, probe, lambda: False)
+    wait_all_arrived(session, ik, probe)
+    phases = served(probe, published)
+    assert ik.counts['tension_infeasible'] > 10 and len(phases) > 20
+    assert tensions.phases == []
+    due = [phase_at(*p, LOOKAHEAD)[0] for p in phases]
+    assert all(points.phases.count(alpha) == 1 for alpha in due)
 
 
 @pytest.mark.tension_check('refuse')

@@ -9,11 +9,28 @@ windows are widened for a loaded machine (WIDE): the rules do not depend on them
 import math
 
 import pytest
+from diagnostic_msgs.msg import DiagnosticStatus
+from rcl_interfaces.msg import Log
+from rclpy.node import Node
 from rclpy.parameter import Parameter
+from rclpy.qos import (
+    DurabilityPolicy,
+    QoSProfile,
+    ReliabilityPolicy,
+    qos_profile_sensor_data,
+)
+from sensor_msgs.msg import JointState
 from std_srvs.srv import Trigger
 
-from support.ros import Probe, RosSession, assert_stream_kept, setpoint_values
-from vcable_ros.contract import CABLE_SETPOINTS, RESUME
+from support.ros import (
+    Probe,
+    RosSession,
+    activated,
+    assert_stream_kept,
+    setpoint_values,
+    stamp_msg,
+)
+from vcable_ros.contract import CABLE_SETPOINTS, JOINT_STATES, RESUME
 from vcable_ros.kinematics import CableModel, Geometry
 from vcable_ros.nodes.common import stamp_ns
 from vcable_ros.nodes.ik import IkNode
@@ -40,9 +57,10 @@ def ros():
     session.close()
 
 
-def ik_node(session, rejoin='auto', **extra):
-    return session.add(IkNode(context=session.context, parameter_overrides=parameters(
-        {**WIDE, 'rejoin': rejoin, **extra})))
+def ik_node(session, **extra):
+    """The IK node; without winch states (the probe alone) the first point is the model."""
+    return activated(session, IkNode(context=session.context, parameter_overrides=parameters(
+        {**WIDE, 'require_measured': False, **extra})))
 
 
 def winches(session, lengths):
@@ -86,18 +104,18 @@ class PhaseSource:
 
 def test_winches_away_from_the_start_are_approached_then_the_motion_served(ros):
     session, probe = ros
-    away = (0.62, 0.55)
+    away = MODEL.sample(2.0, 0.0, 0.0)[0:2]     # parked at a pose 2 rad from the start
     winches(session, away)
-    ik = ik_node(session)
+    ik = ik_node(session, require_measured=True)
     session.spin_until(lambda: ik.stream._measured == away, what='the winch states')
     trajectory = trajectory_node(session, wait_for_subscribers=2)
     session.spin_until(lambda: len(moving_phases(probe)) > 100, timeout=30.0,
                        what='the motion to run for a second')
     first = probe.setpoints[CABLE_SETPOINTS][0]
-    assert setpoint_values(first)[0:2] == list(away)
+    assert setpoint_values(first)[0:2] == pytest.approx(away, abs=1e-12)
     # The first moving phase is served: the IK node was ready before the motion began.
     assert stamp_ns(moving_phases(probe)[0].header.stamp) in served_stamps(probe)
-    assert trajectory.ik_ready and ik.counts['discontinuous'] == 0
+    assert trajectory.ik_ready and ik.counts['discontinuous'] == 0 and ik.counts['holds'] == 0
     assert_stream_kept(probe, first_at=away)
     winch_report = probe.latest_diagnostic('winch_sim_1')
     assert winch_report is None or winch_report['stream_violations'] == '0'
@@ -105,7 +123,7 @@ def test_winches_away_from_the_start_are_approached_then_the_motion_served(ros):
 
 def test_stalled_input_stops_and_rejoins_the_advanced_trajectory(ros):
     session, probe = ros
-    ik = ik_node(session, rejoin='auto')
+    ik = ik_node(session)      # stall_rejoin auto, the default
     session.spin_until(probe.matched, what='probe and ik_node')
     source = PhaseSource(probe, offset=3.0)
     source.run(session, lambda: ik.counts['setpoints'] > 100, what='tracking')
@@ -121,7 +139,7 @@ def test_stalled_input_stops_and_rejoins_the_advanced_trajectory(ros):
 
 def test_trajectory_node_killed_and_restarted_mid_motion(ros):
     session, probe = ros
-    ik = ik_node(session, rejoin='manual')
+    ik = ik_node(session, stall_rejoin='manual')
     trajectory = trajectory_node(session)
     session.spin_until(lambda: len(moving_phases(probe)) > 150, timeout=30.0, what='motion')
     session.executor.remove_node(trajectory)
@@ -134,7 +152,7 @@ def test_trajectory_node_killed_and_restarted_mid_motion(ros):
     restarted = trajectory_node(session)
     seen = len(probe.phases)
     session.spin_until(lambda: len(probe.phases) > seen + 50, what='the restarted start phase')
-    # Manual rejoin: held, the new trajectory waits at its start (ik_ready false).
+    # stall_rejoin manual: held, the new trajectory waits at its start (ik_ready false).
     assert len(probe.setpoints[CABLE_SETPOINTS]) == held_at and not restarted.ik_ready
     client = probe.create_client(Trigger, RESUME)
     session.spin_until(client.service_is_ready, what='resume service')
@@ -149,21 +167,21 @@ def test_trajectory_node_killed_and_restarted_mid_motion(ros):
 
 def test_one_phase_on_the_far_side_is_refused_and_the_node_stops(ros):
     session, probe = ros
-    ik = ik_node(session, rejoin='manual')
+    ik = ik_node(session)      # fault_rejoin manual, the default
     session.spin_until(probe.matched, what='probe and ik_node')
     source = PhaseSource(probe, offset=4.0)
     source.run(session, lambda: ik.counts['setpoints'] > 50, what='tracking')
     alpha, alpha_dot, alpha_ddot = PROFILE.at(4.0 + (source.last - source.t0) * 1e-9)
     probe.publish_phase(alpha + math.pi, alpha_dot, alpha_ddot)
     source.run(session, lambda: ik.stream.state.value == 'held', what='the stop')
-    assert ik.counts['discontinuous'] == 1 and 'beyond' in ik.last_refusal
+    assert ik.counts['jump'] == 1 and 'catch-up bound' in ik.last_refusal
     source.run(session, lambda: ik.counts['held'] > 20, what='phases not served while held')
     assert_stream_kept(probe)
 
 
 def test_limits_lowered_mid_motion_stop_within_the_new_limits(ros):
     session, probe = ros
-    ik = ik_node(session, rejoin='manual')
+    ik = ik_node(session)
     session.spin_until(probe.matched, what='probe and ik_node')
     source = PhaseSource(probe, offset=2.0)     # cruise starts: cable speeds rise
     source.run(session, lambda: ik.counts['setpoints'] > 30, what='tracking')
@@ -189,16 +207,16 @@ def test_limits_lowered_mid_motion_stop_within_the_new_limits(ros):
 
 def test_ik_node_started_after_the_trajectory_runs(ros):
     session, probe = ros
-    away = (0.5, 0.7)
+    away = MODEL.sample(1.0, 0.0, 0.0)[0:2]
     winches(session, away)
     trajectory_node(session, wait_for_ready=False)    # a recorder (the probe) is enough
     session.spin_until(lambda: len(moving_phases(probe)) > 100, timeout=30.0, what='motion')
-    ik = ik_node(session)
+    ik = ik_node(session, require_measured=True)
     session.spin_until(lambda: ik.stream.state.value == 'tracking', timeout=30.0,
                        what='the late ik_node to join the live motion')
     # The probe discovers the new publishers while their first points go out: the approach
     # began at the measured lengths (white box), and what arrived keeps the rules.
-    assert ik.stream._approach.origin == away
+    assert ik.stream.first_pose[0] == pytest.approx(1.0, abs=1e-9)
     session.spin_until(lambda: len(probe.setpoints[CABLE_SETPOINTS]) > 10, what='setpoints')
     assert_stream_kept(probe)
 
@@ -214,3 +232,119 @@ def test_a_subscriber_matched_first_does_not_start_the_motion(ros):
     assert ik.counts['discontinuous'] == 0
     assert_stream_kept(probe)
     assert setpoint_values(probe.setpoints[CABLE_SETPOINTS][0])[0:2] == pytest.approx(START)
+
+
+class Lengths:
+    """A driver's measured lengths: joint_states as ros2_control's joint_state_broadcaster
+    publishes them (every joint of the robot, best effort: SensorDataQoS), every 10 ms."""
+
+    def __init__(self, probe, lengths, names=('shoulder', 'cable_2', 'wrist', 'cable_1')):
+        by_name = {'cable_1': lengths[0], 'cable_2': lengths[1]}
+        self.msg = JointState(name=list(names),
+                              position=[by_name.get(n, 0.25 * k) for k, n in enumerate(names)])
+        self.pub = probe.create_publisher(JointState, JOINT_STATES, qos_profile_sensor_data)
+        self.probe, self.last = probe, 0
+
+    def step(self):
+        now = self.probe.get_clock().now().nanoseconds
+        if now - self.last >= 10_000_000:
+            self.last = now
+            self.msg.header.stamp = stamp_msg(now)
+            self.pub.publish(self.msg)
+
+
+def test_lengths_from_joint_states_with_other_joints_best_effort_start_the_approach(ros):
+    session, probe = ros
+    parked = MODEL.sample(1.0, 0.0, 0.0)[0:2]
+    driver = Lengths(probe, parked)
+    ik = ik_node(session, require_measured=True)
+    source = PhaseSource(probe)
+    session.spin_until(lambda: driver.step() or ik.stream._measured is not None,
+                       what='the lengths from joint_states')
+    assert ik.stream._measured == pytest.approx(parked, abs=0.0)
+    source.run(session, lambda: driver.step() or ik.stream.ready, timeout=30.0,
+               what='the approach to the trajectory')
+    session.spin_until(lambda: len(probe.setpoints[CABLE_SETPOINTS]) >= ik.counts['setpoints'],
+                       what='every setpoint')
+    first = probe.setpoints[CABLE_SETPOINTS][0]
+    assert setpoint_values(first)[0:2] == pytest.approx(parked, abs=1e-12)
+    assert ik.incompatible_qos == {}
+    assert_stream_kept(probe, first_at=parked)
+
+
+def test_no_measured_lengths_nothing_is_sent(ros):
+    session, probe = ros
+    ik = ik_node(session, require_measured=True)
+    session.spin_until(probe.matched, what='probe and ik_node')
+    source = PhaseSource(probe)
+    source.run(session, lambda: ik.counts['held'] >= 100, what='100 phases counted')
+    session.spin_until(lambda: (probe.latest_diagnostic('ik_node') or {}).get('held')
+                       not in (None, '0'), what='a report with phases held')
+    assert probe.setpoints[CABLE_SETPOINTS] == [] and ik.counts['setpoints'] == 0
+    assert ik.stream.waits_for_measured and not ik.stream.ready
+
+
+# rcl's rosout publisher keeps its last 1000 messages for late readers (transient local,
+# rcl_qos_profile_rosout_default): a line logged before this reader matched still comes.
+ROSOUT_QOS = QoSProfile(depth=1000, durability=DurabilityPolicy.TRANSIENT_LOCAL,
+                        reliability=ReliabilityPolicy.RELIABLE)
+
+
+class LogListener(Node):
+    """/rosout, as `ros2 topic echo /rosout` shows a node's log."""
+
+    def __init__(self, context):
+        super().__init__('log_listener', context=context)
+        self.logs = []
+        self.create_subscription(Log, '/rosout', self.logs.append, ROSOUT_QOS)
+
+
+def test_lengths_off_every_pose_send_nothing_and_the_log_and_diagnostics_say_why(ros):
+    session, probe = ros
+    listener = session.add(LogListener(session.context))
+    off = (START[0] + 0.005, START[1])      # 5 mm: cable 1 slack, or a wrong calibration
+    _, (residual,) = MODEL.phase_from_lengths(off)
+    assert residual > 1e-3                  # pose_tolerance: no pose within it
+    winches(session, off)
+    ik = ik_node(session, require_measured=True)
+    session.spin_until(lambda: ik.stream._measured == off, what='the winch states')
+    source = PhaseSource(probe)
+    named = f'{residual * 1e3:.3f} mm from every pose'
+
+    def reported():
+        status = probe.latest_diagnostic('ik_node') or {}
+        return named in status.get('last_refusal', '')
+
+    source.run(session, reported, timeout=20.0, what='/diagnostics to name the residual')
+    session.spin_until(lambda: any(named in m.msg for m in listener.logs),
+                       what='the log to name the residual')
+    assert ik.counts['no_pose'] == 1 and ik.counts['setpoints'] == 0
+    assert probe.setpoints[CABLE_SETPOINTS] == []
+    errors = [s for a in probe.diagnostics for s in a.status
+              if s.name.startswith('ik_node:') and s.level == DiagnosticStatus.ERROR]
+    assert errors and named in errors[-1].message
+
+
+def test_a_driver_that_stops_publishing_is_reported_stale(ros):
+    session, probe = ros
+    drivers = winches(session, START)
+    ik = ik_node(session, require_measured=True)
+    session.spin_until(lambda: ik.stream._measured == START, what='the winch states')
+    session.spin_until(lambda: 'cable_1_measured_age_s' in (probe.latest_diagnostic('ik_node')
+                                                            or {}),
+                       what='the measured ages on /diagnostics')
+    assert 'stale' not in probe.latest_diagnostic_status('ik_node').message
+    gone = drivers[0]
+    session.executor.remove_node(gone)
+    gone.destroy_node()          # winch_1's driver stops publishing
+    session.nodes.remove(gone)
+
+    def stale():
+        status = probe.latest_diagnostic_status('ik_node')
+        return status is not None and 'cable_1 length stale' in status.message
+
+    session.spin_until(stale, timeout=10.0, what='/diagnostics to report cable_1 stale')
+    status = probe.latest_diagnostic_status('ik_node')
+    assert status.level == DiagnosticStatus.WARN and 'cable_2' not in status.message
+    values = {kv.key: float(kv.value) for kv in status.values if kv.key.endswith('_age_s')}
+    assert values['cable_1_measured_age_s'] > 1.0 > values['cable_2_measured_age_s']

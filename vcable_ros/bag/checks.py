@@ -12,7 +12,8 @@ import numpy as np
 
 from ..contract import WINCH_SETPOINTS
 from ..curve import curve_fit
-from ..stream import Point, brake_from, step_violation
+from ..curve_bounds import TWO_PI, CurveBounds
+from ..stream import Point, step_violation
 from .report import WINCH_PAIR
 from .rows import INT64_MAX, Rows
 from .violations import (
@@ -327,8 +328,7 @@ class PhaseLog:
     a kind that may stop (those, and the ones the node may have refused for their age
     first).  Rows in phase order; the validator drops those a horizon old."""
 
-    def __init__(self, lookahead_ns):
-        self.lookahead_ns = lookahead_ns   # a stop point's stamp is its due time less this
+    def __init__(self):
         self.index = np.empty(0, np.int64)
         self.recv = np.empty(0, np.int64)
         self.stamp = np.empty(0, np.int64)
@@ -399,10 +399,13 @@ class StopsCheck:
     the approach under way and the held stretches of phases (for one_per_phase)."""
 
     def __init__(self, report, topic, limits, phases, *, timeout_ns, slack_ns, rejoin,
-                 tolerance, first_at=None):
+                 tolerance, model, period, first_at=None, pose_tolerance=STATE_MATCH):
         self.report, self.topic, self.limits, self.phases = report, topic, limits, phases
+        # rejoin: {'fault': fault_rejoin, 'stall': stall_rejoin} (manual or auto).
         self.timeout_ns, self.slack_ns, self.rejoin = timeout_ns, slack_ns, rejoin
-        self.tolerance = tolerance
+        self.tolerance, self.pose_tolerance = tolerance, pose_tolerance
+        self.cables, self.bounds = model, CurveBounds(model, limits, period)
+        self.cause = None              # of the stop under way or held: 'fault' or 'stall'
         self.first_at = first_at       # where the winches were measured before the first point
         self.mode = 'run'
         self.last = None               # the last Point
@@ -418,22 +421,27 @@ class StopsCheck:
         return any(after < phase and (until is None or phase < until)
                    for after, until in self.held)
 
-    def feed(self, index, point, phase, model, recv):
+    def feed(self, index, point, phase, model, recv, stamp):
         """One setpoint: its row index, Point, its accepted phase (or None: a stop point)
-        and that phase's model Point, its receipt.  True when it is an approach point (not
-        the model; the values check skips it)."""
+        and that phase's model Point, its receipt and stamp (a stop point's: the node-clock
+        time of the tick that sent it).  True when it is an approach point (not the model;
+        the values check skips it)."""
         approach = False
         if phase is None:
-            self._stop_point(index, point)
+            self._stop_point(index, point, stamp)
         else:
             approach = self._phase_point(index, point, phase, model, recv)
         self.before_last, self.last = self.last, point
         return approach
 
+    def preceding(self, point):
+        """A point sent before the bag's first phase: unjudged, the last point of what
+        follows (a bag that begins inside an approach continues it)."""
+        self.before_last, self.last = self.last, point
+
     # -- stops -------------------------------------------------------------------------
 
-    def _stop_point(self, index, point):
-        stamp = point.due_ns - self.phases.lookahead_ns
+    def _stop_point(self, index, point, stamp):
         if self.mode == 'held' or self.last is None:
             why = ('the stop before it had come to rest' if self.last is not None
                    else 'no point before it to stop from')
@@ -447,15 +455,10 @@ class StopsCheck:
                     f'moving')), (index,))
                 return
             self.mode, self.origin = 'stopping', None
+            self.cause = 'stall' if self._cause(stamp) == 'watchdog' else 'fault'
             self.stops += 1
             self.held.append((self.served[0] if self.served else -1, None))
-            # The stop starts from the speed the stream implies at its last point
-            # (stream.brake_from: the chord of the last two points), not from that point's l̇.
-            start = brake_from([p for p in (self.before_last, self.last) if p is not None],
-                               self.limits).speeds
-        else:
-            start = self.last.speeds
-        why = self._deceleration(self.last, start, point)
+        why = self._deceleration(self.last, point)
         if why is not None:
             self.report.fail(StopNotDecelerating(self.topic, index, stamp, why), (index,))
         if point.at_rest:
@@ -478,28 +481,28 @@ class StopsCheck:
             return 'watchdog'
         return None
 
-    def _deceleration(self, last, speeds, point):
-        """Why `point` is not the next point of a stop from `last` (whose speeds are
-        `speeds`), or None: every cable's l̇ keeps its sign, shrinks by at most
-        accel_max·Δt, and l̈ opposes it."""
-        dt = (point.due_ns - last.due_ns) * 1e-9
-        for cable, (v0, v1, a1) in enumerate(zip(speeds, point.speeds, point.accels),
-                                             start=1):
-            if abs(v1) > abs(v0) + STOP_SPEED_SLACK or v0 * v1 < -STOP_SPEED_SLACK ** 2:
-                return f'cable {cable}: speed {v0:.6f} -> {v1:.6f} m/s does not slow down'
-            if abs(v1 - v0) > self.limits.accel_max * dt + STOP_SPEED_SLACK:
-                return (f'cable {cable}: speed {v0:.6f} -> {v1:.6f} m/s in {dt * 1e3:.3f} ms, '
-                        f'{abs(v1 - v0) / max(dt, 1e-12):.4f} m/s^2 beyond accel_max '
-                        f'{self.limits.accel_max} m/s^2')
-            if a1 * v1 > STOP_SPEED_SLACK ** 2:
-                return f'cable {cable}: acceleration {a1:.6f} m/s^2 speeds it up'
+    def _deceleration(self, last, point):
+        """Why `point` is not the next point of a stop along the curve from `last`, or None:
+        both are poses, and the phase rate α̇ (common to both cables: l̇ = l′α̇) keeps its
+        sign and shrinks, by at most what the phase can lose in Δt, while α̈ opposes it.
+        Cable speeds alone may grow in a stop: l′ changes along the curve.  A one-cable
+        topic has no phase to read: cable_setpoints carries the check."""
+        if len(point.lengths) != 2:
+            return None
+        (_, rate0, _), (_, rate1, accel1) = (
+            curve_fit(self.cables, p.lengths, p.speeds, p.accels)[:3] for p in (last, point))
+        if abs(rate1) > abs(rate0) + STOP_SPEED_SLACK or rate0 * rate1 < -STOP_SPEED_SLACK ** 2:
+            return f'phase rate {rate0:.6f} -> {rate1:.6f} rad/s does not slow down'
+        if accel1 * rate1 > STOP_SPEED_SLACK ** 2:
+            return f'phase acceleration {accel1:.6f} rad/s^2 speeds it up'
         return None
 
     # -- phase points ------------------------------------------------------------------
 
     def _phase_point(self, index, point, phase, model, recv):
         joins = _equal(point, model, self.tolerance)
-        starts = point.at_rest and not joins and self._at_start(point)
+        starts = not joins and self._at_start(point)
+        running = self.mode == 'run'
         if self.mode == 'stopping':
             self.report.fail(ServedWhileHeld(self.topic, index, phase,
                                              'before its stop came to rest'), (index,))
@@ -510,7 +513,7 @@ class StopsCheck:
                 self.report.fail(ServedWhileHeld(self.topic, index, phase, (
                     'while held, not by an approach from rest at the held lengths')),
                     (index,))
-            elif self.rejoin == 'auto':
+            elif self.rejoin[self.cause] == 'auto':
                 after = self.held[-1][0]
                 missed = self.phases.accepted_after(after, upto_phase=phase,
                                                     received_after=self.rest_ns + self.slack_ns)
@@ -520,26 +523,62 @@ class StopsCheck:
             self.mode = 'run'
         elif self.served is not None and self.origin is None:
             self._missing_stop(phase, recv)
+        if running and self.origin is None and not (joins or starts) and self.last is not None:
+            # Leaving the model while tracking: only where its point cannot come next.
+            if self._followable(model) is None:
+                self.report.fail(BadApproach(self.topic, index, phase), (index,))
+            starts = True
         self.served = (phase, recv)
         if self.origin is None and starts:
             self.origin = point.lengths
             self.approaches += 1
         if self.origin is None:
             return False
-        why = self._blend(point, model)
-        if why is not None:
-            self.report.fail(BadApproach(self.topic, index, phase, why), (index,))
+        # An approach point is the commanded phase's pose: the on_curve check judges it,
+        # the stream check its steps.
         if joins:
             self.origin = None
         return not joins
 
+    def _followable(self, model):
+        """Why the model's point could not follow the last points (the stream then moves
+        toward it instead), or None: it breaks the rules after them, or no stop along the
+        curve is sure from the rate the stream would then imply (the chord from the last
+        point advanced half a step at its α̈; curve_bounds: the IK node's own bound; a
+        point at rest needs none).  A one-cable topic has no phase, and the stream leaves
+        the model for either cable's sake: cable_setpoints carries the check."""
+        if len(model.lengths) != 2:
+            return 'one cable of two: judged on cable_setpoints'
+        previous = [p for p in (self.before_last, self.last) if p is not None]
+        why = step_violation(self.limits, previous, model)
+        if why is not None or model.at_rest:
+            return why
+        (alpha, _, accel), (alpha_last, _, _) = (
+            curve_fit(self.cables, p.lengths, p.speeds, p.accels)[:3] for p in (model, self.last))
+        alpha_last += TWO_PI * round((alpha - alpha_last) / TWO_PI)
+        dt = (model.due_ns - self.last.due_ns) * 1e-9
+        rate = (alpha - alpha_last) / dt + 0.5 * accel * dt
+        return (None if self.bounds.stoppable(alpha, rate, model.lengths, self.bounds.derivatives)
+                else 'no stop sure from it')
+
     def _at_start(self, point):
-        """An approach may start here: from rest at the last point, or at the winch lengths
-        measured before the first point."""
+        """An approach may start here: at rest at the pose of the winch lengths measured
+        before the first point (to pose_tolerance), or one step of at most accel_max from
+        rest at the last point."""
         if self.last is None:
-            return self.first_at is not None and all(
-                abs(a - b) <= STATE_MATCH for a, b in zip(point.lengths, self.first_at))
-        return self.last.at_rest and _same_place(point, self.last, self.tolerance)
+            return point.at_rest and self.first_at is not None and all(
+                abs(a - b) <= self.pose_tolerance for a, b in zip(point.lengths, self.first_at))
+        dt = (point.due_ns - self.last.due_ns) * 1e-9
+        reach = 0.5 * self.limits.accel_max * dt * dt + self.tolerance
+        return self.last.at_rest and all(
+            abs(a - b) <= reach for a, b in zip(point.lengths, self.last.lengths))
+
+    @property
+    def moving_since_served(self):
+        """Running, not at rest after the last phase point: a quiet input from there is a
+        missing stop (the phase log must keep the phases since)."""
+        return (self.mode == 'run' and self.served is not None and self.last is not None
+                and not self.last.at_rest)
 
     def _missing_stop(self, phase, recv):
         """Between two phase points of a run, no refusal that stops and no quiet input while
@@ -584,33 +623,6 @@ class StopsCheck:
                 (0, served))
         elif not self.last.at_rest:
             self._quiet(recv, end_ns)
-
-    def _blend(self, point, model):
-        """Why `point` is not c = o + σ·(m − o) (with ċ = σ'·g + σ·ṁ, c̈ = σ''·g + 2σ'·ṁ + σ·m̈,
-        g = m − o) for one σ, σ', σ'' common to every cable, σ in [0, 1], or None.  σ is
-        read off the cable with the largest gap; with every gap below the tolerance any σ
-        fits."""
-        gaps = [m - o for m, o in zip(model.lengths, self.origin)]
-        ref = max(range(len(gaps)), key=lambda i: abs(gaps[i]))
-        g = gaps[ref]
-        if abs(g) <= self.tolerance:
-            return None
-        s = (point.lengths[ref] - self.origin[ref]) / g
-        ds = (point.speeds[ref] - s * model.speeds[ref]) / g
-        dds = (point.accels[ref] - 2.0 * ds * model.speeds[ref] - s * model.accels[ref]) / g
-        if not -BLEND_SLACK <= s <= 1.0 + BLEND_SLACK:
-            return f'sigma {s:.9f} outside [0, 1]'
-        for i, gi in enumerate(gaps):
-            expected = (self.origin[i] + s * gi,
-                        ds * gi + s * model.speeds[i],
-                        dds * gi + 2.0 * ds * model.speeds[i] + s * model.accels[i])
-            actual = (point.lengths[i], point.speeds[i], point.accels[i])
-            scale = 1.0 + abs(gi) / abs(g)
-            for quantity, e, a in zip(('length', 'speed', 'acceleration'), expected, actual):
-                if abs(e - a) > BLEND_SLACK * scale:
-                    return (f'cable {i + 1} {quantity} {a:.9f}, expected {e:.9f} for the '
-                            f'sigma of cable {ref + 1} ({s:.6f})')
-        return None
 
 
 def _same_place(point, other, tolerance):

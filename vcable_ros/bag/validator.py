@@ -28,8 +28,9 @@ cable_setpoints, the checks of checks.py:
                  moving is followed by a stop
   held           after a stop no phase is served until a rejoin by an approach from rest
                  at the held lengths (rejoin auto: the first valid phase after rest)
-  approaches     a phase point off the model is c = l0 + σ(m − l0) with one σ, σ', σ''
-                 for every cable, σ in [0, 1], until the first point on the model
+  approaches     a phase point leaves the model only where the model's point could not
+                 follow the last ones (the stream rules, or no stop sure from it: the IK
+                 node's curve_bounds); the points until it joins are poses (on_curve)
 
 and, where winch_i/state is recorded, `tracking`: the measured length against the
 setpoint (extrapolated to the state's stamp with its l̇) while the setpoints run
@@ -117,8 +118,9 @@ class SetpointTopic:
                          if name == CABLE_SETPOINTS else None)
         self.stops = StopsCheck(report, name, config.limits, phase_log,
                                 timeout_ns=int(config.timeout * 1e9), slack_ns=int(slack * 1e9),
-                                rejoin=config.values.get('rejoin', 'manual'),
-                                tolerance=tolerance)
+                                rejoin=config.rejoin, tolerance=tolerance,
+                                model=config.model, period=config.period,
+                                pose_tolerance=config.pose_tolerance)
 
 
 class Validator:
@@ -142,7 +144,7 @@ class Validator:
         self.state_tolerance, self.slack = state_tolerance, slack
         self.horizon_ns = int(max(horizon, 2 * slack) * 1e9)
         self.report = Report()
-        self.phase_log = PhaseLog(int(round(config.lookahead * 1e9)))
+        self.phase_log = PhaseLog()
         self.measured = [None, None]   # the last winch states received before any setpoint
         self.uncertain = set()         # accepted phases the node may have refused (stamp_age)
         self.tensions = TensionsCheck(self.report, PHASE) if tensions else None
@@ -312,7 +314,7 @@ class Validator:
         first_phase = INT64_MAX if self.first_phase_stamp is None else self.first_phase_stamp
         head = ~is_phase & (stamps < first_phase)
         approach = np.zeros(len(stamps), bool)
-        due = (stamps + self.phase_log.lookahead_ns).tolist()
+        due = rows['due'].tolist()
         # Python lists, read once: the stops check goes point by point.
         recorded = [rows[k].tolist() for k in ('pos', 'vel', 'acc')]
         model = ([table[k][table_row][:, list(topic.cols)].tolist()
@@ -320,16 +322,21 @@ class Validator:
         recv, phase_list, js_list = rows['recv'].tolist(), phase_of.tolist(), js.tolist()
         kinds = np.where(is_phase, TRACKING, STOP)
         kinds[head] = EARLY
-        for m in np.flatnonzero(~head).tolist():
+        for m in range(len(stamps)):
+            point = Point(due[m], *(tuple(x[m]) for x in recorded))
+            if head[m]:
+                # Sent before the bag's first phase (the recorder's phase reader matched
+                # later): no phase to judge it by, but what follows steps from it.
+                topic.stops.preceding(point)
+                continue
             j = js_list[m]
             if not is_phase[m] and topic.refusals.feed(j, int(stamps[m]),
                                                        self.refused.get(int(stamps[m]))):
                 kinds[m] = REFUSED
                 continue
-            point = Point(due[m], *(tuple(x[m]) for x in recorded))
             target = Point(due[m], *(tuple(x[m]) for x in model)) if is_phase[m] else None
             approach[m] = topic.stops.feed(j, point, phase_list[m] if is_phase[m] else None,
-                                           target, recv[m])
+                                           target, recv[m], int(stamps[m]))
         kinds[approach] = APPROACH
         self._on_curve(topic, rows, kinds)
         matched = np.flatnonzero(is_phase)
@@ -366,7 +373,12 @@ class Validator:
                                   self.start_ns, self.end_ns, final, self._exempt)
         if len(rows) if rows else 0:
             self.uncertain.difference_update(int(i) for i in rows['index'])
-        self.phase_log.drop_before(before - self.horizon_ns if not final else INT64_MIN)
+        # A topic moving since its last phase point may have to measure the quiet input
+        # from there (StopsCheck._quiet): its rows stay, whatever the horizon.
+        quiet_since = min((t.stops.served[1] for t in self.topics.values()
+                           if t.stops.moving_since_served), default=INT64_MAX)
+        self.phase_log.drop_before(min(before - self.horizon_ns, quiet_since) if not final
+                                   else INT64_MIN)
         oldest = self.table.cols['index'][0] if len(self.table) else INT64_MAX
         while self.refused_order and (final or self.refused_order[0][0] < oldest):
             i, stamp = self.refused_order.popleft()

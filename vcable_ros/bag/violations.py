@@ -197,12 +197,11 @@ class BadApproach:
     topic: str
     index: int
     phase: int
-    why: str
 
     def __str__(self):
-        return (f'approaches: {self.topic}[{self.index}] (phase {self.phase}) is no '
-                f'synchronised blend c = l0 + sigma(m - l0) from rest into the model: '
-                f'{self.why}')
+        return (f'approaches: {self.topic}[{self.index}] (phase {self.phase}) leaves the '
+                f'model, whose point could follow the last ones within the stream rules '
+                f'(on both cables: with a stop possible from it)')
 
 
 @dataclass(frozen=True)

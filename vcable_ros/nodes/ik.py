@@ -1,15 +1,21 @@
-"""ik_node: ellipse phase in, winch setpoints out: a stream a winch can follow from any state.
+"""ik_node: ellipse phase in, winch setpoints out: every point a pose, from where the winches are.
 
-The stream logic (approach, tracking, stop, hold, rejoin) is vcable_ros.stream's
-SetpointStream; this node adapts messages, the winch states, a timer at the
-stream period and the resume service to it.
+The stream logic (a commanded phase that approaches, tracks, stops and rejoins the
+trajectory within the bounds along the curve) is vcable_ros.stream's SetpointStream;
+this node adapts messages, the measured winch lengths, a timer at the stream period,
+the resume service and the managed-node transitions to it (docs/lifecycle.md):
+configure checks the parameters and builds the model, activate checks the measured
+lengths and starts a stream from where the cables are, deactivate (and shutdown, and
+the end of the process) stops along the curve to rest.
 """
 
 import json
 import math
+import time
 
 import numpy as np
 from diagnostic_msgs.msg import DiagnosticStatus
+from rclpy.event_handler import SubscriptionEventCallbacks
 from rclpy.serialization import deserialize_message
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Bool, String
@@ -18,19 +24,29 @@ from trajectory_msgs.msg import JointTrajectory
 
 from .. import params
 from ..contract import (
+    CABLE_JOINTS,
     CABLE_SETPOINTS,
     CONFIG,
+    JOINT_STATES,
     PHASE,
     READY,
     RESUME,
     STATES,
     WINCH_SETPOINTS,
-    resolve,
 )
+from ..curve_bounds import GRID, TWO_PI
 from ..dynamics import TensionModel
 from ..kinematics import CableModel
-from ..stream import Refusal, SetpointStream, State, serve_model
-from .common import LATCHED_QOS, STREAM_QOS, SchemaParameters, VcableNode, main_for
+from ..stream import Cause, Refusal, SetpointStream, State, model_derivatives, point_within
+from .common import (
+    LATCHED_QOS,
+    STATE_QOS,
+    STREAM_QOS,
+    ManagedVcableNode,
+    Refused,
+    SchemaParameters,
+    main_for,
+)
 from .health import RECENT_WINDOW
 from .wire import (
     CABLE_SETPOINTS_LAYOUT,
@@ -41,64 +57,186 @@ from .wire import (
     time_parts,
 )
 
+# A measured length older than this (s) is reported stale in /diagnostics: a driver that
+# stopped publishing.  Drivers publish at 50-1000 Hz.
+STATE_STALE_AFTER = 1.0
+
 # Every reason a phase is not served.  shape, non_finite, stamp_age and stale_stamp concern
 # the message alone and are dropped (the watchdog covers input that stops); limit, tension
-# (tension_check refuse: no taut pair of cable tensions) and discontinuous mean the
-# trajectory itself cannot be served: the node stops and holds.
-REFUSALS = ('shape', 'non_finite', 'stamp_age', 'stale_stamp', 'limit', 'tension',
-            'discontinuous')
+# (tension_check refuse: no taut pair of cable tensions), jump (beyond catchup_max),
+# no_pose (measured lengths off every pose) and discontinuous (a point the guard caught)
+# are faults: the node stops along the curve and holds until resume (fault_rejoin).
+REFUSALS = ('shape', 'non_finite', 'stamp_age', 'stale_stamp', 'limit', 'tension', 'jump',
+            'no_pose', 'discontinuous')
+# The phases configure checks the length limits at: the stream's bounds grid.
+CYCLE = np.arange(GRID) * (TWO_PI / GRID)
 
 
-class IkNode(VcableNode):
+def unworkable(model, limits):
+    """Why no phase could ever be served with this model and these limits, or None: the
+    cables must be able to move, and some pose must have both lengths within the limits."""
+    if limits.speed_max <= 0.0 or limits.accel_max <= 0.0:
+        return (f'speed_max {limits.speed_max} m/s and accel_max {limits.accel_max} m/s^2 '
+                f'must be above 0: no cable could move')
+    with np.errstate(all='ignore'):     # a cable of zero length at a phase: NaN there
+        lengths, _, _ = model.batch(CYCLE, 1.0, 0.0)
+    inside = (limits.length_min <= lengths) & (lengths <= limits.length_max)
+    if inside.all(axis=1).any():
+        return None
+    low, high = np.nanmin(lengths, axis=0), np.nanmax(lengths, axis=0)
+    return (f'no pose has both cable lengths within [{limits.length_min}, '
+            f'{limits.length_max}] m (over a cycle cable_1 runs {low[0]:.4f}..{high[0]:.4f} m, '
+            f'cable_2 {low[1]:.4f}..{high[1]:.4f} m)')
+
+
+class IkNode(ManagedVcableNode):
     NODE_NAME = 'ik_node'
 
     def __init__(self, **kwargs):
         super().__init__(**kwargs)
-        self.winch_publishers = [self.create_publisher(JointTrajectory, topic, STREAM_QOS)
+        # Lifecycle publishers: outside active they drop every message, a net behind
+        # `active` (docs/lifecycle.md).
+        self.winch_publishers = [self.create_lifecycle_publisher(JointTrajectory, topic,
+                                                                 STREAM_QOS)
                                  for topic in WINCH_SETPOINTS]
-        self._both_pub = self.create_publisher(JointTrajectory, CABLE_SETPOINTS, STREAM_QOS)
+        self._both_pub = self.create_lifecycle_publisher(JointTrajectory, CABLE_SETPOINTS,
+                                                         STREAM_QOS)
         self._config_pub = self.create_publisher(String, CONFIG, LATCHED_QOS)
         self._ready_pub = self.create_publisher(Bool, READY, LATCHED_QOS)
-        # phases: received; setpoints: points sent; held: valid phases not served (stopping,
-        # held, or waiting for the winch states a driver publishes); holds: stops begun;
-        # tension_infeasible: phases with no taut pair of tensions (warn or refuse).
-        self.counts = dict.fromkeys(('phases', 'setpoints', 'held', 'holds',
+        # phases: received; inactive: of those, received while not active (not served);
+        # setpoints: points sent; held: valid phases not served (stopping, held, or waiting
+        # for measured lengths); holds: stops begun; tension_infeasible: phases with no
+        # taut pair of tensions (warn or refuse).
+        self.counts = dict.fromkeys(('phases', 'inactive', 'setpoints', 'held', 'holds',
                                      'tension_infeasible', *REFUSALS), 0)
         self.last_refusal = ''
         self.tension_margin = None     # of the last phase checked (N m/rad)
         self._slack = False            # the last phase checked had no taut pair
         self._last_phase = None        # α of the last served phase
         self._measured = [None, None]
+        self._measured_at = [None, None]   # time.monotonic() of each winch's last length
+        self.incompatible_qos = {}     # state topic: the policy a driver offers that we can't
         self._timer = None
-        self.stream = None
-        self._shown = (None, None)     # (state, ready) last logged and published
+        self.stream = None             # from configure to release
+        self._settings = None          # the stream's, from the parameters
+        self._past_holds = 0           # stops begun by the streams before this one
+        self._geometry = self._model = None
+        self._shown = (None, None, True)   # (state, ready, not blocked) last shown
+        # Declared now, checked and applied in configure (load).
         self.parameters = SchemaParameters(self, self.NODE_NAME, self._configure,
-                                           check=self._holdable)
+                                           check=self._admissible, load=False)
         # Phases and states arrive as CDR bytes (nodes.wire).
         subscribe_raw(self, JointTrajectory, PHASE, self._on_phase)
-        for i, topic in enumerate(STATES, start=1):
-            subscribe_raw(self, JointState, topic, lambda data, i=i: self._on_state(i, data))
+        for i, topic in enumerate(STATES):
+            subscribe_raw(self, JointState, topic,
+                          lambda data, i=i: self._on_state(data, WINCH_STATE_LAYOUTS[i], i),
+                          qos=STATE_QOS, event_callbacks=self._qos_events(topic))
+        subscribe_raw(self, JointState, JOINT_STATES, lambda data: self._on_state(data),
+                      qos=STATE_QOS, event_callbacks=self._qos_events(JOINT_STATES))
         self.create_service(Trigger, RESUME, self._on_resume)
         self._show()
+
+    def _qos_events(self, topic):
+        def incompatible(event):
+            self.incompatible_qos[topic] = str(event.last_policy_kind)
+            self.get_logger().error(f'{topic}: a publisher offers an incompatible QoS '
+                                    f'({event.last_policy_kind}): its lengths are not received')
+        return SubscriptionEventCallbacks(incompatible_qos=incompatible)
 
     @property
     def stale(self):
         return self.stream.stale
 
+    # -- the managed-node transitions (ManagedVcableNode's hooks) -------------------------
+
+    def configure(self):
+        """The parameters checked as a whole, the model and the stream built, vcable_config
+        published; a geometry or limits that cannot work refused with the reason."""
+        try:
+            self.parameters.load()
+        except params.ParameterError as error:
+            raise Refused(error) from None
+
+    def activate(self):
+        """A fresh stream from where the cables are (the operator's go: a hold before needs
+        no resume): their measured lengths, refused unless a pose; else the last point
+        sent, or, with none and require_measured off, the model's first point.  With
+        require_measured and no lengths yet, the stream waits for them (and its first
+        point checks them)."""
+        lengths = None if None in self._measured else tuple(self._measured)
+        if lengths is not None:
+            _, (residual,) = self._model.phase_from_lengths(lengths)
+            tolerance = self._settings['pose_tolerance']
+            if residual > tolerance:
+                raise Refused(f'measured lengths {lengths[0]:.6f}, {lengths[1]:.6f} m are '
+                              f'{residual * 1e3:.3f} mm from every pose (pose_tolerance '
+                              f'{tolerance * 1e3:g} mm): a slack cable or a wrong calibration')
+        elif self.stream.recent:
+            lengths = self.stream.recent[-1].lengths
+        self._new_stream()
+        if lengths is not None:
+            self.stream.measured(lengths)
+        self._show()
+
+    def deactivate(self):
+        """A stop along the curve to rest, one point per stream period streamed from here
+        (paced: the executor waits on the transition), then nothing is sent."""
+        stream = self.stream
+        stopping = stream.stop(self.get_clock().now().nanoseconds)
+        self._show()       # ik_ready false (`active` already is), and the stop begun
+        if not stopping:
+            return
+        limits = self._limits
+        # The longest stop, speed_max/accel_max, twice over, and a second to spare.
+        for now_ns in self.paced(stream.period_ns * 1e-9,
+                                 2.0 * limits.speed_max / limits.accel_max + 1.0):
+            self._publish(stream.tick(now_ns), now_ns)
+            if stream.state is not State.STOPPING:
+                break
+        self._show()
+
+    def release(self):
+        """cleanup, shutdown, ErrorProcessing (and a refused configure): the stream, its
+        timer and the model dropped; the parameters unloaded, for the next configure."""
+        if self._timer is not None:
+            self.destroy_timer(self._timer)
+            self._timer = None
+        if self.stream is not None:
+            self._past_holds += self.stream.holds
+        self.stream = self._settings = None
+        self._geometry = self._model = None
+        self._last_phase = self.tension_margin = None
+        self.parameters.unload()
+        self._show()
+
+    def _new_stream(self):
+        if self.stream is not None:
+            self._past_holds += self.stream.holds
+        self.stream = SetpointStream(self._point, self._model, self._limits, **self._settings)
+
+    # -- parameters --------------------------------------------------------------------
+
     def _configure(self, values):
-        """(Re)build the model, limits and stream settings from checked parameter values."""
-        self._geometry = params.geometry_from(values)
-        self._model = CableModel(self._geometry)
-        self._limits = params.limits_from(values)
+        """(Re)build the model, limits and stream settings from checked parameter values
+        (configure's load, and every accepted change)."""
+        geometry = params.geometry_from(values)
+        model = self._model if geometry == self._geometry else CableModel(geometry)
+        limits = params.limits_from(values)
+        # A change was judged by _admissible already; configure's load is judged here.
+        why = unworkable(model, limits)
+        if why is not None:
+            raise params.ParameterError(why)
+        # The same geometry keeps its model (and the stream its phase).
+        self._geometry, self._model, self._limits = geometry, model, limits
         self._tensions = TensionModel(self._geometry, params.dynamics_from(values))
         self._tension_check = values['tension_check']
-        settings = dict(lookahead=values['lookahead'], max_age=values['max_phase_age'],
-                        timeout=values['input_timeout'], period=1.0 / values['rate_hz'],
-                        rejoin=values['rejoin'])
+        self._settings = params.stream_settings(values)
         if self.stream is None:
-            self.stream = SetpointStream(self._serve, self._limits, **settings)
+            self._new_stream()
+            if None not in self._measured:
+                self.stream.measured(self._measured)
         else:
-            self.stream.configure(self._limits, **settings)
+            self.stream.configure(self._model, self._limits, **self._settings)
         if self._timer is not None:
             self.destroy_timer(self._timer)
         # One tick per stream period: the watchdog and the points of a stop.
@@ -108,17 +246,19 @@ class IkNode(VcableNode):
             f'{values["preset"]} geometry, {values["orientation"]} orientation; limits '
             f'length [{values["length_min"]}, {values["length_max"]}] m, speed '
             f'{values["speed_max"]} m/s, accel {values["accel_max"]} m/s^2; lookahead '
-            f'{values["lookahead"]} s, rejoin {values["rejoin"]}; tension_check '
-            f'{values["tension_check"]}')
+            f'{values["lookahead"]} s; catchup_max {values["catchup_max"]:.4g} rad; rejoin '
+            f'after a fault {values["fault_rejoin"]}, after a stall {values["stall_rejoin"]}; '
+            f'tension_check {values["tension_check"]}')
 
-    def _serve(self, alpha, alpha_dot, alpha_ddot, due_ns):
+    def _point(self, alpha, alpha_dot, alpha_ddot, due_ns):
         """The point of a phase at its due time (SetpointStream's `serve`); the tension
-        check on that phase: refuse raises Refusal('tension') (the stream stops and holds,
-        as for a limit), warn logs and counts, off does nothing."""
-        point = serve_model(self._model, self._limits, alpha, alpha_dot, alpha_ddot, due_ns)
+        check on that phase from the same model evaluation: refuse raises
+        Refusal('tension') (a fault, as a limit), warn logs and counts, off does nothing."""
+        derivatives = model_derivatives(self._model, alpha)
+        point = point_within(self._limits, derivatives, due_ns, alpha_dot, alpha_ddot)
         if self._tension_check == 'off':
             return point
-        tensions = self._tensions.sample(alpha, alpha_dot, alpha_ddot)
+        tensions = self._tensions.sample(alpha, alpha_dot, alpha_ddot, derivatives)
         self.tension_margin = tensions.margin
         slack, self._slack = self._slack, not tensions.feasible
         if tensions.feasible:
@@ -133,9 +273,25 @@ class IkNode(VcableNode):
             self.get_logger().warning(f'tension_check warn: {reason}; serving on')
         return point
 
-    def _holdable(self, values):
-        """New limits must let the node stop from its last setpoint within them."""
-        why = self.stream.admits(params.limits_from(values))
+    def _admissible(self, values):
+        """A change must keep every point a pose and a stop possible: the geometry and the
+        lookahead change only at rest, new limits must let the stream stop within them."""
+        changed = [name for name in params.AT_REST
+                   if values[name] != self.parameters.values[name]]
+        if changed and self.stream.moving:
+            raise params.ParameterError(
+                f'{", ".join(changed)} change only at rest (state {self.stream.state.value}): '
+                f'each moves every pose or due time; stop the motion first')
+        model, limits = self._model, params.limits_from(values)
+        if set(changed) & set(params.GEOMETRY):
+            model = CableModel(params.geometry_from(values))
+            why = self.stream.admits_model(model, values['pose_tolerance'])
+            if why is not None:
+                raise params.ParameterError(why)
+        why = unworkable(model, limits)
+        if why is not None:
+            raise params.ParameterError(why)
+        why = self.stream.admits(limits)
         if why is not None:
             raise params.ParameterError(f'{why}: a stop from there would break the new limits')
 
@@ -151,6 +307,9 @@ class IkNode(VcableNode):
 
     def _on_phase(self, data):
         self.counts['phases'] += 1
+        if not self.active:     # counted, not served
+            self.counts['inactive'] += 1
+            return
         now = self.get_clock().now().nanoseconds
         try:
             try:
@@ -160,10 +319,6 @@ class IkNode(VcableNode):
             if not (math.isfinite(alpha) and math.isfinite(alpha_dot)
                     and math.isfinite(alpha_ddot)):
                 raise Refusal('non_finite', f'phase ({alpha}, {alpha_dot}, {alpha_ddot})')
-            if self.stream.state is State.WAITING and not self.stream.recent:
-                namespace = self.get_namespace()
-                self.stream.expect_measured = any(
-                    self.count_publishers(resolve(topic, namespace)) for topic in STATES)
             points = self.stream.phase(now, stamp_sec * 1_000_000_000 + stamp_nanosec, alpha,
                                        alpha_dot, alpha_ddot)
         except Refusal as refusal:
@@ -176,31 +331,51 @@ class IkNode(VcableNode):
             self._publish(points)
         self._show()
 
-    def _on_state(self, winch, data):
-        fields = WINCH_STATE_LAYOUTS[winch - 1].unpack(data)
-        positions = (fields[2] if fields is not None else
-                     deserialize_message(data, JointState).position)
-        if len(positions) == 1 and math.isfinite(positions[0]):
-            self._measured[winch - 1] = positions[0]
-            if None not in self._measured:
-                self.stream.measured(self._measured)
+    def _on_state(self, data, layout=None, winch=None):
+        """A measured length: winch_i/state (one joint), or joint_states (cable_1, cable_2
+        picked by name among whatever joints the broadcaster holds)."""
+        fields = layout.unpack(data) if layout is not None else None
+        if fields is not None:
+            found = {winch: fields[2][0]} if len(fields[2]) == 1 else {}
+        else:
+            msg = deserialize_message(data, JointState)
+            if winch is not None:
+                found = {winch: msg.position[0]} if len(msg.position) == 1 else {}
+            else:
+                names = list(msg.name)
+                found = {i: msg.position[names.index(joint)] for i, joint in
+                         enumerate(CABLE_JOINTS)
+                         if joint in names and names.index(joint) < len(msg.position)}
+        now = time.monotonic()
+        for i, length in found.items():
+            if math.isfinite(length):
+                self._measured[i], self._measured_at[i] = length, now
+        if None not in self._measured and self.stream is not None:
+            self.stream.measured(self._measured)
 
     def _tick(self):
-        self._publish(self.stream.tick(self.get_clock().now().nanoseconds))
+        now = self.get_clock().now().nanoseconds
+        self._publish(self.stream.tick(now), now)
         self._show()
 
     def _on_resume(self, request, response):
-        response.success, response.message = self.stream.resume()
+        if self.active:
+            response.success, response.message = self.stream.resume()
+        else:       # activate starts a fresh stream: nothing to resume before it
+            response.success = False
+            response.message = f'{self.lifecycle_state}: activate the node to start'
         self.get_logger().info(f'resume: {response.message}')
         return response
 
-    def _publish(self, points):
-        """Each point as a setpoint: header.stamp = the time its sample belongs to,
-        time_from_start = lookahead, so it is due at stamp + lookahead."""
+    def _publish(self, points, sent_ns=None):
+        """Each point as a setpoint due at header.stamp + time_from_start: a phase's with
+        the stamp of its sample and time_from_start = lookahead; a stop point's (a tick's,
+        `sent_ns`) with the node-clock time it is sent and the rest of the way to its due
+        time, one stream period after the point before it."""
         lookahead = self.stream.lookahead_ns
-        from_start = time_parts(lookahead)
         for point in points:
-            stamp = time_parts(point.due_ns - lookahead)
+            sent = point.due_ns - lookahead if sent_ns is None else sent_ns
+            stamp, from_start = time_parts(sent), time_parts(point.due_ns - sent)
             # Winch topics first: they are what a driver waits for.
             for i, pub in enumerate(self.winch_publishers):
                 pub.publish(WINCH_SETPOINT_LAYOUTS[i].pack(*stamp, (point.lengths[i],),
@@ -211,28 +386,69 @@ class IkNode(VcableNode):
                                                                *from_start))
             self.counts['setpoints'] += 1
 
+    def _blocked_text(self, blocked):
+        limits = self.stream.limits
+        return (f'approach blocked at phase {blocked[0]:.6f} rad: the curve to the '
+                f'trajectory at {blocked[1]:.6f} rad leaves the length limits '
+                f'[{limits.length_min}, {limits.length_max}] m; waiting at rest for a '
+                f'phase it can reach')
+
+    def _needs_resume(self):
+        stream = self.stream
+        return (self.active and stream.state is State.HELD
+                and stream.rejoin[stream.cause] == 'manual')
+
     def _show(self):
-        """Log each change of state; publish ik_ready when it changes."""
-        state, ready = self.stream.state, self.stream.ready
-        if (state, ready) == self._shown:
+        """Log each change of state; publish ik_ready (only ever true while active) when it
+        changes."""
+        state = None if self.stream is None else self.stream.state
+        ready = self.active and self.stream.ready
+        blocked = None if self.stream is None else self.stream.blocked
+        if (state, ready, blocked is None) == self._shown:
             return
         previous = self._shown[0]
-        self._shown = (state, ready)
-        self.counts['holds'] = self.stream.holds
+        self._shown = (state, ready, blocked is None)
         self._ready_pub.publish(Bool(data=ready))
+        if state is None:
+            return
+        self.counts['holds'] = self._past_holds + self.stream.holds
         if previous is None:
             return
         log = self.get_logger()
         last = self.stream.recent[-1].lengths if self.stream.recent else None
-        if state is State.STOPPING:
-            cause = (f'no valid phase for {self.parameters.values["input_timeout"]} s'
-                     if self.stream.stale else f'refused: {self.last_refusal}')
-            log.warning(f'stopping ({cause}) from {last[0]:.6f}, {last[1]:.6f} m')
+        where = f' from {last[0]:.6f}, {last[1]:.6f} m' if last else ''
+        if blocked is not None:
+            log.warning(self._blocked_text(blocked))
+        elif state is State.STOPPING:
+            cause = {Cause.STALL: f'no valid phase for {self.parameters.values["input_timeout"]}'
+                                  f' s', Cause.REQUEST: 'on request',
+                     Cause.FAULT: f'refused: {self.last_refusal}'}[self.stream.cause]
+            log.warning(f'stopping along the curve ({cause}){where}')
         elif state is State.HELD:
-            log.warning(f'held at {last[0]:.6f}, {last[1]:.6f} m' +
-                        (', call resume to rejoin' if self.stream.rejoin == 'manual' else ''))
+            message = f'held{where.replace(" from", " at")} ({self.stream.cause.value})'
+            if not self.active:
+                log.info(f'{message}: inactive, sending nothing until activate')
+            elif self._needs_resume():
+                log.error(f'{message}: call {self.resolve_service_name(RESUME)} to rejoin')
+            else:
+                log.warning(f'{message}: rejoins at the next valid phase')
         else:
             log.info(f'{state.value}' + (' (ready)' if ready else ''))
+
+    def _state_health(self):
+        """(problems, values) of the measured lengths: stale drivers, incompatible QoS."""
+        now = time.monotonic()
+        values, problems = {}, []
+        for i, at in enumerate(self._measured_at):
+            name = f'{CABLE_JOINTS[i]}_measured_age_s'
+            if at is None:
+                continue
+            values[name] = now - at
+            if now - at > STATE_STALE_AFTER:
+                problems.append(f'{CABLE_JOINTS[i]} length stale ({now - at:.1f} s old)')
+        for topic, policy in self.incompatible_qos.items():
+            problems.append(f'{topic}: incompatible QoS ({policy})')
+        return problems, values
 
     def report(self):
         refused = sum(self.counts[k] for k in REFUSALS)
@@ -240,25 +456,48 @@ class IkNode(VcableNode):
         # last RECENT_WINDOW s, not ever.
         recent = self.recent('refused', refused)
         slack = self.recent('tension_infeasible', self.counts['tension_infeasible'])
-        state = self.stream.state
+        stream = self.stream
+        state = stream.state
+        problems, state_values = self._state_health()
         values = {'phase_rate_hz': self.rate('phases', self.counts['phases']),
                   'setpoint_rate_hz': self.rate('setpoints', self.counts['setpoints']),
                   **self.counts, 'refused': refused, f'refused_last_{RECENT_WINDOW:g}s': recent,
-                  'state': state.value, 'input': 'stale' if self.stale else 'ok',
-                  'last_refusal': self.last_refusal, 'tension_check': self._tension_check}
+                  # What trajectory_node reads: the stream's, or why none is served.
+                  'state': state.value if self.active else self.lifecycle_state,
+                  'input': 'stale' if self.stale else 'ok',
+                  'last_refusal': self.last_refusal, 'tension_check': self._tension_check,
+                  **state_values}
+        if stream.cause is not None:
+            values['stop_cause'] = stream.cause.value
+        if stream.first_pose is not None:
+            values['start_phase'], values['start_pose_residual_m'] = stream.first_pose
         if self.tension_margin is not None:
             values['tension_margin'] = self.tension_margin
         if self._last_phase is not None:
             singular = np.linalg.svd(self._model.jacobian(self._last_phase), compute_uv=False)
             values.update(phase=self._last_phase, jacobian_sigma_min=float(singular[-1]),
                           jacobian_condition=float(singular[0] / singular[-1]))
-        holding = state in (State.STOPPING, State.HELD)
-        level = (DiagnosticStatus.WARN if holding or self.stale or recent or slack
-                 else DiagnosticStatus.OK)
-        message = ('input stale: holding' if self.stale else f'{state.value}' if holding else
-                   f'{recent} phases refused in the last {RECENT_WINDOW:g} s' if recent else
-                   f'{slack} phases without taut cable tensions in the last '
-                   f'{RECENT_WINDOW:g} s' if slack else 'ok')
+        waiting = stream.waits_for_measured and self.counts['held'] > 0
+        if not self.active:
+            level = DiagnosticStatus.OK
+            message = f'{self.lifecycle_state}: phases counted, not served; activate to start'
+        elif self._needs_resume():
+            level = DiagnosticStatus.ERROR
+            message = f'held ({stream.cause.value}): {self.last_refusal or "stopped"}; call resume'
+        elif state in (State.STOPPING, State.HELD) or self.stale:
+            level = DiagnosticStatus.WARN
+            message = ('input stale: stopped, rejoins when phases return' if self.stale
+                       else f'{state.value} ({stream.cause.value})')
+        elif problems or waiting or recent or slack or stream.blocked:
+            level = DiagnosticStatus.WARN
+            message = ('; '.join(problems) if problems else
+                       self._blocked_text(stream.blocked) if stream.blocked else
+                       'waiting for measured winch lengths (require_measured)' if waiting else
+                       f'{recent} phases refused in the last {RECENT_WINDOW:g} s' if recent else
+                       f'{slack} phases without taut cable tensions in the last '
+                       f'{RECENT_WINDOW:g} s')
+        else:
+            level, message = DiagnosticStatus.OK, 'ok'
         self.publish_diagnostics('setpoints', level, message, values)
 
 
