@@ -123,3 +123,42 @@ def test_bad_shape_raises():
     assert found.shape == (1,) and residual[0] <= off
     _, slope, _ = c.batch(math.pi / 2, 1.0, 0.0)
     assert found[0] == pytest.approx(math.pi / 2, abs=2 * off / np.linalg.norm(slope))
+
+
+def _crossing(model):
+    """Where the default curve crosses itself in cable space: two phases ~3.6 rad apart
+    with the same lengths (a brute-force search, independent of poses_within)."""
+    a, b = np.linspace(0.5, 0.62, 2001), np.linspace(4.12, 4.25, 2001)
+    la, _, _ = model.batch(a, 0.0, 0.0)
+    lb, _, _ = model.batch(b, 0.0, 0.0)
+    distance = np.linalg.norm(la[:, None, :] - lb[None, :, :], axis=2)
+    i, j = np.unravel_index(np.argmin(distance), distance.shape)
+    return a[i], b[j], float(distance[i, j]), la[i]
+
+
+def test_poses_within_finds_both_poses_where_the_curve_crosses_itself():
+    model = CableModel(Geometry())
+    alpha, beta, gap, lengths = _crossing(model)
+    assert gap < 1e-4           # a crossing, to the search's grid
+    poses = model.poses_within(lengths, 1e-3)
+    assert len(poses) == 2
+    found = sorted(p for p, _ in poses)
+    assert found[0] == pytest.approx(alpha, abs=1e-3) and found[1] == pytest.approx(beta,
+                                                                                   abs=1e-3)
+    assert all(r <= gap + 1e-12 for _, r in poses)
+    # At each of 24 phases: as many poses as branches the brute force finds within 1 mm
+    # (the curve itself, and the other branch near the crossing: 4π/3 is 3 mm along the
+    # curve from it); cases within 0.2 mm of the tolerance, the dense sampling's error,
+    # are left out.  Far from the curve, none.
+    dense = np.linspace(0.0, 2 * np.pi, 40001)
+    curve, _, _ = model.batch(dense, 0.0, 0.0)
+    for phase in np.linspace(0.0, 2 * np.pi, 25)[:-1]:
+        lengths_here = model.sample(phase, 0.0, 0.0)[:2]
+        far = np.abs((dense - phase + np.pi) % (2 * np.pi) - np.pi) > 0.3
+        other = np.linalg.norm(curve[far] - lengths_here, axis=1).min()
+        if abs(other - 1e-3) < 2e-4:
+            continue
+        poses = model.poses_within(lengths_here, 1e-3)
+        assert len(poses) == (2 if other < 1e-3 else 1), (phase, other, poses)
+        assert abs((poses[0][0] - phase + np.pi) % (2 * np.pi) - np.pi) < 1e-9
+    assert model.poses_within((1.3, 1.3), 1e-3) == []

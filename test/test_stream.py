@@ -24,6 +24,7 @@ from vcable_ros.stream import (
     Refusal,
     State,
     StreamChecker,
+    measured_pose,
     phase_at,
     rule_violation,
 )
@@ -186,6 +187,18 @@ def test_measured_lengths_off_every_pose_send_nothing_and_say_why():
     points, refusals = run(stream, profile_phases(SMOOTH, 3.0, offset=2.0),
                            start_ns=T0 + 2 * 10**9)
     assert refusals == [] and points and stream.ready
+
+
+def test_measured_lengths_at_the_curves_crossing_send_nothing_and_name_both_poses():
+    """Where the default curve crosses itself (lengths 0.45196, 0.78515 m) two poses,
+    3.6 rad apart, have the measured lengths: the stream does not guess one."""
+    crossing = (0.45196174, 0.78514957)
+    stream = machine(measured=crossing)
+    points, refusals = run(stream, profile_phases(SMOOTH, 1.0))
+    assert points == [] and refusals == ['no_pose']
+    assert stream.state is State.HELD and stream.cause is Cause.FAULT
+    with pytest.raises(Refusal, match=r'within pose_tolerance 1 mm of 2 poses, at 0\.56'):
+        measured_pose(MODEL, crossing, 1e-3)
 
 
 def test_no_measured_lengths_send_nothing_unless_not_required():

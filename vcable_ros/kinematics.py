@@ -271,6 +271,31 @@ class CableModel:
         the model's l̇ and l̈ at α̇ = 1, α̈ = 0.
         """
         measured = np.atleast_2d(np.asarray(lengths, dtype=float))
+        alpha, residual = self._pose_candidates(measured, grid, iterations, candidates)
+        choice = np.argmin(residual, axis=1)
+        rows = np.arange(len(measured))
+        return alpha[rows, choice], residual[rows, choice]
+
+    def poses_within(self, lengths, tolerance, grid=2048, iterations=20, candidates=4):
+        """Every distinct pose within `tolerance` (m, in cable space) of one measurement
+        (2,): [(phase, residual)], nearest first.  Two or more where the cable-space curve
+        passes within the tolerance of itself (paper_text's crosses itself at lengths
+        0.45196, 0.78515 m, phases 0.561 and 4.186 rad): the lengths alone do not tell
+        the mechanism's pose there.  Poses closer in phase than a few grid steps are one."""
+        alpha, residual = (a[0] for a in self._pose_candidates(
+            np.atleast_2d(np.asarray(lengths, dtype=float)), grid, iterations, candidates))
+        poses = []
+        for k in np.argsort(residual):
+            if residual[k] > tolerance:
+                break
+            if all(abs((alpha[k] - other + np.pi) % (2.0 * np.pi) - np.pi)
+                   > 4.0 * (2.0 * np.pi / grid) for other, _ in poses):
+                poses.append((float(alpha[k]), float(residual[k])))
+        return poses
+
+    def _pose_candidates(self, measured, grid, iterations, candidates):
+        """phase_from_lengths' refined candidates of measurements (N, 2): phases in
+        [0, 2π) and residuals, each (N, 2·candidates)."""
         if measured.ndim != 2 or measured.shape[-1] != 2:
             raise ValueError(f'lengths must have shape (N, 2), got {measured.shape}')
         spacing = 2.0 * np.pi / grid
@@ -288,10 +313,7 @@ class CableModel:
         alpha = self.refine_phase(alpha, target, iterations, 2.0 * spacing)
         length, _, _ = self.batch(alpha, 0.0, 0.0)
         residual = np.linalg.norm(length - target, axis=-1).reshape(len(measured), 2 * k)
-        choice = np.argmin(residual, axis=1)
-        rows = np.arange(len(measured))
-        return (np.mod(alpha.reshape(len(measured), 2 * k)[rows, choice], 2.0 * np.pi),
-                residual[rows, choice])
+        return np.mod(alpha.reshape(len(measured), 2 * k), 2.0 * np.pi), residual
 
     def refine_phase(self, alpha, lengths, iterations, max_step):
         """`iterations` Newton steps on |l(α) − lengths|² from the phases `alpha` (N,) toward

@@ -224,8 +224,8 @@ class SetpointStream:
         if moved and self.command is not None:
             # A new geometry at rest (the node refuses one while moving): the same lengths
             # are another phase of it (admits_model checked they are a pose).
-            (alpha,), _ = model.phase_from_lengths(self.recent[-1].lengths)
-            self.command = Command(self.command.due_ns, float(alpha), 0.0, 0.0)
+            alpha, _ = measured_pose(model, self.recent[-1].lengths, pose_tolerance)
+            self.command = Command(self.command.due_ns, alpha, 0.0, 0.0)
         self.model, self.limits = model, limits
         self.lookahead_ns = int(round(lookahead * 1e9))
         self.max_age_ns = int(round(max_age * 1e9))
@@ -282,11 +282,10 @@ class SetpointStream:
         lengths = self.recent[-1].lengths if self.recent else self._measured
         if lengths is None:
             return None
-        _, (residual,) = model.phase_from_lengths(lengths)
-        if residual > pose_tolerance:
-            return (f'the cables at {lengths[0]:.6f}, {lengths[1]:.6f} m are '
-                    f'{residual * 1e3:.3f} mm from every pose of the new geometry '
-                    f'(pose_tolerance {pose_tolerance * 1e3:g} mm)')
+        try:
+            measured_pose(model, lengths, pose_tolerance, what='in the new geometry the cables at')
+        except Refusal as refusal:
+            return refusal.reason
         return None
 
     def measured(self, lengths):
@@ -349,14 +348,13 @@ class SetpointStream:
         the measured lengths, which is then the first point (or at the target, when they
         are not required and unknown); returns the points sent."""
         if self.command is None and self._measured is not None:
-            (origin,), (residual,) = self.model.phase_from_lengths(self._measured)
-            if residual > self.pose_tolerance:
+            try:
+                origin, residual = measured_pose(self.model, self._measured,
+                                                 self.pose_tolerance)
+            except Refusal:
                 self.state, self.cause = State.HELD, Cause.FAULT
-                raise Refusal('no_pose', f'measured lengths {self._measured[0]:.6f}, '
-                              f'{self._measured[1]:.6f} m are {residual * 1e3:.3f} mm from '
-                              f'every pose (pose_tolerance {self.pose_tolerance * 1e3:g} mm): '
-                              f'a slack cable or a wrong calibration')
-            self.first_pose = (float(origin), float(residual))
+                raise
+            self.first_pose = (origin, residual)
             start = self._unwrapped(Command(due, float(origin), 0.0, 0.0), target_phase[0])
             self._bound = self.catchup_max + abs(start.alpha - target_phase[0])
             return self._send(point_of(self._derivatives_at(start.alpha), due, 0.0, 0.0),
@@ -522,6 +520,27 @@ class SetpointStream:
             # is sent, the winches hold the last point.
             self.state = State.HELD
             return []
+
+
+def measured_pose(model, lengths, pose_tolerance, what='measured lengths'):
+    """(phase, residual) of the one pose measured winch lengths are, or Refusal('no_pose')
+    with the reason: further than pose_tolerance from every pose (a slack cable or a wrong
+    calibration), or within it of two (where the curve passes near itself the lengths do
+    not tell which pose the mechanism is in, and an approach along the wrong one would
+    slacken or stretch a cable)."""
+    poses = model.poses_within(lengths, pose_tolerance)
+    where = f'{what} {lengths[0]:.6f}, {lengths[1]:.6f} m'
+    limit = f'pose_tolerance {pose_tolerance * 1e3:g} mm'
+    if not poses:
+        _, (residual,) = model.phase_from_lengths(lengths)
+        raise Refusal('no_pose', f'{where} are {residual * 1e3:.3f} mm from every pose '
+                      f'({limit}): a slack cable or a wrong calibration')
+    if len(poses) > 1:
+        raise Refusal('no_pose', f'{where} are within {limit} of {len(poses)} poses, at '
+                      + ' and '.join(f'{a:.6f} rad ({r * 1e3:.3f} mm)' for a, r in poses)
+                      + ': the curve passes near itself there and the lengths do not tell '
+                      'which; move the winches off the crossing')
+    return poses[0]
 
 
 def model_derivatives(model, alpha):

@@ -287,7 +287,8 @@ def test_parameter_changes_refused_with_reason_or_at_a_pose_only(graph):
                                                Parameter('orientation', value='rod')])
     session.spin_until(future.done, what='refused change')
     result = future.result().result
-    assert not result.successful and 'from every pose of the new geometry' in result.reason
+    assert not result.successful and 'in the new geometry the cables at' in result.reason
+    assert 'from every pose' in result.reason
     _, (residual,) = CableModel(Geometry(m=0.3, orientation='rod')).phase_from_lengths(
         setpoint_values(probe.setpoints[CABLE_SETPOINTS][0])[0:2])
     assert f'{residual * 1e3:.3f} mm' in result.reason

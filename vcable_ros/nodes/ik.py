@@ -37,7 +37,15 @@ from ..contract import (
 from ..curve_bounds import GRID, TWO_PI
 from ..dynamics import TensionModel
 from ..kinematics import CableModel
-from ..stream import Cause, Refusal, SetpointStream, State, model_derivatives, point_within
+from ..stream import (
+    Cause,
+    Refusal,
+    SetpointStream,
+    State,
+    measured_pose,
+    model_derivatives,
+    point_within,
+)
 from .common import (
     LATCHED_QOS,
     STATE_QOS,
@@ -165,12 +173,10 @@ class IkNode(ManagedVcableNode):
         point checks them)."""
         lengths = None if None in self._measured else tuple(self._measured)
         if lengths is not None:
-            _, (residual,) = self._model.phase_from_lengths(lengths)
-            tolerance = self._settings['pose_tolerance']
-            if residual > tolerance:
-                raise Refused(f'measured lengths {lengths[0]:.6f}, {lengths[1]:.6f} m are '
-                              f'{residual * 1e3:.3f} mm from every pose (pose_tolerance '
-                              f'{tolerance * 1e3:g} mm): a slack cable or a wrong calibration')
+            try:
+                measured_pose(self._model, lengths, self._settings['pose_tolerance'])
+            except Refusal as refusal:
+                raise Refused(refusal.reason) from None
         elif self.stream.recent:
             lengths = self.stream.recent[-1].lengths
         self._new_stream()
