@@ -20,7 +20,7 @@ def plan(quick):
                     bags={'1 min': 6.0, '10 min': 12.0}, bag_runs=1, read_runs=1,
                     recorder_rates=[1000], recorder_seconds=1.0, kill_seconds=1.5,
                     recorder_runs=1, stream_fuzz=2000, long_durations=[30, 60],
-                    long_hour=120, parked_runs=1)
+                    long_hour=120, parked_runs=0)
     return dict(runs=5, sizes=[10**3, 10**4, 10**5, 10**6, 10**7], loop_n=20000, min_time=0.3,
                 ticks=200000, latency={250: 3.0, 1000: 3.0},
                 ladder=[1000, 1500, 2000, 2500, 3000, 3500, 4000, 5000, 6000, 7000, 8000, 10000,

@@ -285,7 +285,7 @@ def markdown(results, line):
          results['stream']['violations'] == 0 and results['stream']['curve_residual'] <= 1e-9),
         ('parked starts 2 rad from the start, complete and valid',
          f'{sum(r["complete"] for r in results["parked"])} of {len(results["parked"])}',
-         'all', all(r['complete'] for r in results['parked'])),
+         'all', all(r['complete'] for r in results['parked']) if results['parked'] else None),
     ]
     for name, value, target, ok in rows:
         w(f'| {name} | {value} | {target} | {_met(ok)} |')
@@ -357,7 +357,7 @@ def section_parked(runs):
            'checks (`on_curve`: every setpoint a pose).\n',
            '| figure | value |', '|---|---|',
            f'| runs complete and valid (motion complete, 0 violations) | {complete} of '
-           f'{len(runs)} |']
+           f'{len(runs)} |' if runs else '| runs | none (`--quick`) |']
     if done:
         out += [f'| setpoints per run | {min(r["setpoints"] for r in done)}–'
                 f'{max(r["setpoints"] for r in done)} |',

@@ -26,3 +26,22 @@ def test_quick_bench_prints_the_bench_line(tmp_path):
     last = done.stdout.strip().splitlines()[-1]
     assert LINE.fullmatch(last), last
     assert (tmp_path / 'bench.md').read_text(encoding='utf-8').startswith('# Benchmarks')
+
+
+def test_parked_starts_park_the_winches_at_the_pose_two_radians_from_the_start(tmp_path):
+    """benchmarks.parked's graph (make bench, section 11; not run by --quick): the winch
+    simulators start at the lengths of phase 2 (the trajectory's start is phase 0), and the
+    params file reads back through rcl's rules as the nodes would take it."""
+    from benchmarks.parked import PARKED_PHASE, parked_params
+    from vcable_ros import params
+    from vcable_ros.kinematics import CableModel
+
+    path, lengths = parked_params(tmp_path / 'parked.yaml')
+    ik = params.load_params_file(path, 'ik_node')
+    model = CableModel(params.geometry_from({**params.defaults('ik_node'), **ik}))
+    assert lengths == tuple(model.sample(PARKED_PHASE, 0.0, 0.0)[0:2])
+    for i, length in enumerate(lengths, start=1):
+        assert params.load_params_file(path, 'winch_sim_node', f'winch_sim_{i}')[
+            'initial_length'] == length
+    trajectory = params.load_params_file(path, 'trajectory_node')
+    assert trajectory['cycles'] == 1 and trajectory.get('start_phase', 0.0) == 0.0

@@ -61,7 +61,7 @@ def test_a_failed_start_stops_every_process_started_before_it(stand_ins, monkeyp
     assert children() == before
     assert all(p.returncode is not None for p in started)
     err = capsys.readouterr().err
-    assert err.startswith('record_all: cannot start ') and 'winch_sim_node' in err
+    assert err.startswith('record_all: default: cannot start ') and 'winch_sim_node' in err
 
 
 def test_ctrl_c_while_waiting_for_the_graph_stops_every_process(stand_ins, monkeypatch,

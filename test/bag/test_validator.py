@@ -148,7 +148,12 @@ def _boundary_cases(bag, tmp_path):
                'stops: winch_1/setpoint: missing stop after phase')
 
 
-@pytest.mark.parametrize('bag', BAGS, ids=[b.name for b in BAGS])
+# The default bag's cases (a point nudged, dropped, swapped, a stale phase, all while
+# tracking) are in paper_eq20's tracking stretches as well; each bag costs ~35 s here.
+BOUNDARY_BAGS = [b for b in BAGS if b.name != 'default']
+
+
+@pytest.mark.parametrize('bag', BOUNDARY_BAGS, ids=[b.name for b in BOUNDARY_BAGS])
 def test_violation_at_a_window_boundary_is_found(bag, tmp_path):
     k = len(reader.read_bag(bag).trajectories[WINCH_SETPOINTS[0]]) // 2
     # The message whose match must see the one before it, or the phase's other setpoints.
@@ -185,9 +190,10 @@ def _stream_rule_cases(tmp_path):
     fault, setpoints, stop = stop_points('watchdog_fault')
     moving = next(i for i in stop if np.abs(setpoints.velocities[i]).max() > 0.02)
     bag, setpoints, stop = stop_points('paper_eq20')
-    # A stop at rest right after a served point (a fault at rest: one point), the hold.
-    rest = next(i for i in stop if i > 0 and i - 1 not in stop
-                and not np.abs(setpoints.velocities[i]).any())
+    # The last stop at rest right after a served point (a fault at rest: one point), the
+    # hold (the first may come before the bag's first phase, with no refusal to see).
+    rest = max(i for i in stop if i > 0 and i - 1 not in stop
+               and not np.abs(setpoints.velocities[i]).any())
     rejoin = rest + 1      # the first point of the approach after the hold
 
     def edit(index, change):
