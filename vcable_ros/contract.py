@@ -22,6 +22,9 @@ STATES = ('winch_1/state', 'winch_2/state')
 # ros2_control's joint_state_broadcaster: the IK node reads cable_1 and cable_2 from it.
 JOINT_STATES = 'joint_states'
 CONFIG = 'vcable_config'
+# The managed IK node's lifecycle_msgs/TransitionEvent: a bag shows a stop on request
+# (deactivate, shutdown) by it.
+TRANSITIONS = 'ik_node/transition_event'
 READY = 'ik_ready'              # std_msgs/Bool, latched: the IK node tracks the phases
 RESUME = 'resume'               # std_srvs/Trigger: rejoin after a stop (fault_rejoin: manual)
 DIAGNOSTICS = '/diagnostics'
@@ -34,6 +37,7 @@ JOINT_STATE = 'sensor_msgs/msg/JointState'
 STRING = 'std_msgs/msg/String'
 DIAGNOSTIC_ARRAY = 'diagnostic_msgs/msg/DiagnosticArray'
 MARKER_ARRAY = 'visualization_msgs/msg/MarkerArray'
+TRANSITION_EVENT = 'lifecycle_msgs/msg/TransitionEvent'
 
 # The joint names each JointTrajectory / JointState topic carries.
 JOINT_NAMES = {
@@ -53,6 +57,7 @@ CONTRACT = {
     CONFIG: STRING,
     DIAGNOSTICS: DIAGNOSTIC_ARRAY,
     MARKERS: MARKER_ARRAY,
+    TRANSITIONS: TRANSITION_EVENT,
 }
 # Topics whose publishers keep their last message for late joiners.
 LATCHED = (CONFIG,)

@@ -8,6 +8,9 @@ received is checked against the stream rules and the curve (support.ros.assert_s
 
 import itertools
 import math
+import os
+import signal
+import subprocess
 
 import pytest
 from diagnostic_msgs.msg import DiagnosticStatus
@@ -15,9 +18,21 @@ from rclpy.parameter import Parameter
 from rclpy.parameter_client import AsyncParameterClient
 from std_msgs.msg import Bool
 
+from support.bags import rewrite
 from support.lifecycle import LifecycleClient
+from support.package_files import BIN
 from support.ros import Probe, RosSession, assert_stream_kept, is_lifecycle, setpoint_values
-from vcable_ros.contract import CABLE_SETPOINTS, READY, SETPOINTS
+from vcable_ros.bag.config import load_config
+from vcable_ros.bag.reader import read_bag
+from vcable_ros.bag.validator import validate
+from vcable_ros.contract import (
+    CABLE_SETPOINTS,
+    PHASE,
+    READY,
+    SETPOINTS,
+    TRANSITIONS,
+    resolve,
+)
 from vcable_ros.kinematics import CableModel, Geometry
 from vcable_ros.nodes.common import LATCHED_QOS, make_executor, setpoint_of
 from vcable_ros.nodes.ik import IkNode
@@ -240,3 +255,49 @@ def test_a_parameter_change_while_active_is_validated_as_before(ros):
     motion.run(session, lambda: ik.counts['setpoints'] >= served + 20, what='served on')
     assert ik.counts['holds'] == 0 and ik.parameters.values['m'] == 0.25
     assert_stream_kept(probe)
+
+
+def test_a_recorded_deactivate_validates_as_a_stop_on_request(ros, tmp_path):
+    """vcable_record records ik_node's transition_event with the stream; vcable_validate
+    takes the stop that follows deactivate as a stop on request (along the curve, then
+    held: no phase served), and the same bag without the event fails as a stop nothing
+    caused."""
+    session, probe, client = ros
+    bag = tmp_path / 'deactivate'
+    recorder = subprocess.Popen([str(BIN / 'vcable_record'), '-o', str(bag), '--quiet'],
+                                stderr=subprocess.PIPE, text=True, env=dict(os.environ))
+    try:
+        # The node is named ik_node: its transition_event is the contract's.
+        ik = session.add(IkNode(context=session.context, parameter_overrides=[
+            Parameter(k, value=v) for k, v in {**WIDE, 'require_measured': False}.items()]))
+        events = resolve(TRANSITIONS)
+        session.spin_until(lambda: probe.matched() and probe.count_subscribers(events) >= 1
+                           and probe.count_subscribers(resolve(CABLE_SETPOINTS)) >= 2
+                           and probe.count_subscribers(resolve(PHASE)) >= 2,
+                           timeout=20.0, what='the recorder and ik_node to match')
+        name = ik.get_fully_qualified_name()
+        for transition in ('configure', 'activate'):
+            assert client.set_state(name, transition)
+        motion = Motion(probe)
+        motion.run(session, lambda: len(probe.setpoints[CABLE_SETPOINTS]) >= 50
+                   and ik.stream.ready, what='tracking at the cruise')
+        assert client.set_state(name, 'deactivate')
+        seen = ik.counts['inactive']
+        motion.run(session, lambda: ik.counts['inactive'] >= seen + 20, what='phases, inactive')
+        count = ik.counts['setpoints']
+        session.spin_until(lambda: len(probe.setpoints[CABLE_SETPOINTS]) == count,
+                           what='every setpoint of the stop')
+    finally:
+        recorder.send_signal(signal.SIGINT)
+        _, err = recorder.communicate(timeout=60)
+    assert recorder.returncode == 0, err
+    recorded = read_bag(bag)
+    assert len(recorded.requests) == 1
+    report, summary = validate(recorded, load_config(recorded))
+    assert report.violations == 0, [v for _, vs, _ in report.ordered_violations() for v in vs]
+    assert summary['stops'] == 1 and summary['approaches'] == 0
+    silent = read_bag(rewrite(bag, tmp_path / 'no_events', keep={
+        c for c in recorded.counts if not c.endswith(TRANSITIONS)}))
+    report, _ = validate(silent, load_config(silent))
+    assert any('no deactivate or shutdown' in str(v)
+               for _, violations, _ in report.ordered_violations() for v in violations)

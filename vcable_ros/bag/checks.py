@@ -399,8 +399,12 @@ class StopsCheck:
     the approach under way and the held stretches of phases (for one_per_phase)."""
 
     def __init__(self, report, topic, limits, phases, *, timeout_ns, slack_ns, rejoin,
-                 tolerance, model, period, first_at=None, pose_tolerance=STATE_MATCH):
+                 tolerance, model, period, first_at=None, pose_tolerance=STATE_MATCH,
+                 requests=()):
         self.report, self.topic, self.limits, self.phases = report, topic, limits, phases
+        # Receipts of the IK node's transitions out of active (deactivate, shutdown), the
+        # first of them not yet the cause of a stop.
+        self.requests, self._next_request = requests, 0
         # rejoin: {'fault': fault_rejoin, 'stall': stall_rejoin} (manual or auto).
         self.timeout_ns, self.slack_ns, self.rejoin = timeout_ns, slack_ns, rejoin
         self.tolerance, self.pose_tolerance = tolerance, pose_tolerance
@@ -449,14 +453,17 @@ class StopsCheck:
             self.report.fail(UnexpectedStop(self.topic, index, stamp, why), (index,))
             return
         if self.mode == 'run':
-            if self._cause(stamp) is None:
+            cause = self._cause(stamp)
+            if cause is None:
                 self.report.fail(UnexpectedStop(self.topic, index, stamp, (
-                    f'no refusal that stops after phase {self.served[0]} and the input was '
-                    f'not quiet for input_timeout ({self.timeout_ns * 1e-9:g} s) while '
-                    f'moving')), (index,))
+                    f'no refusal that stops after phase {self.served[0]}, no deactivate or '
+                    f'shutdown, and the input was not quiet for input_timeout '
+                    f'({self.timeout_ns * 1e-9:g} s) while moving')), (index,))
                 return
             self.mode, self.origin = 'stopping', None
-            self.cause = 'stall' if self._cause(stamp) == 'watchdog' else 'fault'
+            self.cause = {'watchdog': 'stall', 'request': 'request'}.get(cause, 'fault')
+            if cause == 'request':
+                self._next_request += 1
             self.stops += 1
             self.held.append((self.served[0] if self.served else -1, None))
         why = self._deceleration(self.last, point)
@@ -470,6 +477,13 @@ class StopsCheck:
         phase that causes it was received (by the node) before the tick, and its stamp is
         earlier still: exact on one clock, where the recorder's receipt is ms late."""
         phase, recv = self.served if self.served else (-1, None)
+        # A request before the last phase served stopped nothing (it came at rest).
+        while (recv is not None and self._next_request < len(self.requests)
+               and self.requests[self._next_request] < recv - self.slack_ns):
+            self._next_request += 1
+        if (self._next_request < len(self.requests)
+                and self.requests[self._next_request] <= tick_ns + self.slack_ns):
+            return 'request'
         by = dict(received_by=tick_ns + self.slack_ns, stamped_by=tick_ns)
         if self.phases.stopping_after(phase, may=True, **by) is not None:
             return 'refusal'

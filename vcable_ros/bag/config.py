@@ -26,6 +26,7 @@ class Config:
         legacy = values.get('rejoin')
         self.rejoin = {cause: values.get(f'{cause}_rejoin', legacy or defaults[f'{cause}_rejoin'])
                        for cause in ('fault', 'stall')}
+        self.rejoin['request'] = 'manual'     # after deactivate, only an activate rejoins
         self.pose_tolerance = float(values.get('pose_tolerance', 1e-6))
         self.period = 1.0 / float(values.get('rate_hz', params.defaults('ik_node')['rate_hz']))
         # A bag recorded before the tension parameters existed: their defaults.

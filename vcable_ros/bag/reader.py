@@ -34,6 +34,8 @@ from ..contract import (
     NAMESPACE,
     PHASE,
     STRING,
+    TRANSITION_EVENT,
+    TRANSITIONS,
     relative,
 )
 from .cdr import decode_state, decode_string, decode_trajectory, decode_trajectory_rosbags
@@ -102,6 +104,7 @@ class Bag:
     trajectories: dict                 # contract name -> Trajectories
     states: dict                       # contract name -> States
     config: dict = None                # the last vcable_config message, parsed
+    requests: tuple = ()               # receipts of the IK node's transitions out of active
     start_ns: int = 0
     end_ns: int = 0
 
@@ -298,6 +301,7 @@ class BagStream:
             connections = self._reader.connections
             self.namespace = ns = find_namespace([c.topic for c in connections], namespace)
             self.counts, self._collectors, self._wanted, configs = {}, {}, [], []
+            transitions = []
             for connection in connections:
                 name = relative(connection.topic, ns)
                 self.counts[connection.topic] = (self.counts.get(connection.topic, 0) +
@@ -311,6 +315,9 @@ class BagStream:
                 elif name == CONFIG and connection.msgtype == STRING:
                     self._wanted.append(connection)
                     configs.append(connection)
+                elif name == TRANSITIONS and connection.msgtype == TRANSITION_EVENT:
+                    transitions.append(connection)
+            self.requests = self._requests(transitions)
             self.config = None
             for connection, _, data in (self._guard(self._reader.messages(
                     connections=configs)) if configs else ()):
@@ -327,6 +334,24 @@ class BagStream:
             raise
         self.start_ns = self.end_ns = 0
         self.read = 0                    # messages read so far
+
+    def _requests(self, connections):
+        """The receipt times (ns) of the IK node's transitions out of active (deactivate,
+        shutdown): each begins a stop on request."""
+        if not connections:
+            return ()
+        from rosbags.typesys import Stores, get_typestore
+        typestore = get_typestore(Stores.ROS2_JAZZY)
+        times = []
+        for _, recv, data in self._guard(self._reader.messages(connections=connections)):
+            try:
+                event = typestore.deserialize_cdr(data, TRANSITION_EVENT)
+            except Exception as error:
+                raise BagError(f'{TRANSITIONS}: a message that is no TransitionEvent: '
+                               f'{one_line(error)}') from None
+            if event.start_state.label == 'active':
+                times.append(int(recv))
+        return tuple(sorted(times))
 
     def _guard(self, iterator):
         """Messages of `iterator`; anything the storage raises becomes one BagError."""
@@ -403,7 +428,8 @@ def read_bag(path, namespace=None, window=WINDOW):
             kind[name] = _concatenate(pieces)
     return Bag(path=stream.path, storage=stream.storage, namespace=stream.namespace,
                counts=stream.counts, trajectories=trajectories, states=states,
-               config=stream.config, start_ns=stream.start_ns, end_ns=stream.end_ns)
+               config=stream.config, requests=stream.requests, start_ns=stream.start_ns,
+               end_ns=stream.end_ns)
 
 
 def _concatenate(pieces):

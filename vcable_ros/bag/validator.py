@@ -101,7 +101,7 @@ COLUMNS = {name: cols for name, cols in zip(SETPOINTS, ((0,), (1,), (0, 1)))}
 class SetpointTopic:
     """One setpoint topic: what it has brought so far, and its checks."""
 
-    def __init__(self, report, name, column, config, tolerance, phase_log, slack):
+    def __init__(self, report, name, column, config, tolerance, phase_log, slack, requests):
         self.name, self.column = name, column
         self.names, self.cols = JOINT_NAMES[name], COLUMNS[name]
         self.count = 0                 # messages seen
@@ -120,7 +120,7 @@ class SetpointTopic:
                                 timeout_ns=int(config.timeout * 1e9), slack_ns=int(slack * 1e9),
                                 rejoin=config.rejoin, tolerance=tolerance,
                                 model=config.model, period=config.period,
-                                pose_tolerance=config.pose_tolerance)
+                                pose_tolerance=config.pose_tolerance, requests=requests)
 
 
 class Validator:
@@ -138,8 +138,9 @@ class Validator:
 
     def __init__(self, config, tolerance=TOLERANCE, state_tolerance=STATE_TOLERANCE,
                  slack=TIMING_SLACK, horizon=HORIZON, period_sample=PERIOD_SAMPLE,
-                 topics=None, tensions=False):
+                 topics=None, tensions=False, requests=()):
         self.config, self.tolerance = config, tolerance
+        self.requests = requests       # receipts of the IK node's transitions out of active
         self.period_sample = period_sample
         self.state_tolerance, self.slack = state_tolerance, slack
         self.horizon_ns = int(max(horizon, 2 * slack) * 1e9)
@@ -161,7 +162,7 @@ class Validator:
     def _setup(self, names):
         """names: the contract names of the JointTrajectory/JointState topics of the bag."""
         topics = {t: SetpointTopic(self.report, t, c, self.config, self.tolerance,
-                                   self.phase_log, self.slack)
+                                   self.phase_log, self.slack, self.requests)
                   for c, t in enumerate(SETPOINTS) if t in names}
         self.pairs = (WinchPairs(self.report, self.config.model, self.tolerance,
                                  self.horizon_ns)
@@ -440,7 +441,8 @@ def validate(bag, config, tolerance=TOLERANCE, state_tolerance=STATE_TOLERANCE,
     """Report and summary of a whole Bag in memory (read_bag): one window.  `options`:
     those of Validator (horizon, period_sample)."""
     validator = Validator(config, tolerance, state_tolerance, slack,
-                          topics={**bag.trajectories, **bag.states}, **options)
+                          topics={**bag.trajectories, **bag.states}, requests=bag.requests,
+                          **options)
     validator.feed(Window(bag.trajectories, bag.states, bag.end_ns), bag.start_ns)
     return validator.finish(bag)
 
@@ -449,7 +451,7 @@ def validate_stream(stream, config, tolerance=TOLERANCE, state_tolerance=STATE_T
                     slack=TIMING_SLACK, window=WINDOW, **options):
     """Report and summary of an open BagStream, read `window` messages at a time."""
     validator = Validator(config, tolerance, state_tolerance, slack, topics=stream.names(),
-                          **options)
+                          requests=stream.requests, **options)
     for part in stream.windows(window):
         validator.feed(part, stream.start_ns)
     return validator.finish(stream)
