@@ -251,8 +251,16 @@ def _summary(result):
             'achieved_hz': result['achieved_hz']}
 
 
+# Unmeasured phases before each run (s): the runs of the other nodes pause this node's
+# input for up to ~9 s, near ik_node's input_timeout (9.5 s, below its largest lookahead);
+# a watchdog stop there would leave the phases of its ~0.2 s unserved in the run.
+WARM_UP = 0.3
+
+
 def _measured_run(harness, kind, pid, rate, seconds):
-    """One run's summary plus the node's CPU time over it, per phase it served."""
+    """One run's summary plus the node's CPU time over it, per phase it served, after
+    WARM_UP s of the same phases unmeasured."""
+    harness.run(f'/bench_{kind}', rate, WARM_UP, drain=WARM_UP)
     before = cpu_seconds(pid)
     s = _summary(harness.run(f'/bench_{kind}', rate, seconds))
     s['cpu_s'] = cpu_seconds(pid) - before
