@@ -96,6 +96,17 @@ class Motion:
         session.spin_until(lambda: self.step() or condition(), timeout, what)
 
 
+def tracking(session, probe, client, ik, name):
+    """Configure and activate ik_node, then run the motion until it tracks at the cruise
+    (50 setpoints in): the Motion, still running."""
+    for transition in ('configure', 'activate'):
+        assert client.set_state(name, transition)
+    motion = Motion(probe)
+    motion.run(session, lambda: len(probe.setpoints[CABLE_SETPOINTS]) >= 50 and ik.stream.ready,
+               what='tracking at the cruise')
+    return motion
+
+
 def sent(probe):
     return sum(len(probe.setpoints[t]) for t in SETPOINTS)
 
@@ -130,11 +141,7 @@ def test_nothing_is_sent_before_activate(ros):
 def test_deactivate_mid_cycle_stops_along_the_curve_then_sends_nothing(ros):
     session, probe, client = ros
     ik, name = ik_node(session, probe, require_measured=False)
-    for transition in ('configure', 'activate'):
-        assert client.set_state(name, transition)
-    motion = Motion(probe)
-    motion.run(session, lambda: len(probe.setpoints[CABLE_SETPOINTS]) >= 50 and ik.stream.ready,
-               what='tracking at the cruise')
+    motion = tracking(session, probe, client, ik, name)
     # Every phase published taken (one point each): the stop follows the last of them.
     session.spin_until(lambda: ik.counts['phases'] == motion.published, what='the phases')
     served = ik.counts['setpoints']
@@ -276,11 +283,7 @@ def test_a_recorded_deactivate_validates_as_a_stop_on_request(ros, tmp_path):
                            and probe.count_subscribers(resolve(PHASE)) >= 2,
                            timeout=20.0, what='the recorder and ik_node to match')
         name = ik.get_fully_qualified_name()
-        for transition in ('configure', 'activate'):
-            assert client.set_state(name, transition)
-        motion = Motion(probe)
-        motion.run(session, lambda: len(probe.setpoints[CABLE_SETPOINTS]) >= 50
-                   and ik.stream.ready, what='tracking at the cruise')
+        motion = tracking(session, probe, client, ik, name)
         assert client.set_state(name, 'deactivate')
         seen = ik.counts['inactive']
         motion.run(session, lambda: ik.counts['inactive'] >= seen + 20, what='phases, inactive')

@@ -165,11 +165,11 @@ def steady_stretch(stream, start_ns, model):
     interpolates over the gap towards the next point as over any other."""
     best, start = (0, 0), 0
     for k in range(1, len(stream) + 1):
+        off_model = k < len(stream) and not on_model(stream[k], start_ns, model)
         if (k == len(stream) or stream[k][1] - stream[k - 1][1] > STALL_NS
-                or stream[k][0] - stream[k][1] > STEADY_LATENCY_NS
-                or not on_model(stream[k], start_ns, model)):
+                or stream[k][0] - stream[k][1] > STEADY_LATENCY_NS or off_model):
             best = max(best, (k - start, start))
-            start = k + 1 if k < len(stream) and not on_model(stream[k], start_ns, model) else k
+            start = k + 1 if off_model else k
     length, start = best
     return stream[start:start + length]
 

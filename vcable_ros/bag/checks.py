@@ -409,7 +409,6 @@ class StopsCheck:
         self.timeout_ns, self.slack_ns, self.rejoin = timeout_ns, slack_ns, rejoin
         self.tolerance, self.pose_tolerance = tolerance, pose_tolerance
         self.cables, self.bounds = model, CurveBounds(model, limits, period)
-        self.period_ns = int(round(period * 1e9))
         self.cause = None              # of the stop under way or held: 'fault' or 'stall'
         self.first_at = first_at       # where the winches were measured before the first point
         self.mode = 'run'
@@ -584,7 +583,7 @@ class StopsCheck:
         if self.last is None:
             return point.at_rest and self.first_at is not None and all(
                 abs(a - b) <= self.pose_tolerance for a, b in zip(point.lengths, self.first_at))
-        dt = min(point.due_ns - self.last.due_ns, self.period_ns) * 1e-9
+        dt = min((point.due_ns - self.last.due_ns) * 1e-9, self.bounds.step)
         reach = 0.5 * self.limits.accel_max * dt * dt + self.tolerance
         return self.last.at_rest and all(
             abs(a - b) <= reach for a, b in zip(point.lengths, self.last.lengths))
