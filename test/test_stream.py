@@ -170,6 +170,10 @@ def test_an_approach_the_length_limits_cut_off_waits_at_rest_and_says_so():
     assert alpha_t == 0.0 and 0.39 < alpha_c < 1.2
     more, refusals = run(stream, [(1.0, 0.0, 0.0)] * 300, start_ns=T0 + 3 * 10**9)
     assert refusals == [] and stream.ready and stream.blocked is None
+    # A stop ends the approach, and what it said of it.
+    stream.state, stream.blocked = State.APPROACHING, (0.5, 0.0)
+    stream.stop(T0 + 7 * 10**9)
+    assert stream.state is State.STOPPING and stream.blocked is None
     assert independent_violations(points + more, limits, first_at=parked) == []
     assert max(p.lengths[1] for p in points + more) <= limits.length_max
 

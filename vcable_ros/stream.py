@@ -487,7 +487,7 @@ class SetpointStream:
         """Stop from the last point: to rest along the curve, or at rest one point where
         the cables are (the tick sends it), so every stop has a point."""
         self.holds += 1
-        self.cause = cause
+        self.cause, self.blocked = cause, None    # blocked says why an approach waits
         self.state = State.STOPPING if self.recent else State.HELD
 
     def _watch(self, now_ns):
