@@ -274,11 +274,15 @@ def test_a_recorded_deactivate_validates_as_a_stop_on_request(ros, tmp_path):
     recorder = subprocess.Popen([str(BIN / 'vcable_record'), '-o', str(bag), '--quiet'],
                                 stderr=subprocess.PIPE, text=True, env=dict(os.environ))
     try:
-        # The node is named ik_node: its transition_event is the contract's.
-        ik = session.add(IkNode(context=session.context, parameter_overrides=[
-            Parameter(k, value=v) for k, v in {**WIDE, 'require_measured': False}.items()]))
+        # A name of its own (SERIAL), its transition_event remapped to the contract's.
+        ik = session.add(IkNode(
+            node_name=f'ik_node_{next(SERIAL)}', context=session.context,
+            cli_args=['--ros-args', '-r', f'~/transition_event:={resolve(TRANSITIONS)}'],
+            parameter_overrides=[Parameter(k, value=v) for k, v in {
+                **WIDE, 'require_measured': False}.items()]))
         events = resolve(TRANSITIONS)
         session.spin_until(lambda: probe.matched() and probe.count_subscribers(events) >= 1
+                           and probe.count_publishers(events) >= 1
                            and probe.count_subscribers(resolve(CABLE_SETPOINTS)) >= 2
                            and probe.count_subscribers(resolve(PHASE)) >= 2,
                            timeout=20.0, what='the recorder and ik_node to match')
