@@ -1,7 +1,9 @@
 """SplitBag (bag/writer.py) and its storage files (bag/storage.py), without DDS: what goes in
 comes out, through rotation and merging, read back by rosbags and by the mcap reader."""
 
+import errno
 import shutil
+import sys
 from pathlib import Path
 
 import pytest
@@ -17,9 +19,11 @@ from rosbags.interfaces import (
 )
 from rosbags.rosbag2 import Reader
 
+from support.bags import assert_mcap_whole
+from support.disks import fill, small_disk
 from vcable_ros.bag.cdr import decode_string, typestore
 from vcable_ros.bag.recover import recover
-from vcable_ros.bag.writer import SplitBag
+from vcable_ros.bag.writer import RESERVE_SIZE, SplitBag
 from vcable_ros.contract import CONFIG, PHASE, STRING, resolve
 
 ZERO = QosTime(0, 0)
@@ -235,7 +239,7 @@ def test_a_chunk_cut_short_is_dropped_whole(tmp_path, cut, kept):
         bag.write(TOPICS[k % 2], T0 + 1000 * k, T0 + 1000 * k, _message(k))
         if k % 100 == 99:
             bag.flush()
-            pending, = (bag.path / '.pending').iterdir()
+            pending, = (bag.path / '.pending').glob('*.mcap')
             sizes.append(pending.stat().st_size)
     crashed = _crash(bag, tmp_path / 'crashed')
     pending = crashed / '.pending' / pending.name
@@ -260,3 +264,135 @@ def test_a_crashed_sqlite3_bag_keeps_its_closed_splits(tmp_path):
 def test_recovering_what_is_no_bag_is_refused(tmp_path):
     with pytest.raises(FileNotFoundError):
         recover(tmp_path)
+
+
+# -- a kill during the merge; a full disk ----------------------------------------------------
+
+# The filesystem operations a kill can fall between, as Python's audit hooks see them.
+FILE_EVENTS = {'open', 'os.rename', 'os.remove', 'os.mkdir', 'os.rmdir', 'os.truncate',
+               'shutil.rmtree'}
+_watch = {}                # while armed: 'bag' (str path), 'into', 'taken' (snapshots)
+
+
+def _snapshot(event, args):
+    """Audit hook: before each file operation on the watched bag, a copy of it as it is on
+    disk then (what a SIGKILL at that instant leaves; Python's buffers are not in it)."""
+    bag = _watch.get('bag')
+    if bag is None or event not in FILE_EVENTS or _watch['busy'] or not any(
+            isinstance(a, (str, Path)) and str(a).startswith(bag) for a in args):
+        return
+    _watch['busy'] = True
+    try:
+        taken = _watch['taken']
+        taken.append(Path(shutil.copytree(bag, _watch['into'] / f'{len(taken):03d}')))
+    finally:
+        _watch['busy'] = False
+
+
+sys.addaudithook(_snapshot)   # once per process; inert unless _watch['bag'] is set
+
+
+def _files_left(path):
+    return sorted(p.name for p in path.iterdir())
+
+
+@pytest.mark.parametrize('storage', ['mcap', 'sqlite3'])
+def test_recover_after_a_kill_at_any_step_of_the_merge_keeps_every_message_once(tmp_path,
+                                                                                 storage):
+    """The bag as a kill leaves it before each file operation of close(merge=True) (each
+    open, rename, removal: the merged file written, moved in, listed, the splits removed),
+    then recovered: every message once, in order, read back by rosbags and, for MCAP,
+    every listed file whole by the official reader; nothing else left in the directory.
+    (Before: killed between moving the merged file in and listing it, recover listed it
+    beside the splits, every message twice.)"""
+    bag = _write(tmp_path / 'bag', storage)
+    bag.rotate()                                   # four closed splits: 30, 30, 30, 10
+    _watch.update(bag=str(bag.path), into=tmp_path / 'killed', taken=[], busy=False)
+    try:
+        bag.close(merge=True)
+    finally:
+        bag_path = _watch.pop('bag')
+    killed = _watch['taken'] + [_crash(bag, tmp_path / 'killed' / 'done')]
+    assert len(killed) > 10 and bag_path
+    everything = [str(k) for k in range(100)]
+    for state in killed:
+        recover(state)
+        read, files = _closed(state)
+        assert read == everything, state.name
+        names = [f['path'] for f in files]
+        assert _files_left(state) == sorted(names + ['metadata.yaml']), state.name
+        if storage == 'mcap':
+            assert sum(assert_mcap_whole(state / name) for name in names) == 100
+    # Some kills fell before the switch (the splits kept), some after (the merged file).
+    assert {len(_closed(state)[1]) for state in killed} == {4, 1}
+
+
+SMALL_DISK = 4 << 20           # a tmpfs of 4 MiB
+
+
+def _padded(k):
+    return f'{k}:' + 'x' * 200
+
+
+def _fill_until_the_disk_is_full(bag, flush_every=20):
+    """Messages (uncompressed, 1 ms apart) until a write fails; returns (the error, the
+    messages written before the last flush that succeeded)."""
+    for topic in TOPICS:
+        bag.add_topic(topic, STRING, [QOS])
+    flushed = 0
+    for k in range(10 ** 7):
+        try:
+            bag.write(TOPICS[k % 2], T0 + 1_000_000 * k, T0, _message(_padded(k)))
+            if k % flush_every == flush_every - 1:
+                bag.flush()
+                flushed = k + 1
+        except OSError as error:
+            return error, flushed
+    raise AssertionError('the disk never filled')
+
+
+def test_a_full_disk_ends_the_recording_and_recovery_needs_no_room(tmp_path):
+    """Writing until the disk is full: the write fails with ENOSPC, abandon() leaves the bag
+    listing its closed splits, and recover(), on that disk still full, lists every message
+    flushed before the failure (in place: no copy of the open split; the bag's reserve
+    holds its summary).  (Before: the error left the open split to a recovery that needed
+    as much room again as the split, and failed.)"""
+    with small_disk(tmp_path / 'disk', SMALL_DISK) as disk:
+        bag = SplitBag(disk / 'bag', 'mcap', compress=False, max_duration_ns=SECOND)
+        error, flushed = _fill_until_the_disk_is_full(bag)
+        assert error.errno == errno.ENOSPC
+        assert bag.abandon() is True
+        closed, files = _closed(bag.path)
+        assert closed == [_padded(k) for k in range(len(closed))] and len(files) >= 1
+        assert flushed > len(closed)
+        assert shutil.disk_usage(disk).free < 64 << 10      # full but for a few pages
+        done = recover(bag.path)
+        read, files = _closed(bag.path)
+        assert len(read) == len(closed) + done.messages >= flushed
+        assert read == [_padded(k) for k in range(len(read))]
+        assert all(assert_mcap_whole(bag.path / f['path']) for f in files)
+        assert _files_left(bag.path) == sorted([f['path'] for f in files] + ['metadata.yaml'])
+
+
+def test_a_merge_without_room_keeps_the_splits(tmp_path):
+    """A merge the disk has no room for fails with ENOSPC and leaves the splits, listed,
+    every message once, and nothing of the merge: a recovery after it finds nothing to add."""
+    with small_disk(tmp_path / 'disk', SMALL_DISK) as disk:
+        bag = SplitBag(disk / 'bag', 'mcap', compress=False, max_duration_ns=SECOND)
+        for topic in TOPICS:
+            bag.add_topic(topic, STRING, [QOS])
+        for k in range(6000):
+            bag.write(TOPICS[k % 2], T0 + 1_000_000 * k, T0, _message(_padded(k)))
+        bag.rotate()
+        # The reserve, released at the close, holds less than the merged file needs.
+        assert sum(f.stat().st_size for f in bag.path.glob('*.mcap')) > RESERVE_SIZE
+        fill(disk)
+        with pytest.raises(OSError) as raised:
+            bag.close(merge=True)
+        assert raised.value.errno == errno.ENOSPC
+        read, files = _closed(bag.path)
+        assert read == [_padded(k) for k in range(6000)] and len(files) == 6
+        assert _files_left(bag.path) == sorted([f['path'] for f in files] +
+                                               ['.pending', 'metadata.yaml'])
+        assert recover(bag.path).messages == 0       # nothing of the merge is taken for data
+        assert _closed(bag.path) == (read, files)

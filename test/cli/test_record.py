@@ -3,11 +3,9 @@
 import json
 import os
 import signal
-import struct
 import subprocess
 import threading
 import time
-import zlib
 
 import pytest
 import yaml
@@ -25,6 +23,7 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import String
 from trajectory_msgs.msg import JointTrajectory
 
+from support.bags import summary_crc
 from support.package_files import BIN
 from vcable_ros.bag.cdr import decode_trajectory
 from vcable_ros.bag.reader import read_bag
@@ -275,14 +274,6 @@ def test_use_sim_time_records_on_the_node_clock(tmp_path, session):
     assert all(wall_from <= sent <= wall_to for _, sent, _ in recorded)
 
 
-def _summary_crc(raw):
-    """CRC32 of the summary section through the footer's summary_offset_start field (MCAP
-    spec, Footer): the footer record is opcode, length, 8 + 8 + 4 bytes, then the magic."""
-    footer = len(raw) - 8 - (1 + 8 + 20)
-    summary_start, = struct.unpack_from('<Q', raw, footer + 9)
-    return zlib.crc32(raw[summary_start:footer + 9 + 16])
-
-
 def test_a_recorded_bag_decodes_with_the_official_mcap_libraries(tmp_path, session):
     """Read as MCAP tools read it: the official `mcap` reader and the `mcap-ros2-support`
     decoder, nothing of rosbags. Every message decodes with the schema embedded in the file;
@@ -305,7 +296,7 @@ def test_a_recorded_bag_decodes_with_the_official_mcap_libraries(tmp_path, sessi
     footer, = [r for r in records if isinstance(r, Footer)]
     assert chunks and all(c.uncompressed_crc != 0 for c in chunks)
     assert data_end.data_section_crc != 0
-    assert footer.summary_crc == _summary_crc(raw) != 0
+    assert footer.summary_crc == summary_crc(raw) != 0
 
     types = {resolve(name): msgtype for name, msgtype in CONTRACT.items()}
     with files[0].open('rb') as stream:

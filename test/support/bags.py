@@ -1,5 +1,11 @@
 """The recorded bags of bags/ and doctored copies of them."""
 
+import struct
+import zlib
+
+from mcap.reader import make_reader
+from mcap.records import Footer
+from mcap.stream_reader import StreamReader
 from rosbags.rosbag2 import Reader, StoragePlugin, Writer
 
 from vcable_ros.bag.cdr import typestore
@@ -64,3 +70,26 @@ def rewrite(src, dst, edit=None, storage=StoragePlugin.MCAP, keep=None):
                 data = typestore().serialize_cdr(msg, c.msgtype)
             out.write(conns[c.id], timestamp, data)
     return dst
+
+
+def summary_crc(raw):
+    """CRC32 of the summary section through the footer's summary_offset_start field (MCAP
+    spec, Footer): the footer record is opcode, length, 8 + 8 + 4 bytes, then the magic."""
+    footer = len(raw) - 8 - (1 + 8 + 20)
+    summary_start, = struct.unpack_from('<Q', raw, footer + 9)
+    return zlib.crc32(raw[summary_start:footer + 9 + 16])
+
+
+def assert_mcap_whole(path):
+    """The MCAP file `path` is closed and whole, as the official reader reads it: every
+    record in sequence with the chunk and data-section CRCs checked, the summary CRC
+    recomputed, and its indexed messages as many as the statistics say; returns that
+    count."""
+    records = list(StreamReader(str(path), validate_crcs=True).records)
+    footer, = [r for r in records if isinstance(r, Footer)]
+    assert footer.summary_crc == summary_crc(path.read_bytes()) != 0
+    with path.open('rb') as stream:
+        reader = make_reader(stream, validate_crcs=True)
+        count = sum(1 for _ in reader.iter_messages())
+        assert count == reader.get_summary().statistics.message_count
+    return count

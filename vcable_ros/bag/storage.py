@@ -83,7 +83,7 @@ class McapFile:
 
     def flush(self):
         """The chunk in progress closed and written (a chunk with no message is not),
-        then fsynced: a reader of the unfinished file (salvage) finds it whole."""
+        then fsynced: a reader of the unfinished file (UnfinishedMcap) finds it whole."""
         self._writer.flush()
         os.fsync(self._stream.fileno())
 
@@ -96,6 +96,15 @@ class McapFile:
         self._stream.flush()
         os.fsync(self._stream.fileno())
         self._stream.close()
+
+    def abandon(self):
+        """Close the file unfinished, after a write to it failed: what it holds is what
+        UnfinishedMcap reads back (the buffered tail, if it can be written at all, is a
+        record cut short)."""
+        try:
+            self._stream.close()
+        except OSError:     # the buffered tail could not be written either; the file is closed
+            pass
 
 
 class Sqlite3File:
@@ -129,6 +138,9 @@ class Sqlite3File:
         self._bag.close()
         fsync_path(self.path)
 
+    def abandon(self):
+        """Nothing: an open sqlite3 split holds nothing committed (recover drops it)."""
+
 
 FILES = {'mcap': (McapFile, '.mcap'), 'sqlite3': (Sqlite3File, '.db3')}
 
@@ -142,30 +154,195 @@ def fsync_path(path):
         os.close(descriptor)
 
 
-def salvage(path):
-    """(topic, msgtype, offered QoS text, received ns, sent ns, data) of every message in the
-    complete chunks of an unfinished MCAP file (a recorder killed while writing it), in
-    file order: records are read in sequence, CRCs checked, up to the first that is not
-    whole (the file's truncated end)."""
-    from mcap.records import Channel, Message, Schema
-    from mcap.stream_reader import StreamReader
+class UnfinishedMcap:
+    """An MCAP file as a killed (or failed) writer left it, read up to the end of its last
+    whole chunk: records in sequence, each chunk's CRC checked, up to the first that is not
+    whole (the truncated end), the data end (a closed file, or one killed while closing),
+    or any record McapFile does not write in the data section.  `close(metadata)` makes it
+    a closed file in place: cut there, then the data end, the summary and the footer
+    appended, as McapFile.close writes them, and first the `rosbag2` metadata record if the
+    file holds none yet (McapFile.close writes it before the last chunk); it needs only the
+    space of those (some kB), not a copy.
 
-    schemas, channels = {}, {}
-    with open(path, 'rb') as stream:
-        records = StreamReader(stream, validate_crcs=True).records
-        while True:
-            try:
-                record = next(records)
-            except Exception:       # StopIteration, or the first record not written whole
-                return
-            if isinstance(record, Schema):
-                schemas[record.id] = record.name
-            elif isinstance(record, Channel):
-                channels[record.id] = (record.topic, schemas[record.schema_id],
-                                       record.metadata.get('offered_qos_profiles', ''))
-            elif isinstance(record, Message):
-                yield (*channels[record.channel_id], record.log_time, record.publish_time,
-                       record.data)
+    `topics`: (topic, msgtype, offered QoS text, messages) of each channel with messages;
+    `count`, `first_ns`, `last_ns`: its messages and their first and last receive times."""
+
+    def __init__(self, path):
+        from io import BytesIO
+
+        from mcap.data_stream import ReadDataStream
+        from mcap.opcode import Opcode
+        from mcap.records import Chunk, ChunkIndex, MessageIndex, Metadata, MetadataIndex
+
+        self.path = path
+        self._schemas, self._channels, self._chunks = {}, {}, []
+        self._counts = {}                  # channel id -> messages
+        self._metadata = []                # MetadataIndex of each metadata record
+        self._last_indexes = {}            # channel id -> MessageIndex of the last chunk
+        self.first_ns = self.last_ns = 0
+        self._end = 0                      # where what is kept ends
+        with open(path, 'rb') as stream:
+            if stream.read(len(MCAP_MAGIC)) != MCAP_MAGIC:
+                raise ValueError(f'{path.name} is not an MCAP file')
+            for offset, opcode, body in _whole_records(stream):
+                record = ReadDataStream(BytesIO(body))
+                end = offset + RECORD_HEADER + len(body)
+                if opcode == Opcode.HEADER and not self._end:
+                    pass                   # the file's first record: kept
+                elif opcode == Opcode.MESSAGE_INDEX and self._chunks:
+                    index = self._chunks[-1]
+                    index.message_index_offsets[MessageIndex.read(record).channel_id] = offset
+                    index.message_index_length = \
+                        end - index.chunk_start_offset - index.chunk_length
+                elif opcode == Opcode.METADATA and self._end:
+                    self._metadata.append(MetadataIndex(offset=offset, length=end - offset,
+                                                        name=Metadata.read(record).name))
+                elif opcode == Opcode.CHUNK and self._end:
+                    chunk = Chunk.read(record)
+                    try:
+                        self._last_indexes = self._read_chunk(chunk)
+                    except Exception:      # a CRC mismatch, or data that does not decompress
+                        break
+                    self._chunks.append(ChunkIndex(
+                        message_start_time=chunk.message_start_time,
+                        message_end_time=chunk.message_end_time, chunk_start_offset=offset,
+                        chunk_length=end - offset, message_index_offsets={},
+                        message_index_length=0, compression=chunk.compression,
+                        compressed_size=len(chunk.data),
+                        uncompressed_size=chunk.uncompressed_size))
+                else:
+                    break
+                self._end = end
+        if not self._end:
+            raise ValueError(f'{path.name} has no whole MCAP header')
+        last = self._chunks[-1] if self._chunks else None
+        if last is not None and set(last.message_index_offsets) != set(self._last_indexes):
+            # Cut among the last chunk's message indexes: cut after the chunk, and close()
+            # writes them anew.
+            last.message_index_offsets, last.message_index_length = {}, 0
+            self._end = last.chunk_start_offset + last.chunk_length
+        else:
+            self._last_indexes = {}
+        self.count = sum(self._counts.values())
+        self.topics = [(channel.topic, self._schemas[channel.schema_id].name,
+                        channel.metadata.get('offered_qos_profiles', ''), self._counts[id_])
+                       for id_, channel in self._channels.items() if id_ in self._counts]
+
+    def _read_chunk(self, chunk):
+        """Note the schemas, channels and messages of a chunk (its CRC checked); returns its
+        message indexes (channel id -> MessageIndex), as the mcap writer builds them."""
+        from mcap.opcode import Opcode
+        from mcap.records import Channel, Message, MessageIndex, Schema
+        from mcap.stream_reader import get_chunk_data_stream
+
+        stream, length = get_chunk_data_stream(chunk, validate_crc=True)
+        indexes = {}
+        while stream.count < length:
+            offset = stream.count
+            opcode, size = stream.read1(), stream.read8()
+            if opcode == Opcode.SCHEMA:
+                schema = Schema.read(stream)
+                self._schemas[schema.id] = schema
+            elif opcode == Opcode.CHANNEL:
+                channel = Channel.read(stream)
+                self._channels[channel.id] = channel
+            elif opcode == Opcode.MESSAGE:
+                message = Message.read(stream, size)
+                channel, time = message.channel_id, message.log_time
+                indexes.setdefault(channel, MessageIndex(channel, [])).records.append(
+                    (time, offset))
+                self._counts[channel] = self._counts.get(channel, 0) + 1
+                self.first_ns = min(self.first_ns or time, time)
+                self.last_ns = max(self.last_ns, time)
+            else:
+                stream.read(size)
+        return indexes
+
+    def close(self, metadata):
+        """Cut after the whole chunks and append what closes the file (`metadata`: its
+        rosbag2_bagfile_information), then fsync."""
+        import struct
+        import zlib
+
+        from mcap.data_stream import RecordBuilder
+        from mcap.opcode import Opcode
+        from mcap.records import (
+            DataEnd,
+            Footer,
+            Metadata,
+            MetadataIndex,
+            Statistics,
+            SummaryOffset,
+        )
+
+        with open(self.path, 'r+b') as stream:
+            stream.truncate(self._end)
+            data_crc = 0
+            while block := stream.read(1 << 20):
+                data_crc = zlib.crc32(block, data_crc)
+            data = RecordBuilder()
+            if self._last_indexes:
+                last = self._chunks[-1]
+                for channel, index in self._last_indexes.items():
+                    last.message_index_offsets[channel] = self._end + data.count
+                    index.write(data)
+                last.message_index_length = data.count
+            if not any(index.name == 'rosbag2' for index in self._metadata):
+                start = data.count
+                Metadata(name='rosbag2', metadata={'serialized_metadata': dump_yaml(
+                    {'rosbag2_bagfile_information': metadata})}).write(data)
+                self._metadata.append(MetadataIndex(offset=self._end + start,
+                                                    length=data.count - start, name='rosbag2'))
+            tail = data.end()
+            DataEnd(zlib.crc32(tail, data_crc)).write(data)
+            tail += data.end()
+            summary_start = self._end + len(tail)
+            summary, offsets = RecordBuilder(), RecordBuilder()
+            groups = [(Opcode.SCHEMA, self._schemas.values()),
+                      (Opcode.CHANNEL, self._channels.values()),
+                      (Opcode.STATISTICS, [Statistics(
+                          attachment_count=0, channel_count=len(self._channels),
+                          channel_message_counts=self._counts, chunk_count=len(self._chunks),
+                          message_count=self.count, message_end_time=self.last_ns,
+                          message_start_time=self.first_ns,
+                          metadata_count=len(self._metadata),
+                          schema_count=len(self._schemas))]),
+                      (Opcode.CHUNK_INDEX, self._chunks),
+                      (Opcode.METADATA_INDEX, self._metadata)]
+            for opcode, records in groups:
+                start = summary.count
+                for record in records:
+                    record.write(summary)
+                SummaryOffset(group_opcode=opcode, group_start=summary_start + start,
+                              group_length=summary.count - start).write(offsets)
+            summary_offset_start = summary_start + summary.count
+            summary = summary.end() + offsets.end()
+            summary_crc = zlib.crc32(struct.pack('<BQQQ', Opcode.FOOTER, 20, summary_start,
+                                                 summary_offset_start), zlib.crc32(summary))
+            Footer(summary_start=summary_start, summary_offset_start=summary_offset_start,
+                   summary_crc=summary_crc).write(data)
+            stream.write(tail + summary + data.end() + MCAP_MAGIC)
+            stream.flush()
+            os.fsync(stream.fileno())
+
+
+MCAP_MAGIC = b'\x89MCAP0\r\n'
+RECORD_HEADER = 9          # an MCAP record's opcode (1 byte) and length (8)
+
+
+def _whole_records(stream):
+    """(offset, opcode, body) of each record from the stream's position on, up to the first
+    that is not whole (the file's truncated end)."""
+    import struct
+
+    offset = stream.tell()
+    while len(head := stream.read(RECORD_HEADER)) == RECORD_HEADER:
+        opcode, length = struct.unpack('<BQ', head)
+        body = stream.read(length)
+        if len(body) < length:
+            return
+        yield offset, opcode, body
+        offset += RECORD_HEADER + length
 
 
 def messages(bag, names, storage):

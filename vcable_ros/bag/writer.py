@@ -16,8 +16,19 @@ last flush; `recover()` (bag/recover.py) turns the complete chunks of a dead rec
 open split into a closed split.  sqlite3 splits (rosbags commits only on close) are
 durable only when closed.
 
-`close()` closes the last split; `close(merge=True)` then rewrites the splits as one file,
-each step leaving a readable bag (a cost in the length of the run, paid at the stop).
+`close()` closes the last split; `close(merge=True)` then rewrites the splits as one file
+(a cost in the length of the run, paid at the stop), crash-safe: the merged file is
+written in `.merge/` beside a plan naming it and the splits it replaces, moved in, and
+listed by one atomic rewrite of `metadata.yaml`; only then do the splits go.  A kill at
+any point leaves a bag that opens with every message once, and `settle_merge()` (run by
+recover()) removes what the merge left: the merged file if the metadata does not list it
+yet, else the splits it replaced.
+
+A write that fails (a full disk: OSError ENOSPC) ends the recording: `abandon()` leaves
+the open split as it is, its chunks written out so far recoverable.  A bag keeps
+RESERVE_SIZE bytes allocated in `.pending/` until it closes, released by close() (the
+last split's index) and by recover() (the summary it appends to the open split), so
+neither fails on the disk the recording filled.
 Messages carry two times, as rosbag2's do: received (the bag's timestamp) and sent.
 """
 
@@ -28,11 +39,18 @@ from pathlib import Path
 import yaml
 
 from .cdr import typestore
-from .storage import FILES, dump_yaml, fsync_path, messages, schema_of
+from .storage import FILES, UnfinishedMcap, dump_yaml, fsync_path, messages, schema_of
 
 STORAGES = tuple(FILES)
 PENDING_DIR = '.pending'
 METADATA = 'metadata.yaml'
+MERGE_DIR = '.merge'
+MERGE_PLAN = 'plan.yaml'
+RESERVE = 'reserve'
+# What closing a split in place needs (UnfinishedMcap.close: its summary, some 165 bytes a
+# chunk, so ~20 kB for a 60 s split flushed every 0.5 s) and a metadata.yaml rewrite
+# (~1 kB a split), with room to spare: an unsplit run of hours.
+RESERVE_SIZE = 1 << 20
 # rosbag2's MCAP plugin refuses a smaller --max-bag-size (mcap_storage.cpp,
 # get_minimum_split_file_size, l. 834-837).
 MIN_SPLIT_SIZE = 1024
@@ -49,8 +67,10 @@ class SplitBag:
             raise ValueError(f'a split size below {MIN_SPLIT_SIZE} bytes')
         self.path.mkdir(parents=True)
         (self.path / PENDING_DIR).mkdir()
+        with (self.path / PENDING_DIR / RESERVE).open('xb') as reserve:
+            os.posix_fallocate(reserve.fileno(), 0, RESERVE_SIZE)
         self._setup(storage, compress, max_duration_ns, max_size)
-        self._commit_metadata()       # a bag that opens (empty) from the start
+        self._commit_metadata([], {})   # a bag that opens (empty) from the start
 
     def _setup(self, storage, compress, max_duration_ns, max_size):
         self.storage = storage
@@ -139,20 +159,52 @@ class SplitBag:
         """Close the split being written (if it holds anything) and commit the metadata."""
         if self._writer is None:
             return
-        writer, self._writer = self._writer, None
         start, end = self._split_times
-        entry = _file_entry(writer.path.name, start, end, sum(self._pending.values()))
-        writer.close(self._metadata([entry], self._pending))
-        for topic, count in self._pending.items():
-            self._committed[topic] = self._committed.get(topic, 0) + count
-        self._pending = {}
-        self._move_in(writer)
-        self.files.append(entry)
+        entry = _file_entry(self._writer.path.name, start, end, sum(self._pending.values()))
+        self._writer.close(self._metadata([entry], self._pending))
+        self._list(self._writer.path, entry, self._pending)
+        self._writer, self._pending = None, {}
         self._split += 1
-        self._commit_metadata()
 
-    def _move_in(self, writer):
-        os.replace(writer.path, self.path / writer.path.name)
+    def _list(self, path, entry, counts):
+        """Move the closed file `path` into the bag directory (if it is not there) and list
+        it, holding `counts` messages per topic."""
+        if path.parent != self.path:
+            os.replace(path, self.path / path.name)
+        committed = dict(self._committed)
+        for topic, count in counts.items():
+            committed[topic] = committed.get(topic, 0) + count
+        self._commit_metadata(self.files + [entry], committed)
+
+    def adopt(self, path):
+        """List the MCAP split `path` a dead recorder left (in the bag directory, closed but
+        not yet listed, or its open split in .pending/), closed in place first
+        (UnfinishedMcap); returns that (what recover() did), or None if it holds no
+        message (then it is left where it is)."""
+        from rosbags.rosbag2.metadata import parse_qos
+
+        unfinished = UnfinishedMcap(path)
+        if not unfinished.count:
+            return None
+        counts = {}
+        for topic, msgtype, qos, count in unfinished.topics:
+            if topic not in self.topics:
+                self.add_topic(topic, msgtype, parse_qos(qos))
+            counts[topic] = counts.get(topic, 0) + count
+        entry = _file_entry(path.name, unfinished.first_ns, unfinished.last_ns,
+                            unfinished.count)
+        unfinished.close(self._metadata([entry], counts))
+        self._list(path, entry, counts)
+        return unfinished
+
+    def abandon(self):
+        """After a write failed (OSError): close the open split's file as it is, unfinished,
+        and write nothing more; returns whether there was one (its chunks written out so
+        far are what recover() lists).  The metadata lists the splits closed before."""
+        writer, self._writer = self._writer, None
+        if writer is not None:
+            writer.abandon()
+        return writer is not None
 
     def _metadata(self, files, counts):
         """rosbag2_bagfile_information (version 9) of `files` holding `counts` per topic."""
@@ -183,48 +235,87 @@ class SplitBag:
             'ros_distro': 'jazzy',
         }
 
-    def _commit_metadata(self):
-        # Per-topic counts of the closed splits only: what a reader will find.
-        text = dump_yaml({'rosbag2_bagfile_information': self._metadata(self.files,
-                                                                        self._committed)})
-        tmp = self.path / f'{METADATA}.tmp'
-        with tmp.open('w', encoding='utf-8') as stream:
-            stream.write(text)
-            stream.flush()
-            os.fsync(stream.fileno())
-        os.replace(tmp, self.path / METADATA)
-        # The directory too: the renames of the split and of the metadata reach the disk.
-        fsync_path(self.path)
+    @property
+    def listed(self):
+        """Messages per topic in the splits metadata.yaml lists."""
+        return dict(self._committed)
+
+    def _commit_metadata(self, files, committed):
+        """List `files`, holding `committed` messages per topic (the closed splits only: what
+        a reader will find), in one atomic rewrite of metadata.yaml."""
+        text = dump_yaml({'rosbag2_bagfile_information': self._metadata(files, committed)})
+        _write_atomically(self.path / METADATA, text)
+        self.files, self._committed = files, committed
 
     def close(self, merge=False):
+        """Close the last split and, with `merge`, rewrite the splits as one file.  Raises
+        OSError if a write fails: the bag then lists what it listed before (abandon())."""
+        (self.path / PENDING_DIR / RESERVE).unlink(missing_ok=True)
         self.rotate()
         if merge and len(self.files) > 1:
-            self._merge()
+            try:
+                self._merge()
+            except OSError:
+                settle_merge(self.path)    # the splits kept, the merged file removed
+                raise
         shutil.rmtree(self.path / PENDING_DIR, ignore_errors=True)
 
     def _merge(self):
-        """Rewrite the closed splits as one file; every step leaves a readable bag."""
-        writer = self._open(self.path.name)
+        """Rewrite the closed splits as one file (a kill at any step: settle_merge)."""
+        workspace = self.path / MERGE_DIR
+        workspace.mkdir()
+        name = f'{self.path.name}{self._suffix}'
+        splits = [f['path'] for f in self.files]
+        _write_atomically(workspace / MERGE_PLAN, dump_yaml({'merged': name, 'splits': splits}))
+        writer = self._file(workspace / name, self.typestore, self.compress)
         channels = {}
-        for topic, received_ns, sent_ns, data in messages(self.path, [f['path'] for f in
-                                                                      self.files], self.storage):
+        for topic, received_ns, sent_ns, data in messages(self.path, splits, self.storage):
             channel = channels.get(topic)
             if channel is None:
                 msgtype, qos, _ = self.topics[topic]
                 channel = channels[topic] = writer.add_topic(topic, msgtype, qos)
             writer.write(channel, received_ns, sent_ns, data)
-        splits = [self.path / f['path'] for f in self.files]
         start = min(f['starting_time']['nanoseconds_since_epoch'] for f in self.files)
         end = max(f['starting_time']['nanoseconds_since_epoch'] + f['duration']['nanoseconds']
                   for f in self.files)
-        merged = _file_entry(writer.path.name, start, end,
-                             sum(f['message_count'] for f in self.files))
+        merged = _file_entry(name, start, end, sum(f['message_count'] for f in self.files))
         writer.close(self._metadata([merged], self._committed))
-        self._move_in(writer)
-        self.files = [merged]
-        self._commit_metadata()
-        for split in splits:
-            split.unlink()
+        os.replace(writer.path, self.path / name)
+        fsync_path(self.path)        # moved in on disk before the metadata lists it
+        self._commit_metadata([merged], self._committed)
+        settle_merge(self.path)
+
+
+def settle_merge(path):
+    """Finish or undo the merge of the bag at `path` that a kill (or a failed write)
+    interrupted, by what its metadata.yaml lists: the merged file, then the splits the plan
+    names go (every message is in the merged file); else the merged file goes, moved in or
+    not (every message is in the splits).  Nothing to do if no merge was under way."""
+    workspace = path / MERGE_DIR
+    if not workspace.is_dir():
+        return
+    plan = workspace / MERGE_PLAN
+    if plan.is_file():              # else killed before the plan: nothing moved in
+        plan = yaml.safe_load(plan.read_text(encoding='utf-8'))
+        info = yaml.safe_load((path / METADATA).read_text(encoding='utf-8'))
+        listed = {f['path'] for f in info['rosbag2_bagfile_information']['files']}
+        for name in plan['splits'] if plan['merged'] in listed else [plan['merged']]:
+            if name not in listed:
+                (path / name).unlink(missing_ok=True)
+        fsync_path(path)
+    shutil.rmtree(workspace)
+
+
+def _write_atomically(path, text):
+    """`path` holds `text`, whole or as before: written beside it, fsynced, renamed over
+    it, and the directory fsynced (the rename reaches the disk)."""
+    tmp = path.with_name(f'{path.name}.tmp')
+    with tmp.open('w', encoding='utf-8') as stream:
+        stream.write(text)
+        stream.flush()
+        os.fsync(stream.fileno())
+    os.replace(tmp, path)
+    fsync_path(path.parent)
 
 
 def _file_entry(name, start, end, count):
