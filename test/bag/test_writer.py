@@ -396,3 +396,10 @@ def test_a_merge_without_room_keeps_the_splits(tmp_path):
                                                ['.pending', 'metadata.yaml'])
         assert recover(bag.path).messages == 0       # nothing of the merge is taken for data
         assert _closed(bag.path) == (read, files)
+
+
+def test_a_bag_without_room_for_its_reserve_is_not_created(tmp_path):
+    with small_disk(tmp_path / 'disk', RESERVE_SIZE // 2) as disk:
+        with pytest.raises(OSError) as raised:
+            SplitBag(disk / 'bag', 'mcap')
+        assert raised.value.errno == errno.ENOSPC and not (disk / 'bag').exists()

@@ -2,6 +2,7 @@
 
 import json
 import os
+import shutil
 import signal
 import subprocess
 import threading
@@ -24,6 +25,7 @@ from std_msgs.msg import String
 from trajectory_msgs.msg import JointTrajectory
 
 from support.bags import summary_crc
+from support.disks import small_disk
 from support.package_files import BIN
 from vcable_ros.bag.cdr import decode_trajectory
 from vcable_ros.bag.reader import read_bag
@@ -102,12 +104,13 @@ def _record(bag, *extra):
                             env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
 
 
-def _publish(session, publisher, ticks):
-    """Publish `ticks` ticks on the contract's 1 kHz schedule, never ahead of it: the load is
-    a count, so a slower machine takes longer to send it rather than sending less."""
+def _publish(session, publisher, ticks, until=lambda: False):
+    """Publish `ticks` ticks (or fewer, once `until()`) on the contract's 1 kHz schedule,
+    never ahead of it: the load is a count, so a slower machine takes longer to send it
+    rather than sending less."""
     start = time.monotonic()
     n = 0
-    while n < ticks:
+    while n < ticks and not until():
         due = min(ticks, int((time.monotonic() - start) * RATE) + 1)
         while n < due:
             publisher.tick(n)
@@ -117,9 +120,12 @@ def _publish(session, publisher, ticks):
 
 
 def _start(session, tmp_path, name, *extra):
+    """The recorder started and matched by a LoadPublisher; returns them and a function
+    that returns what the recorder wrote on stderr, once it has exited."""
     recorder = _record(tmp_path / name, *extra)
     lines = []
-    threading.Thread(target=lambda: lines.extend(recorder.stderr), daemon=True).start()
+    reader = threading.Thread(target=lambda: lines.extend(recorder.stderr), daemon=True)
+    reader.start()
     publisher = session.add(LoadPublisher(session.context))
     topics = [n if n.startswith('/') else f'/vcable/{n}' for n in publisher.sent]
 
@@ -130,11 +136,15 @@ def _start(session, tmp_path, name, *extra):
         return publisher.matched() and all(t in seen for t in topics)
 
     session.spin_until(both_sides_matched, 20.0, 'the recorder to match every topic')
-    return recorder, publisher
+
+    def stderr():
+        reader.join(timeout=30)
+        return ''.join(lines)
+    return recorder, publisher, stderr
 
 
 def test_counts_under_load_equal_counts_published(tmp_path, session):
-    recorder, publisher = _start(session, tmp_path, 'load')
+    recorder, publisher, _ = _start(session, tmp_path, 'load')
     _publish(session, publisher, LOAD_TICKS)
     # The stop comes after the recorder's readers have every message (reliable: each
     # acknowledged); what is still in flight at a SIGINT is no recorder's to keep.
@@ -177,7 +187,7 @@ def test_sigkill_loses_at_most_the_last_second(tmp_path, session):
     """Killed: the bag opens as it is (the closed 1 s splits); `--recover` adds what the
     open split had written out (every --chunk-seconds, 0.5 s), and then at most the last
     second is missing."""
-    recorder, publisher = _start(session, tmp_path, 'killed', '--max-bag-duration', '1')
+    recorder, publisher, _ = _start(session, tmp_path, 'killed', '--max-bag-duration', '1')
     _publish(session, publisher, KILL_TICKS)
     recorder.kill()
     killed_at = time.time_ns()
@@ -204,6 +214,40 @@ def test_sigkill_loses_at_most_the_last_second(tmp_path, session):
             assert count >= before, (topic, count, before)
     # The validator's reader reads the split bag as well.
     assert len(read_bag(bag).trajectories[PHASE]) == len(phases)
+
+
+def test_a_full_disk_ends_the_recording_with_the_summary_and_one_error(tmp_path, session):
+    """Recording onto a disk that fills (a 3 MiB tmpfs, 1 MiB of it the bag's reserve): the
+    recorder stops by itself, its node shut down, prints the counts of what the bag lists
+    and one error line, no traceback, exit status 1; `--recover`, on the disk still full,
+    adds what the open split had written out: the phases a gapless prefix.  (Before: the
+    OSError escaped, bag.close() raised again in `finally`, the node was not shut down
+    and no summary printed.)"""
+    with small_disk(tmp_path / 'disk', 3 << 20) as disk:
+        recorder, publisher, stderr = _start(session, disk, 'full', '--no-compress',
+                                             '--max-bag-duration', '1')
+        _publish(session, publisher, 30 * int(RATE), until=lambda: recorder.poll() is not None)
+        out, _ = recorder.communicate(timeout=60)
+        err = stderr()
+        assert recorder.returncode == 1, err
+        errors = [line for line in err.splitlines() if line.startswith('vcable_record: error')]
+        assert len(errors) == 1 and 'No space left on device' in errors[0] and \
+            f'vcable_record --recover {disk / "full"}' in errors[0] and 'Traceback' not in err
+        bag = disk / 'full'
+        closed, counts = _phases_and_counts(bag)
+        printed = dict(line.split() for line in out.splitlines()[2:])
+        assert out.startswith(f'vcable_record: wrote {bag} (')
+        assert {t: int(c) for t, c in printed.items()} == \
+            {resolve(name): counts.get(resolve(name), 0) for name in CONTRACT}
+        assert closed == [float(i) for i in range(len(closed))]
+        assert shutil.disk_usage(disk).free < 64 << 10
+        recovered = subprocess.run([str(BIN / 'vcable_record'), '--recover', str(bag)],
+                                   capture_output=True, text=True, timeout=60)
+        assert recovered.returncode == 0, recovered
+        phases, _ = _phases_and_counts(bag)
+        assert phases == [float(i) for i in range(len(phases))] and len(phases) >= len(closed)
+        print(f'full disk: {len(closed)} phases listed at the error, {len(phases)} after '
+              f'--recover, of {publisher.sent[PHASE]} sent')
 
 
 class SimClock(Node):
@@ -278,7 +322,7 @@ def test_a_recorded_bag_decodes_with_the_official_mcap_libraries(tmp_path, sessi
     """Read as MCAP tools read it: the official `mcap` reader and the `mcap-ros2-support`
     decoder, nothing of rosbags. Every message decodes with the schema embedded in the file;
     the chunk, data-section and summary CRCs are there and hold."""
-    recorder, publisher = _start(session, tmp_path, 'bag')
+    recorder, publisher, _ = _start(session, tmp_path, 'bag')
     _publish(session, publisher, MCAP_TICKS)
     recorder.send_signal(signal.SIGINT)
     _, err = recorder.communicate(timeout=60)

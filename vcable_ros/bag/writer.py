@@ -66,11 +66,15 @@ class SplitBag:
         if max_size and max_size < MIN_SPLIT_SIZE:
             raise ValueError(f'a split size below {MIN_SPLIT_SIZE} bytes')
         self.path.mkdir(parents=True)
-        (self.path / PENDING_DIR).mkdir()
-        with (self.path / PENDING_DIR / RESERVE).open('xb') as reserve:
-            os.posix_fallocate(reserve.fileno(), 0, RESERVE_SIZE)
-        self._setup(storage, compress, max_duration_ns, max_size)
-        self._commit_metadata([], {})   # a bag that opens (empty) from the start
+        try:
+            (self.path / PENDING_DIR).mkdir()
+            with (self.path / PENDING_DIR / RESERVE).open('xb') as reserve:
+                os.posix_fallocate(reserve.fileno(), 0, RESERVE_SIZE)
+            self._setup(storage, compress, max_duration_ns, max_size)
+            self._commit_metadata([], {})   # a bag that opens (empty) from the start
+        except OSError:                     # no room even for that: nothing left behind
+            shutil.rmtree(self.path)
+            raise
 
     def _setup(self, storage, compress, max_duration_ns, max_size):
         self.storage = storage

@@ -14,7 +14,13 @@ SIGKILL loses at most the last --chunk-seconds, plus whatever the recorder had n
 taken from DDS (with --storage sqlite3, whose splits commit only when closed, the open
 split).  SIGINT/SIGTERM stop the recording cleanly: the recorder drains what DDS has
 already delivered, closes the last split, writes the metadata and prints per-topic
-counts; --merge then rewrites the splits as one file (a cost in the length of the run).
+counts; --merge then rewrites the splits as one file (a cost in the length of the run),
+crash-safe: `--recover` after a kill at any point of it leaves every message once.
+
+A write that fails (a full disk) ends the recording: the node is shut down, the counts of
+what the bag lists are printed, then one error line; exit status 1.  What the open split
+had written out is then recoverable with `--recover`, on the full disk too (the bag keeps
+a reserve for it, bag/writer.py).
 
 --use-sim-time records on the node clock (/clock), as `ros2 bag record --use-sim-time`
 (nodes/recorder.py).
@@ -164,27 +170,44 @@ def main(argv=None):
                         parameter_overrides=overrides)
     executor = SingleThreadedExecutor()
     executor.add_node(recorder)
+    failure = None
     try:
         if not args.quiet:
             print(f'vcable_record: recording {len(topics)} topics into {output} '
                   f'({args.storage}, {_splits(args)}, written out every {args.chunk_seconds} '
                   f's)', file=sys.stderr, flush=True)
-        recorder.record(executor, stop,
-                        timeout=math.inf if args.duration is None else args.duration)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    finally:
+        try:
+            recorder.record(executor, stop,
+                            timeout=math.inf if args.duration is None else args.duration)
+        except (KeyboardInterrupt, ExternalShutdownException):
+            pass
         bag.close(merge=args.merge)
+    except OSError as error:           # a write failed: a full disk, most likely
+        failure = _failure(bag, error, bag.abandon())
+    finally:
         executor.shutdown()
         recorder.destroy_node()
         rclpy.try_shutdown()
     width = max((len(t) for t in topics), default=5)
     print(f'vcable_record: wrote {bag.path} ({len(bag.files)} split(s), {args.storage})')
     print(f'{"topic":{width}} {"messages":>9}')
+    listed = bag.listed
     for topic in topics:
-        count = bag.topics.get(topic, [None, None, 0])[2]
-        print(f'{topic:{width}} {count:9d}')
+        print(f'{topic:{width}} {listed.get(topic, 0):9d}')
+    if failure:
+        print(f'vcable_record: error: {failure}', file=sys.stderr)
+        return 1
     return 0
+
+
+def _failure(bag, error, open_split):
+    """The error line of a write that failed: what the bag holds, and what to do."""
+    what = (f'writing {bag.path} failed ({error.strerror or error}): the recording stopped; '
+            f'it lists {len(bag.files)} split(s)')
+    if open_split:
+        return (f'{what}; `vcable_record --recover {bag.path}` adds what the open split had '
+                f'written out')
+    return f'{what}, not merged'
 
 
 def _splits(args):
