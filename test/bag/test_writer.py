@@ -374,6 +374,30 @@ def test_a_full_disk_ends_the_recording_and_recovery_needs_no_room(tmp_path):
         assert _files_left(bag.path) == sorted([f['path'] for f in files] + ['metadata.yaml'])
 
 
+def test_a_recovery_without_room_fails_and_can_be_run_again(tmp_path):
+    """Without the reserve (an open split whose index outgrew it), on the full disk:
+    recover() fails with ENOSPC, the bag still opens as before, and once there is room a
+    second recover() lists every message flushed before the disk filled."""
+    with small_disk(tmp_path / 'disk', SMALL_DISK) as disk:
+        bag = SplitBag(disk / 'bag', 'mcap', compress=False, max_duration_ns=SECOND)
+        # Flushed often: the index to append (a chunk index every 5 messages) outweighs by
+        # far the page the cut frees.
+        _, flushed = _fill_until_the_disk_is_full(bag, flush_every=5)
+        bag.abandon()
+        (bag.path / '.pending' / 'reserve').unlink()
+        filler = fill(disk)
+        closed = _closed(bag.path)
+        with pytest.raises(OSError) as raised:
+            recover(bag.path)
+        assert raised.value.errno == errno.ENOSPC
+        assert _closed(bag.path) == closed
+        filler.unlink()
+        recover(bag.path)
+        read, files = _closed(bag.path)
+        assert len(read) >= flushed and read == [_padded(k) for k in range(len(read))]
+        assert all(assert_mcap_whole(bag.path / f['path']) for f in files)
+
+
 def test_a_merge_without_room_keeps_the_splits(tmp_path):
     """A merge the disk has no room for fails with ENOSPC and leaves the splits, listed,
     every message once, and nothing of the merge: a recovery after it finds nothing to add."""

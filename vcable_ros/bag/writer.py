@@ -47,9 +47,10 @@ METADATA = 'metadata.yaml'
 MERGE_DIR = '.merge'
 MERGE_PLAN = 'plan.yaml'
 RESERVE = 'reserve'
-# What closing a split in place needs (UnfinishedMcap.close: its summary, some 165 bytes a
-# chunk, so ~20 kB for a 60 s split flushed every 0.5 s) and a metadata.yaml rewrite
-# (~1 kB a split), with room to spare: an unsplit run of hours.
+# What closing the open split in place needs (UnfinishedMcap.close: its index, measured
+# 24 kB for a 60 s split of the contract topics flushed every 0.5 s, some 145 bytes a
+# chunk over 7 kB) and a metadata.yaml rewrite (3 kB): room for the open split of an
+# unsplit run (--max-bag-duration 0) of some 55 minutes.
 RESERVE_SIZE = 1 << 20
 # rosbag2's MCAP plugin refuses a smaller --max-bag-size (mcap_storage.cpp,
 # get_minimum_split_file_size, l. 834-837).

@@ -27,6 +27,7 @@ a reserve for it, bag/writer.py).
 """
 
 import argparse
+import errno
 import math
 import sys
 from datetime import datetime
@@ -94,7 +95,7 @@ def build_parser():
     parser.add_argument('--recover', metavar='BAG',
                         help='instead of recording: make what a killed recorder had written '
                              'of its open split a closed split of BAG, listed in its '
-                             'metadata.yaml')
+                             'metadata.yaml, and finish or undo a --merge it was killed in')
     return parser
 
 
@@ -128,7 +129,9 @@ def _recover(path):
     try:
         done = recover(Path(path))
     except (OSError, ValueError, KeyError) as error:
-        print(f'vcable_record: error: cannot recover {path}: {error}', file=sys.stderr)
+        again = ('; it still opens: free some space and run --recover again'
+                 if getattr(error, 'errno', None) == errno.ENOSPC else '')
+        print(f'vcable_record: error: cannot recover {path}: {error}{again}', file=sys.stderr)
         return 2
     if done.messages:
         print(f'vcable_record: recovered {done.messages} message(s) of the open split '
