@@ -296,35 +296,55 @@ def _files_left(path):
     return sorted(p.name for p in path.iterdir())
 
 
+def _killed_during(bag, action, into):
+    """The bag as a kill before each file operation of `action()` leaves it (copies, in
+    order), and as it is after."""
+    _watch.update(bag=str(bag.path), into=into, taken=[], busy=False)
+    try:
+        action()
+    finally:
+        del _watch['bag']
+    return _watch['taken'] + [_crash(bag, into / 'done')]
+
+
+def _assert_recovered(state, count, storage='mcap'):
+    """`state` recovered: messages 0..count-1 once each, in order, read back by rosbags
+    and, for MCAP, every listed file whole by the official reader; nothing else left in
+    the directory.  Returns the listed files."""
+    recover(state)
+    read, files = _closed(state)
+    assert read == [str(k) for k in range(count)], state.name
+    names = [f['path'] for f in files]
+    assert _files_left(state) == sorted(names + ['metadata.yaml']), state.name
+    if storage == 'mcap':
+        assert sum(assert_mcap_whole(state / name) for name in names) == count
+    return files
+
+
 @pytest.mark.parametrize('storage', ['mcap', 'sqlite3'])
 def test_recover_after_a_kill_at_any_step_of_the_merge_keeps_every_message_once(tmp_path,
                                                                                  storage):
     """The bag as a kill leaves it before each file operation of close(merge=True) (each
     open, rename, removal: the merged file written, moved in, listed, the splits removed),
-    then recovered: every message once, in order, read back by rosbags and, for MCAP,
-    every listed file whole by the official reader; nothing else left in the directory.
-    (Before: killed between moving the merged file in and listing it, recover listed it
-    beside the splits, every message twice.)"""
+    then recovered: every message once.  (Before: killed between moving the merged file
+    in and listing it, recover listed it beside the splits, every message twice.)"""
     bag = _write(tmp_path / 'bag', storage)
     bag.rotate()                                   # four closed splits: 30, 30, 30, 10
-    _watch.update(bag=str(bag.path), into=tmp_path / 'killed', taken=[], busy=False)
-    try:
-        bag.close(merge=True)
-    finally:
-        bag_path = _watch.pop('bag')
-    killed = _watch['taken'] + [_crash(bag, tmp_path / 'killed' / 'done')]
-    assert len(killed) > 10 and bag_path
-    everything = [str(k) for k in range(100)]
-    for state in killed:
-        recover(state)
-        read, files = _closed(state)
-        assert read == everything, state.name
-        names = [f['path'] for f in files]
-        assert _files_left(state) == sorted(names + ['metadata.yaml']), state.name
-        if storage == 'mcap':
-            assert sum(assert_mcap_whole(state / name) for name in names) == 100
-    # Some kills fell before the switch (the splits kept), some after (the merged file).
-    assert {len(_closed(state)[1]) for state in killed} == {4, 1}
+    killed = _killed_during(bag, lambda: bag.close(merge=True), tmp_path / 'killed')
+    assert len(killed) > 10
+    listed = {len(_assert_recovered(state, 100, storage)) for state in killed}
+    assert listed == {4, 1}     # some kills before the switch (the splits), some after
+
+
+def test_recover_after_a_kill_at_any_step_of_a_rotation_keeps_every_message_once(tmp_path):
+    """The same for a split closed, moved in and listed while recording: what was written
+    out before the kill (here, everything) is recovered once, from wherever it was."""
+    bag = _write(tmp_path / 'bag', 'mcap')      # three closed splits, the fourth written
+    bag.flush()
+    killed = _killed_during(bag, bag.rotate, tmp_path / 'killed')
+    assert len(killed) > 3
+    assert {len(_assert_recovered(state, 100)) for state in killed} == {4}
+    bag.close()
 
 
 SMALL_DISK = 4 << 20           # a tmpfs of 4 MiB

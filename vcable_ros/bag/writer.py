@@ -87,7 +87,6 @@ class SplitBag:
         self.topics = {}          # topic -> [msgtype, [Qos], total count]
         self.files = []           # closed splits: dicts of the metadata 'files' entries
         self._writer = None
-        self._next_name = None
         self._channels = {}
         self._split = 0
         self._split_times = None  # (min, max) receive times in the split
@@ -123,17 +122,11 @@ class SplitBag:
         return self._file(self.path / PENDING_DIR / f'{name}{self._suffix}', self.typestore,
                           self.compress)
 
-    def name_next(self, name):
-        """Call the split opened next `name` (no suffix), not BAG_<index>: a recovery keeps
-        the name a dead recorder gave its open split."""
-        self._next_name = name
-
     def write(self, topic, received_ns, sent_ns, data):
         if self._writer is not None and self._split_full(received_ns):
             self.rotate()
         if self._writer is None:
-            self._writer = self._open(self._next_name or f'{self.path.name}_{self._split}')
-            self._next_name = None
+            self._writer = self._open(f'{self.path.name}_{self._split}')
             self._channels = {}
             self._split_times = [received_ns, received_ns]
         channel = self._channels.get(topic)
