@@ -251,6 +251,19 @@ def test_a_chunk_cut_short_is_dropped_whole(tmp_path, cut, kept):
     bag.close()
 
 
+def test_an_open_split_with_nothing_written_out_is_dropped(tmp_path):
+    """Killed before the open split's first flush: its file is empty on disk (the mcap
+    writer's header is still in its buffer); recovery drops it and keeps the rest."""
+    bag = _write(tmp_path / 'bag', 'mcap', count=65)    # two closed splits, five written
+    crashed = _crash(bag, tmp_path / 'crashed')
+    pending, = (crashed / '.pending').glob('*.mcap')
+    assert pending.stat().st_size == 0
+    assert recover(crashed).messages == 0
+    assert _closed(crashed)[0] == [str(k) for k in range(60)]
+    assert _files_left(crashed) == ['bag_0.mcap', 'bag_1.mcap', 'metadata.yaml']
+    bag.close()
+
+
 def test_a_crashed_sqlite3_bag_keeps_its_closed_splits(tmp_path):
     bag = SplitBag(tmp_path / 'bag', 'sqlite3', max_duration_ns=SECOND)
     _feed(bag, 2500, 1_000_000)

@@ -165,7 +165,8 @@ class UnfinishedMcap:
     space of those (some kB), not a copy.
 
     `topics`: (topic, msgtype, offered QoS text, messages) of each channel with messages;
-    `count`, `first_ns`, `last_ns`: its messages and their first and last receive times."""
+    `count`, `first_ns`, `last_ns`: its messages and their first and last receive times
+    (a file without a whole header holds none)."""
 
     def __init__(self, path):
         from io import BytesIO
@@ -182,9 +183,10 @@ class UnfinishedMcap:
         self.first_ns = self.last_ns = 0
         self._end = 0                      # where what is kept ends
         with open(path, 'rb') as stream:
-            if stream.read(len(MCAP_MAGIC)) != MCAP_MAGIC:
-                raise ValueError(f'{path.name} is not an MCAP file')
-            for offset, opcode, body in _whole_records(stream):
+            # Nothing written out yet (the magic and header are written with the first
+            # chunk): no records, no messages.
+            whole = stream.read(len(MCAP_MAGIC)) == MCAP_MAGIC
+            for offset, opcode, body in _whole_records(stream) if whole else ():
                 record = ReadDataStream(BytesIO(body))
                 end = offset + RECORD_HEADER + len(body)
                 if opcode == Opcode.HEADER and not self._end:
@@ -213,8 +215,6 @@ class UnfinishedMcap:
                 else:
                     break
                 self._end = end
-        if not self._end:
-            raise ValueError(f'{path.name} has no whole MCAP header')
         last = self._chunks[-1] if self._chunks else None
         if last is not None and set(last.message_index_offsets) != set(self._last_indexes):
             # Cut among the last chunk's message indexes: cut after the chunk, and close()
