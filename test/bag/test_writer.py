@@ -199,6 +199,7 @@ def test_a_crash_mid_split_keeps_the_closed_splits_and_recovers_the_flushed_chun
     read, files = _closed(crashed)
     assert read == [str(k) for k in range(2500)]
     assert [f['path'] for f in files] == [f'bag_{i}.mcap' for i in range(3)]
+    assert assert_mcap_whole(crashed / 'bag_2.mcap') == 2500 - closed
     assert sorted(p.name for p in crashed.iterdir()) == \
         ['bag_0.mcap', 'bag_1.mcap', 'bag_2.mcap', 'metadata.yaml']
     # Once is enough: a second recovery finds nothing.
@@ -248,6 +249,8 @@ def test_a_chunk_cut_short_is_dropped_whole(tmp_path, cut, kept):
     done = recover(crashed)
     assert done.messages == kept
     assert _closed(crashed)[0] == [str(k) for k in range(kept)]
+    # Closed in place, its message indexes written anew where the cut fell among them.
+    assert assert_mcap_whole(crashed / pending.name) == kept
     bag.close()
 
 
