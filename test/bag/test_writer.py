@@ -410,6 +410,21 @@ def test_a_full_disk_ends_the_recording_and_recovery_needs_no_room(tmp_path):
         assert _files_left(bag.path) == sorted([f['path'] for f in files] + ['metadata.yaml'])
 
 
+def test_a_full_disk_under_sqlite3_is_the_same_oserror_and_keeps_the_closed_splits(
+        tmp_path):
+    """sqlite's 'database or disk is full' comes as the OSError ENOSPC (what vcable_record
+    reports); the closed splits stay listed, the open one (nothing committed) is dropped."""
+    with small_disk(tmp_path / 'disk', SMALL_DISK) as disk:
+        bag = SplitBag(disk / 'bag', 'sqlite3', max_duration_ns=SECOND)
+        error, _ = _fill_until_the_disk_is_full(bag)
+        assert isinstance(error, OSError) and error.errno == errno.ENOSPC
+        bag.abandon()
+        closed, files = _closed(bag.path)
+        assert closed == [_padded(k) for k in range(len(closed))] and len(files) >= 1
+        assert recover(bag.path).messages == 0 and _closed(bag.path) == (closed, files)
+        assert _files_left(bag.path) == sorted([f['path'] for f in files] + ['metadata.yaml'])
+
+
 def test_a_recovery_without_room_fails_and_can_be_run_again(tmp_path):
     """Without the reserve (an open split whose index outgrew it), on the full disk:
     recover() fails with ENOSPC, the bag still opens as before, and once there is room a

@@ -22,6 +22,7 @@ in progress out and fsyncs it; a closed file is fsynced before it is listed.
 """
 
 import os
+from contextlib import contextmanager
 from functools import lru_cache
 
 import yaml
@@ -117,14 +118,17 @@ class Sqlite3File:
         self.path = directory / path.name
         self._typestore = typestore
         self._bag = Writer(directory, version=9, storage_plugin=StoragePlugin.SQLITE3)
-        self._bag.open()
+        with _disk_full_as_oserror(self.path):
+            self._bag.open()
 
     def add_topic(self, topic, msgtype, qos):
-        return self._bag.add_connection(topic, msgtype, typestore=self._typestore,
-                                        offered_qos_profiles=qos)
+        with _disk_full_as_oserror(self.path):
+            return self._bag.add_connection(topic, msgtype, typestore=self._typestore,
+                                            offered_qos_profiles=qos)
 
     def write(self, channel, received_ns, sent_ns, data):
-        self._bag.write(channel, received_ns, data)
+        with _disk_full_as_oserror(self.path):
+            self._bag.write(channel, received_ns, data)
 
     def size(self):
         return self.path.stat().st_size
@@ -135,11 +139,27 @@ class Sqlite3File:
     def close(self, metadata):
         """Close (rosbags writes its own metadata.yaml beside the file; the bag's is
         SplitBag's, `metadata` is not stored in sqlite3)."""
-        self._bag.close()
+        with _disk_full_as_oserror(self.path):
+            self._bag.close()
         fsync_path(self.path)
 
     def abandon(self):
         """Nothing: an open sqlite3 split holds nothing committed (recover drops it)."""
+
+
+@contextmanager
+def _disk_full_as_oserror(path):
+    """sqlite's 'database or disk is full' (SQLITE_FULL) raised as the OSError (ENOSPC) a
+    full disk raises everywhere else."""
+    import errno
+    import sqlite3
+
+    try:
+        yield
+    except sqlite3.OperationalError as error:
+        if error.sqlite_errorcode != sqlite3.SQLITE_FULL:
+            raise
+        raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC), str(path)) from error
 
 
 FILES = {'mcap': (McapFile, '.mcap'), 'sqlite3': (Sqlite3File, '.db3')}

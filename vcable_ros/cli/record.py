@@ -207,10 +207,12 @@ def _failure(bag, error, open_split):
     """The error line of a write that failed: what the bag holds, and what to do."""
     what = (f'writing {bag.path} failed ({error.strerror or error}): the recording stopped; '
             f'it lists {len(bag.files)} split(s)')
-    if open_split:
-        return (f'{what}; `vcable_record --recover {bag.path}` adds what the open split had '
-                f'written out')
-    return f'{what}, not merged'
+    if not open_split:              # no split open: the merge failed
+        return f'{what}, not merged'
+    if bag.storage == 'sqlite3':
+        return f'{what}; the open split is lost (sqlite3 commits a split only when it closes)'
+    return (f'{what}; `vcable_record --recover {bag.path}` adds what the open split had '
+            f'written out')
 
 
 def _splits(args):
