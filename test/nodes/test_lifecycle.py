@@ -206,14 +206,17 @@ def test_an_exception_goes_through_error_processing_to_unconfigured(graph, hook)
     seen = len(listener.lifecycle_statuses())
     assert not client.set_state(name, hook)
     assert client.get_state(name) == 'unconfigured'
-    assert node.calls == [*path, 'release'] and node.model is None
+    # From active, ErrorProcessing first brings the node to rest (its whole stop).
+    rest = ['rest'] if hook == 'deactivate' else []
+    assert node.calls == [*path, *rest, 'release'] and node.model is None
     assert not node.output.is_activated and not node.active
     failed = status_after(session, listener, seen)
     assert failed[1:3] == (DiagnosticStatus.ERROR, f'{hook} failed: {hook} broke on purpose')
     assert failed[3]['state'] == 'errorprocessing'
     processed = status_after(session, listener, seen + 1)
+    done = 'at rest, released' if rest else 'released'
     assert processed[1:3] == (DiagnosticStatus.ERROR,
-                              f'{hook} failed: {hook} broke on purpose; released')
+                              f'{hook} failed: {hook} broke on purpose; {done}')
     assert processed[3]['state'] == 'unconfigured'
     session.spin_until(lambda: ('errorprocessing', 'unconfigured') in events,
                        what='the end of error processing')
@@ -223,6 +226,38 @@ def test_an_exception_goes_through_error_processing_to_unconfigured(graph, hook)
     assert listener.lifecycle_statuses()[seen + 2][1] == DiagnosticStatus.ERROR
     node.fail.clear()
     assert client.set_state(name, 'configure')
+
+
+@pytest.mark.parametrize('transition', ['deactivate', 'shutdown'])
+def test_a_stop_that_breaks_midway_is_finished_before_error_processing_releases(
+        graph, transition):
+    session, node, listener, client, name = graph
+    for step in ('configure', 'activate'):
+        assert client.set_state(name, step)
+    node.break_stop_after = 2
+    seen = len(listener.lifecycle_statuses())
+    assert not client.set_state(name, transition)
+    assert client.get_state(name) == 'unconfigured' and not node.active
+    assert node.calls == ['configure', 'activate', 'deactivate', 'rest', 'release']
+    # Every point of the stop, once each and in order: the driver got it to rest.
+    session.spin_until(lambda: ('stop', STOP_POINTS - 1) in listener.received,
+                       what='the stop points')
+    assert [r for r in listener.received if r[0] == 'stop'] == [
+        ('stop', k) for k in range(STOP_POINTS)]
+    processed = status_after(session, listener, seen + 1)
+    assert processed[1:3] == (DiagnosticStatus.ERROR, f'{transition} failed: the stop broke '
+                                                      'midway on purpose; at rest, released')
+
+
+def test_a_refused_deactivate_stays_active_and_serving(graph):
+    session, node, listener, client, name = graph
+    for transition in ('configure', 'activate'):
+        assert client.set_state(name, transition)
+    node.refuse.add('deactivate')
+    assert not client.set_state(name, 'deactivate')
+    assert client.get_state(name) == 'active' and node.active and node.output.is_activated
+    node.refuse.clear()
+    assert client.set_state(name, 'deactivate') and not node.active
 
 
 def test_shutdown_from_active_stops_first(graph):

@@ -3,7 +3,8 @@
 It declares ik_node's parameters (unloaded until configure, as ik_node's are), builds a
 `model` in configure, counts on a timer at PERIOD and tries to send each count through a
 lifecycle publisher in every state, and streams a stop of STOP_POINTS points with `paced`
-in deactivate.  A test makes any hook refuse or raise on purpose.
+in deactivate (rest() finishes it).  A test makes any hook refuse or raise on purpose, or
+the stop break midway.
 """
 
 from diagnostic_msgs.msg import DiagnosticStatus
@@ -24,6 +25,8 @@ class ManagedDemoNode(ManagedVcableNode):
         super().__init__(**kwargs)
         self.refuse = set()     # hooks that raise Refused
         self.fail = set()       # hooks that raise RuntimeError
+        self.break_stop_after = None   # deactivate raises after this many stop points
+        self._stop_sent = 0     # points of the current stop sent
         self.calls = []         # hooks run, in order
         self.model = None
         self.attempts = 0       # counts sent to the publisher, delivered or not
@@ -50,12 +53,26 @@ class ManagedDemoNode(ManagedVcableNode):
 
     def activate(self):
         self._hook('activate')
+        self._stop_sent = 0
 
     def deactivate(self):
         self._hook('deactivate')
-        for k, now_ns in zip(range(STOP_POINTS), self.paced(PERIOD, limit=1.0)):
+        self._stop(self.break_stop_after)
+
+    def rest(self):
+        self.calls.append('rest')
+        self._stop()
+
+    def _stop(self, break_after=None):
+        """The stop's points from where it is, one a PERIOD."""
+        for now_ns in self.paced(PERIOD, limit=1.0):
+            if self._stop_sent == STOP_POINTS:
+                return
+            if self._stop_sent == break_after:
+                raise RuntimeError('the stop broke midway on purpose')
             self.stop_times.append(now_ns)
-            self.output.publish(String(data=f'stop {k}'))
+            self.output.publish(String(data=f'stop {self._stop_sent}'))
+            self._stop_sent += 1
 
     def release(self):
         self.calls.append('release')

@@ -255,7 +255,12 @@ SUCCESS, FAILURE, ERROR = (TransitionCallbackReturn.SUCCESS, TransitionCallbackR
 
 class Refused(Exception):
     """A transition a hook cannot make now, and why: rclpy's FAILURE, the node stays where
-    it was."""
+    it was.  `level` is the lifecycle status's: WARN, or ERROR where an operator must act
+    on the hardware first (ik_node's activate: winches where no stream can start)."""
+
+    def __init__(self, reason, level=DiagnosticStatus.WARN):
+        super().__init__(reason)
+        self.level = level
 
 
 class StartFailed(Exception):
@@ -273,25 +278,34 @@ class ManagedVcableNode(VcableNode, LifecycleNode):
     activate()    inactive -> active: check that the node may start.  Lifecycle publishers
                   (create_lifecycle_publisher) are enabled only after it returns, so a
                   refused activation cannot have sent anything through them.
-    deactivate()  active -> inactive: bring what the node drives to rest.  Lifecycle
-                  publishers are disabled only after it returns, so what it publishes goes
-                  out; a stop that takes time streams from here with `paced` (the executor
-                  waits on the transition, as on every rclpy transition).
+    deactivate()  active -> inactive: bring what the node drives to rest, returning once
+                  it is at rest.  Lifecycle publishers are disabled only after it returns,
+                  so what it publishes goes out; a stop that takes time streams from here
+                  with `paced` (the executor waits on the transition, as on every rclpy
+                  transition).
+    rest()        ErrorProcessing after a transition from active (deactivate, shutdown)
+                  failed: finish bringing what the node drives to rest from wherever the
+                  failed hook left it, before the publishers are disabled.  By default
+                  deactivate() again, so it must take over from a partial one.
     release()     cleanup, shutdown, ErrorProcessing: drop what configure built.  It is
                   also called after a refused configure, so it must cope with a partial one.
 
-    `active` is true from a successful activate until deactivate, shutdown or
-    ErrorProcessing begins: what a callback checks before it serves.
+    `active` is true from a successful activate until the way out of active has
+    succeeded (deactivate(), then the publishers disabled: deactivate, and shutdown before
+    its release), or ErrorProcessing begins: what a callback checks before it serves.  A
+    refused deactivate leaves the node active and serving; a shutdown ends not active
+    whatever its outcome.
     Refused is FAILURE: the node stays in its state (a refused shutdown still ends
     finalized, as rcl_lifecycle has it).  Any other exception is ERROR: the
-    node goes through ErrorProcessing (lifecycle publishers disabled, release()) to
-    unconfigured, or to finalized if release() raises.  Each outcome is logged (a traceback
-    only for ERROR) and published as the `<node>: lifecycle` status, kept until the next
-    transition.  shutdown from active runs deactivate() first; destroy_node() shuts a node
-    down that is not finalized yet, so a stop goes out before the node does.  The
-    parameter `autostart` (params.LIFECYCLE) drives configure -> activate at the first
-    spin, as Nav2's does (nav2_util::LifecycleNode::autostart, a 0 s timer); a refused
-    configure there raises StartFailed, a refused activate leaves the node inactive.
+    node goes through ErrorProcessing (rest() if it was active, lifecycle publishers
+    disabled, release()) to unconfigured, or to finalized if one of those raises.  Each
+    outcome is logged (a traceback only for ERROR) and published as the `<node>: lifecycle`
+    status, kept until the next transition.  shutdown from active runs deactivate()
+    first; destroy_node() shuts a node down that is not finalized yet, so a stop goes out
+    before the node does.  The parameter `autostart` (params.LIFECYCLE) drives configure
+    -> activate at the first spin, as Nav2's does (nav2_util::LifecycleNode::autostart, a
+    0 s timer); a refused configure there raises StartFailed, a refused activate leaves
+    the node inactive.
     """
 
     def __init__(self, node_name=None, **kwargs):
@@ -339,6 +353,9 @@ class ManagedVcableNode(VcableNode, LifecycleNode):
     def deactivate(self):
         pass
 
+    def rest(self):
+        self.deactivate()
+
     def release(self):
         pass
 
@@ -352,26 +369,32 @@ class ManagedVcableNode(VcableNode, LifecycleNode):
                                 self._serve)
 
     def on_deactivate(self, state):
-        self.active = False
-        return self._transition('deactivate', state, self.deactivate,
-                                lambda: self._entities(LifecycleNode.on_deactivate, state))
+        return self._transition('deactivate', state, *self._stopping(state))
 
     def on_cleanup(self, state):
         return self._transition('cleanup', state, self.release)
 
     def on_shutdown(self, state):
-        self.active = False
-        steps = (self.release,)
-        if state.label == 'active':
-            steps = (self.deactivate,
-                     lambda: self._entities(LifecycleNode.on_deactivate, state), *steps)
-        return self._transition('shutdown', state, *steps)
+        steps = self._stopping(state) if state.label == 'active' else ()
+        outcome = self._transition('shutdown', state, *steps, self.release)
+        self.active = False     # finalized whatever the outcome (rcl_lifecycle)
+        return outcome
+
+    def _stopping(self, state):
+        """The steps out of active: the hook, the publishers disabled, then not serving."""
+        return (self.deactivate, lambda: self._entities(LifecycleNode.on_deactivate, state),
+                self._unserve)
 
     def on_error(self, state):
-        """ErrorProcessing: nothing more goes out, release(); SUCCESS ends unconfigured."""
+        """ErrorProcessing (`state`: where the failed transition began): from active, rest();
+        nothing more goes out, release(); SUCCESS ends unconfigured."""
         level, message, values = self.lifecycle_status
         self.active = False
+        done = 'released'
         try:
+            if state.label == 'active':      # a stop the failed hook began is finished
+                self.rest()
+                done = 'at rest, released'
             self._entities(LifecycleNode.on_deactivate, state)
             self.release()
         except Exception as error:
@@ -380,12 +403,15 @@ class ManagedVcableNode(VcableNode, LifecycleNode):
             self._report_transition(level, f'{message}; error processing failed: {error}',
                                     values, 'finalized')
             return FAILURE
-        self.get_logger().info('error processed: released, unconfigured')
-        self._report_transition(level, f'{message}; released', values, 'unconfigured')
+        self.get_logger().info(f'error processed: {done}, unconfigured')
+        self._report_transition(level, f'{message}; {done}', values, 'unconfigured')
         return SUCCESS
 
     def _serve(self):
         self.active = True
+
+    def _unserve(self):
+        self.active = False
 
     def _entities(self, callback, state):
         """rclpy's own transition callback: every managed entity (lifecycle publisher)."""
@@ -407,8 +433,10 @@ class ManagedVcableNode(VcableNode, LifecycleNode):
             message = f'{name} refused: {refusal}'
             # rcl_lifecycle finalizes a node whose shutdown fails all the same.
             after = 'finalized' if name == 'shutdown' else state.label
-            self.get_logger().warning(f'{message}; {after}')
-            self._report_transition(DiagnosticStatus.WARN, message, values, after)
+            log = self.get_logger()
+            (log.error if refusal.level == DiagnosticStatus.ERROR else log.warning)(
+                f'{message}; {after}')
+            self._report_transition(refusal.level, message, values, after)
             return FAILURE
         except Exception as error:
             message = f'{name} failed: {error}'

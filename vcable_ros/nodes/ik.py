@@ -189,7 +189,7 @@ class IkNode(ManagedVcableNode):
         (paced: the executor waits on the transition), then nothing is sent."""
         stream = self.stream
         stopping = stream.stop(self.get_clock().now().nanoseconds)
-        self._show()       # ik_ready false (`active` already is), and the stop begun
+        self._show()       # ik_ready false (the stream no longer tracks), the stop begun
         if not stopping:
             return
         limits = self._limits
@@ -432,7 +432,8 @@ class IkNode(ManagedVcableNode):
             log.warning(f'stopping along the curve ({cause}){where}')
         elif state is State.HELD:
             message = f'held{where.replace(" from", " at")} ({self.stream.cause.value})'
-            if not self.active:
+            # Not `active`: that stays true until deactivate has ended (ManagedVcableNode).
+            if self.lifecycle_state != 'active':
                 log.info(f'{message}: inactive, sending nothing until activate')
             elif self._needs_resume():
                 log.error(f'{message}: call {self.resolve_service_name(RESUME)} to rejoin')
