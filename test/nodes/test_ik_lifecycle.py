@@ -11,6 +11,7 @@ import math
 import os
 import signal
 import subprocess
+import time
 
 import pytest
 from diagnostic_msgs.msg import DiagnosticStatus
@@ -30,12 +31,13 @@ from vcable_ros.contract import (
     PHASE,
     READY,
     SETPOINTS,
+    STATES,
     TRANSITIONS,
     resolve,
 )
 from vcable_ros.kinematics import CableModel, Geometry
 from vcable_ros.nodes.common import LATCHED_QOS, make_executor, setpoint_of
-from vcable_ros.nodes.ik import IkNode
+from vcable_ros.nodes.ik import STATE_STALE_AFTER, IkNode
 from vcable_ros.nodes.winch_sim import WinchSimNode
 
 MODEL = CableModel(Geometry())
@@ -67,13 +69,21 @@ def ik_node(session, probe, **values):
     return ik, ik.get_fully_qualified_name()
 
 
-def winches(session, lengths):
-    """Two simulated winches parked at `lengths`, publishing their state."""
-    return [session.add(WinchSimNode(node_name=f'winch_sim_{i}', context=session.context,
-                                     parameter_overrides=[Parameter('winch', value=i),
-                                                          Parameter('initial_length',
-                                                                    value=length)]))
-            for i, length in enumerate(lengths, start=1)]
+def winches(session, lengths, crossed=False):
+    """Two simulated winches parked at `lengths`, publishing their state (`crossed`: each
+    on the other's state topic, its own joint name and length in it)."""
+    return [session.add(WinchSimNode(
+        node_name=f'winch_sim_{i}', context=session.context,
+        cli_args=['--ros-args', '-r', f'{STATES[i - 1]}:={STATES[2 - i]}'] if crossed else None,
+        parameter_overrides=[Parameter('winch', value=i),
+                             Parameter('initial_length', value=length)]))
+        for i, length in enumerate(lengths, start=1)]
+
+
+def silenced(session, nodes):
+    """The nodes no longer spun (destroyed with the session): drivers that stop publishing."""
+    for node in nodes:
+        session.executor.remove_node(node)
 
 
 class Motion:
@@ -146,6 +156,7 @@ def test_deactivate_mid_cycle_stops_along_the_curve_then_sends_nothing(ros):
     session.spin_until(lambda: ik.counts['phases'] == motion.published, what='the phases')
     served = ik.counts['setpoints']
     assert client.set_state(name, 'deactivate')
+    returned_ns = ik.get_clock().now().nanoseconds
     assert client.get_state(name) == 'inactive'
     # The stop went out from the transition: every point sent has arrived, the last at rest.
     count = ik.counts['setpoints']
@@ -158,6 +169,8 @@ def test_deactivate_mid_cycle_stops_along_the_curve_then_sends_nothing(ros):
     speeds = [max(map(abs, p.speeds)) for p in stop]
     assert speeds == sorted(speeds, reverse=True) and speeds[-1] == 0.0
     assert_stream_kept(probe)        # the stream rules, and every point a pose on the curve
+    # The transition ended with the cables at rest: after the last point was due.
+    assert returned_ns >= stop[-1].due_ns
     assert ik.stream.state.value == 'held' and ik.stream.cause.value == 'request'
     session.spin_until(lambda: probe.ready and probe.ready[-1] is False, what='ik_ready false')
     # Inactive: the phases go on, none is served.
@@ -193,22 +206,38 @@ def test_activate_from_parked_winches_approaches_from_their_pose(ros):
     assert_stream_kept(probe, first_at=away)
 
 
-def test_activate_with_lengths_that_are_no_pose_fails_and_sends_nothing(ros):
-    session, probe, client = ros
-    pose = MODEL.sample(2.0, 0.0, 0.0)[0:2]
-    slack = (pose[0] + 0.01, pose[1] - 0.01)     # about 14 mm from the curve
-    winches(session, slack)
-    ik, name = ik_node(session, probe)
+PARKED = MODEL.sample(1.05, 0.0, 0.0)[0:2]      # cable_1 0.398 m
+
+
+def refused_activate(session, probe, client, lengths, stale=False, **values):
+    """ik_node configured with winches parked at `lengths` (their drivers gone until the
+    lengths are stale, if `stale`), its activate refused: the node, and the refusal's
+    lifecycle status."""
+    drivers = winches(session, lengths)
+    ik, name = ik_node(session, probe, **values)
     assert client.set_state(name, 'configure')
-    session.spin_until(lambda: tuple(ik._measured) == slack, what='the winch states')
-    _, (residual,) = MODEL.phase_from_lengths(slack)
+    session.spin_until(lambda: tuple(ik._measured) == lengths, what='the winch states')
+    if stale:
+        silenced(session, drivers)
+        session.spin_until(lambda: max(ik._measured_at) < time.monotonic() - STATE_STALE_AFTER,
+                           timeout=5.0, what='the lengths to go stale')
     seen = len(lifecycle_statuses(probe, 0))
     assert not client.set_state(name, 'activate')
     assert client.get_state(name) == 'inactive' and not ik.active
     session.spin_until(lambda: len(lifecycle_statuses(probe, seen)) > 0,
                        what='the refusal on /diagnostics')
     status = lifecycle_statuses(probe, seen)[0]
-    assert status.level == DiagnosticStatus.WARN
+    # The winches need an operator before anything can start.
+    assert status.level == DiagnosticStatus.ERROR
+    return ik, status
+
+
+def test_activate_with_lengths_that_are_no_pose_fails_and_sends_nothing(ros):
+    session, probe, client = ros
+    pose = MODEL.sample(2.0, 0.0, 0.0)[0:2]
+    slack = (pose[0] + 0.01, pose[1] - 0.01)     # about 14 mm from the curve
+    _, (residual,) = MODEL.phase_from_lengths(slack)
+    ik, status = refused_activate(session, probe, client, slack)
     assert status.message == (
         f'activate refused: measured lengths {slack[0]:.6f}, {slack[1]:.6f} m are '
         f'{residual * 1e3:.3f} mm from every pose (pose_tolerance 1 mm): a slack cable or '
@@ -216,6 +245,88 @@ def test_activate_with_lengths_that_are_no_pose_fails_and_sends_nothing(ros):
     motion = Motion(probe)
     motion.run(session, lambda: ik.counts['inactive'] >= 30, what='phases after the refusal')
     assert ik.counts['setpoints'] == 0 and sent(probe) == 0 and True not in probe.ready
+
+
+def test_activate_with_winches_outside_the_length_limits_fails_and_sends_nothing(ros):
+    """The stream's first point would be the pose of the measured lengths, at rest: below
+    length_min it could only be refused (as 'discontinuous', phase after phase)."""
+    session, probe, client = ros
+    ik, status = refused_activate(session, probe, client, PARKED, length_min=0.45)
+    alpha, _ = MODEL.phase_from_lengths(PARKED)
+    pose = MODEL.sample(alpha[0], 0.0, 0.0)[0]
+    assert status.message == (
+        f'activate refused: the pose of the measured lengths {PARKED[0]:.6f}, '
+        f'{PARKED[1]:.6f} m (phase {alpha[0]:.6f} rad) is outside the length limits: '
+        f'cable_1: length {pose:.6f} m below length_min 0.45 m; move the winches within '
+        '[0.45, 1.5] m')
+    Motion(probe).run(session, lambda: ik.counts['inactive'] >= 30, what='phases, refused')
+    assert ik.counts['setpoints'] == 0 and sent(probe) == 0
+
+
+def test_activate_with_stale_lengths_fails(ros):
+    session, probe, client = ros
+    ik, status = refused_activate(session, probe, client, PARKED, stale=True)
+    assert status.message.startswith('activate refused: measured lengths stale (cable_1 '
+                                     'length ')
+    assert status.message.endswith(f'older than {STATE_STALE_AFTER:g} s is stale): a winch '
+                                   'driver stopped publishing')
+    assert sent(probe) == 0
+
+
+def test_crossed_winch_states_are_ignored_and_reported(ros):
+    """winch_1/state carrying cable_2 (and winch_2/state cable_1): taken by topic, the
+    lengths would start the stream at the mirror pose, a jump of either winch."""
+    session, probe, client = ros
+    winches(session, PARKED, crossed=True)
+    ik, name = ik_node(session, probe)
+    assert client.set_state(name, 'configure') and client.set_state(name, 'activate')
+
+    def reported():
+        status = probe.latest_diagnostic_status(name.rpartition('/')[2])
+        return status is not None and 'winch_2/state' in status.message
+    Motion(probe).run(session, reported, what='/diagnostics to report the crossed states')
+    status = probe.latest_diagnostic_status(name.rpartition('/')[2])
+    assert status.level == DiagnosticStatus.WARN
+    assert "winch_1/state: " in status.message and "of joints ['cable_2'], not cable_1" \
+        in status.message and "of joints ['cable_1'], not cable_2" in status.message
+    values = {kv.key: kv.value for kv in status.values}
+    assert int(values['winch_1/state_misnamed']) > 0 < int(values['winch_2/state_misnamed'])
+    # No length taken: the stream waits for them (require_measured) and sends nothing.
+    assert ik._measured == [None, None] and sent(probe) == 0
+
+
+def test_a_stop_cut_short_in_deactivate_is_finished_before_the_release(ros):
+    """A deactivate that fails mid-stop (here paced's TimeoutError) goes to ErrorProcessing,
+    which streams the rest of the stop to rest before releasing the stream."""
+    session, probe, client = ros
+    ik, name = ik_node(session, probe, require_measured=False)
+    paced, calls = ik.paced, []
+
+    def cut_short(period, limit):
+        calls.append(limit)
+        times = paced(period, limit)
+        if len(calls) == 1:
+            for _ in range(3):
+                yield next(times)
+            raise TimeoutError('cut short on purpose')
+        yield from times
+    ik.paced = cut_short
+    motion = tracking(session, probe, client, ik, name)
+    session.spin_until(lambda: ik.counts['phases'] == motion.published, what='the phases')
+    served = ik.counts['setpoints']
+    assert not client.set_state(name, 'deactivate')
+    assert client.get_state(name) == 'unconfigured' and ik.stream is None
+    count = ik.counts['setpoints']
+    session.spin_until(lambda: all(len(probe.setpoints[t]) == count for t in SETPOINTS),
+                       what='every setpoint of the stop')
+    stop = [setpoint_of(m) for m in probe.setpoints[CABLE_SETPOINTS]][served - 1:]
+    assert len(stop) > 4 and not stop[0].at_rest and stop[-1].at_rest
+    assert_stream_kept(probe)
+    assert len(calls) == 2       # the stop taken over by a second paced stream
+    session.spin_until(lambda: any(s.message.endswith('released')
+                                   for s in lifecycle_statuses(probe)), what='the status')
+    assert next(s.message for s in lifecycle_statuses(probe) if s.message.endswith(
+        'released')) == 'deactivate failed: cut short on purpose; at rest, released'
 
 
 @pytest.mark.parametrize('values, reason', [

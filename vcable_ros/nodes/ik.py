@@ -65,8 +65,8 @@ from .wire import (
     time_parts,
 )
 
-# A measured length older than this (s) is reported stale in /diagnostics: a driver that
-# stopped publishing.  Drivers publish at 50-1000 Hz.
+# A measured length older than this (s) is stale: a driver that stopped publishing,
+# reported in /diagnostics and refused by activate.  Drivers publish at 50-1000 Hz.
 STATE_STALE_AFTER = 1.0
 
 # Every reason a phase is not served.  shape, non_finite, stamp_age and stale_stamp concern
@@ -124,6 +124,7 @@ class IkNode(ManagedVcableNode):
         self._measured = [None, None]
         self._measured_at = [None, None]   # time.monotonic() of each winch's last length
         self.incompatible_qos = {}     # state topic: the policy a driver offers that we can't
+        self.misnamed = {}             # winch: (states without its joint, the last's names)
         self._timer = None
         self.stream = None             # from configure to release
         self._settings = None          # the stream's, from the parameters
@@ -167,16 +168,16 @@ class IkNode(ManagedVcableNode):
 
     def activate(self):
         """A fresh stream from where the cables are (the operator's go: a hold before needs
-        no resume): their measured lengths, refused unless a pose; else the last point
-        sent, or, with none and require_measured off, the model's first point.  With
+        no resume): their measured lengths, refused (at ERROR: the winches need an
+        operator) when stale, no pose, or a pose outside the length limits; else the last
+        point sent, or, with none and require_measured off, the model's first point.  With
         require_measured and no lengths yet, the stream waits for them (and its first
         point checks them)."""
         lengths = None if None in self._measured else tuple(self._measured)
         if lengths is not None:
-            try:
-                measured_pose(self._model, lengths, self._settings['pose_tolerance'])
-            except Refusal as refusal:
-                raise Refused(refusal.reason) from None
+            why = self._unstartable(lengths)
+            if why is not None:
+                raise Refused(why, DiagnosticStatus.ERROR)
         elif self.stream.recent:
             lengths = self.stream.recent[-1].lengths
         self._new_stream()
@@ -184,20 +185,47 @@ class IkNode(ManagedVcableNode):
             self.stream.measured(lengths)
         self._show()
 
+    def _unstartable(self, lengths):
+        """Why a stream cannot start from these measured lengths, or None: each must be
+        fresh, they must be one pose, and that pose (the first point, at rest) within the
+        length limits."""
+        now = time.monotonic()
+        stale = [f'{CABLE_JOINTS[i]} length {now - at:.1f} s old' for i, at in
+                 enumerate(self._measured_at) if now - at > STATE_STALE_AFTER]
+        if stale:
+            return (f'measured lengths stale ({", ".join(stale)}; older than '
+                    f'{STATE_STALE_AFTER:g} s is stale): a winch driver stopped publishing')
+        try:
+            alpha, _ = measured_pose(self._model, lengths, self._settings['pose_tolerance'])
+            point_within(self._limits, model_derivatives(self._model, alpha), 0, 0.0, 0.0)
+        except Refusal as refusal:
+            if refusal.kind == 'no_pose':
+                return refusal.reason
+            return (f'the pose of the measured lengths {lengths[0]:.6f}, {lengths[1]:.6f} m '
+                    f'(phase {alpha:.6f} rad) is outside the length limits: {refusal.reason}; '
+                    f'move the winches within [{self._limits.length_min}, '
+                    f'{self._limits.length_max}] m')
+        return None
+
     def deactivate(self):
         """A stop along the curve to rest, one point per stream period streamed from here
-        (paced: the executor waits on the transition), then nothing is sent."""
+        (paced: the executor waits on the transition), returning once the last point is
+        due (the cables at rest), then nothing is sent.  Takes over a stop already under
+        way (rest() in ErrorProcessing runs it again)."""
         stream = self.stream
-        stopping = stream.stop(self.get_clock().now().nanoseconds)
-        self._show()       # ik_ready false (the stream no longer tracks), the stop begun
-        if not stopping:
+        if stream is None:      # rest() after a release that failed: nothing left to stop
             return
+        stream.stop(self.get_clock().now().nanoseconds)
+        self._show()       # ik_ready false (the stream no longer tracks), the stop begun
         limits = self._limits
-        # The longest stop, speed_max/accel_max, twice over, and a second to spare.
-        for now_ns in self.paced(stream.period_ns * 1e-9,
-                                 2.0 * limits.speed_max / limits.accel_max + 1.0):
-            self._publish(stream.tick(now_ns), now_ns)
-            if stream.state is not State.STOPPING:
+        # The last point is due a lookahead after the stop began and at most the longest
+        # stop, speed_max/accel_max, later: that twice over, and a second to spare.
+        for now_ns in self.paced(stream.period_ns * 1e-9, stream.lookahead_ns * 1e-9
+                                 + 2.0 * limits.speed_max / limits.accel_max + 1.0):
+            if stream.state is State.STOPPING:
+                self._publish(stream.tick(now_ns), now_ns)
+            if stream.state is not State.STOPPING and (
+                    not stream.recent or now_ns >= stream.recent[-1].due_ns):
                 break
         self._show()
 
@@ -338,26 +366,34 @@ class IkNode(ManagedVcableNode):
         self._show()
 
     def _on_state(self, data, layout=None, winch=None):
-        """A measured length: winch_i/state (one joint), or joint_states (cable_1, cable_2
-        picked by name among whatever joints the broadcaster holds)."""
+        """A measured length, picked by its joint name: winch_i/state must carry cable_i (a
+        state without it is ignored and reported: crossed topics would start the stream
+        from the mirror pose), joint_states cable_1 and cable_2 among whatever joints the
+        broadcaster holds."""
         fields = layout.unpack(data) if layout is not None else None
-        if fields is not None:
-            found = {winch: fields[2][0]} if len(fields[2]) == 1 else {}
+        if fields is not None:      # the layout is cable_i's: its name matched
+            found = {winch: fields[2][0]}
         else:
             msg = deserialize_message(data, JointState)
-            if winch is not None:
-                found = {winch: msg.position[0]} if len(msg.position) == 1 else {}
-            else:
-                names = list(msg.name)
-                found = {i: msg.position[names.index(joint)] for i, joint in
-                         enumerate(CABLE_JOINTS)
-                         if joint in names and names.index(joint) < len(msg.position)}
+            names = list(msg.name)
+            joints = (enumerate(CABLE_JOINTS) if winch is None
+                      else [(winch, CABLE_JOINTS[winch])])
+            found = {i: msg.position[names.index(joint)] for i, joint in joints
+                     if joint in names and names.index(joint) < len(msg.position)}
+            if winch is not None and CABLE_JOINTS[winch] not in names:
+                self._misnamed(winch, names)
         now = time.monotonic()
         for i, length in found.items():
             if math.isfinite(length):
                 self._measured[i], self._measured_at[i] = length, now
         if None not in self._measured and self.stream is not None:
             self.stream.measured(self._measured)
+
+    def _misnamed(self, winch, names):
+        count, _ = self.misnamed.get(winch, (0, None))
+        self.misnamed[winch] = (count + 1, names)
+        self.warn_throttled(f'misnamed {winch}', f'{STATES[winch]}: a state of joints {names},'
+                            f' not {CABLE_JOINTS[winch]}: ignored')
 
     def _tick(self):
         now = self.get_clock().now().nanoseconds
@@ -443,7 +479,8 @@ class IkNode(ManagedVcableNode):
             log.info(f'{state.value}' + (' (ready)' if ready else ''))
 
     def _state_health(self):
-        """(problems, values) of the measured lengths: stale drivers, incompatible QoS."""
+        """(problems, values) of the measured lengths: stale drivers, incompatible QoS,
+        winch states of another joint (in the last RECENT_WINDOW s)."""
         now = time.monotonic()
         values, problems = {}, []
         for i, at in enumerate(self._measured_at):
@@ -455,6 +492,13 @@ class IkNode(ManagedVcableNode):
                 problems.append(f'{CABLE_JOINTS[i]} length stale ({now - at:.1f} s old)')
         for topic, policy in self.incompatible_qos.items():
             problems.append(f'{topic}: incompatible QoS ({policy})')
+        for winch, (count, names) in self.misnamed.items():
+            values[f'{STATES[winch]}_misnamed'] = count
+            recent = self.recent(f'misnamed {winch}', count)
+            if recent:
+                problems.append(f'{STATES[winch]}: {recent} states of joints {names}, not '
+                                f'{CABLE_JOINTS[winch]}, in the last {RECENT_WINDOW:g} s: '
+                                f'ignored')
         return problems, values
 
     def report(self):
