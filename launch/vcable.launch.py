@@ -55,8 +55,10 @@ def generate_launch_description():
             PushRosNamespace(config['namespace']),
             node('ik_node', autostart=config['autostart']),
             node('mobility_node'),
-            node('winch_sim_node', 'winch_sim_1'),
-            node('winch_sim_node', 'winch_sim_2'),
+            # Pinned, as vcable_bringup pins them: a params file without their sections
+            # would leave both on winch 1 (the parameter's default).
+            node('winch_sim_node', 'winch_sim_1', winch=1),
+            node('winch_sim_node', 'winch_sim_2', winch=2),
             node('markers_node'),
             node('trajectory_node'),
         ]),

@@ -145,6 +145,21 @@ def test_rcl_reads_the_command_line_the_launch_file_gives(session, tmp_path):
     assert node.get_parameter('lookahead').value == 0.2      # from config/vcable.yaml
 
 
+@pytest.mark.parametrize('sections', [{}, {'/**/winch_sim_1': {'winch': 2},
+                                          '/**/winch_sim_2': {'winch': 1}}])
+def test_each_simulator_drives_its_winch_whatever_the_params_file(tmp_path, sections):
+    """As vcable_bringup pins them (bringup.WINCH_NODE_NAMES, FIXED): a file without their
+    sections (the parameter's default is 1) or with crossed ones changes nothing."""
+    from vcable_ros.nodes.bringup import WINCH_NODE_NAMES
+    params = tmp_path / 'params.yaml'
+    params.write_text(yaml.dump({'/**': {'ros__parameters': {'rate_hz': 100.0}}, **{
+        key: {'ros__parameters': values} for key, values in sections.items()}}))
+    started, _ = launch(tmp_path, params_file=str(params))
+    winches = {n.full_name.rpartition('/')[2]: parameters_of(n)['winch'] for n in started
+               if n.executable == 'winch_sim_node'}
+    assert winches == {name: i for i, name in enumerate(WINCH_NODE_NAMES, start=1)}
+
+
 @pytest.mark.parametrize('level', ['debug', 'warn'])
 def test_log_level_reaches_every_nodes_ros_arguments(tmp_path, level):
     started, _ = launch(tmp_path, log_level=level)
