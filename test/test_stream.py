@@ -17,6 +17,7 @@ from vcable_ros.kinematics import CableModel, Geometry
 from vcable_ros.params import Limits
 from vcable_ros.profiles import PhaseProfile
 from vcable_ros.stream import (
+    PHASE_MAX,
     POSITION_ROUNDING,
     SPEED_SLACK,
     Cause,
@@ -337,3 +338,85 @@ def test_fuzz_ten_thousand_mixed_phases_keep_the_stream_on_the_curve_and_end_ser
     tail, state = stream_bench.clean_tail(stream)
     assert state is State.TRACKING and len(tail) == 800
     assert independent_violations(points + tail, LIMITS) == []
+
+
+# Issue 25's garbage: every float class in every field.  A huge value has the sign of the
+# phase's index, so consecutive ones alternate (what overflowed the unwrapping).
+HUGE = (1e308, 1.7976931348623157e308, 1e200, 2 * PHASE_MAX, PHASE_MAX * (1 + 2**-52))
+TINY = (5e-324, 2.2250738585072014e-308 / 3, 1e-300)
+NON_FINITE = (math.nan, math.inf, -math.inf)
+GARBAGE_PERIOD_NS = 2_500_000      # 400 Hz, the rate of the issue's fuzz
+
+
+def garbage_phases(rng, n):
+    """n (received_ns, stamp_ns, α, α̇, α̈, expected kind or None) at 400 Hz: the trajectory
+    (half of them), else each field kept, NaN/±inf, huge (alternating signs), subnormal,
+    or a random finite value; the kind the message alone must be refused with, where it
+    says (non_finite before phase_range)."""
+    t = stream_bench.START_NS
+    for k in range(n):
+        t += GARBAGE_PERIOD_NS
+        phase = list(stream_bench.PROFILE.at(k * GARBAGE_PERIOD_NS * 1e-9))
+        kind = None
+        if rng.random() < 0.5:
+            sign = 1 - 2 * (k % 2)
+            for field in range(3):
+                choice = rng.random()
+                if choice < 0.2:
+                    phase[field] = NON_FINITE[rng.integers(3)]
+                elif choice < 0.45:
+                    phase[field] = sign * HUGE[rng.integers(len(HUGE))]
+                elif choice < 0.6:
+                    phase[field] = sign * TINY[rng.integers(len(TINY))]
+                elif choice < 0.75:
+                    phase[field] = rng.uniform(-10, 10)
+            if not all(map(math.isfinite, phase)):
+                kind = 'non_finite'
+            elif abs(phase[0]) > PHASE_MAX or max(map(abs, phase[1:])) >= 1e200:
+                kind = 'phase_range'    # the latter beyond it at the due time
+        yield t + int(rng.uniform(0, 1e6)), t, *phase, kind
+
+
+@pytest.mark.parametrize('fault_rejoin', ['manual', 'auto'])
+def test_fuzz_of_garbage_phases_raises_only_refusals_and_ends_serving(fault_rejoin):
+    """10^5 phases at 400 Hz, half of them garbage in some field (issue 25: ik_node died
+    of an OverflowError in the unwrapping): the stream raises nothing but Refusal, with
+    the message's kind where the message alone decides it; every point it sends keeps the
+    rules (its own checker and the independent restatement), is l(α_c) of its command
+    exactly and a motion along the curve; after the garbage it serves a clean trajectory."""
+    stream = stream_bench.machine(GARBAGE_PERIOD_NS, fault_rejoin=fault_rejoin)
+    checker = StreamChecker(LIMITS, first_at=stream_bench.MEASURED, first_tolerance=1e-3)
+    points, refusals, off_pose = [], {}, 0
+
+    def sent(new):
+        nonlocal off_pose
+        for point in new:      # at most one: the command's
+            off_pose += point.lengths != MODEL.sample(stream.command.alpha, 0.0, 0.0)[:2]
+            checker.push(point)
+            points.append(point)
+
+    for received, stamp, *phase, kind in garbage_phases(np.random.default_rng(25), 100_000):
+        try:
+            sent(stream.phase(received, stamp, *phase))
+        except Refusal as refusal:
+            refusals[refusal.kind] = refusals.get(refusal.kind, 0) + 1
+            assert kind in (None, refusal.kind), (phase, refusal.kind)
+        else:
+            assert kind is None, (phase, kind)
+        sent(stream.tick(received + GARBAGE_PERIOD_NS // 2))
+        if received % 100 < 2:      # `resume` at 2 % of the phases (the receipt's jitter)
+            stream.resume()
+    assert off_pose == 0 and checker.violations == []
+    assert len(points) > 10_000 and stream.holds > 100
+    assert refusals['non_finite'] > 10_000 and refusals['phase_range'] > 10_000
+    assert 'discontinuous' not in refusals          # the guard never caught a point
+    now = received
+    while stream.state is State.STOPPING:      # a stop under way ends first
+        now += GARBAGE_PERIOD_NS
+        sent(stream.tick(now))
+    if stream.state is State.HELD:
+        assert stream.resume()[0]
+    tail, state = stream_bench.clean_tail(stream)
+    assert state is State.TRACKING and len(tail) == 800
+    assert independent_violations(points + tail, LIMITS, first_at=stream_bench.MEASURED,
+                                  first_tolerance=1e-3) == []

@@ -30,6 +30,18 @@ from .generator import Command, braking, toward
 
 SPEED_SLACK = 1e-6          # m, interfaces.md
 POSITION_ROUNDING = 1e-12   # m: float64 lengths near 1 m are exact to 2e-16; the model to ~1e-14
+# The largest |α| served (rad, 652 turns), at the sample and at its due time: beyond it a
+# phase is refused (phase_range).  Every α the stream forms (the command's steps
+# α_c + (α̇ + ½α̈Δt)Δt, its unwrapping by whole turns, the trajectory's own α) is rounded
+# to half the float spacing there, at most 2^-42 rad = 2.3e-13 rad below 2^12; through
+# |l′| (at most 0.62 m/rad on the default curve) that is 1.4e-13 m of length, a seventh of
+# the POSITION_ROUNDING the acceleration rule allows each length (4e-6 m/s² at 1 kHz),
+# and a step from rest at 1 kHz (½α̈Δt², ~1e-6 rad) still has 22 bits.  Each doubling of
+# the bound doubles the rounding: measured, at |α| near 2^16 the worst implied
+# acceleration at 1 kHz already leaves the 0.95·accel_max the stream plans to.  A source
+# that runs for hours keeps its phase within the bound by whole turns (the stream takes
+# a turn as the same pose, not a jump).
+PHASE_MAX = 2.0 ** 12
 
 
 class Refusal(Exception):
@@ -52,6 +64,20 @@ class Point:
     @property
     def at_rest(self):
         return not any(self.speeds) and not any(self.accels)
+
+
+def checked_phase(alpha, alpha_dot, alpha_ddot, ahead):
+    """The phase `ahead` seconds after its sample (phase_at), or Refusal: non_finite where
+    a value is NaN or infinite, phase_range where |α| at the sample or at its due time is
+    beyond PHASE_MAX (a huge α̇ or α̈ is one: no product of the stream can overflow)."""
+    if not (math.isfinite(alpha) and math.isfinite(alpha_dot) and math.isfinite(alpha_ddot)):
+        raise Refusal('non_finite', f'phase ({alpha}, {alpha_dot}, {alpha_ddot})')
+    target = phase_at(alpha, alpha_dot, alpha_ddot, ahead)
+    if not (abs(alpha) <= PHASE_MAX and abs(target[0]) <= PHASE_MAX):
+        raise Refusal('phase_range', f'phase ({alpha:.6g}, {alpha_dot:.6g}, {alpha_ddot:.6g}) '
+                      f'is {target[0]:.6g} rad at its due time: beyond ±{PHASE_MAX:g} rad, '
+                      f'where the stream keeps no float resolution (wrap by whole turns)')
+    return target
 
 
 def phase_at(alpha, alpha_dot, alpha_ddot, ahead):
@@ -306,9 +332,20 @@ class SetpointStream:
             self.state, self.cause = State.HELD, Cause.REQUEST
         return self.state is State.STOPPING
 
+    def fault(self):
+        """A fault from outside the phases (the node caught a bug): a stop along the curve
+        as for a refused phase; at rest, held; either way it rejoins as fault_rejoin says."""
+        if self.state in (State.APPROACHING, State.TRACKING):
+            self._stop(Cause.FAULT)
+            return
+        self.cause = Cause.FAULT
+        if self.state is State.WAITING:
+            self.state = State.HELD
+
     # -- phases ------------------------------------------------------------------------
 
     def phase(self, received_ns, stamp_ns, alpha, alpha_dot, alpha_ddot):
+        target_phase = checked_phase(alpha, alpha_dot, alpha_ddot, self.lookahead_ns * 1e-9)
         age = received_ns - stamp_ns
         if abs(age) > self.max_age_ns:
             raise Refusal('stamp_age', f'phase stamped {age * 1e-9:+.3f} s from now '
@@ -322,7 +359,6 @@ class SetpointStream:
         # its tick did not run): the stall comes first, as the tick would have seen it.
         self._watch(received_ns)
         due = stamp_ns + self.lookahead_ns
-        target_phase = phase_at(alpha, alpha_dot, alpha_ddot, self.lookahead_ns * 1e-9)
         try:
             target = self._serve(*target_phase, due)
         except Refusal:
