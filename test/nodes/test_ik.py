@@ -5,8 +5,10 @@ stream rules (support.ros.assert_stream_kept)."""
 import math
 
 import pytest
+from diagnostic_msgs.msg import DiagnosticStatus
 from rclpy.parameter import Parameter
 from rclpy.parameter_client import AsyncParameterClient
+from sensor_msgs.msg import JointState
 from std_msgs.msg import Bool
 from std_srvs.srv import Trigger
 
@@ -24,13 +26,14 @@ from vcable_ros.contract import (
     READY,
     RESUME,
     SETPOINTS,
+    STATES,
     WINCH_SETPOINTS,
 )
 from vcable_ros.curve import curve_fit
 from vcable_ros.kinematics import CableModel, Geometry
-from vcable_ros.nodes.common import LATCHED_QOS, stamp_ns, trajectory_msg
+from vcable_ros.nodes.common import LATCHED_QOS, STATE_QOS, stamp_ns, trajectory_msg
 from vcable_ros.nodes.ik import REFUSALS, IkNode
-from vcable_ros.stream import phase_at
+from vcable_ros.stream import PHASE_MAX, phase_at
 
 RATE = 2 * math.pi / 20
 # Timing windows wide enough for a slow or busy machine: the node and this probe share one
@@ -134,6 +137,9 @@ BAD_MESSAGES = [
     ('non_finite', dict(positions=(math.nan,))),
     ('non_finite', dict(velocities=(math.inf,))),
     ('non_finite', dict(accelerations=(-math.inf,))),
+    ('phase_range', dict(positions=(1e308,))),
+    ('phase_range', dict(positions=(-PHASE_MAX * (1 + 2**-52),))),
+    ('phase_range', dict(velocities=(-1e308,))),
     ('shape', dict(joint_names=('phase',))),
     ('shape', dict(joint_names=(PHASE_JOINT, 'extra'))),
     ('shape', dict(velocities=())),
@@ -334,3 +340,67 @@ def test_new_limits_must_let_the_cables_stop_where_they_are(graph):
     future = client.set_parameters([Parameter('speed_max', value=1.1 * speed)])
     session.spin_until(future.done, what='speed_max change above the speed')
     assert future.result().results[0].successful
+
+
+def test_an_exception_in_a_callback_is_a_fault_the_node_reports_and_survives(graph):
+    """Issue 25: a bug in a callback (here injected: the stream's serve, resume, the
+    parameter check and a winch state raising) is never the node's end.  Tracking, the
+    phase's exception stops the stream along the curve to a hold (a fault, fault_rejoin
+    manual); /diagnostics says ERROR with the exception; the resume call, the parameter
+    change and the state are answered or dropped; once the bug is gone, resume rejoins."""
+    session, ik, probe = graph
+    motion = Motion(probe)
+    while ik.stream.state.value != 'tracking' or not ik.stream.moving:
+        paced(probe, motion.publish)
+        session.executor.spin_once(timeout_sec=0.002)
+
+    def bug(*args):
+        raise RuntimeError('injected bug')
+    serve, ik.stream._serve = ik.stream._serve, bug
+    motion.publish()
+    session.spin_until(lambda: ik.stream.state.value == 'held', what='the stop to a hold')
+    session.spin_until(lambda: ik.counts['phases'] == len(probe.phases),
+                       what='every phase taken')
+    assert ik.stream.cause.value == 'fault' and ik.counts['holds'] == 1
+    # Each phase in flight met the bug too: every one counted, none served.
+    errors = ik.internal_errors
+    assert errors >= 1 and "_on_phase: RuntimeError('injected bug')" == ik.last_internal_error
+    wait_setpoints(session, probe, ik.counts['setpoints'])
+    assert_stream_kept(probe)
+    stop = probe.setpoints[CABLE_SETPOINTS]
+    assert len(stop) >= 3 and setpoint_values(stop[-1])[2:] == [0.0] * 4
+
+    def error_status():
+        status = probe.latest_diagnostic_status('ik_node')
+        return status is not None and status.level == DiagnosticStatus.ERROR and status
+    session.spin_until(error_status, timeout=5.0, what='ERROR on /diagnostics')
+    status = error_status()
+    assert "RuntimeError('injected bug')" in status.message and '_on_phase' in status.message
+    values = {kv.key: kv.value for kv in status.values}
+    assert values['internal_errors'] == str(errors) and 'injected' in values['last_internal_error']
+    # Every other kind of callback: answered, refused or dropped, counted.
+    resume, ik.stream.resume = ik.stream.resume, bug
+    answer = call_resume(session, probe)
+    assert not answer.success and 'injected bug' in answer.message
+    ik.parameters._check_running, check = bug, ik.parameters._check_running
+    client = AsyncParameterClient(probe, 'ik_node')
+    session.spin_until(client.services_are_ready, what='parameter services')
+    future = client.set_parameters([Parameter('catchup_max', value=1.0)])
+    session.spin_until(future.done, what='the parameter change answered')
+    result = future.result().results[0]
+    assert not result.successful and 'injected bug' in result.reason
+    ik._on_state, on_state = bug, ik._on_state
+    probe.create_publisher(JointState, STATES[0], STATE_QOS).publish(
+        JointState(name=['cable_1'], position=[0.5]))
+    session.spin_until(lambda: ik.internal_errors == errors + 3, what='the state guarded')
+    assert ik.parameters.values['catchup_max'] == math.pi / 2
+    # The bug gone: resume rejoins, the next phase is served.
+    ik.stream._serve, ik.stream.resume = serve, resume
+    ik.parameters._check_running, ik._on_state = check, on_state
+    assert call_resume(session, probe).success
+    served = ik.counts['setpoints']
+    while ik.counts['setpoints'] < served + 5:
+        paced(probe, motion.publish)
+        session.executor.spin_once(timeout_sec=0.002)
+    wait_setpoints(session, probe, ik.counts['setpoints'])
+    assert_stream_kept(probe)

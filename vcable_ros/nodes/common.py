@@ -2,6 +2,7 @@
 managed-node base, main()."""
 
 import argparse
+import functools
 import math
 import sys
 import time
@@ -88,8 +89,8 @@ class SchemaParameters:
             if not node.has_parameter(name):
                 declare(node, name, spec)
         self.values = None
-        node.add_on_set_parameters_callback(self._check)
-        node.add_post_set_parameters_callback(self._changed)
+        node.add_on_set_parameters_callback(node.guarded(self._check, answer=_refused_change))
+        node.add_post_set_parameters_callback(node.guarded(self._changed))
         if load:
             self.load()
 
@@ -124,6 +125,11 @@ class SchemaParameters:
             return
         self.values = params.validate(self._schema, self._proposed(parameters))
         self._apply(self.values)
+
+
+def _refused_change(error, parameters):
+    """A parameter change whose check raised: refused, nothing changed."""
+    return SetParametersResult(successful=False, reason=f'internal error: {error!r}')
 
 
 def stamp_ns(stamp):
@@ -196,7 +202,50 @@ class VcableNode(Node):
         self._recent = {}
         self._warned_at = {}
         self._started_ns = self.get_clock().now().nanoseconds
-        self.create_timer(self.DIAGNOSTICS_PERIOD, self.diagnose)
+        self.internal_errors = 0       # unexpected exceptions the guard caught
+        self.last_internal_error = ''
+        self._traced = set()           # callbacks whose traceback has been logged
+        self.create_timer(self.DIAGNOSTICS_PERIOD, self.guarded(self.diagnose))
+
+    def guarded(self, callback, name=None, answer=None):
+        """`callback` as it is registered with rclpy (a subscription, timer, service or
+        parameter callback): an exception escaping it, which would end the executor's spin
+        and the node, is a fault of the node instead.  Every input is judged and refused
+        with its reason before this, so what reaches it is a bug: logged with its
+        traceback the first time in each callback (then one line a second), counted
+        (`internal_errors`, `last_internal_error`), and handed to `on_internal_error`.
+        The guarded callback then returns `answer(error, *args)` (a service's response, a
+        parameter check's result), or None."""
+        name = name or callback.__name__
+
+        @functools.wraps(callback)
+        def guard(*args):
+            try:
+                return callback(*args)
+            except Exception as error:
+                self._caught(name, error)
+                return None if answer is None else answer(error, *args)
+        return guard
+
+    def _caught(self, name, error):
+        self.internal_errors += 1
+        self.last_internal_error = f'{name}: {error!r}'
+        log = self.get_logger()
+        if name not in self._traced:
+            self._traced.add(name)
+            log.error(f'unexpected exception in {name}, a fault (the node carries on):\n'
+                      + ''.join(traceback.format_exception(error)))
+        elif self.due(('internal', name), 1.0):
+            log.error(f'unexpected exception in {name} ({self.internal_errors} in all): '
+                      f'{error!r}')
+        try:
+            self.on_internal_error()
+        except Exception as second:
+            log.error(f'on_internal_error failed too: {second!r}\n'
+                      + ''.join(traceback.format_exception(second)))
+
+    def on_internal_error(self):
+        """What a node does after a guarded callback raised (IkNode: stops along the curve)."""
 
     def diagnose(self):
         """Every DIAGNOSTICS_PERIOD: this node's statuses on /diagnostics."""

@@ -69,15 +69,22 @@ from .wire import (
 # stopped publishing.  Drivers publish at 50-1000 Hz.
 STATE_STALE_AFTER = 1.0
 
-# Every reason a phase is not served.  shape, non_finite, stamp_age and stale_stamp concern
-# the message alone and are dropped (the watchdog covers input that stops); limit, tension
+# Every reason a phase is not served.  shape, non_finite, phase_range (|α| beyond
+# stream.PHASE_MAX), stamp_age and stale_stamp concern the message alone and are dropped
+# (the watchdog covers input that stops); limit, tension
 # (tension_check refuse: no taut pair of cable tensions), jump (beyond catchup_max),
 # no_pose (measured lengths off every pose) and discontinuous (a point the guard caught)
 # are faults: the node stops along the curve and holds until resume (fault_rejoin).
-REFUSALS = ('shape', 'non_finite', 'stamp_age', 'stale_stamp', 'limit', 'tension', 'jump',
-            'no_pose', 'discontinuous')
+REFUSALS = ('shape', 'non_finite', 'phase_range', 'stamp_age', 'stale_stamp', 'limit',
+            'tension', 'jump', 'no_pose', 'discontinuous')
 # The phases configure checks the length limits at: the stream's bounds grid.
 CYCLE = np.arange(GRID) * (TWO_PI / GRID)
+
+
+def _resume_failed(error, request, response):
+    """The answer of a resume call whose callback raised: not resumed."""
+    response.success, response.message = False, f'internal error: {error!r}'
+    return response
 
 
 def unworkable(model, limits):
@@ -133,15 +140,19 @@ class IkNode(ManagedVcableNode):
         # Declared now, checked and applied in configure (load).
         self.parameters = SchemaParameters(self, self.NODE_NAME, self._configure,
                                            check=self._admissible, load=False)
-        # Phases and states arrive as CDR bytes (nodes.wire).
-        subscribe_raw(self, JointTrajectory, PHASE, self._on_phase)
+        # Phases and states arrive as CDR bytes (nodes.wire).  Every callback is guarded
+        # (VcableNode.guarded): an exception in one is a fault, never the node's end.
+        subscribe_raw(self, JointTrajectory, PHASE, self.guarded(self._on_phase))
         for i, topic in enumerate(STATES):
-            subscribe_raw(self, JointState, topic,
-                          lambda data, i=i: self._on_state(data, WINCH_STATE_LAYOUTS[i], i),
-                          qos=STATE_QOS, event_callbacks=self._qos_events(topic))
-        subscribe_raw(self, JointState, JOINT_STATES, lambda data: self._on_state(data),
+            subscribe_raw(self, JointState, topic, self.guarded(
+                lambda data, i=i: self._on_state(data, WINCH_STATE_LAYOUTS[i], i),
+                f'_on_state ({topic})'), qos=STATE_QOS, event_callbacks=self._qos_events(topic))
+        subscribe_raw(self, JointState, JOINT_STATES,
+                      self.guarded(lambda data: self._on_state(data),
+                                   f'_on_state ({JOINT_STATES})'),
                       qos=STATE_QOS, event_callbacks=self._qos_events(JOINT_STATES))
-        self.create_service(Trigger, RESUME, self._on_resume)
+        self.create_service(Trigger, RESUME, self.guarded(self._on_resume,
+                                                          answer=_resume_failed))
         self._show()
 
     def _qos_events(self, topic):
@@ -149,7 +160,17 @@ class IkNode(ManagedVcableNode):
             self.incompatible_qos[topic] = str(event.last_policy_kind)
             self.get_logger().error(f'{topic}: a publisher offers an incompatible QoS '
                                     f'({event.last_policy_kind}): its lengths are not received')
-        return SubscriptionEventCallbacks(incompatible_qos=incompatible)
+        return SubscriptionEventCallbacks(
+            incompatible_qos=self.guarded(incompatible, f'incompatible QoS ({topic})'))
+
+    def on_internal_error(self):
+        """A bug a guarded callback met: a fault, as a refused phase is: the stream stops
+        along the curve from its last point, or is held at rest (fault_rejoin), and
+        /diagnostics reports ERROR with the exception."""
+        self.last_refusal = f'internal error in {self.last_internal_error}'
+        if self.stream is not None:
+            self.stream.fault()
+        self._show()
 
     @property
     def stale(self):
@@ -246,7 +267,7 @@ class IkNode(ManagedVcableNode):
         if self._timer is not None:
             self.destroy_timer(self._timer)
         # One tick per stream period: the watchdog and the points of a stop.
-        self._timer = self.create_timer(1.0 / values['rate_hz'], self._tick)
+        self._timer = self.create_timer(1.0 / values['rate_hz'], self.guarded(self._tick))
         self._config_pub.publish(String(data=json.dumps(self.effective_config(values))))
         self.get_logger().info(
             f'{values["preset"]} geometry, {values["orientation"]} orientation; limits '
@@ -322,9 +343,6 @@ class IkNode(ManagedVcableNode):
                 stamp_sec, stamp_nanosec, alpha, alpha_dot, alpha_ddot = phase_from_bytes(data)
             except ValueError as error:
                 raise Refusal('shape', str(error)) from None
-            if not (math.isfinite(alpha) and math.isfinite(alpha_dot)
-                    and math.isfinite(alpha_ddot)):
-                raise Refusal('non_finite', f'phase ({alpha}, {alpha_dot}, {alpha_ddot})')
             points = self.stream.phase(now, stamp_sec * 1_000_000_000 + stamp_nanosec, alpha,
                                        alpha_dot, alpha_ddot)
         except Refusal as refusal:
@@ -462,6 +480,7 @@ class IkNode(ManagedVcableNode):
         # last RECENT_WINDOW s, not ever.
         recent = self.recent('refused', refused)
         slack = self.recent('tension_infeasible', self.counts['tension_infeasible'])
+        bugs = self.recent('internal_errors', self.internal_errors)
         stream = self.stream
         state = stream.state
         problems, state_values = self._state_health()
@@ -472,7 +491,9 @@ class IkNode(ManagedVcableNode):
                   'state': state.value if self.active else self.lifecycle_state,
                   'input': 'stale' if self.stale else 'ok',
                   'last_refusal': self.last_refusal, 'tension_check': self._tension_check,
-                  **state_values}
+                  'internal_errors': self.internal_errors, **state_values}
+        if self.internal_errors:
+            values['last_internal_error'] = self.last_internal_error
         if stream.cause is not None:
             values['stop_cause'] = stream.cause.value
         if stream.first_pose is not None:
@@ -484,7 +505,13 @@ class IkNode(ManagedVcableNode):
             values.update(phase=self._last_phase, jacobian_sigma_min=float(singular[-1]),
                           jacobian_condition=float(singular[0] / singular[-1]))
         waiting = stream.waits_for_measured and self.counts['held'] > 0
-        if not self.active:
+        if bugs:
+            # A bug met in the last RECENT_WINDOW s (a fault: the stream stopped for it).
+            level = DiagnosticStatus.ERROR
+            message = (f'{bugs} unexpected exception(s) in the last {RECENT_WINDOW:g} s, the '
+                       f'last in {self.last_internal_error}' +
+                       ('; held, call resume' if self._needs_resume() else ''))
+        elif not self.active:
             level = DiagnosticStatus.OK
             message = f'{self.lifecycle_state}: phases counted, not served; activate to start'
         elif self._needs_resume():
