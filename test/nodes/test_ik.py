@@ -404,3 +404,38 @@ def test_an_exception_in_a_callback_is_a_fault_the_node_reports_and_survives(gra
         session.executor.spin_once(timeout_sec=0.002)
     wait_setpoints(session, probe, ik.counts['setpoints'])
     assert_stream_kept(probe)
+
+
+def test_garbage_parameter_values_are_refused_with_a_reason_while_moving(graph):
+    """Issue 25: NaN, ±inf, ±1e308 and subnormals for every number parameter, each
+    proposed to ik_node's own check while it tracks (rclpy's descriptors aside, which
+    refuse some before): a result, refused with its reason or admitted, never an
+    exception; nothing changes, the node serves on."""
+    session, ik, probe = graph
+    motion = Motion(probe)
+    while ik.stream.state.value != 'tracking' or not ik.stream.moving:
+        paced(probe, motion.publish)
+        session.executor.spin_once(timeout_sec=0.002)
+    values = dict(ik.parameters.values)
+    garbage = (math.nan, math.inf, -math.inf, 1e308, -1e308, 5e-324, -5e-324)
+    for name, value in values.items():
+        if isinstance(value, float):
+            proposals = garbage
+        elif isinstance(value, list) and value and isinstance(value[0], float):
+            proposals = [[g] * len(value) for g in garbage]
+        else:
+            continue
+        for proposal in proposals:
+            result = ik.parameters._check([Parameter(name, value=proposal)])
+            assert result.successful or result.reason, (name, proposal)
+            finite = all(map(math.isfinite, proposal if isinstance(proposal, list)
+                             else [proposal]))
+            assert finite or not result.successful, (name, proposal)
+    assert ik.parameters.values == values and ik.internal_errors == 0
+    served = ik.counts['setpoints']
+    while ik.counts['setpoints'] < served + 5:
+        paced(probe, motion.publish)
+        session.executor.spin_once(timeout_sec=0.002)
+    assert ik.stream.state.value == 'tracking'
+    wait_setpoints(session, probe, ik.counts['setpoints'])
+    assert_stream_kept(probe)
