@@ -2,6 +2,9 @@
 refuse a phase without taut tensions is refused like a limit; warn and off refuse nothing
 for it.  On the recorded phases of bags/default."""
 
+import copy
+import math
+
 import numpy as np
 import pytest
 
@@ -13,6 +16,7 @@ from vcable_ros.bag.replay import replay_ik
 from vcable_ros.contract import PHASE
 from vcable_ros.dynamics import Dynamics, TensionModel
 from vcable_ros.kinematics import Geometry
+from vcable_ros.stream import PHASE_MAX
 
 BAG = ROOT / 'bags' / 'default'
 
@@ -59,3 +63,25 @@ def test_bad_overrides_are_usage_errors(recorded):
         with_overrides(load_config(bag), {'mass': -1.0})
     with pytest.raises(UsageError, match='tension_min'):
         with_overrides(load_config(bag), {'tension_min': 500.0})
+
+
+def test_phases_beyond_the_phase_bound_are_refused_as_the_node_refuses_them(recorded):
+    """Issue 25: |α| beyond stream.PHASE_MAX, at the sample or over the lookahead (a huge
+    α̇), and NaN are dropped (the node's phase_range and non_finite): refused, never a
+    stop; a phase just within the bound is judged by the limits as any other."""
+    bag, phases = recorded
+    config = load_config(bag)
+    garbage = copy.deepcopy(phases)
+    rows = {3: (1e308, 0.0), 4: (-2 * PHASE_MAX, 0.0), 5: (0.5, -1e308), 6: (math.nan, 0.0),
+            7: (PHASE_MAX - 1.0, 0.0)}
+    for row, (alpha, alpha_dot) in rows.items():
+        garbage.positions[row, 0], garbage.velocities[row, 0] = alpha, alpha_dot
+    replay = replay_ik(garbage, config)
+    assert not replay.accepted[[3, 4, 5, 6]].any() and not replay.may_stop[[3, 4, 5, 6]].any()
+    assert [replay.reasons[row].split(':')[0] for row in (3, 4, 5)] == ['phase_range'] * 3
+    assert replay.reasons[6] == 'non-finite phase'
+    assert 7 not in replay.reasons or replay.reasons[7].startswith('limit')
+    others = np.ones(len(phases), bool)
+    others[list(rows)] = False
+    np.testing.assert_array_equal(replay.accepted[others],
+                                  replay_ik(phases, config).accepted[others])

@@ -4,7 +4,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-from ..stream import phase_at
+from ..stream import PHASE_MAX, phase_at
 from .report import format_stamp
 from .rows import INT64_MIN
 
@@ -41,7 +41,11 @@ def replay_ik(phases, config, newest=None, tensions=False, slack=0.0):
                                     phases.accelerations[:, 0]) if n else (np.empty(0),) * 3
     shape_ok = phases.well_formed.copy()
     finite = np.isfinite(alpha) & np.isfinite(alpha_dot) & np.isfinite(alpha_ddot)
-    well = shape_ok & finite
+    # |α| within PHASE_MAX at the sample and at the due time (stream.checked_phase).
+    with np.errstate(over='ignore', invalid='ignore'):
+        due_alpha = phase_at(alpha, alpha_dot, alpha_ddot, config.lookahead)[0]
+    in_range = finite & (np.abs(alpha) <= PHASE_MAX) & (np.abs(due_alpha) <= PHASE_MAX)
+    well = shape_ok & in_range
     stamps = phases.stamp_ns
     carry = INT64_MIN if newest is None else newest
     # The newest stamp of a well-formed phase before each one (stale ones cannot raise it).
@@ -69,6 +73,9 @@ def replay_ik(phases, config, newest=None, tensions=False, slack=0.0):
             reasons[i] = f'shape: {phases.problems.get(phases.first + i, "malformed")}'
         elif not finite[i]:
             reasons[i] = 'non-finite phase'
+        elif not in_range[i]:
+            reasons[i] = (f'phase_range: {alpha[i]:.6g} rad, {due_alpha[i]:.6g} rad at its '
+                          f'due time (beyond ±{PHASE_MAX:g} rad)')
         elif stale[i]:
             reasons[i] = f'stale stamp {format_stamp(stamps[i])} < {format_stamp(before[i])}'
         elif within[i]:
