@@ -352,29 +352,32 @@ def garbage_phases(rng, n):
     """n (received_ns, stamp_ns, α, α̇, α̈, expected kind or None) at 400 Hz: the trajectory
     (half of them), else each field kept, NaN/±inf, huge (alternating signs), subnormal,
     or a random finite value; the kind the message alone must be refused with, where it
-    says (non_finite before phase_range)."""
-    t = stream_bench.START_NS
-    for k in range(n):
-        t += GARBAGE_PERIOD_NS
-        phase = list(stream_bench.PROFILE.at(k * GARBAGE_PERIOD_NS * 1e-9))
-        kind = None
-        if rng.random() < 0.5:
+    says (non_finite before phase_range).  The draws are made up front (numpy)."""
+    stamps = stream_bench.START_NS + GARBAGE_PERIOD_NS * np.arange(1, n + 1)
+    trajectory = np.stack(stream_bench.PROFILE.batch(np.arange(n) * GARBAGE_PERIOD_NS * 1e-9),
+                          axis=1).tolist()
+    garbled = (rng.random(n) < 0.5).tolist()
+    choices, picks = rng.random((n, 3)).tolist(), rng.integers(0, 2**20, (n, 3)).tolist()
+    uniform = rng.uniform(-10, 10, (n, 3)).tolist()
+    received = (stamps + rng.integers(0, 1_000_000, n)).tolist()
+    for k, stamp in enumerate(stamps.tolist()):
+        phase, kind = trajectory[k], None
+        if garbled[k]:
             sign = 1 - 2 * (k % 2)
-            for field in range(3):
-                choice = rng.random()
+            for field, (choice, pick) in enumerate(zip(choices[k], picks[k])):
                 if choice < 0.2:
-                    phase[field] = NON_FINITE[rng.integers(3)]
+                    phase[field] = NON_FINITE[pick % len(NON_FINITE)]
                 elif choice < 0.45:
-                    phase[field] = sign * HUGE[rng.integers(len(HUGE))]
+                    phase[field] = sign * HUGE[pick % len(HUGE)]
                 elif choice < 0.6:
-                    phase[field] = sign * TINY[rng.integers(len(TINY))]
+                    phase[field] = sign * TINY[pick % len(TINY)]
                 elif choice < 0.75:
-                    phase[field] = rng.uniform(-10, 10)
+                    phase[field] = uniform[k][field]
             if not all(map(math.isfinite, phase)):
                 kind = 'non_finite'
             elif abs(phase[0]) > PHASE_MAX or max(map(abs, phase[1:])) >= 1e200:
                 kind = 'phase_range'    # the latter beyond it at the due time
-        yield t + int(rng.uniform(0, 1e6)), t, *phase, kind
+        yield received[k], stamp, *phase, kind
 
 
 @pytest.mark.parametrize('fault_rejoin', ['manual', 'auto'])

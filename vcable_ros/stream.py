@@ -69,7 +69,8 @@ class Point:
 def checked_phase(alpha, alpha_dot, alpha_ddot, ahead):
     """The phase `ahead` seconds after its sample (phase_at), or Refusal: non_finite where
     a value is NaN or infinite, phase_range where |α| at the sample or at its due time is
-    beyond PHASE_MAX (a huge α̇ or α̈ is one: no product of the stream can overflow)."""
+    beyond PHASE_MAX (so is a huge α̇ or α̈, unless the two cancel over `ahead`: then the
+    rate's point overflows, and the limits refuse a non-finite setpoint)."""
     if not (math.isfinite(alpha) and math.isfinite(alpha_dot) and math.isfinite(alpha_ddot)):
         raise Refusal('non_finite', f'phase ({alpha}, {alpha_dot}, {alpha_ddot})')
     target = phase_at(alpha, alpha_dot, alpha_ddot, ahead)

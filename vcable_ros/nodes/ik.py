@@ -71,10 +71,10 @@ STATE_STALE_AFTER = 1.0
 
 # Every reason a phase is not served.  shape, non_finite, phase_range (|α| beyond
 # stream.PHASE_MAX), stamp_age and stale_stamp concern the message alone and are dropped
-# (the watchdog covers input that stops); limit, tension
-# (tension_check refuse: no taut pair of cable tensions), jump (beyond catchup_max),
-# no_pose (measured lengths off every pose) and discontinuous (a point the guard caught)
-# are faults: the node stops along the curve and holds until resume (fault_rejoin).
+# (the watchdog covers input that stops); limit, tension (tension_check refuse: no taut
+# pair of cable tensions), jump (beyond catchup_max), no_pose (measured lengths off every
+# pose) and discontinuous (a point the guard caught) are faults: the node stops along
+# the curve and holds until resume (fault_rejoin).
 REFUSALS = ('shape', 'non_finite', 'phase_range', 'stamp_age', 'stale_stamp', 'limit',
             'tension', 'jump', 'no_pose', 'discontinuous')
 # The phases configure checks the length limits at: the stream's bounds grid.
