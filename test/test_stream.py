@@ -206,6 +206,26 @@ def test_measured_lengths_at_the_curves_crossing_send_nothing_and_name_both_pose
         measured_pose(MODEL, crossing, 1e-3)
 
 
+@pytest.mark.filterwarnings('error')
+@pytest.mark.parametrize('lengths', [(1e308, 0.5), (-1e308, -1e308), (math.nan, 0.5),
+                                     (math.inf, -math.inf), (5e-324, 5e-324)])
+def test_garbage_measured_lengths_are_no_pose_and_send_nothing(lengths):
+    """Issue 25: winch lengths no cable has are refused (no_pose, a fault) with a short
+    reason, without an exception or a numpy warning; good lengths and resume then start."""
+    stream = machine(measured=lengths)
+    points, refusals = run(stream, profile_phases(SMOOTH, 0.5))
+    assert points == [] and refusals == ['no_pose']
+    assert stream.state is State.HELD and stream.cause is Cause.FAULT
+    with pytest.raises(Refusal, match='no cable lengths|from every pose') as refusal:
+        measured_pose(MODEL, lengths, 1e-3)
+    assert len(refusal.value.reason) < 200
+    stream.measured(START_POSE)
+    assert stream.resume()[0]
+    points, refusals = run(stream, profile_phases(SMOOTH, 3.0, offset=1.0),
+                           start_ns=T0 + 10**9)
+    assert refusals == [] and stream.ready
+
+
 def test_no_measured_lengths_send_nothing_unless_not_required():
     waiting = machine()
     waiting._measured = None

@@ -565,8 +565,13 @@ def measured_pose(model, lengths, pose_tolerance, what='measured lengths'):
     calibration), or within it of two (where the curve passes near itself the lengths do
     not tell which pose the mechanism is in, and an approach along the wrong one would
     slacken or stretch a cable)."""
+    # Lengths no cable has (a driver's garbage: no cable is 1000 km long) are off every
+    # pose, said shortly, before the pose search squares them.
+    where = f'{what} ' + ', '.join(f'{x:.6f}' if abs(x) < 1e6 else f'{x:.6g}'
+                                    for x in lengths) + ' m'
+    if not all(abs(x) < 1e6 for x in lengths):
+        raise Refusal('no_pose', f'{where} are no cable lengths (beyond ±1e6 m, or NaN)')
     poses = model.poses_within(lengths, pose_tolerance)
-    where = f'{what} {lengths[0]:.6f}, {lengths[1]:.6f} m'
     limit = f'pose_tolerance {pose_tolerance * 1e3:g} mm'
     if not poses:
         _, (residual,) = model.phase_from_lengths(lengths)
