@@ -210,9 +210,10 @@ class SetpointStream:
     """The IK node's stream, ROS-free: a commanded phase that follows the trajectory.
 
     `phase(received_ns, stamp_ns, alpha, alpha_dot, alpha_ddot)` returns the points to
-    publish for one well-formed phase or raises Refusal; `tick(now_ns)` (every stream
-    period) returns the points of a stop; `measured(lengths)` reports where the winches
-    are; `resume()` asks for a rejoin; `stop(now_ns)` begins a stop on request.
+    publish for one phase of any floats (a well-formed message's) or raises Refusal, and
+    nothing else; `tick(now_ns)` (every stream period) returns the points of a stop;
+    `measured(lengths)` reports where the winches are; `resume()` asks for a rejoin;
+    `stop(now_ns)` begins a stop on request; `fault()` stops for a fault of the node's.
     `serve(alpha, alpha_dot, alpha_ddot, due_ns)` (the node's) turns a phase at its due
     time into a Point within the pointwise limits or raises Refusal.
 
