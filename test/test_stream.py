@@ -443,3 +443,26 @@ def test_fuzz_of_garbage_phases_raises_only_refusals_and_ends_serving(fault_rejo
     assert state is State.TRACKING and len(tail) == 800
     assert independent_violations(points + tail, LIMITS, first_at=stream_bench.MEASURED,
                                   first_tolerance=1e-3) == []
+
+
+def test_a_fault_of_the_node_stops_along_the_curve_and_holds_until_resume():
+    """SetpointStream.fault (the node caught a bug in a callback): tracking, a stop along
+    the curve to rest, held (fault_rejoin manual), resume rejoins; at rest, held."""
+    stream = machine()
+    points, _ = run(stream, profile_phases(SMOOTH, 5.0))
+    assert stream.ready and stream.moving
+    stream.fault()
+    assert stream.state is State.STOPPING and stream.cause is Cause.FAULT
+    more, refusals = run(stream, profile_phases(SMOOTH, 1.0, offset=5.0),
+                         start_ns=T0 + 500 * PERIOD_NS)
+    assert refusals == [] and stream.state is State.HELD and more[-1].at_rest
+    assert independent_violations(points + more, LIMITS) == []
+    assert stream.resume()[0]
+    again, refusals = run(stream, profile_phases(SMOOTH, 8.0, offset=6.0),
+                          start_ns=T0 + 600 * PERIOD_NS)
+    assert refusals == [] and stream.ready
+    assert independent_violations(points + more + again, LIMITS) == []
+    waiting = machine()
+    waiting.fault()
+    assert waiting.state is State.HELD and waiting.cause is Cause.FAULT
+    assert run(waiting, profile_phases(SMOOTH, 0.5))[0] == []
