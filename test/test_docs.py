@@ -1,10 +1,10 @@
 """Every link and every command that README.md and docs/ show works.
 
-Links: each relative markdown link or image, `[text](target)`, of README.md and
-docs/**/*.md names an existing file or folder of the repository, and its `#anchor` a
-heading of the target, slugged as GitHub slugs headings (github-slugger: the heading's
-text lower-cased, every character but letters, marks, numbers, `_`, `-` and spaces
-dropped, each space a hyphen; a repeated slug gets -1, -2, ...).
+Links: each relative markdown link or image, `[text](target)`, of README.md,
+bags/README.md and docs/**/*.md names an existing file or folder of the repository, and
+its `#anchor` a heading of the target, slugged as GitHub slugs headings (github-slugger:
+the heading's text lower-cased, every character but letters, marks, numbers, `_`, `-`
+and spaces dropped, each space a hyphen; a repeated slug gets -1, -2, ...).
 
 Commands: every line of a code block (fenced or indented) and every code span is split
 into shell words (shlex, with pipes, redirections and `&` as separators); where a
@@ -12,30 +12,35 @@ command starts (a segment's first word after any VAR=value) it is checked agains
 reality:
 - `make X`: the Makefile has the target X;
 - a console script, bare or `.venv/bin/X` or `ros2 run vcable_ros X`: setup.py declares
-  it, and every option before `--ros-args` appears in its `--help` (run through the
-  installed entry point with the venv's python, once per executable); a code block that
-  starts `vcable_*` or `*_node` names a console script;
+  it (a `.venv/bin/X` the venv has of its own, python or pip, is not one), and every
+  option before `--ros-args` appears in its `--help` (run through the installed entry
+  point with the venv's python, once per executable); a code block that starts
+  `vcable_*` or `*_node` names a console script;
 - after `--ros-args`: every `-p [node:]name:=value` names a parameter that the node
   declares (params.NODE_SPECS; vcable_bringup's own rule check, a node run alone only
-  the plain form, which rcl gives it), and a `--params-file` path exists;
+  the plain form, which rcl gives it), a `--params-file` path exists, and a node run alone
+  has `-r __ns:=/vcable` (no node hard-codes its namespace: without it, it is in `/`);
 - `ros2 launch vcable_ros F`: launch/F exists.
 """
 
 import functools
+import itertools
 import re
 import shlex
 import subprocess
 import sys
 import unicodedata
 from importlib.metadata import distribution
+from operator import itemgetter
 
 import pytest
 
-from support.package_files import ROOT, executables
+from support.package_files import BIN, ROOT, executables
+from vcable_ros.contract import NAMESPACE
 from vcable_ros.param_rules import END_OF_ROS_ARGS, ROS_ARGS, own_arguments, param_rules
 from vcable_ros.params import NODE_SPECS
 
-PAGES = sorted([ROOT / 'README.md', *(ROOT / 'docs').rglob('*.md')])
+PAGES = sorted([ROOT / 'README.md', ROOT / 'bags' / 'README.md', *(ROOT / 'docs').rglob('*.md')])
 FRONT_PAGE_LIMIT = 8500    # bytes: README.md is a front page, the reference is in docs/
 FENCE = re.compile(r'^ {0,3}(```|~~~)')
 LINK = re.compile(r'!?\[(?:[^\[\]]|\[[^\]]*\])*\]\(\s*<?([^)\s>]+)>?(?:\s+"[^"]*")?\s*\)')
@@ -43,38 +48,53 @@ CODE_SPAN = re.compile(r'(`+)(.+?)\1', re.S)
 SEPARATORS = set('|&;<>()')
 VENV_BIN = re.compile(r'^(?:\./)?\.venv/bin/')
 PACKAGE = 'vcable_ros'
+NAMESPACE_PATH = f'/{NAMESPACE}'
 
 
 def read(page):
     return page.read_text(encoding='utf-8')
 
 
-def split_blocks(text):
-    """(prose, code lines): the page without its code blocks, and the lines of its fenced
-    and indented code blocks, a line continued with a backslash joined to the next."""
-    prose, code = [], []
+def runs(text):
+    """The page's lines as runs, [(is_code, lines)]: one run of code lines per fenced or
+    indented code block, the prose between them (a fence line is a blank prose line)."""
+    tagged = []
     fenced = False
     previous_blank = True
     for line in text.split('\n'):
         if FENCE.match(line):
             fenced = not fenced
-            prose.append('')
+            tagged.append((False, ''))
         elif fenced or (line.startswith(('    ', '\t')) and previous_blank and line.strip()):
-            code.append(line)
-            prose.append('')
+            tagged.append((True, line))
             # An indented block goes on while lines stay indented.
             previous_blank = not fenced
             continue
         else:
-            prose.append(line)
+            tagged.append((False, line))
         previous_blank = not line.strip()
-    joined = []
-    for line in code:
-        if joined and joined[-1].endswith('\\'):
-            joined[-1] = joined[-1][:-1] + ' ' + line.strip()
+    return [(is_code, [line for _, line in group])
+            for is_code, group in itertools.groupby(tagged, key=itemgetter(0))]
+
+
+def joined(lines):
+    """Code lines, a line continued with a backslash joined to the next."""
+    result = []
+    for line in lines:
+        if result and result[-1].endswith('\\'):
+            result[-1] = result[-1][:-1] + ' ' + line.strip()
         else:
-            joined.append(line)
-    return '\n'.join(prose), joined
+            result.append(line)
+    return result
+
+
+def split_blocks(text):
+    """(prose, code lines): the page without its code blocks, and the lines of its fenced
+    and indented code blocks, a line continued with a backslash joined to the next."""
+    pieces = runs(text)
+    prose = [line if not is_code else '' for is_code, lines in pieces for line in lines]
+    return '\n'.join(prose), [line for is_code, lines in pieces if is_code
+                              for line in joined(lines)]
 
 
 def prose_without_code_spans(text):
@@ -189,11 +209,12 @@ def commands(snippet):
 
 
 def executable(words):
-    """(console script, its arguments) if the command runs one of the package's, else None."""
+    """(console script, its arguments) if the command runs one of the package's, else None.
+    A `.venv/bin/X` is one unless the venv has X of its own (python, pip)."""
     if words[:3] == ['ros2', 'run', PACKAGE] and len(words) > 3:
         return words[3], words[4:]
     name = VENV_BIN.sub('', words[0])
-    if name in console_scripts() or name != words[0]:
+    if name in console_scripts() or (name != words[0] and not (BIN / name).exists()):
         return name, words[1:]
     return None
 
@@ -202,8 +223,17 @@ def looks_like_an_executable(word):
     return bool(re.match(r'^(vcable_\w+|\w+_node)$', VENV_BIN.sub('', word)))
 
 
+def remaps(arguments):
+    """The values of every -r/--remap of a command's ROS arguments."""
+    return [value for flag, value in zip(arguments, arguments[1:]) if flag in ('-r', '--remap')]
+
+
 def check_ros_args(name, arguments):
+    """What is wrong with the ROS arguments (after `--ros-args`) of a console script."""
     problems = []
+    if name in NODE_SPECS and f'__ns:={NAMESPACE_PATH}' not in remaps(arguments):
+        problems.append(f'{name} runs in /: a node run alone needs -r __ns:={NAMESPACE_PATH} '
+                        '(no node hard-codes its namespace)')
     rules = param_rules([ROS_ARGS, *arguments])
     if name == 'vcable_bringup':
         from vcable_ros.nodes.bringup import FIXED, NODE_SCHEMAS
@@ -224,7 +254,8 @@ def check_ros_args(name, arguments):
     elif rules:
         problems.append(f'{name} has no ROS parameters: {rules}')
     for flag, value in zip(arguments, arguments[1:]):
-        if flag == '--params-file' and '/' in value and not value.startswith('$'):
+        # `$X` and a placeholder (NAME in bags/NAME.yaml) stand for any file.
+        if flag == '--params-file' and '/' in value and not re.search(r'^\$|\b[A-Z]+\b', value):
             if not (ROOT / value).is_file():
                 problems.append(f'--params-file {value}: no such file')
     return problems
@@ -244,7 +275,7 @@ def check_command(words, in_code_block):
     name, arguments = found
     if name not in console_scripts():
         return [f'{name}: not a console script of setup.py']
-    own, ros = arguments, []
+    own, ros = arguments, None
     if ROS_ARGS in arguments:
         at = arguments.index(ROS_ARGS)
         own, ros = arguments[:at], arguments[at + 1:]
@@ -256,7 +287,7 @@ def check_command(words, in_code_block):
         if re.match(r'^(--[a-z][\w-]*|-[A-Za-z])$', option) and not re.search(
                 rf'(?<![\w-]){re.escape(option)}(?![\w-])', help_text(name)):
             problems.append(f'{name} {option}: not in `{name} --help`')
-    return problems + check_ros_args(name, ros)
+    return problems + ([] if ros is None else check_ros_args(name, ros))
 
 
 def shown_commands(page):
