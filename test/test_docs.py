@@ -25,18 +25,23 @@ reality:
 
 import functools
 import itertools
+import os
 import re
 import shlex
+import signal
 import subprocess
 import sys
 import unicodedata
+from dataclasses import dataclass
 from importlib.metadata import distribution
 from operator import itemgetter
+from pathlib import Path
 
 import pytest
 
 from support.package_files import BIN, ROOT, executables
 from vcable_ros.contract import NAMESPACE
+from vcable_ros.nodes.bringup import NODE_SCHEMAS, WINCH_NODE_NAMES
 from vcable_ros.param_rules import END_OF_ROS_ARGS, ROS_ARGS, own_arguments, param_rules
 from vcable_ros.params import NODE_SPECS
 
@@ -56,25 +61,28 @@ def read(page):
 
 
 def runs(text):
-    """The page's lines as runs, [(is_code, lines)]: one run of code lines per fenced or
-    indented code block, the prose between them (a fence line is a blank prose line)."""
+    """The page's lines as runs, [(language, lines)]: one run of code lines per fenced or
+    indented code block, its language the fence's info string ('' if none; 'indented'),
+    the prose between them with language None (a fence line is a blank prose line)."""
     tagged = []
-    fenced = False
+    fenced = None
     previous_blank = True
     for line in text.split('\n'):
-        if FENCE.match(line):
-            fenced = not fenced
-            tagged.append((False, ''))
-        elif fenced or (line.startswith(('    ', '\t')) and previous_blank and line.strip()):
-            tagged.append((True, line))
+        fence = FENCE.match(line)
+        if fence:
+            fenced = line[fence.end():].strip() if fenced is None else None
+            tagged.append((None, ''))
+        elif fenced is not None or (line.startswith(('    ', '\t')) and previous_blank
+                                    and line.strip()):
+            tagged.append((fenced if fenced is not None else 'indented', line))
             # An indented block goes on while lines stay indented.
-            previous_blank = not fenced
+            previous_blank = fenced is None
             continue
         else:
-            tagged.append((False, line))
+            tagged.append((None, line))
         previous_blank = not line.strip()
-    return [(is_code, [line for _, line in group])
-            for is_code, group in itertools.groupby(tagged, key=itemgetter(0))]
+    return [(language, [line for _, line in group])
+            for language, group in itertools.groupby(tagged, key=itemgetter(0))]
 
 
 def joined(lines):
@@ -92,8 +100,8 @@ def split_blocks(text):
     """(prose, code lines): the page without its code blocks, and the lines of its fenced
     and indented code blocks, a line continued with a backslash joined to the next."""
     pieces = runs(text)
-    prose = [line if not is_code else '' for is_code, lines in pieces for line in lines]
-    return '\n'.join(prose), [line for is_code, lines in pieces if is_code
+    prose = [line if language is None else '' for language, lines in pieces for line in lines]
+    return '\n'.join(prose), [line for language, lines in pieces if language is not None
                               for line in joined(lines)]
 
 
@@ -189,14 +197,19 @@ def help_text(name):
     return result.stdout
 
 
-def commands(snippet):
-    """The commands of one line of shell: lists of words, split at separators.  A `|`
-    inside a word (`constant|smooth`, a synopsis's alternatives) is not a pipe."""
+def shell_words(snippet):
+    """One line of shell as words and separators (`&`, `|`, `;`, ...), its comment dropped.
+    A `|` inside a word (`constant|smooth`, a synopsis's alternatives) is not a pipe."""
     lexer = shlex.shlex(re.sub(r'(?<=\S)\|(?=\S)', '/', snippet), posix=True,
                         punctuation_chars=True)
     lexer.whitespace_split = True
+    return list(lexer)
+
+
+def commands(snippet):
+    """The commands of one line of shell: lists of words, split at separators."""
     segments = [[]]
-    for word in lexer:
+    for word in shell_words(snippet):
         if set(word) <= SEPARATORS:
             segments.append([])
         else:
@@ -236,7 +249,7 @@ def check_ros_args(name, arguments):
                         '(no node hard-codes its namespace)')
     rules = param_rules([ROS_ARGS, *arguments])
     if name == 'vcable_bringup':
-        from vcable_ros.nodes.bringup import FIXED, NODE_SCHEMAS
+        from vcable_ros.nodes.bringup import FIXED
         try:
             own_arguments(rules, NODE_SCHEMAS, FIXED)
         except ValueError as error:
@@ -353,3 +366,237 @@ def test_the_pages_show_every_kind_of_command():
     assert any(name == 'vcable_validate' and '--tensions' in args for name, args in run)
     assert any(name == 'vcable_bringup' and any(a.startswith('trajectory_node:') for a in args)
                for name, args in run)
+
+
+# ---- the blocks that start nodes, run as written
+
+
+STARTS_NODES = {**{name: (name,) for name in NODE_SPECS}, 'vcable_record': ('vcable_recorder',),
+                'vcable_bringup': tuple(NODE_SCHEMAS)}   # console script: the nodes it starts
+SHELL = ('sh', 'bash', 'indented')     # the code blocks that may be shell
+SHELL_TAG = re.compile(r'#.*\bshell (\d+)')
+ROS_NAME = re.compile(rf'(?<![\w/.-]){NAMESPACE_PATH}(?:/[A-Za-z_]\w*)+(?![\w<])')
+MOTION_STARTED = 'motion started'
+GRAPH_TIMEOUT = 30.0    # s for a block's nodes to come up (slow imports, a loaded machine)
+STOP_TIMEOUT = 15.0     # s for a shell and its nodes to end after SIGINT
+EXIT = '[docs test] exit'
+
+
+@dataclass
+class NodeBlock:
+    """A code block that starts nodes, with the prose around it (back to the previous block
+    or heading, on to the next)."""
+    page: Path
+    line: int
+    lines: list
+    prose: str
+
+    def __str__(self):
+        return f'{self.page.relative_to(ROOT)}:{self.line}'
+
+    def words(self):
+        """The commands of its lines; a line shlex cannot split is no shell (a block of
+        Python or YAML), and test_every_command_shown_works reports one that looks like it."""
+        found = []
+        for line in self.lines:
+            try:
+                found += commands(line)
+            except ValueError:
+                continue
+        return found
+
+    def runnable(self):
+        """False for a block with a `ros2` or `make` command: ros2cli is not installed here,
+        and a make target may set up the venv again."""
+        return all(words[0] not in ('ros2', 'make') for words in self.words())
+
+    def shells(self):
+        """The block's lines shell by shell, in order: a `# shell N` comment puts its line
+        and the untagged lines after it in shell N."""
+        shells, current = {}, '1'
+        for line in self.lines:
+            tag = SHELL_TAG.search(line)
+            current = tag.group(1) if tag else current
+            shells.setdefault(current, []).append(line)
+        return list(shells.values())
+
+    def nodes(self):
+        """The fully qualified name of every node its commands start: in /vcable, as the docs
+        promise (a `-r __node:=` remap renames it)."""
+        names = []
+        for words in self.words():
+            found = executable(words)
+            if found and found[0] in STARTS_NODES:
+                renamed = [rule.partition(':=')[2] for rule in remaps(found[1])
+                           if rule.startswith('__node:=')]
+                names += renamed or STARTS_NODES[found[0]]
+        return {f'{NAMESPACE_PATH}/{name}' for name in names}
+
+    def names(self):
+        """{name: what it must be} for every /vcable name of the prose's code spans: a node,
+        topic or service; the node a `ros2 lifecycle` command names, a managed node (its
+        change_state service); what `ros2 service call` calls, a service."""
+        wanted = {}
+        for span in (match.group(2) for match in CODE_SPAN.finditer(self.prose)):
+            for name in ROS_NAME.findall(span):
+                if re.search(rf'\bros2 lifecycle \w+ {re.escape(name)}\b', span):
+                    wanted[f'{name}/change_state'] = 'service'
+                elif re.search(rf'\bros2 service call {re.escape(name)}\b', span):
+                    wanted[name] = 'service'
+                else:
+                    wanted.setdefault(name, 'name')
+        return wanted
+
+
+def node_blocks(page):
+    """Every block of the page that may be shell (a fenced ```sh block, an indented one) and
+    starts one of the package's nodes."""
+    pieces = runs(read(page))
+    starts = list(itertools.accumulate((len(lines) for _, lines in pieces), initial=1))
+    for at, (language, lines) in enumerate(pieces):
+        if language not in SHELL:
+            continue
+        before = pieces[at - 1][1] if at > 0 else []
+        after = pieces[at + 1][1] if at + 1 < len(pieces) else []
+        heading = re.compile(r'^ {0,3}#{1,6}\s')
+        cut = max([i + 1 for i, line in enumerate(before) if heading.match(line)], default=0)
+        end = next((i for i, line in enumerate(after) if heading.match(line)), len(after))
+        block = NodeBlock(page, starts[at], joined(lines), '\n'.join(before[cut:] + after[:end]))
+        if block.nodes():
+            yield block
+
+
+NODE_BLOCKS = [block for page in PAGES for block in node_blocks(page)]
+RUN_BLOCKS = [block for block in NODE_BLOCKS if block.runnable()]
+
+
+def test_the_node_blocks_are_found():
+    """The tour's steps 1 and 4 and bags/README.md's recording by hand are run, with the
+    names their prose gives; the blocks with `ros2 run` or `make run` are not (README's step
+    2, docs/bags.md's recording, docs/nodes.md's ROS 2 workspace): their commands get the
+    static checks above."""
+    readme = [block for block in RUN_BLOCKS if block.page == ROOT / 'README.md']
+    assert [sorted(block.nodes()) for block in readme] == [
+        sorted(f'/vcable/{name}' for name in NODE_SCHEMAS),
+        ['/vcable/ik_node', '/vcable/mobility_node', '/vcable/trajectory_node',
+         '/vcable/winch_sim_2']], readme
+    assert readme[1].names() == {'/vcable/winch_1/setpoint': 'name',
+                                 '/vcable/winch_1/state': 'name',
+                                 '/vcable/ik_node/change_state': 'service',
+                                 '/vcable/cable_setpoints': 'name'}
+    by_hand = [block for block in RUN_BLOCKS if block.page == ROOT / 'bags' / 'README.md']
+    assert [len(block.shells()) for block in by_hand] == [2]
+    assert by_hand[0].names() == {'/vcable/vcable_config': 'name', '/vcable/ik_node': 'name'}
+    not_run = [block for block in NODE_BLOCKS if block not in RUN_BLOCKS]
+    assert sorted(block.page.name for block in not_run) == ['README.md', 'bags.md',
+                                                            'nodes.md'], not_run
+
+
+def repository_view(directory):
+    """`directory` made to look like the repository's root with its venv: each top-level
+    entry linked, `.venv` the venv this test runs in (the clone's own in CI).  A block writes
+    its output (a bag) here, not in the repository."""
+    for entry in ROOT.iterdir():
+        if entry.name not in ('.git', '.venv'):
+            (directory / entry.name).symlink_to(entry)
+    (directory / '.venv').symlink_to(BIN.parent)
+    return directory
+
+
+def graph(node):
+    """{name: kind} of the live graph as `node` sees it: nodes, topics and services."""
+    found = {f'{namespace.rstrip("/")}/{name}': 'node'
+             for name, namespace in node.get_node_names_and_namespaces()}
+    found.update((name, 'topic') for name, _ in node.get_topic_names_and_types())
+    found.update((name, 'service') for name, _ in node.get_service_names_and_types())
+    return found
+
+
+def missing(block, seen, log):
+    """What the running block does not show yet: its nodes, the prose's names, and, where it
+    starts trajectory_node and both winches, the motion."""
+    absent = sorted(block.nodes() - {name for name, kind in seen.items() if kind == 'node'})
+    absent += [name for name, kind in block.names().items()
+               if name not in seen or kind == 'service' and seen[name] != 'service']
+    moving = {f'{NAMESPACE_PATH}/{name}' for name in ('trajectory_node', *WINCH_NODE_NAMES)}
+    if moving <= block.nodes() and MOTION_STARTED not in log():
+        absent.append(f'the "{MOTION_STARTED}" log line')
+    return absent
+
+
+def children(pid):
+    """The processes whose parent is `pid` (from /proc)."""
+    found = []
+    for entry in Path('/proc').iterdir():
+        try:
+            stat = (entry / 'stat').read_text() if entry.name.isdigit() else ''
+        except OSError:     # ended meanwhile
+            continue
+        if stat and int(stat.rpartition(')')[2].split()[1]) == pid:
+            found.append(int(entry.name))
+    return found
+
+
+def stop_shell(shell, jobs_path):
+    """SIGINT to the shell's process group, as a Ctrl-C, once its children's ids are in
+    `jobs_path` (the epilogue waits for each); the shell's exit, after STOP_TIMEOUT a
+    SIGKILL of the group (and None)."""
+    jobs_path.write_text(' '.join(map(str, children(shell.pid))))
+    try:
+        os.killpg(shell.pid, signal.SIGINT)
+        return shell.wait(STOP_TIMEOUT)
+    except subprocess.TimeoutExpired:
+        os.killpg(shell.pid, signal.SIGKILL)
+        shell.wait()
+        return None
+    except ProcessLookupError:
+        return shell.wait()
+
+
+@pytest.mark.parametrize('block', RUN_BLOCKS, ids=str)
+def test_the_block_runs_as_written(block, session, tmp_path):
+    """Each shell of the block runs its lines as written, in bash from a view of the
+    repository (`repository_view`), in this session's private domain on loopback, in a
+    process group of its own; a shell starts once the nodes of the shells before it are on
+    the graph (`# shell 1, first`).  Once the graph shows every node the block starts, in
+    /vcable, and every /vcable name its prose names (NodeBlock.names: the `ros2 lifecycle`
+    and `ros2 service call` commands cannot run here, so their nodes and services are
+    looked up instead), each shell is stopped with SIGINT, first to last, and the shell
+    and every process it started must end by themselves with exit code 0."""
+    from rclpy.node import Node
+
+    probe = session.add(Node('docs_probe', context=session.context))
+    cwd = repository_view(tmp_path)
+    log_path = tmp_path / 'output.log'
+    # After the block: the exit code of its last command, then of each background job (the
+    # shell's children before the stop, the foreground one not a child any more: 127).
+    epilogue = (f'\necho "{EXIT} $? (the last command)"\n'
+                f'for job in $(cat "$DOCS_TEST_JOBS"); do wait "$job" 2>/dev/null; code=$?\n'
+                f'  [ $code = 127 ] || echo "{EXIT} $code (job $job)"; done\n')
+    shells = []
+
+    def wait_for(part):
+        def absent():
+            return missing(part, graph(probe), log_path.read_text)
+        session.spin_until(lambda: not absent(), GRAPH_TIMEOUT,
+                           what=lambda: f'{part}: {", ".join(absent())}\n{log_path.read_text()}')
+
+    with open(log_path, 'w') as log:
+        try:
+            for at, lines in enumerate(block.shells()):
+                wait_for(NodeBlock(block.page, block.line,
+                                   [line for shell in block.shells()[:at] for line in shell], ''))
+                jobs_path = tmp_path / f'jobs-{at}'
+                shells.append((subprocess.Popen(
+                    ['bash', '-c', '\n'.join(lines) + epilogue], cwd=cwd, stdout=log,
+                    stderr=subprocess.STDOUT, start_new_session=True,
+                    env={**os.environ, 'PYTHONUNBUFFERED': '1',
+                         'DOCS_TEST_JOBS': str(jobs_path)}), jobs_path))
+            wait_for(block)
+        finally:
+            codes = [stop_shell(shell, jobs_path) for shell, jobs_path in shells]
+    output = log_path.read_text()
+    assert codes == [0] * len(shells), output
+    exits = re.findall(rf'^{re.escape(EXIT)} (\d+) ', output, re.M)
+    jobs = sum(word == '&' for line in block.lines for word in shell_words(line))
+    assert exits == ['0'] * (len(shells) + jobs), output

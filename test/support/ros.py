@@ -65,9 +65,12 @@ class RosSession:
         return node
 
     def spin_until(self, condition, timeout=10.0, what='condition'):
+        """Spin until `condition()`; after `timeout` s an AssertionError that names `what`
+        (or `what()`, read then: what is still missing)."""
         deadline = time.monotonic() + timeout
         while not condition():
             if time.monotonic() > deadline:
+                what = what() if callable(what) else what
                 raise AssertionError(f'timed out after {timeout} s waiting for {what}')
             self.executor.spin_once(timeout_sec=0.02)
 
