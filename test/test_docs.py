@@ -21,6 +21,11 @@ reality:
   the plain form, which rcl gives it), a `--params-file` path exists, and a node run alone
   has `-r __ns:=/vcable` (no node hard-codes its namespace: without it, it is in `/`);
 - `ros2 launch vcable_ros F`: launch/F exists.
+
+Blocks that start nodes: every fenced ```sh block and indented block that starts one of
+the package's nodes runs as written, its nodes up and the names of the prose around it
+on the live graph, then stopped with SIGINT and every process exiting 0
+(test_the_block_runs_as_written); blocks with a `ros2` or `make` command are not run.
 """
 
 import functools
@@ -331,6 +336,12 @@ def test_commands_are_read_as_a_shell_reads_them():
                          True)
     assert not check_command(['vcable_bringup', '--ros-args', '-p',
                               'trajectory_node:cycles:=1'], True)
+    assert check_command(['.venv/bin/ik_node', '--ros-args', '--params-file',
+                          'config/vcable.yaml'], True) == [
+        'ik_node runs in /: a node run alone needs -r __ns:=/vcable (no node hard-codes its '
+        'namespace)']
+    assert not check_command(['ik_node', '--ros-args', '-r', '__ns:=/vcable'], True)
+    assert executable(['.venv/bin/python', '-m', 'bags.record_all']) is None
 
 
 def test_the_readme_is_a_front_page():
