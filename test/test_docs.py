@@ -385,6 +385,7 @@ def test_the_pages_show_every_kind_of_command():
 STARTS_NODES = {**{name: (name,) for name in NODE_SPECS}, 'vcable_record': ('vcable_recorder',),
                 'vcable_bringup': tuple(NODE_SCHEMAS)}   # console script: the nodes it starts
 SHELL = ('sh', 'bash', 'indented')     # the code blocks that may be shell
+HEADING = re.compile(r'^ {0,3}#{1,6}\s')
 SHELL_TAG = re.compile(r'#.*\bshell (\d+)')
 ROS_NAME = re.compile(rf'(?<![\w/.-]){NAMESPACE_PATH}(?:/[A-Za-z_]\w*)+(?![\w<])')
 MOTION_STARTED = 'motion started'
@@ -469,9 +470,8 @@ def node_blocks(page):
             continue
         before = pieces[at - 1][1] if at > 0 else []
         after = pieces[at + 1][1] if at + 1 < len(pieces) else []
-        heading = re.compile(r'^ {0,3}#{1,6}\s')
-        cut = max([i + 1 for i, line in enumerate(before) if heading.match(line)], default=0)
-        end = next((i for i, line in enumerate(after) if heading.match(line)), len(after))
+        cut = max([i + 1 for i, line in enumerate(before) if HEADING.match(line)], default=0)
+        end = next((i for i, line in enumerate(after) if HEADING.match(line)), len(after))
         block = NodeBlock(page, starts[at], joined(lines), '\n'.join(before[cut:] + after[:end]))
         if block.nodes():
             yield block
