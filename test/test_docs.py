@@ -22,10 +22,10 @@ reality:
   has `-r __ns:=/vcable` (no node hard-codes its namespace: without it, it is in `/`);
 - `ros2 launch vcable_ros F`: launch/F exists.
 
-Blocks that start nodes: every fenced ```sh block and indented block that starts one of
-the package's nodes runs as written, its nodes up and the names of the prose around it
-on the live graph, then stopped with SIGINT and every process exiting 0
-(test_the_block_runs_as_written); blocks with a `ros2` or `make` command are not run.
+Blocks of shell: README's tour and every block that starts one of the package's nodes
+run as written, their nodes up in /vcable and the names of the prose around them on the
+live graph, then stopped with SIGINT, every process exiting 0
+(test_the_page_runs_as_written); blocks with a `ros2` command cannot run here.
 """
 
 import functools
@@ -37,7 +37,7 @@ import signal
 import subprocess
 import sys
 import unicodedata
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from importlib.metadata import distribution
 from operator import itemgetter
 from pathlib import Path
@@ -379,48 +379,66 @@ def test_the_pages_show_every_kind_of_command():
                for name, args in run)
 
 
-# ---- the blocks that start nodes, run as written
+# ---- the blocks of shell, run as written
 
 
 STARTS_NODES = {**{name: (name,) for name in NODE_SPECS}, 'vcable_record': ('vcable_recorder',),
                 'vcable_bringup': tuple(NODE_SCHEMAS)}   # console script: the nodes it starts
 SHELL = ('sh', 'bash', 'indented')     # the code blocks that may be shell
-HEADING = re.compile(r'^ {0,3}#{1,6}\s')
+TOUR = (ROOT / 'README.md', 'A five-minute tour')   # the section whose every block runs
+HEADING = re.compile(r'^ {0,3}(#{1,6})\s+(.*?)\s*#*\s*$')
 SHELL_TAG = re.compile(r'#.*\bshell (\d+)')
 ROS_NAME = re.compile(rf'(?<![\w/.-]){NAMESPACE_PATH}(?:/[A-Za-z_]\w*)+(?![\w<])')
 MOTION_STARTED = 'motion started'
 GRAPH_TIMEOUT = 30.0    # s for a block's nodes to come up (slow imports, a loaded machine)
+END_TIMEOUT = 60.0      # s for a shell that starts no node to end (`make run`: a 22 s cycle)
 STOP_TIMEOUT = 15.0     # s for a shell and its nodes to end after SIGINT
 EXIT = '[docs test] exit'
 
 
+def ros_names(snippets):
+    """{name: what it must be} for every /vcable name of the snippets: a node, topic or
+    service ('name'); the node a `ros2 lifecycle` command names, a managed node (its
+    change_state service); what `ros2 service call` calls, a service."""
+    wanted = {}
+    for snippet in snippets:
+        for name in ROS_NAME.findall(snippet):
+            if re.search(rf'\bros2 lifecycle \w+ {re.escape(name)}\b', snippet):
+                wanted[f'{name}/change_state'] = 'service'
+            elif re.search(rf'\bros2 service call {re.escape(name)}\b', snippet):
+                wanted[name] = 'service'
+            else:
+                wanted.setdefault(name, 'name')
+    return wanted
+
+
 @dataclass
-class NodeBlock:
-    """A code block that starts nodes, with the prose around it (back to the previous block
-    or heading, on to the next)."""
+class Block:
+    """A block of shell, with the prose around it (back to the previous block or heading,
+    on to the next), and `later`: the names of the `ros2` blocks after it, which speak of
+    its graph ("against the running graph") and cannot run here."""
     page: Path
     line: int
     lines: list
-    prose: str
+    prose: str = ''
+    later: dict = field(default_factory=dict)
 
     def __str__(self):
         return f'{self.page.relative_to(ROOT)}:{self.line}'
 
-    def words(self):
+    def words(self, lines=None):
         """The commands of its lines; a line shlex cannot split is no shell (a block of
         Python or YAML), and test_every_command_shown_works reports one that looks like it."""
         found = []
-        for line in self.lines:
+        for line in self.lines if lines is None else lines:
             try:
                 found += commands(line)
             except ValueError:
                 continue
         return found
 
-    def runnable(self):
-        """False for a block with a `ros2` or `make` command: ros2cli is not installed here,
-        and a make target may set up the venv again."""
-        return all(words[0] not in ('ros2', 'make') for words in self.words())
+    def runs_ros2(self):
+        return any(words[0] == 'ros2' for words in self.words())
 
     def shells(self):
         """The block's lines shell by shell, in order: a `# shell N` comment puts its line
@@ -432,11 +450,15 @@ class NodeBlock:
             shells.setdefault(current, []).append(line)
         return list(shells.values())
 
-    def nodes(self):
-        """The fully qualified name of every node its commands start: in /vcable, as the docs
-        promise (a `-r __node:=` remap renames it)."""
+    def key(self):
+        """What it runs, shell by shell, without comments: two blocks alike run once."""
+        return tuple(tuple(map(tuple, self.words(lines))) for lines in self.shells())
+
+    def nodes(self, lines=None):
+        """The fully qualified name of every node its commands (or those of `lines`) start:
+        in /vcable, as the docs promise (a `-r __node:=` remap renames it)."""
         names = []
-        for words in self.words():
+        for words in self.words(lines):
             found = executable(words)
             if found and found[0] in STARTS_NODES:
                 renamed = [rule.partition(':=')[2] for rule in remaps(found[1])
@@ -445,72 +467,85 @@ class NodeBlock:
         return {f'{NAMESPACE_PATH}/{name}' for name in names}
 
     def names(self):
-        """{name: what it must be} for every /vcable name of the prose's code spans: a node,
-        topic or service; the node a `ros2 lifecycle` command names, a managed node (its
-        change_state service); what `ros2 service call` calls, a service."""
-        wanted = {}
-        for span in (match.group(2) for match in CODE_SPAN.finditer(self.prose)):
-            for name in ROS_NAME.findall(span):
-                if re.search(rf'\bros2 lifecycle \w+ {re.escape(name)}\b', span):
-                    wanted[f'{name}/change_state'] = 'service'
-                elif re.search(rf'\bros2 service call {re.escape(name)}\b', span):
-                    wanted[name] = 'service'
-                else:
-                    wanted.setdefault(name, 'name')
-        return wanted
+        """The /vcable names of its prose's code spans and of `later` (ros_names); none for
+        a block that starts no node (the prose after it leads to the next block)."""
+        if not self.nodes():
+            return {}
+        spans = [match.group(2) for match in CODE_SPAN.finditer(self.prose)]
+        return {**ros_names(spans), **self.later}
 
 
-def node_blocks(page):
-    """Every block of the page that may be shell (a fenced ```sh block, an indented one) and
-    starts one of the package's nodes."""
+def run_blocks(page):
+    """The blocks of the page that run, in order: every block of shell (a fenced ```sh
+    block, an indented one) that starts one of the package's nodes, and every block of
+    README's tour; none with a `ros2` command (ros2cli is not installed here), whose
+    names go to the last block before it that starts nodes."""
     pieces = runs(read(page))
-    starts = list(itertools.accumulate((len(lines) for _, lines in pieces), initial=1))
-    for at, (language, lines) in enumerate(pieces):
+    starts = itertools.accumulate((len(lines) for _, lines in pieces), initial=1)
+    section, blocks = None, []
+    for at, ((language, lines), line) in enumerate(zip(pieces, starts)):
+        if language is None:
+            for heading in filter(None, map(HEADING.match, lines)):
+                section = heading.group(2)
+            continue
         if language not in SHELL:
             continue
         before = pieces[at - 1][1] if at > 0 else []
         after = pieces[at + 1][1] if at + 1 < len(pieces) else []
-        cut = max([i + 1 for i, line in enumerate(before) if HEADING.match(line)], default=0)
-        end = next((i for i, line in enumerate(after) if HEADING.match(line)), len(after))
-        block = NodeBlock(page, starts[at], joined(lines), '\n'.join(before[cut:] + after[:end]))
-        if block.nodes():
-            yield block
+        cut = max([i + 1 for i, text in enumerate(before) if HEADING.match(text)], default=0)
+        end = next((i for i, text in enumerate(after) if HEADING.match(text)), len(after))
+        block = Block(page, line, joined(lines), '\n'.join(before[cut:] + after[:end]))
+        if block.runs_ros2():
+            carrier = next((earlier for earlier in reversed(blocks) if earlier.nodes()), None)
+            if carrier and not block.nodes():
+                carrier.later.update(ros_names(block.lines))
+        elif block.nodes() or (page, section) == TOUR:
+            blocks.append(block)
+    return blocks
 
 
-NODE_BLOCKS = [block for page in PAGES for block in node_blocks(page)]
-RUN_BLOCKS = [block for block in NODE_BLOCKS if block.runnable()]
+RUN_PAGES = [page for page in PAGES if run_blocks(page)]
 
 
-def test_the_node_blocks_are_found():
-    """The tour's steps 1 and 4 and bags/README.md's recording by hand are run, with the
-    names their prose gives; the blocks with `ros2 run` or `make run` are not (README's step
-    2, docs/bags.md's recording, docs/nodes.md's ROS 2 workspace): their commands get the
-    static checks above."""
-    readme = [block for block in RUN_BLOCKS if block.page == ROOT / 'README.md']
-    assert [sorted(block.nodes()) for block in readme] == [
+def test_the_blocks_that_run_are_found():
+    """README's tour runs, step by step, with the names its prose gives; so do the blocks
+    that start nodes elsewhere, bags/README.md's recording by hand among them.  A block
+    with a `ros2` command does not: its names are looked up on the graph of the block
+    before it, and its commands get the static checks above."""
+    tour = run_blocks(ROOT / 'README.md')
+    assert [sorted(block.nodes()) for block in tour] == [
         sorted(f'/vcable/{name}' for name in NODE_SCHEMAS),
+        ['/vcable/vcable_recorder'], [], [],
         ['/vcable/ik_node', '/vcable/mobility_node', '/vcable/trajectory_node',
-         '/vcable/winch_sim_2']], readme
-    assert readme[1].names() == {'/vcable/winch_1/setpoint': 'name',
-                                 '/vcable/winch_1/state': 'name',
-                                 '/vcable/ik_node/change_state': 'service',
-                                 '/vcable/cable_setpoints': 'name'}
-    by_hand = [block for block in RUN_BLOCKS if block.page == ROOT / 'bags' / 'README.md']
-    assert [len(block.shells()) for block in by_hand] == [2]
-    assert by_hand[0].names() == {'/vcable/vcable_config': 'name', '/vcable/ik_node': 'name'}
-    not_run = [block for block in NODE_BLOCKS if block not in RUN_BLOCKS]
-    assert sorted(block.page.name for block in not_run) == ['README.md', 'bags.md',
-                                                            'nodes.md'], not_run
+         '/vcable/winch_sim_2']], tour
+    assert [block.names() for block in tour] == [
+        {}, {'/vcable/check_mobility': 'service'}, {}, {},
+        {'/vcable/winch_1/setpoint': 'name', '/vcable/winch_1/state': 'name',
+         '/vcable/ik_node/change_state': 'service', '/vcable/cable_setpoints': 'name'}]
+    assert [len(block.shells()) for block in tour] == [1, 2, 1, 1, 1]
+    (by_hand,) = run_blocks(ROOT / 'bags' / 'README.md')
+    assert len(by_hand.shells()) == 2
+    assert by_hand.names() == {'/vcable/vcable_config': 'name', '/vcable/ik_node': 'name'}
+    assert {page.relative_to(ROOT).as_posix() for page in RUN_PAGES} == {
+        'README.md', 'bags/README.md', 'docs/bags.md', 'docs/nodes.md'}
+    assert [block.runs_ros2() for page in PAGES for block in run_blocks(page)] == \
+        [False] * sum(len(run_blocks(page)) for page in PAGES)
 
 
 def repository_view(directory):
-    """`directory` made to look like the repository's root with its venv: each top-level
-    entry linked, `.venv` the venv this test runs in (the clone's own in CI).  A block writes
-    its output (a bag) here, not in the repository."""
+    """`directory` made to look like the repository's root with its venv set up: each
+    top-level entry linked, and `.venv` the venv this test runs in (the clone's own in CI),
+    its entries linked, with a stamp newer than the files it is made from, so that a make
+    target sets nothing up.  A block writes its output (a bag) here, not in the repository."""
     for entry in ROOT.iterdir():
         if entry.name not in ('.git', '.venv'):
             (directory / entry.name).symlink_to(entry)
-    (directory / '.venv').symlink_to(BIN.parent)
+    venv = directory / '.venv'
+    venv.mkdir()
+    for entry in BIN.parent.iterdir():
+        if entry.name != '.installed':
+            (venv / entry.name).symlink_to(entry)
+    (venv / '.installed').touch()
     return directory
 
 
@@ -523,14 +558,14 @@ def graph(node):
     return found
 
 
-def missing(block, seen, log):
-    """What the running block does not show yet: its nodes, the prose's names, and, where it
-    starts trajectory_node and both winches, the motion."""
-    absent = sorted(block.nodes() - {name for name, kind in seen.items() if kind == 'node'})
-    absent += [name for name, kind in block.names().items()
+def missing(nodes, names, seen, log):
+    """What the graph `seen` and the output `log` do not show yet: the `nodes`, the
+    `names` (ros_names), and, where trajectory_node and both winches run, the motion."""
+    absent = sorted(nodes - {name for name, kind in seen.items() if kind == 'node'})
+    absent += [name for name, kind in names.items()
                if name not in seen or kind == 'service' and seen[name] != 'service']
     moving = {f'{NAMESPACE_PATH}/{name}' for name in ('trajectory_node', *WINCH_NODE_NAMES)}
-    if moving <= block.nodes() and MOTION_STARTED not in log():
+    if moving <= nodes and MOTION_STARTED not in log:
         absent.append(f'the "{MOTION_STARTED}" log line')
     return absent
 
@@ -548,66 +583,95 @@ def children(pid):
     return found
 
 
-def stop_shell(shell, jobs_path):
-    """SIGINT to the shell's process group, as a Ctrl-C, once its children's ids are in
-    `jobs_path` (the epilogue waits for each); the shell's exit, after STOP_TIMEOUT a
-    SIGKILL of the group (and None)."""
-    jobs_path.write_text(' '.join(map(str, children(shell.pid))))
-    try:
-        os.killpg(shell.pid, signal.SIGINT)
-        return shell.wait(STOP_TIMEOUT)
-    except subprocess.TimeoutExpired:
-        os.killpg(shell.pid, signal.SIGKILL)
-        shell.wait()
-        return None
-    except ProcessLookupError:
-        return shell.wait()
+class Shell:
+    """One shell of a block: its lines in bash, as written, in a process group of its own.
+    Each stops at its first failing command (`set -e`), as a reader would; after the lines
+    it reports the exit code of the last command, then of each background job (the shell's
+    children before the stop; the foreground one, not a child any more, answers 127)."""
 
-
-@pytest.mark.parametrize('block', RUN_BLOCKS, ids=str)
-def test_the_block_runs_as_written(block, session, tmp_path):
-    """Each shell of the block runs its lines as written, in bash from a view of the
-    repository (`repository_view`), in this session's private domain on loopback, in a
-    process group of its own; a shell starts once the nodes of the shells before it are on
-    the graph (`# shell 1, first`).  Once the graph shows every node the block starts, in
-    /vcable, and every /vcable name its prose names (NodeBlock.names: the `ros2 lifecycle`
-    and `ros2 service call` commands cannot run here, so their nodes and services are
-    looked up instead), each shell is stopped with SIGINT, first to last, and the shell
-    and every process it started must end by themselves with exit code 0."""
-    from rclpy.node import Node
-
-    probe = session.add(Node('docs_probe', context=session.context))
-    cwd = repository_view(tmp_path)
-    log_path = tmp_path / 'output.log'
-    # After the block: the exit code of its last command, then of each background job (the
-    # shell's children before the stop, the foreground one not a child any more: 127).
-    epilogue = (f'\necho "{EXIT} $? (the last command)"\n'
+    EPILOGUE = (f'\nset +e; echo "{EXIT} $? (the last command)"\n'
                 f'for job in $(cat "$DOCS_TEST_JOBS"); do wait "$job" 2>/dev/null; code=$?\n'
                 f'  [ $code = 127 ] || echo "{EXIT} $code (job $job)"; done\n')
-    shells = []
 
-    def wait_for(part):
+    def __init__(self, lines, cwd, log, jobs_path):
+        self.jobs_path = jobs_path
+        jobs_path.write_text('')
+        self.process = subprocess.Popen(
+            ['bash', '-c', 'set -e\n' + '\n'.join(lines) + self.EPILOGUE], cwd=cwd,
+            stdout=log, stderr=subprocess.STDOUT, start_new_session=True,
+            env={**os.environ, 'PYTHONUNBUFFERED': '1', 'DOCS_TEST_JOBS': str(jobs_path)})
+
+    def stop(self):
+        """SIGINT to its process group, as a Ctrl-C, once its children's ids are in the jobs
+        file; its exit code, after STOP_TIMEOUT a SIGKILL of the group (and None)."""
+        if self.process.poll() is not None:
+            return self.process.returncode
+        self.jobs_path.write_text(' '.join(map(str, children(self.process.pid))))
+        try:
+            os.killpg(self.process.pid, signal.SIGINT)
+            return self.process.wait(STOP_TIMEOUT)
+        except subprocess.TimeoutExpired:
+            os.killpg(self.process.pid, signal.SIGKILL)
+            self.process.wait()
+            return None
+
+
+def run_block(block, cwd, probe, session):
+    """Run the block's shells (Shell) in `cwd`, a shell once the nodes of the shells before
+    it are on the graph (`# shell 1, first`); once the graph shows every node the block
+    starts, in /vcable, and every name it names (Block.names), wait for each shell that
+    starts no node to end (`make run`), then stop the others with SIGINT, first to last
+    ("Ctrl-C after the run").  Every shell, every command of it and every process it
+    started must end with exit code 0.  The graph seen and the output."""
+    log_path = cwd / f'block-{block.line}.log'
+    shells, codes, seen = [], [], {}
+
+    def wait_for(nodes, names=None):
         def absent():
-            return missing(part, graph(probe), log_path.read_text)
+            seen.update(graph(probe))
+            return missing(nodes, names or {}, seen, log_path.read_text())
         session.spin_until(lambda: not absent(), GRAPH_TIMEOUT,
-                           what=lambda: f'{part}: {", ".join(absent())}\n{log_path.read_text()}')
+                           what=lambda: f'{block}: {", ".join(absent())}\n{log_path.read_text()}')
 
     with open(log_path, 'w') as log:
         try:
             for at, lines in enumerate(block.shells()):
-                wait_for(NodeBlock(block.page, block.line,
-                                   [line for shell in block.shells()[:at] for line in shell], ''))
-                jobs_path = tmp_path / f'jobs-{at}'
-                shells.append((subprocess.Popen(
-                    ['bash', '-c', '\n'.join(lines) + epilogue], cwd=cwd, stdout=log,
-                    stderr=subprocess.STDOUT, start_new_session=True,
-                    env={**os.environ, 'PYTHONUNBUFFERED': '1',
-                         'DOCS_TEST_JOBS': str(jobs_path)}), jobs_path))
-            wait_for(block)
+                wait_for(block.nodes([line for shell in block.shells()[:at] for line in shell]))
+                shells.append(Shell(lines, cwd, log, cwd / f'jobs-{block.line}-{at}'))
+            seen.clear()
+            wait_for(block.nodes(), block.names())
+            for shell, lines in zip(shells, block.shells()):
+                if not block.nodes(lines):
+                    try:
+                        shell.process.wait(END_TIMEOUT)
+                    except subprocess.TimeoutExpired:
+                        pytest.fail(f'{block}: {lines} still running after {END_TIMEOUT} s')
         finally:
-            codes = [stop_shell(shell, jobs_path) for shell, jobs_path in shells]
+            codes = [shell.stop() for shell in shells]
     output = log_path.read_text()
-    assert codes == [0] * len(shells), output
+    assert codes == [0] * len(shells), f'{block}: exit codes {codes}\n{output}'
     exits = re.findall(rf'^{re.escape(EXIT)} (\d+) ', output, re.M)
     jobs = sum(word == '&' for line in block.lines for word in shell_words(line))
-    assert exits == ['0'] * (len(shells) + jobs), output
+    assert exits == ['0'] * (len(shells) + jobs), f'{block}: exit codes {exits}\n{output}'
+    return dict(seen), output
+
+
+RAN = {}    # Block.key(): (the graph seen, the output) of a run in this session
+
+
+@pytest.mark.parametrize('page', RUN_PAGES, ids=lambda p: str(p.relative_to(ROOT)))
+def test_the_page_runs_as_written(page, session, tmp_path):
+    """The page's blocks (run_blocks) run in order (run_block), from a view of the
+    repository (repository_view), in this session's private domain on loopback.  A block
+    that runs the same commands as one run before (the tour's on another page) is not run
+    again: its nodes and names are looked up in that run's graph."""
+    from rclpy.node import Node
+
+    probe = session.add(Node('docs_probe', context=session.context))
+    cwd = repository_view(tmp_path)
+    for block in run_blocks(page):
+        if block.key() not in RAN:
+            RAN[block.key()] = run_block(block, cwd, probe, session)
+        seen, output = RAN[block.key()]
+        absent = missing(block.nodes(), block.names(), seen, output)
+        assert not absent, f'{block}: no {", ".join(absent)} on its graph\n{output}'
