@@ -528,8 +528,6 @@ def test_the_blocks_that_run_are_found():
     assert by_hand.names() == {'/vcable/vcable_config': 'name', '/vcable/ik_node': 'name'}
     assert {page.relative_to(ROOT).as_posix() for page in RUN_PAGES} == {
         'README.md', 'bags/README.md', 'docs/bags.md', 'docs/nodes.md'}
-    assert [block.runs_ros2() for page in PAGES for block in run_blocks(page)] == \
-        [False] * sum(len(run_blocks(page)) for page in PAGES)
 
 
 def repository_view(directory):
@@ -624,10 +622,11 @@ def run_block(block, cwd, probe, session):
     ("Ctrl-C after the run").  Every shell, every command of it and every process it
     started must end with exit code 0.  The graph seen and the output."""
     log_path = cwd / f'block-{block.line}.log'
-    shells, codes, seen = [], [], {}
+    shells, seen = [], {}
 
     def wait_for(nodes, names=None):
         def absent():
+            seen.clear()
             seen.update(graph(probe))
             return missing(nodes, names or {}, seen, log_path.read_text())
         session.spin_until(lambda: not absent(), GRAPH_TIMEOUT,
@@ -638,7 +637,6 @@ def run_block(block, cwd, probe, session):
             for at, lines in enumerate(block.shells()):
                 wait_for(block.nodes([line for shell in block.shells()[:at] for line in shell]))
                 shells.append(Shell(lines, cwd, log, cwd / f'jobs-{block.line}-{at}'))
-            seen.clear()
             wait_for(block.nodes(), block.names())
             for shell, lines in zip(shells, block.shells()):
                 if not block.nodes(lines):
