@@ -4,10 +4,11 @@ sessions (and other users on the machine) never see each other's graphs.
 A caller that sets ROS_DOMAIN_ID keeps it.
 
 Helpers live in test/support/ (ros.py, bags.py, package_files.py, reference_model.py,
-finite_differences.py, rounding.py, spans.py, mechanisms.py, dispatch.py); pytest.ini puts
-test/ on sys.path so tests import them as `support.<module>`.  The report's header names the
-SIMD kernels numpy and OpenBLAS run (support.dispatch): the numeric tolerances are derived to
-hold on every path, and a failure report should say which one it was.
+finite_differences.py, rounding.py, spans.py, mechanisms.py, dispatch.py, processes.py);
+pytest.ini puts test/ on sys.path so tests import them as `support.<module>`.  The report's
+header names the SIMD kernels numpy and OpenBLAS run (support.dispatch): the numeric
+tolerances are derived to hold on every path, and a failure report should say which one it
+was.
 """
 
 import os

@@ -45,6 +45,7 @@ from pathlib import Path
 import pytest
 
 from support.package_files import BIN, ROOT, executables
+from support.processes import children
 from vcable_ros.contract import NAMESPACE
 from vcable_ros.nodes.bringup import NODE_SCHEMAS, WINCH_NODE_NAMES
 from vcable_ros.param_rules import END_OF_ROS_ARGS, ROS_ARGS, own_arguments, param_rules
@@ -566,19 +567,6 @@ def missing(nodes, names, seen, log):
     if moving <= nodes and MOTION_STARTED not in log:
         absent.append(f'the "{MOTION_STARTED}" log line')
     return absent
-
-
-def children(pid):
-    """The processes whose parent is `pid` (from /proc)."""
-    found = []
-    for entry in Path('/proc').iterdir():
-        try:
-            stat = (entry / 'stat').read_text() if entry.name.isdigit() else ''
-        except OSError:     # ended meanwhile
-            continue
-        if stat and int(stat.rpartition(')')[2].split()[1]) == pid:
-            found.append(int(entry.name))
-    return found
 
 
 class Shell:

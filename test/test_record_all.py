@@ -3,27 +3,13 @@ start that fails, a Ctrl-C.  Stand-in executables (shell scripts that sleep) rep
 nodes, so no DDS is involved; the children are read from /proc, zombies included (a
 process not waited for is still this process's child)."""
 
-import os
 import shutil
-from pathlib import Path
 
 import pytest
 
 from bags import record_all
 from support.package_files import ROOT
-
-
-def children():
-    """The pids whose parent is this process (/proc/PID/stat, field 4)."""
-    mine = []
-    for stat in Path('/proc').glob('[0-9]*/stat'):
-        try:
-            fields = stat.read_text().rsplit(')', 1)[1].split()
-        except OSError:          # gone meanwhile
-            continue
-        if int(fields[1]) == os.getpid():
-            mine.append(int(stat.parent.name))
-    return set(mine)
+from support.processes import children
 
 
 @pytest.fixture
