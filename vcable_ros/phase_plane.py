@@ -1,0 +1,475 @@
+"""The phase plane of one geometry and one set of winch limits: model.md, "The phase plane".
+
+The cables follow the phase α: l̇_i = l_i′ α̇, l̈_i = l_i′ α̈ + l_i″ α̇², l⃛_i = l_i′ α⃛ +
+3 l_i″ α̇ α̈ + l_i‴ α̇³.  Along a path coordinate s (s = σ(α − α_0), σ = ±1 the direction of
+travel) with x = ṡ² and u = s̈ = ½ dx/ds, every bound of the second-order problem is linear
+in (u, x) at each phase (Bobrow 1985; Pham & Pham, TOPP-RA, 2018):
+
+- speed: (max_i |l_i′|)² x ≤ speed_max²;
+- acceleration: −accel_max ≤ σ l_i′ u + l_i″ x ≤ accel_max for both cables (where l_i′ = 0 a
+  bound on x alone);
+- taut (optional): F = −(M α̈ + ½ M′ α̇² − m g·p′) ∈ [F_lo, F_hi], the tension box of
+  dynamics.py, with α̈ = σ u and α̇² = x.
+
+The tables sample the cycle at `grid` phases, spacing Δ = 2π/grid; a law is piecewise constant
+in u over each cell [s_k, s_{k+1}] (x linear in s, x_{k+1} = x_k + 2Δ u_k).  Discretisation
+error, and how the tables are made conservative by it: every coefficient q of a bound (l′, l″,
+M, M′, g·p′, F_lo, F_hi; per cable) is taken as q_k ± δq_k, with δq_k = max |q_{k±1} − q_k| +
+the largest second difference of q next to k: this bounds |q(α) − q_k| over the cells either
+side of phase k up to terms of order Δ³ q‴ (Taylor's bound with the first derivative
+estimated from the samples, and its change across a cell by the second difference).  Each bound
+is imposed, robustly in those intervals, at both ends of the cell (x_k and x_{k+1}; the bounds
+are linear in x along it), so a law the passes accept keeps every bound everywhere in the
+cell, not only at the grid phases.  Lengths: a cell is allowed when Taylor's bound from both
+its ends, l(α_k + t) ≥ l_k + l′_k t + ½ min l″ t² (resp. ≤ for the upper limit), keeps every
+length within [length_min, length_max]; a limit the cycle only touches (paper_text `rod`
+reaches length_min exactly) stays allowed, to rounding (LENGTH_ROUNDING).
+
+From them: the maximum-velocity curve x̄(α) (the largest x with a feasible u), the stop
+curve (per direction, the largest x from which a stop to rest along the curve exists: the
+controllable set of rest, a backward pass), and the time-optimal rest-to-rest law over
+`cycles` cycles (the backward pass from rest at the end, then TOPP-RA's greedy forward pass,
+which is time-optimal for the discretised problem).
+
+Jerk (jerk_max, m/s³ per cable) is third order: a law in (u, x) says nothing of α⃛.  Two
+conservative answers here, both exact statements about laws that exist:
+
+- the jerk stop curve: a stop that first ramps α̈ from any admissible value to a constant
+  braking −D at phase jerk σ_j, brakes at −D, and ramps α̈ back to 0 as α̇ reaches 0
+  (`JerkStop`), with l′, l″, l‴ bounded by their largest values over the arc the stop can
+  run (the allowed arc ahead, or the whole cycle): every cable acceleration stays within
+  accel_max and every jerk within jerk_max.  It lies under the second-order stop curve;
+- the jerk-limited cycle time: the fastest member of a family of feasible jerk-limited laws
+  (the optimal profile smoothed over a window in s and scaled in time to meet every bound,
+  jerk included, on a grid four times finer than the table's): an upper bound of the
+  jerk-limited optimum, the second-order time its lower bound.
+
+`stop_rate_min` is the cap a stream can use at every allowed phase, the room to the length
+limits apart (that part is the stop curve's, which falls to 0 at an arc's end): the smallest
+stop rate of the passes run with the arc ends left open (what curve_bounds' whole-cycle
+sqrt(0.95·accel_max/L2) bounded, per phase).
+
+Nothing here imports rclpy.
+"""
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from .dynamics import TensionModel
+from .params import Limits
+
+TWO_PI = 2.0 * math.pi
+GRID = 2048
+LENGTH_ROUNDING = 1e-12      # m: a length on its limit to rounding is on it
+SCALE_MAX = 100.0            # the largest uniform scale of the winch limits a taut search tries
+SCALE_TOLERANCE = 1e-3       # relative width of the bisection's answer
+SWEEPS = 8                   # sweeps round the cycle for the stop curve's sets to settle
+JERK_STEPS = 40              # bisection steps of the jerk stop curve's rate
+
+
+def cell_change(q):
+    """δq_k: a bound of |q(α) − q_k| over the cells either side of grid phase k (cyclic
+    samples along axis 0), up to terms of order Δ³ q‴."""
+    d = np.roll(q, -1, 0) - q                     # d_k = q_{k+1} − q_k
+    d_prev = np.roll(d, 1, 0)
+    second = np.abs(d - d_prev)                   # |q_{k+1} − 2q_k + q_{k−1}|
+    return (np.maximum(np.abs(d), np.abs(d_prev))
+            + np.maximum(np.maximum(second, np.roll(second, 1, 0)), np.roll(second, -1, 0)))
+
+
+@dataclass
+class Pass:
+    """The controllable (or reachable) sets [lo, hi] of x at the stages of one path; lo > hi
+    (NaN-free) where a set is empty."""
+
+    lo: np.ndarray
+    hi: np.ndarray
+
+
+@dataclass
+class Cycle:
+    """The time-optimal law of a rest-to-rest motion, or why none exists."""
+
+    phases: np.ndarray          # α at the stages (cycles·grid + 1)
+    rates: np.ndarray           # |α̇| at the stages (None without a law)
+    duration: float             # s (None without a law)
+    reason: str = None          # why no law exists
+    empty_at: float = None      # the phase where the controllable set empties
+
+
+class PhasePlane:
+    """The tables and passes of one model, one set of limits, jerk_max and stream period.
+
+    `tensions`: a TensionModel of the same geometry, whose tension box joins every pass
+    (taut); None leaves it out.
+    """
+
+    def __init__(self, model, limits: Limits, jerk_max=math.inf, period=0.01, tensions=None,
+                 grid=GRID):
+        if not (jerk_max > 0):
+            raise ValueError(f'jerk_max must be positive (inf: no jerk limit), got {jerk_max!r}')
+        self.model, self.limits, self.jerk_max, self.period = model, limits, jerk_max, period
+        self.tensions, self.grid = tensions, grid
+        self.spacing = TWO_PI / grid
+        self.phases = np.arange(grid) * self.spacing
+        lengths, d1, d2 = model.batch(self.phases, 1.0, 0.0)
+        self.lengths, self.d1, self.d2 = lengths, d1, d2
+        self.d3 = (np.roll(d2, -1, 0) - np.roll(d2, 1, 0)) / (2.0 * self.spacing)
+        self.delta1, self.delta2 = cell_change(d1), cell_change(d2)
+        self.cell_ok = self._cells_within_lengths()
+        if tensions is not None:
+            rest = tensions.batch(self.phases, 0.0, 0.0)
+            # Q = M α̈ + ½ M′ α̇² + Q0 with Q0 = −m g·p′ (Q at rest).
+            self.taut_terms = np.stack((rest.M, 0.5 * rest.dM, rest.Q, rest.F_min, rest.F_max), -1)
+            self.taut_delta = cell_change(self.taut_terms)
+        self._rows, self._stop, self._pass_cache = {}, {}, {}
+
+    # -- the bounds ------------------------------------------------------------------
+
+    def _cells_within_lengths(self):
+        """cell_ok[k]: the lengths stay within the limits over [α_k, α_{k+1}]."""
+        lo, hi = self.limits.length_min - LENGTH_ROUNDING, self.limits.length_max + LENGTH_ROUNDING
+        h = self.spacing
+        curvature = self.delta2
+        ok = np.ones(self.grid, dtype=bool)
+        for sign, limit in ((1.0, lo), (-1.0, -hi)):
+            # sign·l ≥ sign·limit over the cell: Taylor from each end, the better of the two.
+            value, slope = sign * self.lengths, sign * self.d1
+            k = np.minimum(sign * self.d2, np.roll(sign * self.d2, -1, 0)) - curvature
+            from_left = _quadratic_min(value, slope, k, h)
+            from_right = _quadratic_min(np.roll(value, -1, 0), -np.roll(slope, -1, 0), k, h)
+            ok &= (np.maximum(from_left, from_right) >= limit).all(axis=1)
+        return ok
+
+    def rows(self, direction, scale=1.0, taut=None):
+        """The bounds a u + b x ≤ c of every cell, shape (grid, K) each, for travel in
+        `direction` (±1; cell k runs from phase k one spacing that way), the winch limits
+        scaled by `scale`.  Each bound is robust over the cell and imposed at both ends."""
+        taut = self.tensions is not None if taut is None else taut
+        key = (direction, scale, taut)
+        if key in self._rows:
+            return self._rows[key]
+        lim = self.limits
+        accel, speed = lim.accel_max * scale, lim.speed_max * scale
+        a, b, c = [], [], []
+
+        def robust(qa, qb, qc, da, db, dc):
+            # qa u + qb x ≤ qc for every coefficient within its ±δ: ±da u + db x + dc of room.
+            for eta in (1.0, -1.0):
+                a.append(qa + eta * da)
+                b.append(qb + db)
+                c.append(qc - dc)
+
+        for i in (0, 1):
+            d1, d2 = direction * self.d1[:, i], self.d2[:, i]
+            for sign in (1.0, -1.0):
+                robust(sign * d1, sign * d2, np.full(self.grid, accel),
+                       self.delta1[:, i], self.delta2[:, i], 0.0)
+        steepest = (np.abs(self.d1) + self.delta1).max(axis=1)
+        a.append(np.zeros(self.grid))
+        b.append(steepest ** 2)
+        c.append(np.full(self.grid, speed ** 2))
+        if taut:
+            M, half_dM, Q0, F_lo, F_hi = self.taut_terms.T
+            dM, dhalf, dQ0, dF_lo, dF_hi = self.taut_delta.T
+            # Q ≤ −F_lo and −Q ≤ F_hi, Q = M σu + ½M′ x + Q0.
+            robust(direction * M, half_dM, -F_lo - Q0, dM, dhalf, dF_lo + dQ0)
+            robust(-direction * M, -half_dM, F_hi + Q0, dM, dhalf, dF_hi + dQ0)
+        a, b, c = np.stack(a, 1), np.stack(b, 1), np.stack(c, 1)
+        # At the cell's far end x + 2Δu, with the same u.
+        rows = (np.concatenate((a, a + 2.0 * self.spacing * b), 1), np.concatenate((b, b), 1),
+                np.concatenate((c, c), 1))
+        self._rows[key] = rows
+        return rows
+
+    # -- the passes ------------------------------------------------------------------
+
+    def velocity_limit(self, direction=1, scale=1.0, taut=None):
+        """The maximum-velocity curve x̄ at the grid phases: [lo, hi] of the x for which a
+        feasible u exists (hi < lo: none; lo > 0 only with taut).  Vectorised."""
+        taut = self.tensions is not None if taut is None else taut
+        key = ('projection', direction, scale, taut)
+        if key not in self._rows:
+            self._rows[key] = _projection(*self.rows(direction, scale, taut))
+        return self._rows[key]
+
+    def _stages(self, start, direction, count):
+        """Table indices of the stages of a path of `count` cells from grid phase `start`."""
+        return (start + direction * np.arange(count + 1)) % self.grid
+
+    def backward(self, index, direction, scale, taut, terminal, cyclic=False, open_ends=False):
+        """Controllable sets along the path through the table indices `index` (stage j's
+        cell runs to stage j + 1): the x at stage j from which a law reaches the set at the
+        next stage, and at the last stage `terminal` (lo, hi).  A forbidden cell (lengths)
+        leaves only rest there (or, with `open_ends`, the bound of the stage alone).
+        `cyclic`: the path is the whole cycle, swept until the sets settle."""
+        static_lo, static_hi, rest_ok, by_hi, by_lo, flat_hi, flat_lo = self._pass_rows(
+            direction, scale, taut)
+        (hi_top, hi_bottom), (lo_top, lo_bottom) = by_hi, by_lo
+        n = len(index)
+        lo, hi = [0.0] * n, [0.0] * n
+        lo[-1], hi[-1] = terminal
+        cells = self._cells(index, direction).tolist()
+        index = index.tolist()
+        for _ in range(SWEEPS if cyclic else 1):
+            previous = list(hi)
+            for j in range(n - 2, -1, -1):
+                k = index[j]
+                if not cells[j]:
+                    if open_ends:
+                        lo[j], hi[j] = static_lo[k], static_hi[k]
+                    else:
+                        lo[j], hi[j] = (0.0, 0.0) if rest_ok[k] else (1.0, 0.0)
+                    continue
+                h, m = hi[j + 1], -lo[j + 1]
+                if h < -m or h < flat_hi[k] or -m > flat_lo[k]:
+                    lo[j], hi[j] = 1.0, 0.0
+                    continue
+                # Each bound: x ≤ r h + t (r > 0) or x ≥ r h + t (r < 0), h the next stage's
+                # hi (for u's bounds from below) or −lo (from above).
+                top, bottom = static_hi[k], static_lo[k]
+                for r, t in hi_top[k]:
+                    top = min(top, r * h + t)
+                for r, t in lo_top[k]:
+                    top = min(top, r * m + t)
+                for r, t in hi_bottom[k]:
+                    bottom = max(bottom, r * h + t)
+                for r, t in lo_bottom[k]:
+                    bottom = max(bottom, r * m + t)
+                lo[j], hi[j] = bottom, top
+            if not cyclic:
+                break
+            lo[-1], hi[-1] = lo[0], hi[0]
+            if previous == hi:
+                break
+        else:
+            if cyclic:
+                raise RuntimeError(f'the controllable sets did not settle in {SWEEPS} sweeps')
+        return Pass(np.array(lo), np.array(hi))
+
+    def _pass_rows(self, direction, scale, taut):
+        """The backward pass's bounds per stage, as lists: the projection of the stage's own
+        bounds, whether rest keeps them, and its bounds on u paired with the next stage's set:
+        u ≥ (c − b x)/a (a < 0) with x + 2Δu ≤ hi gives x (1 − 2Δ b/a) ≤ hi − 2Δ c/a;
+        u ≤ (c − b x)/a (a > 0) with x + 2Δu ≥ lo gives x (2Δ b/a − 1) ≤ 2Δ c/a − lo.
+        Each as (1/p, q/p) of x p ≤ q + h, split by the sign of p."""
+        key = (direction, scale, taut)
+        if key not in self._pass_cache:
+            a, b, c = self.rows(direction, scale, taut)
+            static_lo, static_hi = self.velocity_limit(direction, scale, taut)
+            two = 2.0 * self.spacing
+            with np.errstate(divide='ignore', invalid='ignore'):
+                sign = np.where(a < 0, 1.0, -1.0)
+                p = np.where(a == 0, np.nan, sign * (1.0 - two * b / a))
+                q = -sign * two * c / a
+                r, t = 1.0 / p, q / p
+            span = max(float(np.max(static_hi, initial=0.0)), 0.0)
+            lists = []
+            for side, ends in ((a < 0, (0.0, span)), (a > 0, (-span, 0.0))):
+                for bound, sense in ((side & (p > 0), 1.0), (side & (p < 0), -1.0)):
+                    lists.append(_envelope(r, t, bound, ends,
+                                           static_hi if sense > 0 else static_lo, sense))
+            # p = 0 (the far end's speed bound): 0 ≤ q + h, a bound on the next stage's set.
+            flat = p == 0
+            flat_hi = np.where(flat & (a < 0), -q, -np.inf).max(axis=1)   # next hi ≥ it
+            flat_lo = np.where(flat & (a > 0), q, np.inf).min(axis=1)     # next lo ≤ it
+            self._pass_cache[key] = (static_lo.tolist(), static_hi.tolist(),
+                                     (c >= 0).all(axis=1).tolist(), lists[:2], lists[2:],
+                                     flat_hi.tolist(), flat_lo.tolist())
+        return self._pass_cache[key]
+
+    def _cells(self, index, direction):
+        """Whether each stage's cell (to the next stage) keeps the lengths (the last: none)."""
+        cells = self.cell_ok[index if direction > 0 else (index - 1) % self.grid].copy()
+        cells[-1] = False
+        return cells
+
+    def stop_curve(self, direction=1, scale=1.0, taut=None, open_ends=False):
+        """The largest x (per grid phase) from which a stop to rest along the curve in
+        `direction` exists within every second-order bound; 0 where only rest is, NaN
+        outside the lengths.  `open_ends`: the arcs' ends do not force the stop (the braking
+        capacity alone, as stop_rate_min)."""
+        taut = self.tensions is not None if taut is None else taut
+        key = (direction, scale, taut, open_ends)
+        if key not in self._stop:
+            index = self._stages(0, direction, self.grid) if direction > 0 else \
+                self._stages(0, -1, self.grid)
+            # One sweep round the cycle, continued round it until the sets settle.
+            # The first sweep starts from the maximum-velocity curve at its end.
+            top = self._velocity_at(index[-1], direction, scale, taut)
+            result = self.backward(index, direction, scale, taut, top, cyclic=True,
+                                   open_ends=open_ends)
+            hi = np.full(self.grid, np.nan)
+            hi[index[:-1]] = np.where(result.lo <= result.hi, result.hi, np.nan)[:-1]
+            if not self.cell_ok.all() and not open_ends:
+                # The last discrete step of a stop, at constant α̈ to rest, runs on beyond the
+                # continuous stop by up to ½ |α̇| period ≤ ½ U period²: keep that to the ends.
+                hi = self._shrink_ends(hi, direction, scale)
+            reachable = self.cell_ok | np.roll(self.cell_ok, 1)
+            self._stop[key] = np.where(reachable, hi, np.nan)
+        return self._stop[key]
+
+    def _velocity_at(self, k, direction, scale, taut):
+        lo, hi = self.velocity_limit(direction, scale, taut)
+        return float(lo[k]), float(hi[k])
+
+    def _rest(self, k, direction, scale, taut):
+        """The set of rest at table index k: {0} where u = 0 keeps every bound, else empty."""
+        return (0.0, 0.0) if self._pass_rows(direction, scale, taut)[2][k] else (1.0, 0.0)
+
+    def _shrink_ends(self, hi, direction, scale):
+        """hi with the stages whose stop could overshoot an arc's end by the last step set to
+        rest: the overshoot ½ U period² with U the largest phase deceleration there."""
+        speed_d1 = np.abs(self.d1).max(axis=1)
+        decel = self.limits.accel_max * scale / np.maximum(speed_d1, 1e-12)
+        overshoot = 0.5 * decel * self.period ** 2
+        cells = int(math.ceil(np.nanmax(np.where(self.cell_ok, overshoot, np.nan))
+                              / self.spacing)) if self.cell_ok.any() else 0
+        out = hi.copy()
+        blocked = ~self.cell_ok if direction > 0 else ~np.roll(self.cell_ok, 1)
+        for shift in range(1, cells + 1):
+            out[np.roll(blocked, -shift * direction)] = 0.0
+        return out
+
+    def stop_rate_min(self, scale=1.0, taut=None):
+        """The largest |α̇| from which a stop exists at every allowed phase in both
+        directions, the room to the length limits apart (module docstring)."""
+        rates = [np.sqrt(self.stop_curve(d, scale, taut, open_ends=True)[self.cell_ok])
+                 for d in (1, -1)]
+        return float(min(np.nanmin(r) for r in rates)) if self.cell_ok.any() else 0.0
+
+    def optimal_cycle(self, start_phase=0.0, direction=1, cycles=1, scale=1.0, taut=None):
+        """The time-optimal rest-to-rest law over `cycles` cycles from `start_phase` (the
+        nearest grid phase) in `direction`, or the reason none exists."""
+        taut = self.tensions is not None if taut is None else taut
+        start = int(round(start_phase / self.spacing)) % self.grid
+        index = self._stages(start, direction, cycles * self.grid)
+        phases = start_phase + direction * np.arange(len(index)) * self.spacing
+        cells = self._cells(index, direction)[:-1]
+        if not cells.all():
+            return Cycle(phases, None, None, reason=self._length_reason(index, cells, direction))
+        sets = self.backward(index, direction, scale, taut,
+                             self._rest(index[-1], direction, scale, taut))
+        empty = sets.lo > sets.hi
+        if empty.any() or sets.lo[0] > 0.0:
+            j = int(np.flatnonzero(empty).max()) if empty.any() else 0
+            at = float(np.mod(phases[j], TWO_PI))
+            why = ('no taut pair of tensions at rest' if not empty.any() else
+                   'no law within the bounds')
+            return Cycle(phases, None, None, reason=f'{why}: the controllable set empties at '
+                         f'phase {at:.4f} rad', empty_at=at)
+        x = self._forward(index, direction, scale, taut, sets)
+        root = np.sqrt(x)
+        with np.errstate(divide='ignore'):
+            duration = float(np.sum(2.0 * self.spacing / (root[:-1] + root[1:])))
+        return Cycle(phases, root, duration)
+
+    def _forward(self, index, direction, scale, taut, sets):
+        """TOPP-RA's greedy forward pass: the largest u at each stage that keeps the next
+        stage in its controllable set."""
+        a, b, c = self.rows(direction, scale, taut)
+        x = np.zeros(len(index))
+        two = 2.0 * self.spacing
+        for j in range(len(index) - 1):
+            k = index[j]
+            ak, slack = a[k], c[k] - b[k] * x[j]
+            upper = ak > 0
+            u = (slack[upper] / ak[upper]).min(initial=math.inf)
+            u = min(u, (sets.hi[j + 1] - x[j]) / two)
+            x[j + 1] = max(x[j] + two * u, 0.0)
+        return x
+
+    def _length_reason(self, index, cells, direction):
+        bad = np.flatnonzero(~cells)
+        # Runs of consecutive forbidden cells, as phase ranges of the cycle.
+        breaks = np.flatnonzero(np.diff(bad) > 1)
+        runs = np.split(bad, breaks + 1)
+        spans = []
+        for run in runs[:4]:
+            ends = sorted(np.mod([index[run[0]] * self.spacing,
+                                  index[run[-1]] * self.spacing + direction * self.spacing],
+                                 TWO_PI))
+            spans.append(f'{ends[0]:.3f}..{ends[1]:.3f}')
+        more = f' (and {len(runs) - 4} more)' if len(runs) > 4 else ''
+        return (f'the cycle leaves the length limits [{self.limits.length_min}, '
+                f'{self.limits.length_max}] m at phases {", ".join(spans)} rad{more}')
+
+
+def _envelope(r, t, valid, ends, static, sense):
+    """Per stage, the bounds x ≤ r h + t (sense 1; x ≥ ... for sense −1) among the `valid`
+    rows that can bind for h within `ends`: a row another row tightens at both ends (so in
+    between), or that the stage's own bound `static` tightens there, is dropped.  Lists of
+    (r, t) pairs, one list per stage."""
+    with np.errstate(invalid='ignore'):
+        value = [np.where(valid, sense * (r * h + t), np.inf) for h in ends]
+    static = sense * np.asarray(static)[:, None]
+    keep = valid & ~((value[0] >= static) & (value[1] >= static))
+    order = np.arange(r.shape[1])
+    tighter = ((value[0][:, :, None] <= value[0][:, None, :])
+               & (value[1][:, :, None] <= value[1][:, None, :])
+               & ((value[0][:, :, None] < value[0][:, None, :])
+                  | (value[1][:, :, None] < value[1][:, None, :])
+                  | (order[:, None] < order[None, :])))
+    keep &= ~(tighter & keep[:, :, None]).any(axis=1)
+    rows, cols = np.nonzero(keep)
+    lists = [[] for _ in range(len(r))]
+    for k, rk, tk in zip(rows.tolist(), r[rows, cols].tolist(), t[rows, cols].tolist()):
+        lists[k].append((rk, tk))
+    return lists
+
+
+def _quadratic_min(value, slope, k, h):
+    """min over t in [0, h] of value + slope t + ½ k t² (elementwise)."""
+    end = value + slope * h + 0.5 * k * h * h
+    with np.errstate(divide='ignore', invalid='ignore'):
+        t = np.where(k > 0, np.clip(-slope / np.where(k > 0, k, 1.0), 0.0, h), 0.0)
+    inner = value + slope * t + 0.5 * k * t * t
+    return np.minimum(np.minimum(value, end), inner)
+
+
+def _projection(a, b, c):
+    """[lo, hi] of the x ≥ 0 with a u satisfying every row a u + b x ≤ c, per stage (rows
+    along the last axis): the pairs of a lower (a < 0) and an upper (a > 0) bound of u, and
+    the rows without u.  hi < lo where none."""
+    lower, upper = a < 0, a > 0
+    # (c_j − b_j x)/a_j ≤ (c_k − b_k x)/a_k, times a_j a_k < 0: P x ≤ R.
+    aj, bj, cj = (v[:, :, None] for v in (a, b, c))
+    ak, bk, ck = (v[:, None, :] for v in (a, b, c))
+    pair = lower[:, :, None] & upper[:, None, :]
+    P = np.where(pair, bj * ak - bk * aj, 0.0)
+    R = np.where(pair, cj * ak - ck * aj, math.inf)
+    alone = a == 0
+    P = np.concatenate((P.reshape(len(a), -1), np.where(alone, b, 0.0)), 1)
+    R = np.concatenate((R.reshape(len(a), -1), np.where(alone, c, math.inf)), 1)
+    with np.errstate(divide='ignore', invalid='ignore'):
+        bound = R / P
+    hi = np.where(P > 0, bound, math.inf).min(axis=1)
+    lo = np.maximum(np.where(P < 0, bound, 0.0).max(axis=1), 0.0)
+    hi = np.where((np.where(P == 0, R, 0.0) < 0).any(axis=1), -1.0, hi)
+    return lo, hi
+
+
+def taut_scale(plane, cycle_args, progress=None):
+    """The smallest uniform scale (≥ 1) of speed_max, accel_max and jerk_max for which a taut
+    law exists (bisection; feasibility grows with the scale), or None when none up to
+    SCALE_MAX does."""
+    def feasible(scale):
+        if progress:
+            progress(scale)
+        return plane.optimal_cycle(scale=scale, taut=True, **cycle_args).duration is not None
+
+    if feasible(1.0):
+        return 1.0
+    if not feasible(SCALE_MAX):
+        return None
+    low, high = 1.0, SCALE_MAX
+    while high / low > 1.0 + SCALE_TOLERANCE:
+        middle = math.sqrt(low * high)
+        low, high = (low, middle) if feasible(middle) else (middle, high)
+    return high
+
+
+def tension_model(geometry, dynamics):
+    return TensionModel(geometry, dynamics)
