@@ -57,7 +57,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .dynamics import TensionModel
+from .curve_bounds import ACCEL_MARGIN
 from .params import Limits
 
 TWO_PI = 2.0 * math.pi
@@ -66,7 +66,9 @@ LENGTH_ROUNDING = 1e-12      # m: a length on its limit to rounding is on it
 SCALE_MAX = 100.0            # the largest uniform scale of the winch limits a taut search tries
 SCALE_TOLERANCE = 1e-3       # relative width of the bisection's answer
 SWEEPS = 8                   # sweeps round the cycle for the stop curve's sets to settle
-JERK_STEPS = 40              # bisection steps of the jerk stop curve's rate
+BRAKE_FRACTIONS = (1.0, 0.6, 0.35, 0.2, 0.1)   # of the largest braking a jerk stop tries
+WINDOW_STEPS = 6             # widenings of the window a jerk stop's constants are taken over
+JERK_STEPS = 24              # bisection steps of the jerk stop curve's rate
 
 
 def cell_change(q):
@@ -381,6 +383,119 @@ class PhasePlane:
             x[j + 1] = max(x[j] + two * u, 0.0)
         return x
 
+    # -- jerk ---------------------------------------------------------------------------
+
+    def _window_max(self, levels, direction, cells):
+        """Per grid phase k, the largest of a table over the phases k, k + direction, ...,
+        `cells` (array) steps on, cyclic: a sparse table's query (`levels`: _levels)."""
+        cells = np.minimum(cells, self.grid - 1).astype(int)
+        j = np.floor(np.log2(cells + 1)).astype(int)
+        k = np.arange(self.grid)
+        stack = np.stack(levels)
+        other = (k + direction * (cells + 1 - (1 << j))) % self.grid
+        return np.maximum(stack[j, k], stack[j, other])
+
+    def _levels(self, values, direction):
+        """Sparse table of `values`: level j holds the max over 2**j phases on from each."""
+        levels = [values]
+        while (1 << len(levels)) <= self.grid:
+            shift = 1 << (len(levels) - 1)
+            levels.append(np.maximum(levels[-1], np.roll(levels[-1], -direction * shift)))
+        return levels
+
+    def _room_ahead(self, direction):
+        """Per grid phase, the phase to the end of its allowed arc in `direction` (inf on a
+        cycle without forbidden cells)."""
+        if self.cell_ok.all():
+            return np.full(self.grid, np.inf)
+        room = np.zeros(self.grid)
+        order = np.arange(self.grid)[::-direction]
+        start = np.flatnonzero(~self._cells(order, -direction)[:-1])
+        order = np.roll(order, -int(start[0])) if len(start) else order
+        allowed = self.cell_ok if direction > 0 else np.roll(self.cell_ok, 1)
+        run = 0.0
+        for k in order.tolist():
+            run = run + self.spacing if allowed[k] else 0.0
+            room[k] = run
+        return room
+
+    def jerk_stop_curve(self, direction=1, start_accel=0.0, margin=ACCEL_MARGIN,
+                        open_ends=False):
+        """The largest x (per grid phase) from which a jerk-limited stop exists (JerkStop)
+        for states with |α̈| ≤ `start_accel` (rad/s²; 0: cruising) whose cable
+        accelerations are within `margin`·accel_max (the stream plans within curve_bounds'
+        ACCEL_MARGIN), with l′, l″, l‴ bounded over the stop's own arc; the second-order
+        stop curve where jerk_max is inf.  NaN outside the lengths.  `open_ends`: the room
+        to the arcs' ends left out (as stop_rate_min)."""
+        if math.isinf(self.jerk_max):
+            return self.stop_curve(direction, taut=False, open_ends=open_ends)
+        key = ('jerk', direction, start_accel, margin, open_ends)
+        if key in self._stop:
+            return self._stop[key]
+        lim = self.limits
+        bounds = [self._levels((np.abs(v) + cell_change(v)).max(axis=1), direction)
+                  for v in (self.d1, self.d2, self.d3)]
+        room = np.full(self.grid, np.inf) if open_ends else \
+            self._room_ahead(direction) - self._last_step(direction)
+        stop = JerkStop(lim.accel_max, lim.speed_max, self.jerk_max, margin)
+        low = np.zeros(self.grid)
+        high = np.sqrt(np.maximum(self.velocity_limit(direction, taut=False)[1], 0.0))
+        U = np.full(self.grid, float(start_accel))
+        for _ in range(JERK_STEPS):
+            rate = 0.5 * (low + high)
+            # The constants over the stop's arc: from the phase's own, widened until the
+            # arc they give lies within the window they were taken over.
+            cells = np.zeros(self.grid, dtype=int)
+            ok = np.zeros(self.grid, dtype=bool)
+            for _ in range(WINDOW_STEPS):
+                L = [self._window_max(level, direction, cells) for level in bounds]
+                arc, exists = stop.arc(rate, U, *L)
+                need = np.where(np.isfinite(arc), np.ceil(arc / self.spacing), self.grid) + 1
+                ok = exists & (need <= cells) & (arc <= room)
+                cells = np.where(ok, cells, np.minimum(np.maximum(need, 2 * cells + 1),
+                                                       self.grid - 1)).astype(int)
+            low, high = np.where(ok, rate, low), np.where(ok, high, rate)
+        reachable = self.cell_ok | np.roll(self.cell_ok, 1)
+        self._stop[key] = np.where(reachable, low ** 2, np.nan)
+        return self._stop[key]
+
+    def _last_step(self, direction):
+        """The phase the last discrete step of a stop can run past a continuous one (at most
+        ½ U period², U the largest phase deceleration of the arcs)."""
+        steepest = np.maximum(np.abs(self.d1).max(axis=1), 1e-12)
+        decel = np.max((self.limits.accel_max / steepest)[self.cell_ok], initial=0.0)
+        return 0.5 * decel * self.period ** 2
+
+    def jerk_cycle(self, cycle, windows=12, samples=20000):
+        """The duration of the fastest law found (an upper bound of the jerk-limited
+        optimum) from the second-order optimal `cycle`: its α̇(t) averaged over a window τ
+        (α̈ then changes at a bounded rate), then slowed by the least uniform time scale k
+        that meets speed, acceleration and jerk on `samples` instants (speeds scale 1/k,
+        accelerations 1/k², jerks 1/k³); the best of `windows` windows.  The second-order
+        duration where jerk_max is inf; None without a second-order law."""
+        if cycle.duration is None:
+            return None
+        if math.isinf(self.jerk_max):
+            return cycle.duration
+        times, rates = cycle_times(cycle)
+        t = np.linspace(0.0, times[-1], samples)
+        rate = np.interp(t, times, rates)     # α̇ is linear in t within a cell (constant α̈)
+        dt = t[1] - t[0]
+        best = math.inf
+        direction = int(np.sign(cycle.phases[-1] - cycle.phases[0]))
+        for width in np.unique(np.geomspace(4, samples // 4, windows).astype(int)):
+            smooth = np.convolve(rate, np.full(width, 1.0 / width))   # keeps ∫α̇ dt
+            phase = cycle.phases[0] + direction * np.concatenate(
+                ([0.0], np.cumsum(0.5 * (smooth[1:] + smooth[:-1]) * dt)))
+            accel = np.gradient(smooth, dt)
+            _, speed, cable_accel = self.model.batch(phase, direction * smooth, direction * accel)
+            jerk = np.gradient(cable_accel, dt, axis=0)
+            k = max(1.0, np.abs(speed).max() / self.limits.speed_max,
+                    math.sqrt(np.abs(cable_accel).max() / self.limits.accel_max),
+                    np.cbrt(np.abs(jerk).max() / self.jerk_max))
+            best = min(best, k * dt * (len(smooth) - 1))
+        return best
+
     def _length_reason(self, index, cells, direction):
         bad = np.flatnonzero(~cells)
         # Runs of consecutive forbidden cells, as phase ranges of the cycle.
@@ -395,6 +510,64 @@ class PhasePlane:
         more = f' (and {len(runs) - 4} more)' if len(runs) > 4 else ''
         return (f'the cycle leaves the length limits [{self.limits.length_min}, '
                 f'{self.limits.length_max}] m at phases {", ".join(spans)} rad{more}')
+
+
+class JerkStop:
+    """A jerk-limited stop from rate r ≥ 0 and phase acceleration |α̈| ≤ U: ramp α̈ down at
+    phase jerk σ to −D, brake at −D, ramp α̈ back to 0 as α̇ reaches 0.  With l′, l″, l‴
+    bounded by L1, L2, L3 on the stop's arc, and r_p = r + U²/(2σ) the peak rate (the ramp
+    from α̈ = U can still gain U²/2σ):
+
+    - acceleration: braking, L1 D + L2 r_p² ≤ accel_max; on the ramp in, l̈ is the
+      start state's value and the braking one's mixed (both within accel_max·margin), off
+      by at most the drift of l′, l″ and x along the ramp's arc s_1 ≤ r_p τ_1, τ_1 = (U + D)/σ:
+      L2 s_1 max(U, D) + L3 s_1 r_p² + L2 (r_p² − r²) ≤ (1 − margin) accel_max;
+    - jerk: L1 σ + 3 L2 r_p max(U, D) + L3 r_p³ ≤ jerk_max (on the ramps; braking needs
+      less);
+    - speed: L1 r_p ≤ speed_max;
+    - room: the arc r_p (τ_1 + r_p/D + D/σ) within the room ahead.
+
+    D is a fraction (BRAKE_FRACTIONS) of the largest the first bound allows at r_p, σ the
+    largest the jerk bound allows, r_p found by a few fixed-point steps from r (each step's
+    D and σ hold for every smaller r_p)."""
+
+    def __init__(self, accel_max, speed_max, jerk_max, margin):
+        self.accel, self.speed, self.jerk, self.margin = accel_max, speed_max, jerk_max, margin
+
+    def arc(self, r, U, L1, L2, L3, steps=6):
+        """(the stop's phase arc, whether the stop keeps every bound), elementwise: the
+        shortest over braking decelerations D of BRAKE_FRACTIONS of the largest (a milder
+        brake needs a shorter ramp, so less drift)."""
+        best = np.full(r.shape, np.inf)
+        for fraction in BRAKE_FRACTIONS:
+            peak = r.copy()
+            ok = np.zeros(r.shape, dtype=bool)
+            for _ in range(steps):
+                D = fraction * (self.accel - L2 * peak ** 2) / L1
+                sigma = (self.jerk - 3.0 * L2 * peak * np.maximum(U, D) - L3 * peak ** 3) / L1
+                valid = (D > 0) & (sigma > 0)
+                with np.errstate(divide='ignore', invalid='ignore'):
+                    new_peak = np.where(valid, r + U ** 2 / (2.0 * sigma), np.inf)
+                ok = valid & (new_peak <= peak)
+                peak = np.where(ok, peak, new_peak)
+            with np.errstate(divide='ignore', invalid='ignore', over='ignore'):
+                ramp = (U + D) / sigma
+                arc_in = peak * ramp
+                drift = (L2 * arc_in * np.maximum(U, D) + L3 * arc_in * peak ** 2
+                         + L2 * (peak ** 2 - r ** 2))
+                ok &= (drift <= (1.0 - self.margin) * self.accel) & (L1 * peak <= self.speed)
+                best = np.where(ok, np.minimum(best, peak * (ramp + peak / D + D / sigma)),
+                                best)
+        return best, np.isfinite(best)
+
+
+def cycle_times(cycle):
+    """The times (s) at the stages of a law and its rates: constant α̈ per cell, so a cell
+    of phase Δ takes 2Δ/(α̇_k + α̇_{k+1})."""
+    step = np.abs(np.diff(cycle.phases))
+    with np.errstate(divide='ignore'):
+        return np.concatenate(([0.0], np.cumsum(2.0 * step / (cycle.rates[:-1]
+                                                               + cycle.rates[1:])))), cycle.rates
 
 
 def _envelope(r, t, valid, ends, static, sense):
@@ -469,7 +642,3 @@ def taut_scale(plane, cycle_args, progress=None):
         middle = math.sqrt(low * high)
         low, high = (low, middle) if feasible(middle) else (middle, high)
     return high
-
-
-def tension_model(geometry, dynamics):
-    return TensionModel(geometry, dynamics)
