@@ -10,7 +10,7 @@ EXECUTABLES = (
     'trajectory_node', 'ik_node', 'mobility_node', 'winch_sim_node', 'markers_node',
     'vcable_bringup',
     'vcable_record', 'vcable_ik', 'vcable_mobility', 'vcable_validate', 'vcable_plot',
-    'vcable_tension_map',
+    'vcable_tension_map', 'vcable_phase_plane',
 )
 
 setup(

@@ -197,6 +197,19 @@ class PhasePlane:
             self._rows[key] = _projection(*self.rows(direction, scale, taut))
         return self._rows[key]
 
+    def taut_exists(self, direction, x):
+        """(grid, len(x)): whether at phase k and x = α̇² some u keeps every bound of the
+        cell's start, the tension box included (taut rows whether or not the passes use
+        them)."""
+        a, b, c = (v[:, :v.shape[1] // 2] for v in self.rows(direction, taut=True))
+        slack = c[:, None, :] - b[:, None, :] * np.asarray(x)[None, :, None]
+        with np.errstate(divide='ignore', invalid='ignore'):
+            bound = slack / a[:, None, :]
+        lower = np.where(a[:, None, :] < 0, bound, -np.inf).max(axis=2)
+        upper = np.where(a[:, None, :] > 0, bound, np.inf).min(axis=2)
+        alone = np.where(a[:, None, :] == 0, slack, 0.0).min(axis=2) >= 0
+        return (lower <= upper) & alone
+
     def _stages(self, start, direction, count):
         """Table indices of the stages of a path of `count` cells from grid phase `start`."""
         return (start + direction * np.arange(count + 1)) % self.grid
@@ -352,16 +365,22 @@ class PhasePlane:
         cells = self._cells(index, direction)[:-1]
         if not cells.all():
             return Cycle(phases, None, None, reason=self._length_reason(index, cells, direction))
+        for end, name in ((index[0], 'start'), (index[-1], 'end')):
+            if self._rest(end, direction, scale, taut)[0] > 0.0:
+                at = float(end * self.spacing)
+                return Cycle(phases, None, None, empty_at=at, reason=(
+                    f'no taut pair of tensions at rest at the {name} phase {at:.4f} rad '
+                    f'(no scale of the winch limits helps)'))
         sets = self.backward(index, direction, scale, taut,
                              self._rest(index[-1], direction, scale, taut))
         empty = sets.lo > sets.hi
         if empty.any() or sets.lo[0] > 0.0:
+            # Backwards from the end, the first stage whose set is empty.
             j = int(np.flatnonzero(empty).max()) if empty.any() else 0
             at = float(np.mod(phases[j], TWO_PI))
-            why = ('no taut pair of tensions at rest' if not empty.any() else
-                   'no law within the bounds')
-            return Cycle(phases, None, None, reason=f'{why}: the controllable set empties at '
-                         f'phase {at:.4f} rad', empty_at=at)
+            return Cycle(phases, None, None, empty_at=at, reason=(
+                f'no law within the bounds{" and the tension box" if taut else ""}: the '
+                f'controllable set empties at phase {at:.4f} rad'))
         x = self._forward(index, direction, scale, taut, sets)
         root = np.sqrt(x)
         with np.errstate(divide='ignore'):
@@ -611,8 +630,9 @@ def _projection(a, b, c):
     aj, bj, cj = (v[:, :, None] for v in (a, b, c))
     ak, bk, ck = (v[:, None, :] for v in (a, b, c))
     pair = lower[:, :, None] & upper[:, None, :]
-    P = np.where(pair, bj * ak - bk * aj, 0.0)
-    R = np.where(pair, cj * ak - ck * aj, math.inf)
+    with np.errstate(invalid='ignore'):       # an infinite limit (c = inf) bounds nothing
+        P = np.where(pair, bj * ak - bk * aj, 0.0)
+        R = np.where(pair, cj * ak - ck * aj, math.inf)
     alone = a == 0
     P = np.concatenate((P.reshape(len(a), -1), np.where(alone, b, 0.0)), 1)
     R = np.concatenate((R.reshape(len(a), -1), np.where(alone, c, math.inf)), 1)
@@ -625,19 +645,23 @@ def _projection(a, b, c):
 
 
 def taut_scale(plane, cycle_args, progress=None):
-    """The smallest uniform scale (≥ 1) of speed_max, accel_max and jerk_max for which a taut
-    law exists (bisection; feasibility grows with the scale), or None when none up to
-    SCALE_MAX does."""
+    """The smallest uniform scale in [1/SCALE_MAX, SCALE_MAX] of speed_max, accel_max and
+    jerk_max for which a taut law exists (bisection in log scale: feasibility only grows
+    with the scale), or None when none up to SCALE_MAX does.  `progress(scale)` before
+    each try."""
     def feasible(scale):
         if progress:
             progress(scale)
         return plane.optimal_cycle(scale=scale, taut=True, **cycle_args).duration is not None
 
     if feasible(1.0):
-        return 1.0
-    if not feasible(SCALE_MAX):
+        low, high = 1.0 / SCALE_MAX, 1.0
+        if feasible(low):
+            return low
+    elif feasible(SCALE_MAX):
+        low, high = 1.0, SCALE_MAX
+    else:
         return None
-    low, high = 1.0, SCALE_MAX
     while high / low > 1.0 + SCALE_TOLERANCE:
         middle = math.sqrt(low * high)
         low, high = (low, middle) if feasible(middle) else (middle, high)
