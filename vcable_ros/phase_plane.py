@@ -369,8 +369,8 @@ class PhasePlane:
             if self._rest(end, direction, scale, taut)[0] > 0.0:
                 at = float(end * self.spacing)
                 return Cycle(phases, None, None, empty_at=at, reason=(
-                    f'no taut pair of tensions at rest at the {name} phase {at:.4f} rad '
-                    f'(no scale of the winch limits helps)'))
+                    f'the tension box leaves no room at rest at the {name} phase {at:.4f} '
+                    f'rad (no scale of the winch limits helps)'))
         sets = self.backward(index, direction, scale, taut,
                              self._rest(index[-1], direction, scale, taut))
         empty = sets.lo > sets.hi
@@ -562,10 +562,12 @@ class JerkStop:
             peak = r.copy()
             ok = np.zeros(r.shape, dtype=bool)
             for _ in range(steps):
-                D = fraction * (self.accel - L2 * peak ** 2) / L1
-                sigma = (self.jerk - 3.0 * L2 * peak * np.maximum(U, D) - L3 * peak ** 3) / L1
-                valid = (D > 0) & (sigma > 0)
-                with np.errstate(divide='ignore', invalid='ignore'):
+                with np.errstate(divide='ignore', invalid='ignore', over='ignore'):
+                    # An infinite peak (no stop at an earlier step) gives NaN: not valid.
+                    D = fraction * (self.accel - L2 * peak ** 2) / L1
+                    sigma = (self.jerk - 3.0 * L2 * peak * np.maximum(U, D)
+                             - L3 * peak ** 3) / L1
+                    valid = (D > 0) & (sigma > 0)
                     new_peak = np.where(valid, r + U ** 2 / (2.0 * sigma), np.inf)
                 ok = valid & (new_peak <= peak)
                 peak = np.where(ok, peak, new_peak)

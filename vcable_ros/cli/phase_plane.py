@@ -145,6 +145,10 @@ def analyse(ik_values, motion, jerk_max, taut):
     return out, plane, taut_plane, cycle
 
 
+def seconds(value):
+    return 'none' if value is None else f'{value:.3f} s'
+
+
 def draw(out, plane, taut_plane, cycle, output):
     import matplotlib
     matplotlib.use('Agg')
@@ -189,13 +193,12 @@ def draw(out, plane, taut_plane, cycle, output):
     ax.set_ylabel('phase rate α̇ (rad/s)')
     lim = plane.limits
     times = out['cycle_time']
-    fmt = (lambda v: 'none' if v is None else f'{v:.3f} s')
     ax.set_title(
         f'{out["preset"]} / {out["orientation"]}: speed_max {lim.speed_max:g} m/s, accel_max '
         f'{lim.accel_max:g} m/s², jerk_max {plane.jerk_max:g} m/s³, lengths '
-        f'[{lim.length_min:g}, {lim.length_max:g}] m\nfastest cycle {fmt(times["second_order"])}'
-        f' (jerk-limited {fmt(times["jerk_limited"])}); stop rate ≥ '
-        f'{out["stop_rate_min"]:.3f} rad/s at every allowed phase (whole-cycle cap '
+        f'[{lim.length_min:g}, {lim.length_max:g}] m\nfastest cycle '
+        f'{seconds(times["second_order"])} (jerk-limited {seconds(times["jerk_limited"])}); '
+        f'stop rate ≥ {out["stop_rate_min"]:.3f} rad/s at every allowed phase (whole-cycle cap '
         f'{out["old_stop_rate"]:.3f}); taut: '
         f'{"yes" if out["taut"]["feasible"] else "no"}', fontsize=10, loc='left')
     handles = [Line2D([], [], color=COLORS['speed'], label='max velocity: speed'),
