@@ -50,7 +50,7 @@ def test_ament_index_finds_the_package_and_every_console_script(install_prefix, 
     assert (share / 'LICENSE').read_bytes() == (ROOT / 'LICENSE').read_bytes()
     assert (share / 'config' / 'vcable.yaml').is_file()
     scripts = executables()
-    assert 'vcable_ik' in scripts and 'vcable_tension_map' in scripts and len(scripts) == 12
+    assert 'vcable_ik' in scripts and 'vcable_tension_map' in scripts and len(scripts) == 13
     for name in scripts:
         exe = prefix / 'lib' / 'vcable_ros' / name
         assert exe.is_file(), f'{exe} missing'
