@@ -596,6 +596,7 @@ def _envelope(r, t, valid, ends, static, sense):
     rows that can bind for h within `ends`: a row another row tightens at both ends (so in
     between), or that the stage's own bound `static` tightens there, is dropped.  Lists of
     (r, t) pairs, one list per stage."""
+    r, t, valid = _first(valid, r, t)
     with np.errstate(invalid='ignore'):
         value = [np.where(valid, sense * (r * h + t), np.inf) for h in ends]
     static = sense * np.asarray(static)[:, None]
@@ -614,6 +615,15 @@ def _envelope(r, t, valid, ends, static, sense):
     return lists
 
 
+def _first(mask, *rows):
+    """The rows (stages × K) with each stage's `mask` ones first, cut to the largest count
+    of a stage, and the mask so ordered: the pairwise work then runs on the rows that
+    count."""
+    order = np.argsort(~mask, axis=1, kind='stable')[:, :max(int(mask.sum(axis=1).max()), 1)]
+    return (*(np.take_along_axis(v, order, 1) for v in rows),
+            np.take_along_axis(mask, order, 1))
+
+
 def _quadratic_min(value, slope, k, h):
     """min over t in [0, h] of value + slope t + ½ k t² (elementwise)."""
     end = value + slope * h + 0.5 * k * h * h
@@ -627,10 +637,11 @@ def _projection(a, b, c):
     """[lo, hi] of the x ≥ 0 with a u satisfying every row a u + b x ≤ c, per stage (rows
     along the last axis): the pairs of a lower (a < 0) and an upper (a > 0) bound of u, and
     the rows without u.  hi < lo where none."""
-    lower, upper = a < 0, a > 0
     # (c_j − b_j x)/a_j ≤ (c_k − b_k x)/a_k, times a_j a_k < 0: P x ≤ R.
-    aj, bj, cj = (v[:, :, None] for v in (a, b, c))
-    ak, bk, ck = (v[:, None, :] for v in (a, b, c))
+    aj, bj, cj, lower = _first(a < 0, a, b, c)
+    ak, bk, ck, upper = _first(a > 0, a, b, c)
+    aj, bj, cj = (v[:, :, None] for v in (aj, bj, cj))
+    ak, bk, ck = (v[:, None, :] for v in (ak, bk, ck))
     pair = lower[:, :, None] & upper[:, None, :]
     with np.errstate(invalid='ignore'):       # an infinite limit (c = inf) bounds nothing
         P = np.where(pair, bj * ak - bk * aj, 0.0)
