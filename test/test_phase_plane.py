@@ -101,7 +101,8 @@ def check_law(model, limits, cycle, direction, tensions=None, scale=1.0):
             assert tensions.batch(alpha, direction * rate, direction * accel).feasible.all()
 
 
-@pytest.mark.parametrize('preset, orientation', [('paper_text', 'tangent'), ('paper_eq20', 'rod')])
+@pytest.mark.parametrize('preset, orientation', [
+    ('paper_text', 'tangent'), ('paper_eq20', 'tangent'), ('paper_eq20', 'rod')])
 def test_the_jerk_stop_curve_has_a_jerk_limited_stop(preset, orientation):
     """From cruising states (α̈ = 0) on the jerk stop curve, some stop of the family ramp,
     brake, ramp keeps every cable's speed, acceleration and jerk within the limits, searched

@@ -214,19 +214,21 @@ class PhasePlane:
         """Table indices of the stages of a path of `count` cells from grid phase `start`."""
         return (start + direction * np.arange(count + 1)) % self.grid
 
-    def backward(self, index, direction, scale, taut, terminal, cyclic=False, open_ends=False):
+    def backward(self, index, direction, scale, taut, terminal, cyclic=False, open_ends=False,
+                 margin=0):
         """Controllable sets along the path through the table indices `index` (stage j's
         cell runs to stage j + 1): the x at stage j from which a law reaches the set at the
         next stage, and at the last stage `terminal` (lo, hi).  A forbidden cell (lengths)
-        leaves only rest there (or, with `open_ends`, the bound of the stage alone).
-        `cyclic`: the path is the whole cycle, swept until the sets settle."""
+        leaves only rest there (or, with `open_ends`, the bound of the stage alone), and so
+        do the `margin` cells before it.  `cyclic`: the path is the whole cycle, swept
+        until the sets settle."""
         static_lo, static_hi, rest_ok, by_hi, by_lo, flat_hi, flat_lo = self._pass_rows(
             direction, scale, taut)
         (hi_top, hi_bottom), (lo_top, lo_bottom) = by_hi, by_lo
         n = len(index)
         lo, hi = [0.0] * n, [0.0] * n
         lo[-1], hi[-1] = terminal
-        cells = self._cells(index, direction).tolist()
+        cells = self._cells(index, direction, margin).tolist()
         index = index.tolist()
         for _ in range(SWEEPS if cyclic else 1):
             previous = list(hi)
@@ -295,9 +297,14 @@ class PhasePlane:
                                      flat_hi.tolist(), flat_lo.tolist())
         return self._pass_cache[key]
 
-    def _cells(self, index, direction):
-        """Whether each stage's cell (to the next stage) keeps the lengths (the last: none)."""
-        cells = self.cell_ok[index if direction > 0 else (index - 1) % self.grid].copy()
+    def _cells(self, index, direction, margin=0):
+        """Whether each stage's cell (to the next stage) keeps the lengths, and so do the
+        `margin` cells after it (the last stage: none)."""
+        allowed = self.cell_ok if direction > 0 else np.roll(self.cell_ok, 1)
+        ok = allowed.copy()
+        for step in range(1, margin + 1):
+            ok &= np.roll(allowed, -direction * step)
+        cells = ok[index]
         cells[-1] = False
         return cells
 
@@ -309,19 +316,17 @@ class PhasePlane:
         taut = self.tensions is not None if taut is None else taut
         key = (direction, scale, taut, open_ends)
         if key not in self._stop:
-            index = self._stages(0, direction, self.grid) if direction > 0 else \
-                self._stages(0, -1, self.grid)
-            # One sweep round the cycle, continued round it until the sets settle.
-            # The first sweep starts from the maximum-velocity curve at its end.
+            index = self._stages(0, direction, self.grid)
+            # The last discrete step of a stop, at constant α̈ to rest, runs on beyond the
+            # continuous stop: a stop ends that many cells before an arc's end.
+            margin = 0 if open_ends else int(math.ceil(self._last_step(scale) / self.spacing))
+            # One sweep round the cycle, continued round it until the sets settle; the
+            # first starts from the maximum-velocity curve at its end.
             top = self._velocity_at(index[-1], direction, scale, taut)
             result = self.backward(index, direction, scale, taut, top, cyclic=True,
-                                   open_ends=open_ends)
+                                   open_ends=open_ends, margin=margin)
             hi = np.full(self.grid, np.nan)
             hi[index[:-1]] = np.where(result.lo <= result.hi, result.hi, np.nan)[:-1]
-            if not self.cell_ok.all() and not open_ends:
-                # The last discrete step of a stop, at constant α̈ to rest, runs on beyond the
-                # continuous stop by up to ½ |α̇| period ≤ ½ U period²: keep that to the ends.
-                hi = self._shrink_ends(hi, direction, scale)
             reachable = self.cell_ok | np.roll(self.cell_ok, 1)
             self._stop[key] = np.where(reachable, hi, np.nan)
         return self._stop[key]
@@ -333,20 +338,6 @@ class PhasePlane:
     def _rest(self, k, direction, scale, taut):
         """The set of rest at table index k: {0} where u = 0 keeps every bound, else empty."""
         return (0.0, 0.0) if self._pass_rows(direction, scale, taut)[2][k] else (1.0, 0.0)
-
-    def _shrink_ends(self, hi, direction, scale):
-        """hi with the stages whose stop could overshoot an arc's end by the last step set to
-        rest: the overshoot ½ U period² with U the largest phase deceleration there."""
-        speed_d1 = np.abs(self.d1).max(axis=1)
-        decel = self.limits.accel_max * scale / np.maximum(speed_d1, 1e-12)
-        overshoot = 0.5 * decel * self.period ** 2
-        cells = int(math.ceil(np.nanmax(np.where(self.cell_ok, overshoot, np.nan))
-                              / self.spacing)) if self.cell_ok.any() else 0
-        out = hi.copy()
-        blocked = ~self.cell_ok if direction > 0 else ~np.roll(self.cell_ok, 1)
-        for shift in range(1, cells + 1):
-            out[np.roll(blocked, -shift * direction)] = 0.0
-        return out
 
     def stop_rate_min(self, scale=1.0, taut=None):
         """The largest |α̇| from which a stop exists at every allowed phase in both
@@ -428,10 +419,10 @@ class PhasePlane:
         if self.cell_ok.all():
             return np.full(self.grid, np.inf)
         room = np.zeros(self.grid)
-        order = np.arange(self.grid)[::-direction]
-        start = np.flatnonzero(~self._cells(order, -direction)[:-1])
-        order = np.roll(order, -int(start[0])) if len(start) else order
         allowed = self.cell_ok if direction > 0 else np.roll(self.cell_ok, 1)
+        # Against the travel, from a forbidden cell: the run of allowed cells so far.
+        order = np.arange(self.grid)[::-direction]
+        order = np.roll(order, -int(np.flatnonzero(~allowed[order])[0]))
         run = 0.0
         for k in order.tolist():
             run = run + self.spacing if allowed[k] else 0.0
@@ -455,7 +446,7 @@ class PhasePlane:
         bounds = [self._levels((np.abs(v) + cell_change(v)).max(axis=1), direction)
                   for v in (self.d1, self.d2, self.d3)]
         room = np.full(self.grid, np.inf) if open_ends else \
-            self._room_ahead(direction) - self._last_step(direction)
+            self._room_ahead(direction) - self._last_step()
         stop = JerkStop(lim.accel_max, lim.speed_max, self.jerk_max, margin)
         low = np.zeros(self.grid)
         high = np.sqrt(np.maximum(self.velocity_limit(direction, taut=False)[1], 0.0))
@@ -474,15 +465,21 @@ class PhasePlane:
                 cells = np.where(ok, cells, np.minimum(np.maximum(need, 2 * cells + 1),
                                                        self.grid - 1)).astype(int)
             low, high = np.where(ok, rate, low), np.where(ok, high, rate)
-        reachable = self.cell_ok | np.roll(self.cell_ok, 1)
-        self._stop[key] = np.where(reachable, low ** 2, np.nan)
+        # A jerk-limited stop is a stop: both curves are sound, so is the lower of the two
+        # (their discretisations of an arc's end differ).
+        self._stop[key] = np.minimum(low ** 2, self.stop_curve(direction, taut=False,
+                                                               open_ends=open_ends))
         return self._stop[key]
 
-    def _last_step(self, direction):
-        """The phase the last discrete step of a stop can run past a continuous one (at most
-        ½ U period², U the largest phase deceleration of the arcs)."""
+    def _last_step(self, scale=1.0):
+        """The phase the last discrete step of a stop can run past a continuous one: at
+        constant α̈ to rest from the rate it had one period before, ½ U period², U the
+        largest phase deceleration at rest on the allowed cells (accel_max over the steeper
+        cable's |l′|); 0 on a cycle without forbidden cells (no end to run past)."""
+        if self.cell_ok.all() or not self.cell_ok.any():
+            return 0.0
         steepest = np.maximum(np.abs(self.d1).max(axis=1), 1e-12)
-        decel = np.max((self.limits.accel_max / steepest)[self.cell_ok], initial=0.0)
+        decel = np.max((self.limits.accel_max * scale / steepest)[self.cell_ok])
         return 0.5 * decel * self.period ** 2
 
     def jerk_cycle(self, cycle, windows=12, samples=20000):
