@@ -34,15 +34,21 @@ which is time-optimal for the discretised problem).
 Jerk (jerk_max, m/s³ per cable) is third order: a law in (u, x) says nothing of α⃛.  Two
 conservative answers here, both exact statements about laws that exist:
 
-- the jerk stop curve: a stop that first ramps α̈ from any admissible value to a constant
-  braking −D at phase jerk σ_j, brakes at −D, and ramps α̈ back to 0 as α̇ reaches 0
-  (`JerkStop`), with l′, l″, l‴ bounded by their largest values over the arc the stop can
-  run (the allowed arc ahead, or the whole cycle): every cable acceleration stays within
-  accel_max and every jerk within jerk_max.  It lies under the second-order stop curve;
+- the jerk stop curve: a stop that first ramps α̈ from its value (|α̈| ≤ start_accel; 0:
+  cruising) to a constant braking −D at phase jerk σ, brakes at −D, and ramps α̈ back to 0
+  as α̇ reaches 0 (`JerkStop`), with l′, l″, l‴ bounded by their largest values over the
+  stop's own arc (a window widened until the arc fits it): every cable acceleration stays
+  within accel_max and every jerk within jerk_max, for states whose cable accelerations
+  are within ACCEL_MARGIN·accel_max.  Never above the second-order stop curve;
 - the jerk-limited cycle time: the fastest member of a family of feasible jerk-limited laws
-  (the optimal profile smoothed over a window in s and scaled in time to meet every bound,
-  jerk included, on a grid four times finer than the table's): an upper bound of the
+  (the optimal α̇(t) averaged over a window in time, then slowed by the least uniform time
+  scale that meets every bound, jerk included, on 20000 instants): an upper bound of the
   jerk-limited optimum, the second-order time its lower bound.
+
+A stop's last discrete step (a stream of `period`) runs past a continuous stop by at most
+½ U period², U the largest phase deceleration at rest: the stop curve keeps that many
+cells from an arc's end.  The stop curve is of the winch limits, with the tension box only
+when a TensionModel is given.
 
 `stop_rate_min` is the cap a stream can use at every allowed phase, the room to the length
 limits apart (that part is the stop curve's, which falls to 0 at an arc's end): the smallest
