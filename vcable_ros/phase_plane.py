@@ -494,7 +494,8 @@ class PhasePlane:
         (α̈ then changes at a bounded rate), then slowed by the least uniform time scale k
         that meets speed, acceleration and jerk on `samples` instants (speeds scale 1/k,
         accelerations 1/k², jerks 1/k³); the best of `windows` windows.  The second-order
-        duration where jerk_max is inf; None without a second-order law."""
+        duration where jerk_max is inf; None without a second-order law (or, with the
+        tension box, where no window's slowed law keeps both cables taut)."""
         if cycle.duration is None:
             return None
         if math.isinf(self.jerk_max):
@@ -515,8 +516,12 @@ class PhasePlane:
             k = max(1.0, np.abs(speed).max() / self.limits.speed_max,
                     math.sqrt(np.abs(cable_accel).max() / self.limits.accel_max),
                     np.cbrt(np.abs(jerk).max() / self.jerk_max))
+            # Gravity does not scale with time: the slowed law's tensions are checked anew.
+            if self.tensions is not None and not self.tensions.batch(
+                    phase, direction * smooth / k, direction * accel / k ** 2).feasible.all():
+                continue
             best = min(best, k * dt * (len(smooth) - 1))
-        return best
+        return best if math.isfinite(best) else None
 
     def _length_reason(self, index, cells, direction):
         bad = np.flatnonzero(~cells)
