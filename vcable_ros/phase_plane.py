@@ -288,7 +288,8 @@ class PhasePlane:
                 p = np.where(a == 0, np.nan, sign * (1.0 - two * b / a))
                 q = -sign * two * c / a
                 r, t = 1.0 / p, q / p
-            span = max(float(np.max(static_hi, initial=0.0)), 0.0)
+            # The next stage's set lies within [0, span]: the largest finite x̄.
+            span = float(np.max(np.where(np.isfinite(static_hi), static_hi, 0.0), initial=0.0))
             lists = []
             for side, ends in ((a < 0, (0.0, span)), (a > 0, (-span, 0.0))):
                 for bound, sense in ((side & (p > 0), 1.0), (side & (p < 0), -1.0)):
