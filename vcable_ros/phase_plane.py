@@ -357,9 +357,9 @@ class PhasePlane:
         """The time-optimal rest-to-rest law over `cycles` cycles from `start_phase` (the
         nearest grid phase) in `direction`, or the reason none exists."""
         taut = self.tensions is not None if taut is None else taut
-        start = int(round(start_phase / self.spacing)) % self.grid
-        index = self._stages(start, direction, cycles * self.grid)
-        phases = start_phase + direction * np.arange(len(index)) * self.spacing
+        start = int(round(start_phase / self.spacing))
+        index = self._stages(start % self.grid, direction, cycles * self.grid)
+        phases = (start + direction * np.arange(len(index))) * self.spacing
         cells = self._cells(index, direction)[:-1]
         if not cells.all():
             return Cycle(phases, None, None, reason=self._length_reason(index, cells, direction))
