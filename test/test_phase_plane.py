@@ -69,17 +69,20 @@ def test_the_stop_curve_falls_to_rest_at_an_arcs_end():
     assert np.nanmin(np.sqrt(open_curve[plane.cell_ok])) >= plane.stop_rate_min()
 
 
-@pytest.mark.parametrize('limits, direction, cycles', [
-    (Limits(), 1, 1), (Limits(), -1, 1), (Limits(), 1, 2),
+@pytest.mark.parametrize('limits, start, direction, cycles', [
+    (Limits(), 0.0, 1, 1), (Limits(), 0.0, -1, 1), (Limits(), 0.0, 1, 2),
+    (Limits(speed_max=1.0, accel_max=0.5), 2.5, 1, 1),
 ])
-def test_the_optimal_cycle_against_bobrows_passes_on_a_finer_grid(limits, direction, cycles):
+def test_the_optimal_cycle_against_bobrows_passes_on_a_finer_grid(limits, start, direction,
+                                                                  cycles):
     """paper_text/tangent (no drive singularity): the duration within 0.5 % of Bobrow's
     forward and backward integration with exact bounds on a 4x finer grid, and never below
     it (the tables are conservative).  The law keeps every bound at the cells' ends and
     middles, checked with the model itself."""
     model, plane = plane_of('paper_text', 'tangent', limits)
-    cycle = plane.optimal_cycle(direction=direction, cycles=cycles)
-    brute = ref.optimal_duration(model, limits, 0.0, direction, FINE, cycles)
+    cycle = plane.optimal_cycle(start, direction, cycles)
+    assert cycle.phases[0] == pytest.approx(start, abs=plane.spacing / 2)
+    brute = ref.optimal_duration(model, limits, cycle.phases[0], direction, FINE, cycles)
     assert brute <= cycle.duration <= 1.005 * brute
     check_law(model, limits, cycle, direction)
 
