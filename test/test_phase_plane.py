@@ -104,38 +104,46 @@ def check_law(model, limits, cycle, direction, tensions=None, scale=1.0):
             assert tensions.batch(alpha, direction * rate, direction * accel).feasible.all()
 
 
-@pytest.mark.parametrize('preset, orientation', [
-    ('paper_text', 'tangent'), ('paper_eq20', 'tangent'), ('paper_eq20', 'rod')])
-def test_the_jerk_stop_curve_has_a_jerk_limited_stop(preset, orientation):
-    """From cruising states (α̈ = 0) on the jerk stop curve, some stop of the family ramp,
+@pytest.mark.parametrize('preset, orientation, start_accel', [
+    ('paper_text', 'tangent', 0.0), ('paper_eq20', 'tangent', 0.0), ('paper_eq20', 'rod', 0.0),
+    ('paper_text', 'tangent', 0.5)])
+def test_the_jerk_stop_curve_has_a_jerk_limited_stop(preset, orientation, start_accel):
+    """From states on the jerk stop curve (α̈ = start_accel), some stop of the family ramp,
     brake, ramp keeps every cable's speed, acceleration and jerk within the limits, searched
     over the braking D and phase jerk σ and checked on a fine time grid with the model (the
-    jerk l′α⃛ + 3l″α̇α̈ + l‴α̇³, l‴ by central differences)."""
+    jerk l′α⃛ + 3l″α̇α̈ + l‴α̇³, l‴ by central differences).  With α̈ = 0.5 rad/s² every state
+    of paper_text/tangent at rest is admissible (0.5 max|l′| < 0.95 accel_max), so the
+    curve is positive everywhere."""
     jerk = 10.0
     model, plane = plane_of(preset, orientation, jerk_max=jerk)
     rng = np.random.default_rng(3)
-    curve = plane.jerk_stop_curve(1)
+    curve = plane.jerk_stop_curve(1, start_accel=start_accel)
     assert (curve <= plane.stop_curve(1) + 1e-12)[np.isfinite(curve)].all()
+    if start_accel:
+        assert (curve > 0).all()
     k = rng.choice(np.flatnonzero(np.isfinite(curve) & (curve > 0)), 8, replace=False)
     for alpha, rate in zip(plane.phases[k], np.sqrt(curve[k])):
-        assert jerk_limited_stop(model, plane.limits, jerk, alpha, rate), (alpha, rate)
+        assert jerk_limited_stop(model, plane.limits, jerk, alpha, rate, start_accel), \
+            (alpha, rate)
 
 
-def jerk_limited_stop(model, limits, jerk, alpha0, rate0, samples=3000):
-    _, _, accel0 = model.batch(alpha0, rate0, 0.0)
-    if np.abs(accel0).max() > 0.95 * limits.accel_max:
+def jerk_limited_stop(model, limits, jerk, alpha0, rate0, accel0, samples=3000):
+    _, _, cable_accel = model.batch(alpha0, rate0, accel0)
+    if np.abs(cable_accel).max() > 0.95 * limits.accel_max:
         return True        # not a state the curve speaks for
     for D in np.geomspace(0.02, 5.0, 12):
         for sigma in np.geomspace(0.2, 500.0, 14):
-            ramp = D / sigma
-            rest = D * D / (2.0 * sigma)
-            if rate0 <= rest + 0.5 * D * ramp:
+            ramp_in, ramp_out = (accel0 + D) / sigma, D / sigma
+            after_ramp = rate0 + accel0 * ramp_in - 0.5 * sigma * ramp_in ** 2
+            rest = 0.5 * D * ramp_out
+            if after_ramp <= rest:
                 continue
-            brake = (rate0 - 0.5 * D * ramp - rest) / D
-            t = np.linspace(0.0, 2 * ramp + brake, samples)
-            a = np.where(t < ramp, -sigma * t, np.where(t < ramp + brake, -D,
-                                                        -D + sigma * (t - ramp - brake)))
-            j = np.where(t < ramp, -sigma, np.where(t < ramp + brake, 0.0, sigma))
+            brake = (after_ramp - rest) / D
+            t = np.linspace(0.0, ramp_in + brake + ramp_out, samples)
+            out = t - ramp_in - brake
+            a = np.where(t < ramp_in, accel0 - sigma * t,
+                         np.where(out < 0, -D, -D + sigma * out))
+            j = np.where(t < ramp_in, -sigma, np.where(out < 0, 0.0, sigma))
             dt = t[1] - t[0]
             v = rate0 + np.concatenate(([0.0], np.cumsum(0.5 * (a[1:] + a[:-1]) * dt)))
             phase = alpha0 + np.concatenate(([0.0], np.cumsum(0.5 * (v[1:] + v[:-1]) * dt)))

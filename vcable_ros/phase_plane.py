@@ -579,7 +579,9 @@ class JerkStop:
                     valid = (D > 0) & (sigma > 0)
                     new_peak = np.where(valid, r + U ** 2 / (2.0 * sigma), np.inf)
                 ok = valid & (new_peak <= peak)
-                peak = np.where(ok, peak, new_peak)
+                # A little above the new estimate: the iteration nears its fixed point from
+                # below (σ falls as r_p grows), so the next step can confirm it.
+                peak = np.where(ok, peak, new_peak * 1.01)
             with np.errstate(divide='ignore', invalid='ignore', over='ignore'):
                 ramp = (U + D) / sigma
                 arc_in = peak * ramp
