@@ -105,6 +105,7 @@ class Cycle:
     duration: float             # s (None without a law)
     reason: str = None          # why no law exists
     empty_at: float = None      # the phase where the controllable set empties
+    off_lengths: bool = False   # the cycle leaves the length limits
 
 
 class PhasePlane:
@@ -346,12 +347,15 @@ class PhasePlane:
         """The set of rest at table index k: {0} where u = 0 keeps every bound, else empty."""
         return (0.0, 0.0) if self._pass_rows(direction, scale, taut)[2][k] else (1.0, 0.0)
 
-    def stop_rate_min(self, scale=1.0, taut=None):
+    def stop_rate_min(self, scale=1.0, taut=None, jerk=False):
         """The largest |α̇| from which a stop exists at every allowed phase in both
-        directions, the room to the length limits apart (module docstring)."""
-        rates = [np.sqrt(self.stop_curve(d, scale, taut, open_ends=True)[self.cell_ok])
-                 for d in (1, -1)]
-        return float(min(np.nanmin(r) for r in rates)) if self.cell_ok.any() else 0.0
+        directions, the room to the length limits apart (module docstring); with `jerk`, a
+        jerk-limited stop from cruise (jerk_stop_curve)."""
+        if not self.cell_ok.any():
+            return 0.0
+        curves = [self.jerk_stop_curve(d, open_ends=True) if jerk else
+                  self.stop_curve(d, scale, taut, open_ends=True) for d in (1, -1)]
+        return float(min(np.nanmin(np.sqrt(curve[self.cell_ok])) for curve in curves))
 
     def optimal_cycle(self, start_phase=0.0, direction=1, cycles=1, scale=1.0, taut=None):
         """The time-optimal rest-to-rest law over `cycles` cycles from `start_phase` (the
@@ -362,7 +366,8 @@ class PhasePlane:
         phases = (start + direction * np.arange(len(index))) * self.spacing
         cells = self._cells(index, direction)[:-1]
         if not cells.all():
-            return Cycle(phases, None, None, reason=self._length_reason(index, cells, direction))
+            return Cycle(phases, None, None, reason=self._length_reason(index, cells, direction),
+                         off_lengths=True)
         for end, name in ((index[0], 'start'), (index[-1], 'end')):
             if self._rest(end, direction, scale, taut)[0] > 0.0:
                 at = float(end * self.spacing)

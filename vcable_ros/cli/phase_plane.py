@@ -125,15 +125,11 @@ def analyse(ik_values, motion, jerk_max, taut):
            'cycle_time': {'second_order': cycle.duration,
                           'jerk_limited': plane.jerk_cycle(cycle)},
            'stop_rate_min': plane.stop_rate_min(),
-           'jerk_stop_rate_min': (None if math.isinf(jerk_max) else
-                                  min(float(np.nanmin(np.sqrt(plane.jerk_stop_curve(
-                                      d, open_ends=True)[plane.cell_ok]))) for d in (1, -1))),
+           'jerk_stop_rate_min': None if math.isinf(jerk_max) else plane.stop_rate_min(jerk=True),
            'old_stop_rate': math.sqrt(ACCEL_MARGIN * limits.accel_max
                                       / CurveBounds(model, limits).l2)}
-    lengths_reason = cycle.reason if cycle.rates is None and 'length' in (cycle.reason or '') \
-        else None
-    if lengths_reason:
-        out['reason'] = lengths_reason
+    if cycle.off_lengths:
+        out['reason'] = cycle.reason
         out['taut'] = {'feasible': False, 'empty_at': None, 'scale_needed': None}
     else:
         scale = taut_scale(taut_plane, cycle_args,
