@@ -226,6 +226,36 @@ def test_garbage_measured_lengths_are_no_pose_and_send_nothing(lengths):
     assert refusals == [] and stream.ready
 
 
+def test_measured_lengths_outside_the_length_limits_arriving_late_are_refused_once_and_held():
+    """Issue 25: winches parked below length_min, their lengths known only after the
+    stream began (require_measured): the start refuses them as a fault (no_pose, held)
+    with the reason, rather than its guard catching each first point as 'discontinuous';
+    lengths within the limits and resume then start the approach."""
+    limits = Limits(length_min=0.45)
+    stream = stream_bench.machine(PERIOD_NS, limits=limits, measured=None)
+    parked = MODEL.sample(1.05, 0.0, 0.0)[:2]          # cable_1 at 0.398 m
+    assert parked[0] < limits.length_min
+    assert run(stream, profile_phases(SMOOTH, 0.2)) == ([], [])
+    assert stream.waits_for_measured
+    stream.measured(parked)
+    with pytest.raises(Refusal, match=r'^the pose of the measured lengths 0\.39.* is outside '
+                       r'the length limits: cable_1: length 0\.39\d+ m below length_min '
+                       r'0\.45 m; move the winches within \[0\.45, 1\.5\] m$') as refusal:
+        stream.phase(T0 + 3 * 10**8, T0 + 3 * 10**8, *SMOOTH.at(0.0))
+    assert refusal.value.kind == 'no_pose'
+    assert stream.state is State.HELD and stream.cause is Cause.FAULT
+    points, refusals = run(stream, profile_phases(SMOOTH, 1.0), start_ns=T0 + 4 * 10**8)
+    assert points == [] and refusals == [] and stream.recent == []
+    # Within the limits (and apart from the trajectory, at rest at phase 0): an approach.
+    within = MODEL.sample(0.3, 0.0, 0.0)[:2]
+    stream.measured(within)
+    assert stream.resume()[0]
+    points, refusals = run(stream, [(0.0, 0.0, 0.0)] * 300, start_ns=T0 + 14 * 10**8)
+    assert refusals == [] and stream.ready and stream.first_pose[0] == pytest.approx(0.3)
+    assert len(points) > 2 and points[0].lengths == pytest.approx(within, abs=1e-9)
+    assert independent_violations(points, limits, first_at=within) == []
+
+
 def test_no_measured_lengths_send_nothing_unless_not_required():
     waiting = machine()
     waiting._measured = None

@@ -387,8 +387,8 @@ class SetpointStream:
         are not required and unknown); returns the points sent."""
         if self.command is None and self._measured is not None:
             try:
-                origin, residual = measured_pose(self.model, self._measured,
-                                                 self.pose_tolerance)
+                origin, residual = start_pose(self.model, self.limits, self._measured,
+                                              self.pose_tolerance)
             except Refusal:
                 self.state, self.cause = State.HELD, Cause.FAULT
                 raise
@@ -584,6 +584,23 @@ def measured_pose(model, lengths, pose_tolerance, what='measured lengths'):
                       + ': the curve passes near itself there and the lengths do not tell '
                       'which; move the winches off the crossing')
     return poses[0]
+
+
+def start_pose(model, limits, lengths, pose_tolerance):
+    """(phase, residual) of the pose measured lengths are, where a stream can start from
+    rest, or Refusal('no_pose'): not one pose (measured_pose), or one whose lengths (the
+    first point, at rest) are outside [length_min, length_max].  Either way the winches
+    are where no stream can start: an operator moves them (a `limit` refusal would blame
+    the trajectory, and at rest nothing is to stop)."""
+    alpha, residual = measured_pose(model, lengths, pose_tolerance)
+    try:
+        point_within(limits, model_derivatives(model, alpha), 0, 0.0, 0.0)
+    except Refusal as refusal:
+        raise Refusal('no_pose', f'the pose of the measured lengths {lengths[0]:.6f}, '
+                      f'{lengths[1]:.6f} m (phase {alpha:.6f} rad) is outside the length '
+                      f'limits: {refusal.reason}; move the winches within '
+                      f'[{limits.length_min}, {limits.length_max}] m') from None
+    return alpha, residual
 
 
 def model_derivatives(model, alpha):

@@ -42,9 +42,9 @@ from ..stream import (
     Refusal,
     SetpointStream,
     State,
-    measured_pose,
     model_derivatives,
     point_within,
+    start_pose,
 )
 from .common import (
     LATCHED_QOS,
@@ -217,15 +217,9 @@ class IkNode(ManagedVcableNode):
             return (f'measured lengths stale ({", ".join(stale)}; older than '
                     f'{STATE_STALE_AFTER:g} s is stale): a winch driver stopped publishing')
         try:
-            alpha, _ = measured_pose(self._model, lengths, self._settings['pose_tolerance'])
-            point_within(self._limits, model_derivatives(self._model, alpha), 0, 0.0, 0.0)
+            start_pose(self._model, self._limits, lengths, self._settings['pose_tolerance'])
         except Refusal as refusal:
-            if refusal.kind == 'no_pose':
-                return refusal.reason
-            return (f'the pose of the measured lengths {lengths[0]:.6f}, {lengths[1]:.6f} m '
-                    f'(phase {alpha:.6f} rad) is outside the length limits: {refusal.reason}; '
-                    f'move the winches within [{self._limits.length_min}, '
-                    f'{self._limits.length_max}] m')
+            return refusal.reason
         return None
 
     def deactivate(self):
