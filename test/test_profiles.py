@@ -1,14 +1,17 @@
 """Phase profiles: constant and smooth (issue 2)."""
 
 import math
+from fractions import Fraction
 
 import numpy as np
 import pytest
 
 from support import reference_model as ref
 from support.finite_differences import derivatives, stencil_rounding
-from support.rounding import UNIT_ROUNDOFF
-from vcable_ros.profiles import PROFILES, PhaseProfile, ProfileError
+from support.rounding import UNIT_ROUNDOFF, cable_length, roundings
+from vcable_ros.kinematics import CableModel, Geometry
+from vcable_ros.profiles import PROFILES, WRAP_TURNS, PhaseProfile, ProfileError
+from vcable_ros.stream import PHASE_MAX
 
 SMOOTH_CASES = [
     dict(period=20.0, cycles=1, ramp_time=2.0, start_phase=0.0, direction=1),
@@ -151,7 +154,8 @@ def test_smooth_until_stopped_has_no_ramp_out():
     assert p.duration == math.inf
     alpha, alpha_dot, alpha_ddot = p.at(1000.0)
     assert alpha_dot == pytest.approx(p.rate) and alpha_ddot == 0.0
-    assert alpha == pytest.approx(p.rate * (1000.0 - 0.5), rel=1e-14)
+    # 999.5 s of cruise-equivalent time: three wraps of 64 periods (256 s) done.
+    assert alpha == pytest.approx(p.rate * (1000.0 - 0.5 - 3 * 256.0), rel=1e-14)
 
 
 @pytest.mark.parametrize('cycles, direction, start', [(1, 1, 0.0), (4, -1, 2.0), (2, 1, -1.0)])
@@ -208,3 +212,85 @@ def test_invalid_profiles_say_why(kwargs, words):
 def test_constant_ignores_ramp_time():
     assert PhaseProfile(profile='constant', ramp_time=0.0).duration == 20.0
     assert set(PROFILES) == {'constant', 'smooth'}
+
+
+# Endless profiles at the extremes the parameters allow (start_phase ±100 rad, period
+# 0.01 s: the fastest rate) and at the defaults.
+ENDLESS = [dict(profile='smooth', period=20.0, ramp_time=2.0, start_phase=0.0, direction=1),
+           dict(profile='smooth', period=0.01, ramp_time=3.0, start_phase=-100.0, direction=1),
+           dict(profile='constant', period=0.37, start_phase=100.0, direction=-1)]
+
+
+def exact_phase(p, t, wrapped=True):
+    """α at a time t (a Fraction: exact), in rationals from the profile's floats: start +
+    rate·τ, τ = t − ramp/2 past the ramp in, less whole wraps (when `wrapped`)."""
+    tau = t - Fraction(p.ramp) / 2
+    if wrapped:
+        tau %= Fraction(p.wrap)
+    return Fraction(p.start_phase) + Fraction(p.rate) * tau
+
+
+def max_slope(model):
+    """A bound on |l′| over the curve: its maximum on a grid plus |l″|·h/2 between."""
+    grid = np.linspace(0.0, 2 * math.pi, 4097)
+    _, d1, d2 = model.batch(grid, 1.0, 0.0)
+    return float(np.abs(d1).max() + np.abs(d2).max() * (grid[1] - grid[0]) / 2)
+
+
+@pytest.mark.parametrize('case', ENDLESS)
+def test_endless_phase_wraps_by_whole_turns_and_keeps_its_rate_and_pose(case):
+    """Issue 25: an endless motion's α stays within WRAP_TURNS turns of its start, far
+    below stream.PHASE_MAX, after any time (here 10^7 s, 116 days, evaluated directly);
+    across a wrap α̇ and α̈ go on as before and α jumps back by the wrap's whole turns;
+    and the pose is the unwrapped motion's."""
+    p = PhaseProfile(cycles=0, **case)
+    model = CableModel(Geometry())
+    bound = abs(p.start_phase) + 2 * math.pi * WRAP_TURNS
+    assert bound < PHASE_MAX / 8
+    for t in (1e7, 1e7 + 0.123, 3.3e6):
+        alpha, alpha_dot, alpha_ddot = p.at(t)
+        assert abs(alpha - p.start_phase) < 2 * math.pi * WRAP_TURNS
+        assert (alpha_dot, alpha_ddot) == (p.rate, 0.0)
+        unwrapped = float(exact_phase(p, Fraction(t), wrapped=False))
+        # The pose: the unwrapped α's evaluation in floats (t − ramp/2, ×rate, +start: 4u
+        # of it) and the wrapped one's (τ's two roundings, of |rate|·t in α, +start and
+        # ×rate of ≤ bound), and rate·wrap against 2π·64 (rate's rounding and 2π's: 2u of
+        # α) make α's error; through |l′|, plus each model length's own rounding.
+        alpha_u = p.start_phase + p.rate * (t - p.ramp / 2)
+        error = roundings(8, abs(unwrapped)) + roundings(4, bound)
+        gap = np.abs(np.subtract(model.sample(alpha, 0.0, 0.0)[:2],
+                                 model.sample(alpha_u, 0.0, 0.0)[:2]))
+        assert gap.max() <= max_slope(model) * error + 2 * cable_length(model.geometry)[0]
+    # Across the k-th wrap: a step before and after it.
+    k, step = 123457, 1e-3
+    edge = Fraction(p.ramp) / 2 + k * Fraction(p.wrap)      # τ = k wraps
+    t_before, t_after = (float(edge + d) for d in (-Fraction(step), Fraction(step)))
+    before, after = p.at(t_before), p.at(t_after)
+    assert before[1:] == after[1:] == (p.rate, 0.0)
+    # α went on by rate·Δt less the wrap, rate·wrap: 2π·WRAP_TURNS to rounding (τ's of
+    # |rate|·t, the sums and products of ≤ bound).
+    wrap = before[0] - after[0] + p.rate * (t_after - t_before)
+    rounding = roundings(8, bound) + roundings(4, abs(p.rate) * float(edge))
+    assert abs(wrap - p.rate * p.wrap) <= rounding
+    assert abs(wrap - p.direction * 2 * math.pi * WRAP_TURNS) <= rounding + roundings(4, bound)
+
+
+@pytest.mark.parametrize('case', ENDLESS)
+def test_at_ns_is_as_precise_after_years_as_in_the_first_wrap(case):
+    """The endless phase from integer nanoseconds: the time reduced by whole wraps in
+    rationals, α within a few roundings of its exact value at any elapsed time (in floats,
+    t = 10^12 s would be off by 2^-13 s of its rounding alone)."""
+    p = PhaseProfile(cycles=0, **case)
+    bound = abs(p.start_phase) + 2 * math.pi * WRAP_TURNS
+    for elapsed_ns in (5 * 10**9 + 7, 10**16 + 123456789, 10**21 + 987654321):
+        alpha, alpha_dot, _ = p.at_ns(elapsed_ns)
+        exact = exact_phase(p, Fraction(elapsed_ns, 10**9))
+        # The reduced time's rounding (of ≤ ramp + wrap, in α ≤ bound), the profile's own
+        # (τ, ×rate, +start), and exact_phase's edge: at τ within rounding of a wrap the
+        # two sides may lie either side of it, a whole wrap apart.
+        miss = abs(float(exact) - alpha)
+        miss = min(miss, abs(miss - abs(p.rate) * p.wrap))
+        assert miss <= roundings(6, bound) and alpha_dot == p.rate
+    # Within the first wrap it is at() of the time in seconds.
+    elapsed_ns = int((p.ramp + 0.3 * p.wrap) * 1e9) + 1
+    assert p.at_ns(elapsed_ns) == p.at(elapsed_ns / 1e9)

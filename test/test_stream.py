@@ -333,6 +333,52 @@ def test_a_full_turn_is_the_same_pose_not_a_jump():
     assert independent_violations(points, LIMITS) == []
 
 
+# Endless motions that wrap (profiles.WRAP_TURNS): the default, and the fastest the
+# default limits allow on a ramp in long enough to wrap within it.
+WRAPPING = [PhaseProfile(period=20.0, cycles=0, profile='smooth', ramp_time=2.0),
+            PhaseProfile(period=8.0, cycles=0, profile='smooth', ramp_time=1100.0,
+                         start_phase=-3.0, direction=-1)]
+
+
+@pytest.mark.parametrize('period_ns', [10_000_000, 1_000_000], ids=['100Hz', '1kHz'])
+@pytest.mark.parametrize('profile', WRAPPING, ids=['default', 'on_the_ramp'])
+def test_an_endless_motion_is_tracked_across_its_wrap(profile, period_ns):
+    """Issue 25: the trajectory's α jumps back by 64 turns at a wrap; the stream takes that
+    as the same pose: no refusal, no hold, and every point the model at its due time
+    (both sides of the wrap), within the rules and on the curve."""
+    # The first wrap: where α jumps, on a 1 ms grid.
+    t = np.arange(0.0, profile.ramp + profile.wrap, 1e-3)
+    wrap_ns = int(t[np.argmax(np.abs(np.diff(profile.batch(t)[0]))) + 1] * 1e9)
+    before, after = profile.at_ns(wrap_ns - period_ns), profile.at_ns(wrap_ns)
+    assert abs(before[0] - after[0]) > 400.0     # the wrap lies in the stretch fed
+    start_ns = wrap_ns - 20 * 10**9
+    phases = [profile.at_ns(start_ns + k * period_ns) for k in range(23 * 10**9 // period_ns)]
+    stream = stream_bench.machine(period_ns, measured=MODEL.sample(phases[0][0], 0.0, 0.0)[:2])
+    lookahead = stream.lookahead_ns * 1e-9
+    checker = StreamChecker(LIMITS)
+    points, refusals, tracked = [], [], []
+    for k, phase in enumerate(phases):
+        now = T0 + k * period_ns
+        try:
+            new = stream.phase(now + period_ns // 5, now, *phase)
+        except Refusal as refusal:
+            refusals.append(refusal.kind)
+            new = []
+        if stream.ready and new:
+            model = MODEL.sample(*phase_at(*phase, lookahead))
+            tracked.append(max(abs(a - b) for a, b in
+                               zip(new[0].lengths + new[0].speeds + new[0].accels, model)))
+        points += new + stream.tick(now + period_ns // 2)
+        for point in points[len(points) - len(new):]:
+            checker.push(point)
+    assert refusals == [] and stream.holds == 0 and stream.ready
+    # Tracking from 5 s before the wrap to the end: one point per phase, the model's.
+    wrap_k = (wrap_ns - start_ns) // period_ns
+    assert len(tracked) > len(phases) - wrap_k + 5 * 10**9 // period_ns
+    assert max(tracked) <= CURVE_TOLERANCE
+    assert checker.violations == [] and independent_violations(points, LIMITS) == []
+
+
 def test_a_stop_on_request_is_a_deceleration_to_rest_within_the_longest_stop():
     stream = machine()
     points, _ = run(stream, profile_phases(SMOOTH, 5.0))

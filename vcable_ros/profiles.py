@@ -8,15 +8,30 @@ cycles·period + ramp_time and covers exactly 2π·cycles.  `cycles = 0` runs
 until stopped (no ramp out).  Outside [0, duration] the platform rests at the
 start or end phase; `constant` still has its rate at both ends of that closed
 interval.  Nothing here imports rclpy.
+
+An endless motion wraps: its α is start + rate·τ (τ the cruise-equivalent time, the
+advance over the rate) with τ taken modulo WRAP_TURNS periods, so α stays within
+WRAP_TURNS turns of start_phase however long it runs (ik_node refuses |α| beyond
+stream.PHASE_MAX, where the float spacing no longer serves the stream), and jumps back
+by rate·WRAP_TURNS·period (2π·WRAP_TURNS to rounding: the same pose, lengths equal to
+rounding) once every WRAP_TURNS periods.  α̇ and α̈ are those of the unwrapped motion.
+`at_ns` takes the time since the start as integer nanoseconds and reduces it by whole
+wraps exactly, so the rounding of α does not grow with the time run.
 """
 
 import math
 from dataclasses import dataclass
+from fractions import Fraction
 
 import numpy as np
 
 PROFILES = ('constant', 'smooth')
 TWO_PI = 2.0 * math.pi
+# An endless motion's α wraps every WRAP_TURNS turns: within 2π·64 = 402 rad of
+# start_phase (|start_phase| ≤ 100 rad: |α| < 2^9 rad, 8 times below stream.PHASE_MAX's
+# rounding); a power of two, so WRAP_TURNS·period is exact.  Wraps are rare (one every
+# 21 min at the default 20 s period), so a plot of α shows whole cycles.
+WRAP_TURNS = 64
 
 
 class ProfileError(ValueError):
@@ -76,6 +91,22 @@ class PhaseProfile:
         """(α, α̇, α̈) at time t (s) since the motion started; floats in, floats out."""
         return _evaluate(self, float(t), _SCALAR_OPS)
 
+    @property
+    def wrap(self):
+        """Seconds of cruise-equivalent time τ after which an endless α wraps (inf when
+        the motion ends: a finite motion covers its 2π·cycles unwrapped)."""
+        return WRAP_TURNS * self.period if not self.cycles else math.inf
+
+    def at_ns(self, elapsed_ns):
+        """at() `elapsed_ns` (an int) nanoseconds since the motion started: for an endless
+        motion the time past the ramp in is first reduced exactly (in rationals) by whole
+        wraps, so α is as precise after years as in the first wrap."""
+        t = Fraction(int(elapsed_ns), 1_000_000_000)
+        cruise = t - Fraction(self.ramp)
+        if cruise > self.wrap:       # (never for a finite motion: wrap is inf)
+            t = Fraction(self.ramp) + cruise % Fraction(self.wrap)
+        return self.at(float(t))
+
     def batch(self, t):
         """(α, α̇, α̈) arrays for an array of times."""
         t = np.asarray(t, dtype=float)
@@ -91,24 +122,25 @@ def _smoothstep(u):
     return s, ds, integral
 
 
-# (select, minimum, maximum) for one formula over floats or arrays.
-_SCALAR_OPS = (lambda c, x, y: x if c else y, min, max)
-_ARRAY_OPS = (np.where, np.minimum, np.maximum)
+# (select, minimum, maximum, remainder) for one formula over floats or arrays (both
+# remainders exact, with the sign of the dividend).
+_SCALAR_OPS = (lambda c, x, y: x if c else y, min, max, math.fmod)
+_ARRAY_OPS = (np.where, np.minimum, np.maximum, np.fmod)
 
 
 def _evaluate(profile, t, ops):
     """Ramp in, cruise, ramp out, rest: one piecewise formula for floats and arrays."""
-    select, minimum, maximum = ops
+    select, minimum, maximum, remainder = ops
     rate, ramp, start, end_time = profile.rate, profile.ramp, profile.start_phase, profile.duration
     if ramp == 0.0:
         # Moving on the closed interval [0, end]: the last sample of a cycle still has the rate.
         moving = (0.0 <= t) & (t <= end_time)
         t = minimum(maximum(t, 0.0), end_time)
-        return start + rate * t, select(moving, rate, 0.0), 0.0 * t
+        return start + rate * _wrapped(profile, t, remainder), select(moving, rate, 0.0), 0.0 * t
     t = minimum(maximum(t, 0.0), end_time)   # at rest before the start and after the end
     s_in, ds_in, int_in = _smoothstep(minimum(t / ramp, 1.0))
     # The ramp in covers rate·ramp·∫s; every cruise second after it covers rate.
-    phase = start + rate * (ramp * int_in + maximum(t - ramp, 0.0))
+    phase = start + rate * _wrapped(profile, ramp * int_in + maximum(t - ramp, 0.0), remainder)
     alpha_dot = rate * s_in
     alpha_ddot = rate * ds_in / ramp
     if profile.cycles:
@@ -120,3 +152,8 @@ def _evaluate(profile, t, ops):
         alpha_dot = select(ramping_out, rate * s_out, alpha_dot)
         alpha_ddot = select(ramping_out, -rate * ds_out / ramp, alpha_ddot)
     return phase, alpha_dot, alpha_ddot
+
+
+def _wrapped(profile, tau, remainder):
+    """The cruise-equivalent time τ less whole wraps (an endless motion's; τ ≥ 0)."""
+    return tau if profile.cycles else remainder(tau, profile.wrap)

@@ -77,11 +77,11 @@ class TrajectoryNode(VcableNode):
         """A new profile restarts the motion at its start phase: while moving that is a
         jump of the phase, which the IK node would stop for (beyond catchup_max) or chase."""
         if self.moving and params.profile_from(values) != self._profile:
-            t = (self.get_clock().now().nanoseconds - self._start_ns) * 1e-9
+            elapsed_ns = self.get_clock().now().nanoseconds - self._start_ns
             raise params.ParameterError(
                 f'a new profile restarts the motion at start_phase, so it changes only at '
-                f'rest (moving, {t:.1f} s into the motion at phase '
-                f'{self._profile.at(t)[0]:.6f} rad); wait for the motion to end')
+                f'rest (moving, {elapsed_ns * 1e-9:.1f} s into the motion at phase '
+                f'{self._profile.at_ns(elapsed_ns)[0]:.6f} rad); wait for the motion to end')
 
     def _configure(self, values):
         """A new profile restarts the motion from its start phase; other changes do not."""
@@ -155,8 +155,11 @@ class TrajectoryNode(VcableNode):
             self.get_logger().info(f'motion started: {self._pub.get_subscription_count()} '
                                    f'ellipse_phase subscriber(s)' +
                                    (', ik_node ready' if self._wait_for_ready else ''))
-        t = (now.nanoseconds - self._start_ns) * 1e-9
-        alpha = self._publish(now, t, self._profile.at(t))
+        # From integer nanoseconds: an endless motion's phase wraps (profiles.WRAP_TURNS)
+        # and keeps its precision however long it runs.
+        elapsed_ns = now.nanoseconds - self._start_ns
+        t = elapsed_ns * 1e-9
+        alpha = self._publish(now, t, self._profile.at_ns(elapsed_ns))
         if t > self._profile.duration:
             # That sample was the rest after the last cycle: the motion is over.
             self.destroy_timer(self._timer)
