@@ -7,6 +7,7 @@ from support import reference_model as ref
 from support.rounding import cable_length, roundings
 from support.scene_reference import GEOMETRIES, PHASES, expected, geometry_of, point_rounding
 from vcable_ros.kinematics import CableModel
+from vcable_ros.profiles import WRAP_TURNS
 from vcable_ros.scene import scene
 
 
@@ -52,3 +53,19 @@ def test_the_drawn_ellipse_is_the_closed_path_of_the_platform():
         1.0, abs=2 * coordinate * (1 / a + 1 / b) + roundings(5, 1.0))
     assert drawn[0] == pytest.approx(drawn[-1], abs=2 * coordinate + b * 2.5e-16)
 
+
+@pytest.mark.parametrize('g', GEOMETRIES)
+def test_a_phase_wrapped_by_whole_turns_draws_the_same_mechanism(g):
+    """Issue 25: markers_node draws the latest phase as it comes; an endless trajectory's
+    α wraps by 64 turns (profiles.WRAP_TURNS), and the scene of α − 2π·64 is the scene of
+    α: the phases differ by the rounding of 2π·64 and of the difference (≤ 4u of 500 rad),
+    which moves each point by at most its distance from the centre per radian."""
+    model = CableModel(geometry_of(g))
+    turns = 2 * np.pi * WRAP_TURNS
+    reach = cable_length(model.geometry)[1]     # bounds every point's arm about the centre
+    for alpha in PHASES:
+        for wrapped in (alpha - turns, alpha + turns):
+            for part in ('platform', 'cables', 'rods', 'sliders'):
+                np.testing.assert_allclose(
+                    getattr(scene(model, wrapped), part), getattr(scene(model, alpha), part),
+                    rtol=0, atol=2 * point_rounding(g) + reach * roundings(4, 500.0))

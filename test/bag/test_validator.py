@@ -2,6 +2,8 @@
 window over the whole bag, and a violation at a window boundary is still found."""
 
 import io
+import math
+import re
 
 import numpy as np
 import pytest
@@ -20,6 +22,7 @@ from vcable_ros.contract import (
     PHASE,
     WINCH_SETPOINTS,
 )
+from vcable_ros.profiles import WRAP_TURNS
 from vcable_ros.stream import phase_at
 
 WHOLE = 10**9        # one window for the whole bag
@@ -327,3 +330,24 @@ def test_a_speed_across_the_curve_is_off_it(tmp_path):
     (line,) = [line for line in whole.splitlines() if line.startswith('FAIL on_curve')]
     assert line.startswith(f'FAIL on_curve: {CABLE_SETPOINTS}[{k}] (due '), line
     assert 'speed residual 1e-06 > ' in line and 'length residual' not in line, line
+
+
+@pytest.mark.parametrize('bag', BAGS, ids=[b.name for b in BAGS])
+def test_phases_wrapped_by_whole_turns_validate_as_recorded(bag, tmp_path):
+    """Issue 25: an endless trajectory wraps its α by 64 turns (profiles.WRAP_TURNS), a
+    jump of the phase to the same pose.  Each bag with its phases shifted by −64 turns in
+    every other block of 97 (a wrap each way at every block's edge, in tracking, stops,
+    holds, approaches and refusals alike) gives the report of the bag as recorded."""
+    turns = 2 * math.pi * WRAP_TURNS
+
+    def wrap(topic, index, msg):
+        if topic == PHASE and (index // 97) % 2:
+            msg.points[0].positions = msg.points[0].positions - turns
+
+    def counts(text):
+        # The worst values are rounding apart: α near 402 rad is rounded to 6e-14 rad.
+        return re.sub(r'\d\.\d+e-1[3-7]', 'rounding', text)
+
+    wrapped = report_text(rewrite(bag, tmp_path / 'wrapped', wrap), window=WHOLE)
+    assert counts(wrapped) == counts(report_text(bag, window=WHOLE))
+    assert_validates(bag, wrapped)
