@@ -17,6 +17,7 @@ from vcable_ros.nodes.common import qos_profile
 from vcable_ros.nodes.health import status_name
 from vcable_ros.nodes.ik import IkNode
 from vcable_ros.nodes.trajectory import IK_TASK, TrajectoryNode
+from vcable_ros.profiles import WRAP_TURNS, PhaseProfile
 from vcable_ros.stream import State
 
 
@@ -58,6 +59,39 @@ def test_rate_change_keeps_the_motion_a_profile_change_waits_for_rest(session):
     # Restarted: the first phase of the new motion is its start, t = 0 exactly.
     assert 0.0 in more_phases()
     assert trajectory.parameters.values['period'] == 10.0
+
+
+def test_an_endless_motion_wraps_its_phase_by_whole_turns(session):
+    """Issue 25: cycles 0 runs until stopped, its phase within 64 turns of start_phase
+    (profiles.WRAP_TURNS; ik_node refuses |α| beyond stream.PHASE_MAX): at a 0.05 s period
+    the first wrap comes 3.2 s in.  Every phase is the profile's at its time_from_start,
+    α̇ the cruise rate throughout."""
+    values = dict(start_delay=0.0, cycles=0, period=0.05, profile='constant',
+                  start_phase=1.0, wait_for_ready=False)
+    session.add(TrajectoryNode(context=session.context, parameter_overrides=[
+        Parameter(k, value=v) for k, v in values.items()]))
+    probe = session.add(Probe(session.context))
+    profile = PhaseProfile(**{k: values[k] for k in ('cycles', 'period', 'profile',
+                                                     'start_phase')})
+    turns = 2 * math.pi * WRAP_TURNS
+
+    def received():
+        return [m.points[0].positions[0] for m in probe.phases]
+
+    def wrapped():
+        alphas = received()
+        return any(b < a for a, b in zip(alphas, alphas[1:]))
+    session.spin_until(wrapped, timeout=20.0, what='the first wrap')
+    alphas = received()
+    assert all(profile.start_phase <= a < profile.start_phase + turns for a in alphas)
+    assert {m.points[0].velocities[0] for m in probe.phases} == {profile.rate}
+    jumps = [b - a for a, b in zip(alphas, alphas[1:]) if b < a]
+    assert jumps and all(abs(j + turns) < 2 * math.pi for j in jumps)
+    for msg in probe.phases:
+        # time_from_start is the elapsed time to the nanosecond: α within rate·1 ns of it.
+        duration = msg.points[0].time_from_start
+        alpha = profile.at_ns(duration.sec * 10**9 + duration.nanosec)[0]
+        assert abs(msg.points[0].positions[0] - alpha) <= abs(profile.rate) * 1e-9 + 1e-12
 
 
 # The stand-in IK node's status period (s): ik_node publishes once a second; more often
