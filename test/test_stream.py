@@ -379,6 +379,24 @@ def test_an_endless_motion_is_tracked_across_its_wrap(profile, period_ns):
     assert checker.violations == [] and independent_violations(points, LIMITS) == []
 
 
+def test_a_source_that_wraps_every_few_phases_on_its_ramp_is_tracked_as_the_model():
+    """A turn between two phases is the same pose, and no chord for the trajectory's rate
+    either: phases of the smooth profile's ramp in (where the reported α̇ + α̈Δ and the
+    rate its points move at are 0.03 rad/s apart), a turn added or taken back every 13
+    phases, are each served as the model at their due time, as without the turns."""
+    phases = profile_phases(SMOOTH, 4.0)
+    turned = [(a + 2 * math.pi * ((k // 13) % 2), r, acc) for k, (a, r, acc) in
+              enumerate(phases)]
+    lookahead = machine().lookahead_ns * 1e-9
+    points, refusals = run(machine(), turned)
+    assert refusals == [] and len(points) == len(phases)
+    for point, phase in zip(points, phases):
+        model = MODEL.sample(*phase_at(*phase, lookahead))
+        assert max(abs(a - b) for a, b in zip(point.lengths + point.speeds + point.accels,
+                                              model)) <= CURVE_TOLERANCE
+    assert independent_violations(points, LIMITS) == []
+
+
 def test_a_stop_on_request_is_a_deceleration_to_rest_within_the_longest_stop():
     stream = machine()
     points, _ = run(stream, profile_phases(SMOOTH, 5.0))

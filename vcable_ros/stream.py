@@ -447,14 +447,19 @@ class SetpointStream:
         """The trajectory's rate as its own points imply it (their chord advanced half a
         step at its α̈), which is what its next point will follow on from: the lookahead's
         extrapolation reports α̇ + α̈Δ while its points move at α̇ + α̈Δ + ½α⃛Δ², 0.03 rad/s
-        apart on the smooth profile's ramps.  The reported rate after a gap or a jump."""
+        apart on the smooth profile's ramps.  The reported rate after a gap or a jump.  A
+        chord of whole turns (a source that wraps its α) is no jump: the chord is taken
+        less those turns, as the command is unwrapped to the target; beyond a quarter turn
+        what is left is a jump, no rate."""
         previous, self._previous_target = self._previous_target, (due_ns, alpha)
         if previous is None:
             return rate
         dt = (due_ns - previous[0]) * 1e-9
-        if not 0.0 < dt <= self.timeout_ns * 1e-9 or abs(alpha - previous[1]) > math.pi:
+        chord = alpha - previous[1]
+        chord -= TWO_PI * round(chord / TWO_PI)
+        if not 0.0 < dt <= self.timeout_ns * 1e-9 or abs(chord) > 0.5 * math.pi:
             return rate
-        return (alpha - previous[1]) / dt + 0.5 * accel * dt
+        return chord / dt + 0.5 * accel * dt
 
     def _joins(self, target, followed, reported_rate):
         """The trajectory's own point can come next: it keeps the stream rules after the
