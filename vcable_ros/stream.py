@@ -40,7 +40,8 @@ POSITION_ROUNDING = 1e-12   # m: float64 lengths near 1 m are exact to 2e-16; th
 # the bound doubles the rounding: measured, at |α| near 2^16 the worst implied
 # acceleration at 1 kHz already leaves the 0.95·accel_max the stream plans to.  A source
 # that runs for hours keeps its phase within the bound by whole turns (the stream takes
-# a turn as the same pose, not a jump).
+# a turn as the same pose, not a jump): trajectory_node's endless motion wraps every
+# profiles.WRAP_TURNS turns.
 PHASE_MAX = 2.0 ** 12
 
 
