@@ -39,6 +39,7 @@ from vcable_ros.kinematics import CableModel, Geometry
 from vcable_ros.nodes.common import LATCHED_QOS, make_executor, setpoint_of
 from vcable_ros.nodes.ik import STATE_STALE_AFTER, IkNode
 from vcable_ros.nodes.winch_sim import WinchSimNode
+from vcable_ros.stream import State
 
 MODEL = CableModel(Geometry())
 RATE = 2 * math.pi / 20      # rad/s: the default cruise
@@ -261,6 +262,33 @@ def test_activate_with_winches_outside_the_length_limits_fails_and_sends_nothing
         '[0.45, 1.5] m')
     Motion(probe).run(session, lambda: ik.counts['inactive'] >= 30, what='phases, refused')
     assert ik.counts['setpoints'] == 0 and sent(probe) == 0
+
+
+def test_winches_outside_the_length_limits_known_only_after_activate_hold_at_error(ros):
+    """Issue 25: activated before any winch length came (require_measured), the stream
+    checks the lengths when they come as activate would: parked below length_min they are
+    refused once (no_pose, with activate's reason), nothing is sent, and the node is held,
+    its status ERROR, rather than refusing phase after phase as 'discontinuous'."""
+    session, probe, client = ros
+    ik, name = ik_node(session, probe, length_min=0.45)
+    assert client.set_state(name, 'configure') and client.set_state(name, 'activate')
+    motion = Motion(probe)
+    motion.run(session, lambda: ik.counts['phases'] >= 10, what='phases before the lengths')
+    assert ik.stream.waits_for_measured and sent(probe) == 0
+    winches(session, PARKED)
+
+    def held():
+        status = probe.latest_diagnostic_status(name.rpartition('/')[2])
+        return status is not None and status.level == DiagnosticStatus.ERROR
+    motion.run(session, held, what='an ERROR status, held')
+    status = probe.latest_diagnostic_status(name.rpartition('/')[2])
+    assert status.message.startswith('held (fault): ') and status.message.endswith(
+        'move the winches within [0.45, 1.5] m; call resume'), status.message
+    assert 'the pose of the measured lengths' in status.message
+    count = ik.counts['phases']
+    motion.run(session, lambda: ik.counts['phases'] >= count + 30, what='phases, held')
+    assert ik.counts['no_pose'] == 1 and ik.counts['discontinuous'] == 0
+    assert ik.stream.state is State.HELD and sent(probe) == 0
 
 
 def test_activate_with_stale_lengths_fails(ros):
