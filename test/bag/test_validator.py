@@ -336,8 +336,9 @@ def test_a_speed_across_the_curve_is_off_it(tmp_path):
 def test_phases_wrapped_by_whole_turns_validate_as_recorded(bag, tmp_path):
     """Issue 25: an endless trajectory wraps its α by 64 turns (profiles.WRAP_TURNS), a
     jump of the phase to the same pose.  Each bag with its phases shifted by −64 turns in
-    every other block of 97 (a wrap each way at every block's edge, in tracking, stops,
-    holds, approaches and refusals alike) gives the report of the bag as recorded."""
+    every other block of 97 (half the phases of each stretch, tracking, stopping, held or
+    refused, 64 turns off, and a wrap each way at every block's edge, wherever it falls)
+    gives the report of the bag as recorded, to the rounding of its worst values."""
     turns = 2 * math.pi * WRAP_TURNS
 
     def wrap(topic, index, msg):
