@@ -226,6 +226,36 @@ def test_garbage_measured_lengths_are_no_pose_and_send_nothing(lengths):
     assert refusals == [] and stream.ready
 
 
+def test_measured_lengths_outside_the_length_limits_arriving_late_are_refused_once_and_held():
+    """Issue 25: winches parked below length_min, their lengths known only after the
+    stream began (require_measured): the start refuses them as a fault (no_pose, held)
+    with the reason, rather than its guard catching each first point as 'discontinuous';
+    lengths within the limits and resume then start the approach."""
+    limits = Limits(length_min=0.45)
+    stream = stream_bench.machine(PERIOD_NS, limits=limits, measured=None)
+    parked = MODEL.sample(1.05, 0.0, 0.0)[:2]          # cable_1 at 0.398 m
+    assert parked[0] < limits.length_min
+    assert run(stream, profile_phases(SMOOTH, 0.2)) == ([], [])
+    assert stream.waits_for_measured
+    stream.measured(parked)
+    with pytest.raises(Refusal, match=r'^the pose of the measured lengths 0\.39.* is outside '
+                       r'the length limits: cable_1: length 0\.39\d+ m below length_min '
+                       r'0\.45 m; move the winches within \[0\.45, 1\.5\] m$') as refusal:
+        stream.phase(T0 + 3 * 10**8, T0 + 3 * 10**8, *SMOOTH.at(0.0))
+    assert refusal.value.kind == 'no_pose'
+    assert stream.state is State.HELD and stream.cause is Cause.FAULT
+    points, refusals = run(stream, profile_phases(SMOOTH, 1.0), start_ns=T0 + 4 * 10**8)
+    assert points == [] and refusals == [] and stream.recent == []
+    # Within the limits (and apart from the trajectory, at rest at phase 0): an approach.
+    within = MODEL.sample(0.3, 0.0, 0.0)[:2]
+    stream.measured(within)
+    assert stream.resume()[0]
+    points, refusals = run(stream, [(0.0, 0.0, 0.0)] * 300, start_ns=T0 + 14 * 10**8)
+    assert refusals == [] and stream.ready and stream.first_pose[0] == pytest.approx(0.3)
+    assert len(points) > 2 and points[0].lengths == pytest.approx(within, abs=1e-9)
+    assert independent_violations(points, limits, first_at=within) == []
+
+
 def test_no_measured_lengths_send_nothing_unless_not_required():
     waiting = machine()
     waiting._measured = None
@@ -300,6 +330,70 @@ def test_a_full_turn_is_the_same_pose_not_a_jump():
               for k, (a, r, acc) in enumerate(profile_phases(SMOOTH, 5.0))]
     points, refusals = run(stream, phases)
     assert refusals == [] and stream.holds == 0 and stream.ready
+    assert independent_violations(points, LIMITS) == []
+
+
+# Endless motions that wrap (profiles.WRAP_TURNS): the default, and the fastest the
+# default limits allow on a ramp in long enough to wrap within it.
+WRAPPING = [PhaseProfile(period=20.0, cycles=0, profile='smooth', ramp_time=2.0),
+            PhaseProfile(period=8.0, cycles=0, profile='smooth', ramp_time=1100.0,
+                         start_phase=-3.0, direction=-1)]
+
+
+@pytest.mark.parametrize('period_ns', [10_000_000, 1_000_000], ids=['100Hz', '1kHz'])
+@pytest.mark.parametrize('profile', WRAPPING, ids=['default', 'on_the_ramp'])
+def test_an_endless_motion_is_tracked_across_its_wrap(profile, period_ns):
+    """Issue 25: the trajectory's α jumps back by 64 turns at a wrap; the stream takes that
+    as the same pose: no refusal, no hold, and every point the model at its due time
+    (both sides of the wrap), within the rules and on the curve."""
+    # The first wrap: where α jumps, on a 1 ms grid.
+    t = np.arange(0.0, profile.ramp + profile.wrap, 1e-3)
+    wrap_ns = int(t[np.argmax(np.abs(np.diff(profile.batch(t)[0]))) + 1] * 1e9)
+    before, after = profile.at_ns(wrap_ns - period_ns), profile.at_ns(wrap_ns)
+    assert abs(before[0] - after[0]) > 400.0     # the wrap lies in the stretch fed
+    start_ns = wrap_ns - 20 * 10**9
+    phases = [profile.at_ns(start_ns + k * period_ns) for k in range(23 * 10**9 // period_ns)]
+    stream = stream_bench.machine(period_ns, measured=MODEL.sample(phases[0][0], 0.0, 0.0)[:2])
+    lookahead = stream.lookahead_ns * 1e-9
+    checker = StreamChecker(LIMITS)
+    points, refusals, tracked = [], [], []
+    for k, phase in enumerate(phases):
+        now = T0 + k * period_ns
+        try:
+            new = stream.phase(now + period_ns // 5, now, *phase)
+        except Refusal as refusal:
+            refusals.append(refusal.kind)
+            new = []
+        if stream.ready and new:
+            model = MODEL.sample(*phase_at(*phase, lookahead))
+            tracked.append(max(abs(a - b) for a, b in
+                               zip(new[0].lengths + new[0].speeds + new[0].accels, model)))
+        points += new + stream.tick(now + period_ns // 2)
+        for point in points[len(points) - len(new):]:
+            checker.push(point)
+    assert refusals == [] and stream.holds == 0 and stream.ready
+    # Tracking from 5 s before the wrap to the end: one point per phase, the model's.
+    wrap_k = (wrap_ns - start_ns) // period_ns
+    assert len(tracked) > len(phases) - wrap_k + 5 * 10**9 // period_ns
+    assert max(tracked) <= CURVE_TOLERANCE
+    assert checker.violations == [] and independent_violations(points, LIMITS) == []
+
+
+def test_a_source_that_wraps_every_few_phases_on_its_ramp_is_tracked_as_the_model():
+    """A turn between two phases is the same pose, and no chord for the trajectory's rate
+    either: phases of the smooth profile's ramp in (where the reported α̇ + α̈Δ and the
+    rate its points move at are 0.03 rad/s apart), a turn added or taken back every 13
+    phases, are each served as the model at their due time, as without the turns."""
+    phases = profile_phases(SMOOTH, 4.0)
+    turned = [(a + 2 * math.pi * ((k // 13) % 2), r, acc) for k, (a, r, acc) in
+              enumerate(phases)]
+    lookahead = machine().lookahead_ns * 1e-9
+    points, refusals = run(machine(), turned)
+    assert refusals == [] and len(points) == len(phases)
+    for point, phase in zip(points, phases):
+        model = MODEL.sample(*phase_at(*phase, lookahead))
+        assert max(abs(a - b) for a, b in zip(point.lengths + point.speeds + point.accels,
+                                              model)) <= CURVE_TOLERANCE
     assert independent_violations(points, LIMITS) == []
 
 

@@ -40,7 +40,8 @@ POSITION_ROUNDING = 1e-12   # m: float64 lengths near 1 m are exact to 2e-16; th
 # the bound doubles the rounding: measured, at |α| near 2^16 the worst implied
 # acceleration at 1 kHz already leaves the 0.95·accel_max the stream plans to.  A source
 # that runs for hours keeps its phase within the bound by whole turns (the stream takes
-# a turn as the same pose, not a jump).
+# a turn as the same pose, not a jump): trajectory_node's endless motion wraps every
+# profiles.WRAP_TURNS turns.
 PHASE_MAX = 2.0 ** 12
 
 
@@ -387,8 +388,8 @@ class SetpointStream:
         are not required and unknown); returns the points sent."""
         if self.command is None and self._measured is not None:
             try:
-                origin, residual = measured_pose(self.model, self._measured,
-                                                 self.pose_tolerance)
+                origin, residual = start_pose(self.model, self.limits, self._measured,
+                                              self.pose_tolerance)
             except Refusal:
                 self.state, self.cause = State.HELD, Cause.FAULT
                 raise
@@ -447,14 +448,19 @@ class SetpointStream:
         """The trajectory's rate as its own points imply it (their chord advanced half a
         step at its α̈), which is what its next point will follow on from: the lookahead's
         extrapolation reports α̇ + α̈Δ while its points move at α̇ + α̈Δ + ½α⃛Δ², 0.03 rad/s
-        apart on the smooth profile's ramps.  The reported rate after a gap or a jump."""
+        apart on the smooth profile's ramps.  The reported rate after a gap or a jump.  A
+        chord of whole turns (a source that wraps its α) is no jump: the chord is taken
+        less those turns, as the command is unwrapped to the target; beyond a quarter turn
+        what is left is a jump, no rate."""
         previous, self._previous_target = self._previous_target, (due_ns, alpha)
         if previous is None:
             return rate
         dt = (due_ns - previous[0]) * 1e-9
-        if not 0.0 < dt <= self.timeout_ns * 1e-9 or abs(alpha - previous[1]) > math.pi:
+        chord = alpha - previous[1]
+        chord -= TWO_PI * round(chord / TWO_PI)
+        if not 0.0 < dt <= self.timeout_ns * 1e-9 or abs(chord) > 0.5 * math.pi:
             return rate
-        return (alpha - previous[1]) / dt + 0.5 * accel * dt
+        return chord / dt + 0.5 * accel * dt
 
     def _joins(self, target, followed, reported_rate):
         """The trajectory's own point can come next: it keeps the stream rules after the
@@ -584,6 +590,23 @@ def measured_pose(model, lengths, pose_tolerance, what='measured lengths'):
                       + ': the curve passes near itself there and the lengths do not tell '
                       'which; move the winches off the crossing')
     return poses[0]
+
+
+def start_pose(model, limits, lengths, pose_tolerance):
+    """(phase, residual) of the pose measured lengths are, where a stream can start from
+    rest, or Refusal('no_pose'): not one pose (measured_pose), or one whose lengths (the
+    first point, at rest) are outside [length_min, length_max].  Either way the winches
+    are where no stream can start: an operator moves them (a `limit` refusal would blame
+    the trajectory, and at rest nothing is to stop)."""
+    alpha, residual = measured_pose(model, lengths, pose_tolerance)
+    try:
+        point_within(limits, model_derivatives(model, alpha), 0, 0.0, 0.0)
+    except Refusal as refusal:
+        raise Refusal('no_pose', f'the pose of the measured lengths {lengths[0]:.6f}, '
+                      f'{lengths[1]:.6f} m (phase {alpha:.6f} rad) is outside the length '
+                      f'limits: {refusal.reason}; move the winches within '
+                      f'[{limits.length_min}, {limits.length_max}] m') from None
+    return alpha, residual
 
 
 def model_derivatives(model, alpha):
