@@ -10,8 +10,7 @@ from support import reference_model as ref
 from support.finite_differences import derivatives, stencil_rounding
 from support.rounding import UNIT_ROUNDOFF, cable_length, roundings
 from vcable_ros.kinematics import CableModel, Geometry
-from vcable_ros.profiles import PROFILES, WRAP_TURNS, PhaseProfile, ProfileError
-from vcable_ros.stream import PHASE_MAX
+from vcable_ros.profiles import PHASE_MAX, PROFILES, TWO_PI, WRAP_TURNS, PhaseProfile, ProfileError
 
 SMOOTH_CASES = [
     dict(period=20.0, cycles=1, ramp_time=2.0, start_phase=0.0, direction=1),
@@ -294,3 +293,15 @@ def test_at_ns_is_as_precise_after_years_as_in_the_first_wrap(case):
     # Within the first wrap it is at() of the time in seconds.
     elapsed_ns = int((p.ramp + 0.3 * p.wrap) * 1e9) + 1
     assert p.at_ns(elapsed_ns) == p.at(elapsed_ns / 1e9)
+
+
+def test_a_finite_motion_that_would_end_beyond_the_phase_bound_is_refused():
+    """Issue 25: a finite motion does not wrap, so one ending beyond PHASE_MAX (less the turn
+    kept for the lookahead) is refused with the reason; the longest one within it is not."""
+    longest = math.floor((PHASE_MAX - TWO_PI) / TWO_PI)
+    assert abs(PhaseProfile(cycles=longest).end_phase) <= PHASE_MAX - TWO_PI
+    for kwargs in (dict(cycles=longest + 1), dict(cycles=longest, start_phase=2 * TWO_PI),
+                   dict(cycles=longest + 1, direction=-1, profile='constant')):
+        with pytest.raises(ProfileError, match='run a motion this long endless'):
+            PhaseProfile(**kwargs)
+    PhaseProfile(cycles=0, start_phase=100.0).at(1e7)   # endless: no bound on the time

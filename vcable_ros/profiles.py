@@ -12,9 +12,10 @@ interval.  Nothing here imports rclpy.
 An endless motion wraps: its α is start + rate·τ (τ the cruise-equivalent time, the
 advance over the rate) with τ taken modulo WRAP_TURNS periods, so α stays within
 WRAP_TURNS turns of start_phase however long it runs (ik_node refuses |α| beyond
-stream.PHASE_MAX, where the float spacing no longer serves the stream), and jumps back
+PHASE_MAX, where the float spacing no longer serves the stream), and jumps back
 by rate·WRAP_TURNS·period (2π·WRAP_TURNS to rounding: the same pose, lengths equal to
 rounding) once every WRAP_TURNS periods.  α̇ and α̈ are those of the unwrapped motion.
+A finite motion does not wrap: it must end within PHASE_MAX (about 650 cycles).
 `at_ns` takes the time since the start as integer nanoseconds and reduces it by whole
 wraps exactly, so the rounding of α does not grow with the time run.
 """
@@ -28,10 +29,23 @@ import numpy as np
 PROFILES = ('constant', 'smooth')
 TWO_PI = 2.0 * math.pi
 # An endless motion's α wraps every WRAP_TURNS turns: within 2π·64 = 402 rad of
-# start_phase (|start_phase| ≤ 100 rad: |α| < 2^9 rad, 8 times below stream.PHASE_MAX's
+# start_phase (|start_phase| ≤ 100 rad: |α| < 2^9 rad, 8 times below PHASE_MAX's
 # rounding); a power of two, so WRAP_TURNS·period is exact.  Wraps are rare (one every
 # 21 min at the default 20 s period), so a plot of α shows whole cycles.
 WRAP_TURNS = 64
+# The largest |α| ik_node serves (rad, 652 turns), at the sample and at its due time:
+# beyond it a phase is refused (stream.checked_phase: phase_range).  Every α the stream
+# forms (the command's steps α_c + (α̇ + ½α̈Δt)Δt, its unwrapping by whole turns, the
+# trajectory's own α) is rounded to half the float spacing there, at most 2^-42 rad =
+# 2.3e-13 rad below 2^12; through |l′| (at most 0.62 m/rad on the default curve) that is
+# 1.4e-13 m of length, a seventh of the stream.POSITION_ROUNDING the acceleration rule
+# allows each length (4e-6 m/s² at 1 kHz), and a step from rest at 1 kHz (½α̈Δt², ~1e-6
+# rad) still has 22 bits.  Each doubling of the bound doubles the rounding: measured, at
+# |α| near 2^16 the worst implied acceleration at 1 kHz already leaves the 0.95·accel_max
+# the stream plans to.  A source that runs for hours keeps its phase within the bound by
+# whole turns (the stream takes a turn as the same pose, not a jump): an endless motion
+# here wraps every WRAP_TURNS turns, and a finite one must end within it (PhaseProfile).
+PHASE_MAX = 2.0 ** 12
 
 
 class ProfileError(ValueError):
@@ -60,6 +74,13 @@ class PhaseProfile:
             raise ProfileError(f'direction must be 1 or -1, got {self.direction!r}')
         if not math.isfinite(self.start_phase):
             raise ProfileError(f'start_phase must be finite, got {self.start_phase!r}')
+        if self.cycles and abs(self.end_phase) > PHASE_MAX - TWO_PI:
+            # A turn to spare: the lookahead's extrapolation near the end runs a little on.
+            raise ProfileError(
+                f'cycles {self.cycles} from start_phase {self.start_phase} end at phase '
+                f'{self.end_phase:.1f} rad, beyond the ±{PHASE_MAX - TWO_PI:.1f} rad a finite '
+                f'motion may reach (ik_node serves |phase| up to {PHASE_MAX:g} rad): run a '
+                f'motion this long endless (cycles 0), whose phase wraps')
         if self.profile == 'smooth':
             if not (math.isfinite(self.ramp_time) and self.ramp_time > 0):
                 raise ProfileError(f'ramp_time must be positive for the smooth profile, '

@@ -27,22 +27,10 @@ from dataclasses import dataclass
 
 from .curve_bounds import ACCEL_MARGIN, TWO_PI, CurveBounds
 from .generator import Command, braking, toward
+from .profiles import PHASE_MAX
 
 SPEED_SLACK = 1e-6          # m, interfaces.md
 POSITION_ROUNDING = 1e-12   # m: float64 lengths near 1 m are exact to 2e-16; the model to ~1e-14
-# The largest |α| served (rad, 652 turns), at the sample and at its due time: beyond it a
-# phase is refused (phase_range).  Every α the stream forms (the command's steps
-# α_c + (α̇ + ½α̈Δt)Δt, its unwrapping by whole turns, the trajectory's own α) is rounded
-# to half the float spacing there, at most 2^-42 rad = 2.3e-13 rad below 2^12; through
-# |l′| (at most 0.62 m/rad on the default curve) that is 1.4e-13 m of length, a seventh of
-# the POSITION_ROUNDING the acceleration rule allows each length (4e-6 m/s² at 1 kHz),
-# and a step from rest at 1 kHz (½α̈Δt², ~1e-6 rad) still has 22 bits.  Each doubling of
-# the bound doubles the rounding: measured, at |α| near 2^16 the worst implied
-# acceleration at 1 kHz already leaves the 0.95·accel_max the stream plans to.  A source
-# that runs for hours keeps its phase within the bound by whole turns (the stream takes
-# a turn as the same pose, not a jump): trajectory_node's endless motion wraps every
-# profiles.WRAP_TURNS turns.
-PHASE_MAX = 2.0 ** 12
 
 
 class Refusal(Exception):
