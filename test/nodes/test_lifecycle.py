@@ -19,7 +19,7 @@ from support.lifecycle import LifecycleClient
 from support.managed_node import OUTPUT, PERIOD, STOP_POINTS, ManagedDemoNode
 from support.ros import BIN, RosSession, write_params
 from vcable_ros.contract import DIAGNOSTICS, NAMESPACE
-from vcable_ros.nodes.common import STREAM_QOS, StartFailed, make_executor
+from vcable_ros.nodes.common import STREAM_QOS, StartFailed, make_executor, stamp_ns
 
 # A name of its own for each test's node: a client created after a node of the same name
 # went away was seen to wait out its timeout for a service of the new one (rmw graph).
@@ -36,7 +36,7 @@ class Listener(Node):
     def __init__(self, context):
         super().__init__('demo_listener', context=context)
         self.received = []          # ('tick' | 'stop', n), in arrival order
-        self.diagnostics = []
+        self.diagnostics = []       # (name, level, message, values, array stamp ns)
         self.create_subscription(String, OUTPUT, self._on_output, STREAM_QOS)
         self.create_subscription(DiagnosticArray, DIAGNOSTICS, self._on_diagnostics, 50)
 
@@ -45,11 +45,14 @@ class Listener(Node):
         self.received.append((kind, int(n)))
 
     def _on_diagnostics(self, array):
-        self.diagnostics.extend((s.name, s.level, s.message, {v.key: v.value for v in s.values})
-                                for s in array.status)
+        stamp = stamp_ns(array.header.stamp)
+        self.diagnostics.extend((s.name, s.level, s.message, {v.key: v.value for v in s.values},
+                                 stamp) for s in array.status)
 
-    def lifecycle_statuses(self):
-        return [d for d in self.diagnostics if d[0].endswith(': lifecycle')]
+    def lifecycle_statuses(self, since_ns=0):
+        """The lifecycle statuses received that were published at or after `since_ns`
+        (node clock)."""
+        return [d for d in self.diagnostics if d[0].endswith(': lifecycle') and d[4] >= since_ns]
 
 
 @pytest.fixture
@@ -67,11 +70,22 @@ def graph():
     session.close()
 
 
-def status_after(session, listener, count):
-    """The first lifecycle status published after the first `count` ones."""
-    session.spin_until(lambda: len(listener.lifecycle_statuses()) > count,
-                       what='a lifecycle status')
-    return listener.lifecycle_statuses()[count]
+def outcome_after(session, listener, since_ns, before, following=0):
+    """The first lifecycle status published from `since_ns` (node clock) on that is not OK
+    (a transition refused or failed), and the `following` statuses after it.  Counted from
+    a time, not from the statuses received so far: one sent before may still be in flight
+    (the previous transition's, or a periodic report, racing the service answer).  The
+    statuses before it are periodic reports of the state `before` the transition: the
+    timer may publish one while the client asks for the available transitions."""
+    def split():
+        statuses = listener.lifecycle_statuses(since_ns)
+        k = next((i for i, s in enumerate(statuses) if s[1] != DiagnosticStatus.OK),
+                 len(statuses))
+        return statuses[:k], statuses[k:]
+    session.spin_until(lambda: len(split()[1]) > following, what='the outcome on /diagnostics')
+    periodic, outcome = split()
+    assert all(s[3]['state'] == before for s in periodic), periodic
+    return outcome[:following + 1]
 
 
 def test_an_outside_client_drives_every_transition(graph):
@@ -88,12 +102,11 @@ def test_an_outside_client_drives_every_transition(graph):
     # Inactive: the node counts and sends, the lifecycle publisher drops every count.
     session.spin_until(lambda: node.attempts >= 5, what='counts while inactive')
     assert client.set_state(name, 'activate')
-    activated_at = node.attempts
     assert client.get_state(name) == 'active' and node.active
     session.spin_until(lambda: len(listener.received) >= 5, what='counts while active')
     # Nothing from before the activation arrived: the first count is one sent after it.
     assert listener.received[0] == ('tick', listener.received[0][1])
-    assert listener.received[0][1] >= activated_at
+    assert listener.received[0][1] >= node.activated_at[-1]
 
     assert client.set_state(name, 'deactivate')
     assert client.get_state(name) == 'inactive' and not node.active
@@ -110,11 +123,10 @@ def test_an_outside_client_drives_every_transition(graph):
     session.spin_until(lambda: node.attempts >= deactivated_at + 5, what='counts, inactive')
     # Re-activated: the message after the last stop point is a count sent after that.
     assert client.set_state(name, 'activate')
-    reactivated_at = node.attempts
     session.spin_until(lambda: listener.received[-1][0] == 'tick' and listener.received.index(
         ('stop', STOP_POINTS - 1)) < len(listener.received) - 1, what='counts again')
     after_stop = listener.received[listener.received.index(('stop', STOP_POINTS - 1)) + 1]
-    assert after_stop[0] == 'tick' and after_stop[1] >= reactivated_at
+    assert after_stop[0] == 'tick' and after_stop[1] >= node.activated_at[-1]
 
     assert client.set_state(name, 'deactivate')
     assert client.set_state(name, 'cleanup')
@@ -147,11 +159,11 @@ def test_a_transition_not_available_is_refused_and_the_node_keeps_serving(graph)
 def test_a_refused_configure_stays_unconfigured_released_with_the_reason(graph):
     session, node, listener, client, name = graph
     node.refuse.add('configure')
-    seen = len(listener.lifecycle_statuses())
+    since = node.get_clock().now().nanoseconds
     assert not client.set_state(name, 'configure')
     assert client.get_state(name) == 'unconfigured'
     assert node.model is None and node.calls == ['configure', 'release']
-    _, level, message, values = status_after(session, listener, seen)
+    (_, level, message, values, _), = outcome_after(session, listener, since, 'unconfigured')
     assert (level, message) == (DiagnosticStatus.WARN,
                                 'configure refused: configure refused on purpose')
     assert values['state'] == 'unconfigured' and values['from'] == 'unconfigured'
@@ -165,9 +177,9 @@ def test_configure_judges_the_parameters_set_while_unconfigured(graph):
     session, node, listener, client, name = graph
     assert node.set_parameters([Parameter('length_min', value=2.0)])[0].successful
     assert node.applied == [] and node.parameters.values is None
-    seen = len(listener.lifecycle_statuses())
+    since = node.get_clock().now().nanoseconds
     assert not client.set_state(name, 'configure')
-    message = status_after(session, listener, seen)[2]
+    message = outcome_after(session, listener, since, 'unconfigured')[0][2]
     assert message.startswith('configure refused: ') and 'length_min' in message, message
     assert node.calls == ['release'] and node.model is None
     assert node.set_parameters([Parameter('length_min', value=0.05)])[0].successful
@@ -189,9 +201,8 @@ def test_a_refused_activate_stays_inactive_and_sends_nothing(graph):
     session.spin_until(lambda: node.attempts >= 5, what='counts while inactive')
     node.refuse.clear()
     assert client.set_state(name, 'activate')
-    activated_at = node.attempts
     session.spin_until(lambda: listener.received, what='a count once active')
-    assert listener.received[0][1] >= activated_at
+    assert listener.received[0][1] >= node.activated_at[-1]
 
 
 @pytest.mark.parametrize('hook', ['configure', 'activate', 'deactivate'])
@@ -203,24 +214,23 @@ def test_an_exception_goes_through_error_processing_to_unconfigured(graph, hook)
     node.fail.add(hook)
     for transition in path[:-1]:
         assert client.set_state(name, transition)
-    seen = len(listener.lifecycle_statuses())
+    since = node.get_clock().now().nanoseconds
     assert not client.set_state(name, hook)
     assert client.get_state(name) == 'unconfigured'
     assert node.calls == [*path, 'release'] and node.model is None
     assert not node.output.is_activated and not node.active
-    failed = status_after(session, listener, seen)
+    # The failure, the end of its processing, then the next periodic report.
+    before = {'configure': 'unconfigured', 'activate': 'inactive', 'deactivate': 'active'}
+    failed, processed, periodic = outcome_after(session, listener, since, before[hook], 2)
     assert failed[1:3] == (DiagnosticStatus.ERROR, f'{hook} failed: {hook} broke on purpose')
     assert failed[3]['state'] == 'errorprocessing'
-    processed = status_after(session, listener, seen + 1)
     assert processed[1:3] == (DiagnosticStatus.ERROR,
                               f'{hook} failed: {hook} broke on purpose; released')
     assert processed[3]['state'] == 'unconfigured'
     session.spin_until(lambda: ('errorprocessing', 'unconfigured') in events,
                        what='the end of error processing')
     # The ERROR level stays in every report until the next transition succeeds.
-    session.spin_until(lambda: len(listener.lifecycle_statuses()) > seen + 2,
-                       what='the periodic report')
-    assert listener.lifecycle_statuses()[seen + 2][1] == DiagnosticStatus.ERROR
+    assert periodic[1] == DiagnosticStatus.ERROR and periodic[3]['state'] == 'unconfigured'
     node.fail.clear()
     assert client.set_state(name, 'configure')
 
@@ -242,10 +252,10 @@ def test_a_refused_shutdown_still_finalizes(graph):
     for transition in ('configure', 'activate'):
         assert client.set_state(name, transition)
     node.refuse.add('deactivate')
-    seen = len(listener.lifecycle_statuses())
+    since = node.get_clock().now().nanoseconds
     assert not client.set_state(name, 'shutdown')
     assert client.get_state(name) == 'finalized' and not node.active
-    _, level, message, values = status_after(session, listener, seen)
+    (_, level, message, values, _), = outcome_after(session, listener, since, 'active')
     assert (level, message, values['state']) == (
         DiagnosticStatus.WARN, 'shutdown refused: deactivate refused on purpose', 'finalized')
 

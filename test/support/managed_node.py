@@ -27,6 +27,9 @@ class ManagedDemoNode(ManagedVcableNode):
         self.calls = []         # hooks run, in order
         self.model = None
         self.attempts = 0       # counts sent to the publisher, delivered or not
+        # `attempts` at each activate hook: the publisher is enabled only after the hook
+        # returns, so a count delivered from that activation on is at least this.
+        self.activated_at = []
         self.stop_times = []    # node-clock ns of each stop point
         self.output = self.create_lifecycle_publisher(String, OUTPUT, STREAM_QOS)
         self.applied = []       # the values of each load and accepted change
@@ -49,6 +52,7 @@ class ManagedDemoNode(ManagedVcableNode):
         self._hook('configure')
 
     def activate(self):
+        self.activated_at.append(self.attempts)
         self._hook('activate')
 
     def deactivate(self):
