@@ -1,5 +1,6 @@
 """vcable_record under load (1 kHz on every contract topic), clean stop and SIGKILL."""
 
+import itertools
 import json
 import os
 import signal
@@ -51,6 +52,31 @@ KILL_TICKS = 3_000
 MCAP_TICKS = 2_000
 
 
+def writers_matched(node, writers, reader_node):
+    """Each of `node`'s writers ({contract name: publisher}) has matched `reader_node`'s
+    reader: the graph lists that reader, and the writer has matched every reader listed.  A
+    count of one alone would do for the reader of a recorder killed earlier, which stays
+    listed, and matched, until its lease runs out (20 s), while what is sent before the
+    writer matches the new reader never reaches it."""
+    for name, writer in writers.items():
+        readers = node.get_subscriptions_info_by_topic(resolve(name))
+        if not any(r.node_name == reader_node for r in readers) or \
+                writer.get_subscription_count() < len(readers):
+            return False
+    return True
+
+
+def _stop(recorder, writers):
+    """SIGINT `recorder` once its readers have acknowledged every message of `writers`
+    (reliable): what is still in flight at a SIGINT is no recorder's to keep (a SIGINT right
+    after the last message raced its delivery: 9999 of 10000).  Returns its stdout."""
+    assert all(w.wait_for_all_acked(Duration(seconds=30)) for w in writers)
+    recorder.send_signal(signal.SIGINT)
+    out, err = recorder.communicate(timeout=60)
+    assert recorder.returncode == 0, err
+    return out
+
+
 class LoadPublisher(Node):
     """Realistic messages on every contract topic; each carries its sequence number."""
 
@@ -70,8 +96,9 @@ class LoadPublisher(Node):
         self.sent[CONFIG] = 1
         self.sent_at = []          # wall time (ns) of tick n
 
-    def matched(self):
-        return all(p.get_subscription_count() >= 1 for p in self.pubs.values())
+    def writers(self):
+        """{contract name: publisher}, the configuration's too."""
+        return {**self.pubs, CONFIG: self.config_pub}
 
     def tick(self, n):
         stamp = self.get_clock().now().to_msg()
@@ -97,9 +124,20 @@ class LoadPublisher(Node):
         self.sent_at.append(time.time_ns())
 
 
-def _record(bag, *extra):
+# A node name of its own for each recorder: a writer tells this one's readers from those a
+# killed one left in the graph (writers_matched).
+RECORDERS = itertools.count()
+
+
+def _recorder_name():
+    return f'vcable_recorder_{next(RECORDERS)}'
+
+
+def _record(bag, *extra, node_name=None):
+    node_name = node_name or _recorder_name()
     env = dict(os.environ, PYTHONUNBUFFERED='1')
-    return subprocess.Popen([str(BIN / 'vcable_record'), '-o', str(bag), '--quiet', *extra],
+    return subprocess.Popen([str(BIN / 'vcable_record'), '-o', str(bag), '--quiet', *extra,
+                             '--ros-args', '-r', f'__node:={node_name}'],
                             env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
 
 
@@ -118,7 +156,8 @@ def _publish(session, publisher, ticks):
 
 
 def _start(session, tmp_path, name, *extra):
-    recorder = _record(tmp_path / name, *extra)
+    node_name = _recorder_name()
+    recorder = _record(tmp_path / name, *extra, node_name=node_name)
     lines = []
     threading.Thread(target=lambda: lines.extend(recorder.stderr), daemon=True).start()
     publisher = session.add(LoadPublisher(session.context))
@@ -128,7 +167,8 @@ def _start(session, tmp_path, name, *extra):
         # Our writers see the recorder, and the recorder says its readers see our writers.
         seen = {line.split()[-1] for line in list(lines) if ' matched ' in line
                 and not line.startswith('vcable_record: matched 0 ')}
-        return publisher.matched() and all(t in seen for t in topics)
+        return writers_matched(publisher, publisher.writers(), node_name) and \
+            all(t in seen for t in topics)
 
     session.spin_until(both_sides_matched, 20.0, 'the recorder to match every topic')
     return recorder, publisher
@@ -137,12 +177,7 @@ def _start(session, tmp_path, name, *extra):
 def test_counts_under_load_equal_counts_published(tmp_path, session):
     recorder, publisher = _start(session, tmp_path, 'load')
     _publish(session, publisher, LOAD_TICKS)
-    # The stop comes after the recorder's readers have every message (reliable: each
-    # acknowledged); what is still in flight at a SIGINT is no recorder's to keep.
-    assert all(p.wait_for_all_acked(Duration(seconds=30)) for p in publisher.pubs.values())
-    recorder.send_signal(signal.SIGINT)
-    out, err = recorder.communicate(timeout=60)
-    assert recorder.returncode == 0, err
+    out = _stop(recorder, publisher.writers().values())
     bag = tmp_path / 'load'
     with Reader(bag) as r:
         counts = {c.topic: c.msgcount for c in r.connections}
@@ -239,7 +274,8 @@ def test_use_sim_time_records_on_the_node_clock(tmp_path, session):
     of the phases' stamps; the send time stays the sender's (system) time, as there.
     Nothing is subscribed before the first /clock."""
     bag = tmp_path / 'sim'
-    recorder = _record(bag, '--use-sim-time', '--topics', PHASE)
+    node_name = _recorder_name()
+    recorder = _record(bag, '--use-sim-time', '--topics', PHASE, node_name=node_name)
     lines = []
     threading.Thread(target=lambda: lines.extend(recorder.stderr), daemon=True).start()
     sim = session.add(SimClock(session.context))
@@ -250,7 +286,7 @@ def test_use_sim_time_records_on_the_node_clock(tmp_path, session):
     def matched():
         sim.tick(with_phase=False)
         time.sleep(sim.PERIOD_NS * 1e-9)
-        return sim.phase_pub.get_subscription_count() >= 1 and any(
+        return writers_matched(sim, {PHASE: sim.phase_pub}, node_name) and any(
             ' matched 1 ' in line and line.split()[-1] == resolve(PHASE)
             for line in list(lines))
     session.spin_until(matched, 20.0, 'the recorder to subscribe once /clock runs')
@@ -261,9 +297,7 @@ def test_use_sim_time_records_on_the_node_clock(tmp_path, session):
         sim.tick(with_phase=True)
         session.executor.spin_once(timeout_sec=0.0)
         time.sleep(max(0.0, start + sim.phases * sim.PERIOD_NS * 1e-9 - time.monotonic()))
-    recorder.send_signal(signal.SIGINT)
-    out, err = recorder.communicate(timeout=60)
-    assert recorder.returncode == 0, err
+    _stop(recorder, [sim.phase_pub])
     wall_to = time.time_ns()
     mcap, = bag.glob('*.mcap')
     with mcap.open('rb') as stream:
@@ -289,9 +323,7 @@ def test_a_recorded_bag_decodes_with_the_official_mcap_libraries(tmp_path, sessi
     the chunk, data-section and summary CRCs are there and hold."""
     recorder, publisher = _start(session, tmp_path, 'bag')
     _publish(session, publisher, MCAP_TICKS)
-    recorder.send_signal(signal.SIGINT)
-    _, err = recorder.communicate(timeout=60)
-    assert recorder.returncode == 0, err
+    _stop(recorder, publisher.writers().values())
     files = list((tmp_path / 'bag').glob('*.mcap'))
     assert len(files) == 1
     raw = files[0].read_bytes()
