@@ -8,11 +8,13 @@ VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 
-.PHONY: venv run test test-avx2 lint bench bags plot clean help
+.PHONY: venv run test test-busy test-avx2 lint bench bags plot clean help
 
 # The AVX2 code paths of an x86-64 without AVX-512 (e.g. an AMD EPYC), forced on any:
 # OpenBLAS's Haswell kernels, numpy without its AVX-512 dispatch targets (numpy 2.4's names).
 AVX2 := OPENBLAS_CORETYPE=Haswell NPY_DISABLE_CPU_FEATURES="X86_V4 AVX512_ICL AVX512_SPR"
+# The suite, as every test target runs it.
+PYTEST := $(BIN)/python -m pytest test
 
 help:  ## list targets
 	@grep -E '^[a-z0-9-]+:.*## ' $(MAKEFILE_LIST) | sed -E 's/:.*## /\t/'
@@ -33,11 +35,19 @@ run: $(STAMP)  ## run the node graph for one default cycle and print its summary
 	$(BIN)/vcable_bringup --ros-args --params-file config/vcable.yaml
 
 test: $(STAMP)  ## run the test suite
-	$(BIN)/python -m pytest test
+	$(PYTEST)
+
+# A busy loop keeps one core busy throughout; it is killed however the suite ends
+# (pass, failure, Ctrl-C): the EXIT trap runs on every exit of the recipe's shell.
+test-busy: $(STAMP)  ## run the test suite beside a CPU hog that keeps one core busy
+	@$(BIN)/python -c 'while True: pass' & hog=$$!; \
+	trap 'kill $$hog 2>/dev/null' EXIT; trap 'exit 130' INT TERM; \
+	echo "[make] CPU hog (pid $$hog) on one core while the suite runs"; \
+	$(PYTEST)
 
 test-avx2: $(STAMP)  ## run the test suite on the AVX2 kernels (checks numpy and OpenBLAS took them)
 	$(AVX2) $(BIN)/python test/support/dispatch.py
-	$(AVX2) $(BIN)/python -m pytest test
+	$(AVX2) $(PYTEST)
 
 lint: $(STAMP)  ## run ruff
 	$(BIN)/ruff check .
