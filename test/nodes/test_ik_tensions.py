@@ -2,7 +2,9 @@
 and holds like a limit (the stream rules still hold), off does nothing; the margin and the
 count on /diagnostics; bad dynamics parameters refused with the reason."""
 
+import functools
 import math
+import time
 
 import pytest
 from rclpy.parameter import Parameter
@@ -20,8 +22,11 @@ RATE = 2 * math.pi / 20
 LOOKAHEAD = 0.2
 TENSIONS = TensionModel(Geometry(), Dynamics())
 # The default geometry at the default rate: taut tensions exist up to about α = 0.46 and
-# not from there to about 0.94 (J_1 J_2 > 0, docs/model.md section 6).
-START, END = 0.30, 0.60
+# not from there to about 0.94 (J_1 J_2 > 0, docs/model.md section 6).  The motion starts
+# 0.8 s of phases before the slack stretch and runs until the node has served what a test
+# needs of it, within MOTION_TIMEOUT.
+START, SLACK_END = 0.20, 0.94
+MOTION_TIMEOUT = 10.0      # s
 
 
 @pytest.fixture
@@ -36,23 +41,35 @@ def graph(request, session):
 
 
 def run_motion(session, probe, until):
-    """Phases at RATE from START, one per 10 ms of the probe clock, until `until()` or the
-    due phase passes END: {stamp: (α, α̇, α̈)}."""
+    """Phases at RATE from START, one per 10 ms of the probe clock, until `until(published)`:
+    {stamp: (α, α̇, α̈)}.  The phase follows the clock, so a stall of this process skips
+    phases and makes the node refuse those it then gets too late (stamp_age): the motion
+    ends on what the node served, not at a phase, and a stall lengthens it."""
     published, first = {}, None
-    while not until():
+    deadline = time.monotonic() + MOTION_TIMEOUT
+    while not until(published):
+        assert time.monotonic() < deadline, f'not served within {MOTION_TIMEOUT} s'
         now = probe.get_clock().now().nanoseconds
         if now >= probe._stamp + 10_000_000:
             stamp = probe.next_stamp()
             first = stamp if first is None else first
             alpha = START + RATE * (stamp - first) * 1e-9
-            if phase_at(alpha, RATE, 0.0, LOOKAHEAD)[0] > END:
-                break
+            assert phase_at(alpha, RATE, 0.0, LOOKAHEAD)[0] < SLACK_END, \
+                'the motion left the slack stretch before the node served enough of it'
             probe.publish_phase(alpha, RATE, 0.0, stamp=stamp)
             published[stamp] = (alpha, RATE, 0.0)
         session.executor.spin_once(timeout_sec=0.002)
     return published
 
 
+def slack_served(probe, count):
+    """A condition for run_motion: the node served more than `count` phases without taut
+    tensions at their due phase."""
+    return lambda published: sum(not due_tensions(p).feasible
+                                 for p in served(probe, published)) > count
+
+
+@functools.cache
 def due_tensions(phase):
     """The tension analysis at the phase a setpoint is served for (the timing contract)."""
     return TENSIONS.sample(*phase_at(*phase, LOOKAHEAD))
@@ -78,7 +95,7 @@ def diagnostic_with(session, probe, key):
 @pytest.mark.tension_check('warn')
 def test_warn_serves_every_phase_and_counts_the_slack_ones(graph):
     session, ik, probe = graph
-    published = run_motion(session, probe, lambda: False)
+    published = run_motion(session, probe, slack_served(probe, 10))
     wait_all_arrived(session, ik, probe)
     phases = served(probe, published)
     infeasible = sum(not due_tensions(p).feasible for p in phases)
@@ -114,7 +131,7 @@ def test_warn_evaluates_the_cable_model_once_per_phase(graph):
     session, ik, probe = graph
     points, tensions = Counted(ik._model), Counted(ik._tensions.cables)
     ik._model.sample, ik._tensions.cables.sample = points, tensions
-    published = run_motion(session, probe, lambda: False)
+    published = run_motion(session, probe, slack_served(probe, 10))
     wait_all_arrived(session, ik, probe)
     phases = served(probe, published)
     assert ik.counts['tension_infeasible'] > 10 and len(phases) > 20
@@ -126,7 +143,7 @@ def test_warn_evaluates_the_cable_model_once_per_phase(graph):
 @pytest.mark.tension_check('refuse')
 def test_refuse_stops_at_the_first_slack_phase_and_holds(graph):
     session, ik, probe = graph
-    published = run_motion(session, probe, lambda: ik.counts['tension'] > 0)
+    published = run_motion(session, probe, lambda _: ik.counts['tension'] > 0)
     assert ik.counts['tension'] == 1, 'the motion never reached the slack stretch'
     session.spin_until(lambda: ik.stream.state.value == 'held', what='the stop to end')
     wait_all_arrived(session, ik, probe)
@@ -146,7 +163,7 @@ def test_refuse_stops_at_the_first_slack_phase_and_holds(graph):
 @pytest.mark.tension_check('off')
 def test_off_does_nothing(graph):
     session, ik, probe = graph
-    published = run_motion(session, probe, lambda: False)
+    published = run_motion(session, probe, slack_served(probe, 0))
     wait_all_arrived(session, ik, probe)
     phases = served(probe, published)
     assert any(not due_tensions(p).feasible for p in phases)
