@@ -10,7 +10,9 @@ none is rejected, and the position it commands at every control tick stays withi
 a stated tolerance of the model at the time the command is for.
 """
 
+import functools
 import signal
+import time
 
 import numpy as np
 import pytest
@@ -41,7 +43,8 @@ SERVE_NS = 25_000_000
 # its quintic at each message from its last command, which it dates one cycle early
 # (last_commanded_time_ = time, L452-453, for a command sampled at time + period), so each
 # message advances the command one extra cycle towards the point Δ ahead.  Measured on
-# ideal_stream: 2.0 mm at 100 Hz, 10.7 mm at 1 kHz (one message per controller cycle).
+# ideal_stream: 2.0 mm at 100 Hz, 10.7 mm at 1 kHz (one message per controller cycle) over
+# the first MOTION_SECONDS, 2.1 and 11.4 mm over a whole cycle.
 TOLERANCE = {100.0: 2.5e-3, 1000.0: 12e-3}
 # What a live graph may add to the ideal stream: stamp and receipt jitter (m).
 JITTER = 1e-3
@@ -53,7 +56,9 @@ class Recorder(Node):
 
     def __init__(self, context):
         super().__init__('jtc_probe', namespace='vcable', context=context)
-        self.setpoints = []
+        # (receipt, stamp, time_from_start, positions, velocities, accelerations) of each
+        # message, as plain tuples (thousands of ROS messages make for long GC pauses).
+        self.live = []
         self.start_ns = None          # the trajectory's t = 0: stamp − time_from_start
         self.last_phase_ns = 0
         self.ik_report = {}
@@ -67,7 +72,10 @@ class Recorder(Node):
         self.create_subscription(DiagnosticArray, DIAGNOSTICS, self._on_diagnostics, 50)
 
     def _on_setpoint(self, msg, info):
-        self.setpoints.append((info['received_timestamp'], msg))
+        point = msg.points[0]
+        self.live.append((info['received_timestamp'], stamp_ns(msg.header.stamp),
+                          stamp_ns(point.time_from_start), tuple(point.positions),
+                          tuple(point.velocities), tuple(point.accelerations)))
         self.sent.append(info['source_timestamp'])
 
     def _on_diagnostics(self, array):
@@ -139,11 +147,15 @@ def replay(stream, start_ns, model, settle_ns=0):
 
 # A message received later than this after its stamp is not the steady stream (ns).
 STEADY_LATENCY_NS = 10_000_000
+# The steady stream the controller must follow: the 2 s of control ticks the test asks for,
+# the settling of a controller that joins it in the middle (2 lookaheads), 0.1 s to spare.
+STEADY_SECONDS = 2.0 + 2 * LOOKAHEAD + 0.1
 # A stall: points stamped this far apart (half the input timeout; the stop after the
 # trajectory ends comes an input timeout after the last phase) (ns).
 STALL_NS = 50_000_000
 
 
+@functools.cache
 def on_model(message, start_ns, model):
     """The message is the model at its phase's due time (trajectory_node computes each
     phase at its own stamp), to rounding: a tracking point, not an approach or a stop."""
@@ -174,12 +186,32 @@ def steady_stretch(stream, start_ns, model):
     return stream[start:start + length]
 
 
-def run_live(tmp_path, rate_hz, end='watchdog', motion_seconds=MOTION_SECONDS):
-    """trajectory_node and ik_node as processes, the motion run for `motion_seconds`, then
-    ended: 'watchdog' stops trajectory_node (ik_node's watchdog stops the cables), 'sigint'
-    interrupts ik_node (its shutdown stop).  Returns (recorder, live messages, ik_node's
-    exit code, the processes' logs); a live message is (receipt, stamp, time_from_start,
-    positions, velocities, accelerations)."""
+class SteadyFor:
+    """A condition on a Recorder: its steady stretch so far spans `seconds` of stamps.  It
+    scans the whole stream, so it looks at most every `every` s (false in between)."""
+
+    def __init__(self, seconds, model, every=0.5):
+        self.seconds, self.model, self.every = seconds, model, every
+        self.checked = -np.inf
+
+    def __call__(self, recorder):
+        if time.monotonic() - self.checked < self.every or recorder.start_ns is None:
+            return False
+        self.checked = time.monotonic()
+        steady = steady_stretch(recorder.live, recorder.start_ns, self.model)
+        return bool(steady) and steady[-1][1] - steady[0][1] >= self.seconds * 1e9
+
+    def __str__(self):
+        return f'a steady stretch of {self.seconds:g} s'
+
+
+def run_live(tmp_path, rate_hz, end='watchdog', motion_seconds=MOTION_SECONDS, until=None):
+    """trajectory_node and ik_node as processes, the motion run for `motion_seconds` (and
+    then until `until(recorder)`, if given, within a minute), then ended: 'watchdog' stops
+    trajectory_node (ik_node's watchdog stops the cables), 'sigint' interrupts ik_node (its
+    shutdown stop).  Returns (recorder, live messages, ik_node's exit code, the processes'
+    logs); a live message is (receipt, stamp, time_from_start, positions, velocities,
+    accelerations)."""
     params = write_params(tmp_path / 'jtc.yaml', {
         'trajectory_node': {'cycles': 0, 'rate_hz': rate_hz, 'start_delay': 0.5,
                             'wait_for_subscribers': 2},
@@ -199,33 +231,34 @@ def run_live(tmp_path, rate_hz, end='watchdog', motion_seconds=MOTION_SECONDS):
                            timeout=20.0, what='ik_node\'s cable_setpoints to match')
         processes.append(NodeProcess('trajectory_node', '--params-file', str(params),
                                      log_dir=tmp_path))
-        session.spin_until(lambda: recorder.moved(motion_seconds), timeout=60.0,
-                           what=f'{motion_seconds} s of motion')
+        session.spin_until(lambda: recorder.moved(motion_seconds) and (
+            until is None or until(recorder)), timeout=60.0,
+            what=f'{motion_seconds} s of motion' + ('' if until is None else f' and {until}'))
         if end == 'watchdog':
             processes[1].stop()
             # Without phases ik_node stops and holds: then every setpoint it sent has
             # arrived.
             session.spin_until(lambda: recorder.ik_report.get('state') == 'held' and not any(
-                recorder.setpoints[-1][1].points[0].velocities), timeout=30.0,
+                recorder.live[-1][4]), timeout=30.0,
                 what='ik_node to hold and its last point, at rest, to arrive')
         else:
             ik_exit = processes[0].stop(signal.SIGINT, timeout=30.0)[0]
-            session.spin_until(lambda: not any(recorder.setpoints[-1][1].points[0].velocities),
+            session.spin_until(lambda: not any(recorder.live[-1][4]),
                                timeout=10.0, what='the last point of the stop to arrive')
     finally:
         logs = [process.stop()[2] for process in processes]
         session.close()
-    live = [(receipt, stamp_ns(m.header.stamp), stamp_ns(m.points[0].time_from_start),
-             *(tuple(getattr(m.points[0], f)) for f in ('positions', 'velocities',
-                                                        'accelerations')))
-            for receipt, m in recorder.setpoints]
-    return recorder, live, ik_exit, logs
+    return recorder, recorder.live, ik_exit, logs
 
 
 @pytest.mark.parametrize('rate_hz', [100.0, 1000.0])
 def test_a_live_stream_is_accepted_whole_and_followed_like_the_ideal_one(tmp_path, rate_hz):
-    recorder, live, _, logs = run_live(tmp_path, rate_hz)
     model = CableModel(Geometry())
+    # The motion runs on until the stream has arrived steadily for long enough: a loaded
+    # machine breaks it up now and then (the steady stretch), and a fixed motion may then
+    # hold no stretch long enough.
+    recorder, live, _, logs = run_live(tmp_path, rate_hz,
+                                       until=SteadyFor(STEADY_SECONDS, model))
     controller = TrajectoryControllerStandIn(UPDATE_PERIOD_NS, live[0][3])
     for message in live:
         controller.receive(*message)
