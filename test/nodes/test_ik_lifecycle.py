@@ -19,7 +19,7 @@ from rclpy.parameter_client import AsyncParameterClient
 from std_msgs.msg import Bool
 
 from support.bags import rewrite
-from support.lifecycle import LifecycleClient
+from support.lifecycle import LifecycleClient, outcome
 from support.package_files import BIN
 from support.ros import Probe, RosSession, assert_stream_kept, is_lifecycle, setpoint_values
 from vcable_ros.bag.config import load_config
@@ -34,7 +34,7 @@ from vcable_ros.contract import (
     resolve,
 )
 from vcable_ros.kinematics import CableModel, Geometry
-from vcable_ros.nodes.common import LATCHED_QOS, make_executor, setpoint_of
+from vcable_ros.nodes.common import LATCHED_QOS, make_executor, setpoint_of, stamp_ns
 from vcable_ros.nodes.ik import IkNode
 from vcable_ros.nodes.winch_sim import WinchSimNode
 
@@ -111,11 +111,14 @@ def sent(probe):
     return sum(len(probe.setpoints[t]) for t in SETPOINTS)
 
 
-def lifecycle_statuses(probe, after=0):
-    """ik_node's lifecycle statuses received, but the first `after`."""
-    statuses = [s for a in probe.diagnostics for s in a.status
+def refusal(session, probe, since_ns, before):
+    """ik_node's lifecycle status of a refused transition requested from `since_ns` on
+    (support.lifecycle.outcome)."""
+    def received():
+        return [(stamp_ns(a.header.stamp), s.level, {v.key: v.value for v in s.values}['state'],
+                 s) for a in probe.diagnostics for s in a.status
                 if is_lifecycle(s) and s.name.startswith('ik_node')]
-    return statuses[after:]
+    return outcome(session, received, since_ns, before)[0]
 
 
 def test_nothing_is_sent_before_activate(ros):
@@ -202,12 +205,10 @@ def test_activate_with_lengths_that_are_no_pose_fails_and_sends_nothing(ros):
     assert client.set_state(name, 'configure')
     session.spin_until(lambda: tuple(ik._measured) == slack, what='the winch states')
     _, (residual,) = MODEL.phase_from_lengths(slack)
-    seen = len(lifecycle_statuses(probe, 0))
+    since = ik.get_clock().now().nanoseconds
     assert not client.set_state(name, 'activate')
     assert client.get_state(name) == 'inactive' and not ik.active
-    session.spin_until(lambda: len(lifecycle_statuses(probe, seen)) > 0,
-                       what='the refusal on /diagnostics')
-    status = lifecycle_statuses(probe, seen)[0]
+    status = refusal(session, probe, since, 'inactive')
     assert status.level == DiagnosticStatus.WARN
     assert status.message == (
         f'activate refused: measured lengths {slack[0]:.6f}, {slack[1]:.6f} m are '
@@ -230,12 +231,10 @@ def test_configure_refuses_a_geometry_or_limits_that_cannot_work(ros, values, re
     # Unconfigured, rclpy's own descriptors alone judge a value: configure judges them all.
     result = ik.set_parameters([Parameter(k, value=v) for k, v in values.items()])
     assert all(r.successful for r in result), result
-    seen = len(lifecycle_statuses(probe, 0))
+    since = ik.get_clock().now().nanoseconds
     assert not client.set_state(name, 'configure')
     assert client.get_state(name) == 'unconfigured' and ik.stream is None
-    session.spin_until(lambda: len(lifecycle_statuses(probe, seen)) > 0,
-                       what='the refusal on /diagnostics')
-    message = lifecycle_statuses(probe, seen)[0].message
+    message = refusal(session, probe, since, 'unconfigured').message
     assert message.startswith('configure refused: ') and reason in message, message
 
 

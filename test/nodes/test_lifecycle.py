@@ -15,7 +15,7 @@ from rclpy.node import Node
 from rclpy.parameter import Parameter
 from std_msgs.msg import String
 
-from support.lifecycle import LifecycleClient
+from support.lifecycle import LifecycleClient, outcome
 from support.managed_node import OUTPUT, PERIOD, STOP_POINTS, ManagedDemoNode
 from support.ros import BIN, RosSession, write_params
 from vcable_ros.contract import DIAGNOSTICS, NAMESPACE
@@ -49,10 +49,8 @@ class Listener(Node):
         self.diagnostics.extend((s.name, s.level, s.message, {v.key: v.value for v in s.values},
                                  stamp) for s in array.status)
 
-    def lifecycle_statuses(self, since_ns=0):
-        """The lifecycle statuses received that were published at or after `since_ns`
-        (node clock)."""
-        return [d for d in self.diagnostics if d[0].endswith(': lifecycle') and d[4] >= since_ns]
+    def lifecycle_statuses(self):
+        return [d for d in self.diagnostics if d[0].endswith(': lifecycle')]
 
 
 @pytest.fixture
@@ -71,21 +69,10 @@ def graph():
 
 
 def outcome_after(session, listener, since_ns, before, following=0):
-    """The first lifecycle status published from `since_ns` (node clock) on that is not OK
-    (a transition refused or failed), and the `following` statuses after it.  Counted from
-    a time, not from the statuses received so far: one sent before may still be in flight
-    (the previous transition's, or a periodic report, racing the service answer).  The
-    statuses before it are periodic reports of the state `before` the transition: the
-    timer may publish one while the client asks for the available transitions."""
-    def split():
-        statuses = listener.lifecycle_statuses(since_ns)
-        k = next((i for i, s in enumerate(statuses) if s[1] != DiagnosticStatus.OK),
-                 len(statuses))
-        return statuses[:k], statuses[k:]
-    session.spin_until(lambda: len(split()[1]) > following, what='the outcome on /diagnostics')
-    periodic, outcome = split()
-    assert all(s[3]['state'] == before for s in periodic), periodic
-    return outcome[:following + 1]
+    """support.lifecycle.outcome over the listener's lifecycle statuses."""
+    return outcome(session, lambda: [(d[4], d[1], d[3]['state'], d)
+                                     for d in listener.lifecycle_statuses()],
+                   since_ns, before, following)
 
 
 def test_an_outside_client_drives_every_transition(graph):

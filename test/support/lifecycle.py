@@ -8,6 +8,7 @@ api/__init__.py call_change_states lines 135-170); `get` asks `<node>/get_state`
 Every wait is on a condition with a timeout.
 """
 
+from diagnostic_msgs.msg import DiagnosticStatus
 from lifecycle_msgs.msg import TransitionEvent
 from lifecycle_msgs.srv import ChangeState, GetAvailableStates, GetAvailableTransitions, GetState
 from rclpy.node import Node
@@ -74,3 +75,23 @@ class LifecycleClient:
         self._session.spin_until(lambda: subscription.get_publisher_count() >= 1,
                                  self._timeout, what=f'{node_name}/transition_event')
         return events
+
+
+def outcome(session, received, since_ns, before, following=0):
+    """The first lifecycle status published from `since_ns` (node clock) on that is not OK
+    (a transition refused or failed), and the `following` statuses after it, waited for;
+    `received()` gives the statuses received so far as (stamp ns, level, state, status),
+    and the statuses are returned.  Counted from a time, not from the statuses received
+    so far: one sent before may still be in flight (the previous transition's, or a
+    periodic report, racing the service answer).  The statuses before it must be periodic
+    reports of the state `before` the transition: the timer may publish one while the
+    client asks for the available transitions."""
+    def split():
+        statuses = [s for s in received() if s[0] >= since_ns]
+        k = next((i for i, s in enumerate(statuses) if s[1] != DiagnosticStatus.OK),
+                 len(statuses))
+        return statuses[:k], statuses[k:]
+    session.spin_until(lambda: len(split()[1]) > following, what='the outcome on /diagnostics')
+    periodic, failed = split()
+    assert all(s[2] == before for s in periodic), periodic
+    return [s[3] for s in failed[:following + 1]]
