@@ -13,7 +13,7 @@ from std_msgs.msg import Bool
 
 from support.ros import Probe
 from vcable_ros.contract import DIAGNOSTICS, LATCHED_QOS, NAMESPACE, READY, RESUME
-from vcable_ros.nodes.common import qos_profile
+from vcable_ros.nodes.common import qos_profile, stamp_ns
 from vcable_ros.nodes.health import status_name
 from vcable_ros.nodes.ik import IkNode
 from vcable_ros.nodes.trajectory import IK_TASK, TrajectoryNode
@@ -40,23 +40,26 @@ def test_rate_change_keeps_the_motion_a_profile_change_waits_for_rest(session):
         session.spin_until(future.done, what=f'set {values}')
         return future.result().results[0]
 
-    def more_phases():
-        count = len(probe.phases)
+    def more_phases(count):
+        """The next 20 phases received after the first `count`, counted before the change:
+        what the change makes the node send may arrive before its answer does."""
         session.spin_until(lambda: len(probe.phases) >= count + 20, what='more phases')
         return [from_start(m) for m in probe.phases[count:]]
 
+    count = len(probe.phases)
     before = from_start(probe.phases[-1])
     assert change(rate_hz=200.0).successful
-    assert more_phases()[0] > before          # the same motion, going on
+    assert more_phases(count)[0] > before          # the same motion, going on
     # Mid-motion a new profile would restart at start_phase: a jump of the phase.
     refused = change(period=10.0)
     assert trajectory.moving and not refused.successful
     assert 'changes only at rest' in refused.reason and 'into the motion' in refused.reason
     assert trajectory.parameters.values['period'] == 1.0
     session.spin_until(lambda: trajectory.done, what='the motion to end')
+    count = len(probe.phases)
     assert change(period=10.0).successful
     # Restarted: the first phase of the new motion is its start, t = 0 exactly.
-    assert 0.0 in more_phases()
+    assert 0.0 in more_phases(count)
     assert trajectory.parameters.values['period'] == 10.0
 
 
@@ -71,7 +74,8 @@ class Listener(Node):
 
     def __init__(self, context):
         super().__init__('test_listener', namespace=NAMESPACE, context=context)
-        self.logs, self.statuses = [], []
+        self.logs = []
+        self.statuses = []          # (array stamp ns, trajectory_node's status)
         self.create_subscription(Log, '/rosout', self._on_log, 1000)
         self.create_subscription(DiagnosticArray, DIAGNOSTICS, self._on_diagnostics, 50)
         self.ready_pub = self.create_publisher(Bool, READY, qos_profile(LATCHED_QOS))
@@ -83,7 +87,8 @@ class Listener(Node):
             self.logs.append(msg)
 
     def _on_diagnostics(self, msg):
-        self.statuses += [s for s in msg.status if s.name.startswith('trajectory_node:')]
+        self.statuses += [(stamp_ns(msg.header.stamp), s) for s in msg.status
+                          if s.name.startswith('trajectory_node:')]
 
     def ik_state(self, state):
         """The IK node's status as ik_node publishes it (the values trajectory_node reads),
@@ -141,14 +146,14 @@ def test_waiting_for_ik_ready_says_why(session):
 
     def status_warns():
         listener.ik_state('held')
-        return any(s.level == DiagnosticStatus.WARN for s in listener.statuses)
+        return any(s.level == DiagnosticStatus.WARN for _, s in listener.statuses)
 
     session.spin_until(status_warns, timeout=warn + 10.0, what='a WARN status')
-    for status in listener.statuses:
+    for _, status in listener.statuses:
         values = {kv.key: kv.value for kv in status.values}
         waited = float(values['waited_for_ready_s'])
         assert (status.level == DiagnosticStatus.WARN) == (waited > warn), (waited, status)
-    warned = next(s for s in listener.statuses if s.level == DiagnosticStatus.WARN)
+    warned = next(s for _, s in listener.statuses if s.level == DiagnosticStatus.WARN)
     assert 'for ik_ready: ik_node is held: call' in warned.message
     assert {kv.key: kv.value for kv in warned.values}['ik_state'] == 'held'
     # Beyond ready_warn the waiting line is a warning.
@@ -157,9 +162,13 @@ def test_waiting_for_ik_ready_says_why(session):
     listener.ready_pub.publish(Bool(data=True))
     session.spin_until(lambda: any('motion started' in m.msg for m in listener.logs),
                        what='the motion to start')
-    seen = len(listener.statuses)
-    session.spin_until(lambda: len(listener.statuses) > seen, what='a status while running')
-    running = listener.statuses[-1]
+    # The first status published after the start (one sent before may still be in flight).
+    started = next(stamp_ns(m.stamp) for m in listener.logs if 'motion started' in m.msg)
+
+    def since_start():
+        return [s for stamp, s in listener.statuses if stamp >= started]
+    session.spin_until(since_start, what='a status while running')
+    running = since_start()[0]
     assert running.level == DiagnosticStatus.OK and running.message == 'running'
     assert trajectory.published > 0
 
