@@ -118,11 +118,19 @@ def test_winch_sim_reports_setpoints_that_stopped_mid_motion(session):
     assert latest().hardware_id == '/vcable/winch_1'
     stream['on'] = False
     sent = stream['sent']
-    session.spin_until(lambda: latest().level == DiagnosticStatus.WARN,
-                       what='a WARN for the stale setpoints')
-    assert latest().message.startswith('setpoints stale (')
-    assert 'while moving: holding at' in latest().message
-    age = float(values(latest())['setpoint_age'])
+    # The WARN of a report made once the last setpoint sent had arrived: a report made
+    # while it was still in flight (a late burst) finds the one before it stale as well.
+    session.spin_until(lambda: winch.received == sent, what='every setpoint sent to arrive')
+    arrived_ns = winch.get_clock().now().nanoseconds
+
+    def stale():
+        reports = [s for t, s in statuses(probe, 'winch_sim_node') if t >= arrived_ns]
+        return reports[-1] if reports and reports[-1].level == DiagnosticStatus.WARN else None
+    session.spin_until(stale, what='a WARN for the stale setpoints')
+    warned = stale()
+    assert warned.message.startswith('setpoints stale (')
+    assert 'while moving: holding at' in warned.message
+    age = float(values(warned)['setpoint_age'])
     assert age > HOLD_AFTER_STEPS * 0.01 and winch.received == sent
     # A last setpoint at rest (a hold, the end of a run) is not a fault.
     stream.update(speed=0.0, on=True)
