@@ -1,6 +1,5 @@
 """vcable_record under load (1 kHz on every contract topic), clean stop and SIGKILL."""
 
-import itertools
 import json
 import os
 import signal
@@ -52,20 +51,6 @@ KILL_TICKS = 3_000
 MCAP_TICKS = 2_000
 
 
-def writers_matched(node, writers, reader_node):
-    """Each of `node`'s writers ({contract name: publisher}) has matched `reader_node`'s
-    reader: the graph lists that reader, and the writer has matched every reader listed.  A
-    count of one alone would do for the reader of a recorder killed earlier, which stays
-    listed, and matched, until its lease runs out (20 s), while what is sent before the
-    writer matches the new reader never reaches it."""
-    for name, writer in writers.items():
-        readers = node.get_subscriptions_info_by_topic(resolve(name))
-        if not any(r.node_name == reader_node for r in readers) or \
-                writer.get_subscription_count() < len(readers):
-            return False
-    return True
-
-
 def _stop(recorder, writers):
     """SIGINT `recorder` once its readers have acknowledged every message of `writers`
     (reliable): what is still in flight at a SIGINT is no recorder's to keep (a SIGINT right
@@ -97,8 +82,11 @@ class LoadPublisher(Node):
         self.sent_at = []          # wall time (ns) of tick n
 
     def writers(self):
-        """{contract name: publisher}, the configuration's too."""
-        return {**self.pubs, CONFIG: self.config_pub}
+        """Every publisher, the configuration's too."""
+        return [*self.pubs.values(), self.config_pub]
+
+    def matched(self):
+        return all(w.get_subscription_count() >= 1 for w in self.writers())
 
     def tick(self, n):
         stamp = self.get_clock().now().to_msg()
@@ -124,20 +112,9 @@ class LoadPublisher(Node):
         self.sent_at.append(time.time_ns())
 
 
-# A node name of its own for each recorder: a writer tells this one's readers from those a
-# killed one left in the graph (writers_matched).
-RECORDERS = itertools.count()
-
-
-def _recorder_name():
-    return f'vcable_recorder_{next(RECORDERS)}'
-
-
-def _record(bag, *extra, node_name=None):
-    node_name = node_name or _recorder_name()
+def _record(bag, *extra):
     env = dict(os.environ, PYTHONUNBUFFERED='1')
-    return subprocess.Popen([str(BIN / 'vcable_record'), '-o', str(bag), '--quiet', *extra,
-                             '--ros-args', '-r', f'__node:={node_name}'],
+    return subprocess.Popen([str(BIN / 'vcable_record'), '-o', str(bag), '--quiet', *extra],
                             env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
 
 
@@ -156,8 +133,7 @@ def _publish(session, publisher, ticks):
 
 
 def _start(session, tmp_path, name, *extra):
-    node_name = _recorder_name()
-    recorder = _record(tmp_path / name, *extra, node_name=node_name)
+    recorder = _record(tmp_path / name, *extra)
     lines = []
     threading.Thread(target=lambda: lines.extend(recorder.stderr), daemon=True).start()
     publisher = session.add(LoadPublisher(session.context))
@@ -167,8 +143,7 @@ def _start(session, tmp_path, name, *extra):
         # Our writers see the recorder, and the recorder says its readers see our writers.
         seen = {line.split()[-1] for line in list(lines) if ' matched ' in line
                 and not line.startswith('vcable_record: matched 0 ')}
-        return writers_matched(publisher, publisher.writers(), node_name) and \
-            all(t in seen for t in topics)
+        return publisher.matched() and all(t in seen for t in topics)
 
     session.spin_until(both_sides_matched, 20.0, 'the recorder to match every topic')
     return recorder, publisher
@@ -177,7 +152,7 @@ def _start(session, tmp_path, name, *extra):
 def test_counts_under_load_equal_counts_published(tmp_path, session):
     recorder, publisher = _start(session, tmp_path, 'load')
     _publish(session, publisher, LOAD_TICKS)
-    out = _stop(recorder, publisher.writers().values())
+    out = _stop(recorder, publisher.writers())
     bag = tmp_path / 'load'
     with Reader(bag) as r:
         counts = {c.topic: c.msgcount for c in r.connections}
@@ -274,8 +249,7 @@ def test_use_sim_time_records_on_the_node_clock(tmp_path, session):
     of the phases' stamps; the send time stays the sender's (system) time, as there.
     Nothing is subscribed before the first /clock."""
     bag = tmp_path / 'sim'
-    node_name = _recorder_name()
-    recorder = _record(bag, '--use-sim-time', '--topics', PHASE, node_name=node_name)
+    recorder = _record(bag, '--use-sim-time', '--topics', PHASE)
     lines = []
     threading.Thread(target=lambda: lines.extend(recorder.stderr), daemon=True).start()
     sim = session.add(SimClock(session.context))
@@ -286,7 +260,7 @@ def test_use_sim_time_records_on_the_node_clock(tmp_path, session):
     def matched():
         sim.tick(with_phase=False)
         time.sleep(sim.PERIOD_NS * 1e-9)
-        return writers_matched(sim, {PHASE: sim.phase_pub}, node_name) and any(
+        return sim.phase_pub.get_subscription_count() >= 1 and any(
             ' matched 1 ' in line and line.split()[-1] == resolve(PHASE)
             for line in list(lines))
     session.spin_until(matched, 20.0, 'the recorder to subscribe once /clock runs')
@@ -323,7 +297,7 @@ def test_a_recorded_bag_decodes_with_the_official_mcap_libraries(tmp_path, sessi
     the chunk, data-section and summary CRCs are there and hold."""
     recorder, publisher = _start(session, tmp_path, 'bag')
     _publish(session, publisher, MCAP_TICKS)
-    _stop(recorder, publisher.writers().values())
+    _stop(recorder, publisher.writers())
     files = list((tmp_path / 'bag').glob('*.mcap'))
     assert len(files) == 1
     raw = files[0].read_bytes()
