@@ -28,6 +28,8 @@ from trajectory_msgs.msg import JointTrajectory
 from support.package_files import BIN
 from vcable_ros.bag.cdr import decode_trajectory
 from vcable_ros.bag.reader import read_bag
+from vcable_ros.bag.storage import salvage
+from vcable_ros.bag.writer import PENDING_DIR
 from vcable_ros.contract import (
     CABLE_JOINTS,
     CABLE_SETPOINTS,
@@ -51,11 +53,17 @@ KILL_TICKS = 3_000
 MCAP_TICKS = 2_000
 
 
-def _stop(recorder, writers):
-    """SIGINT `recorder` once its readers have acknowledged every message of `writers`
-    (reliable): what is still in flight at a SIGINT is no recorder's to keep (a SIGINT right
-    after the last message raced its delivery: 9999 of 10000).  Returns its stdout."""
+def _acked(writers):
+    """Every message of `writers` acknowledged by the recorder's readers (reliable): it is
+    in their queues, the recorder's to take."""
     assert all(w.wait_for_all_acked(Duration(seconds=30)) for w in writers)
+
+
+def _stop(recorder, writers):
+    """SIGINT `recorder` once its readers have acknowledged every message of `writers`:
+    what is still in flight at a SIGINT is no recorder's to keep (a SIGINT right after the
+    last message raced its delivery: 9999 of 10000).  Returns its stdout."""
+    _acked(writers)
     recorder.send_signal(signal.SIGINT)
     out, err = recorder.communicate(timeout=60)
     assert recorder.returncode == 0, err
@@ -190,10 +198,17 @@ def test_sigkill_loses_at_most_the_last_second(tmp_path, session):
     second is missing."""
     recorder, publisher = _start(session, tmp_path, 'killed', '--max-bag-duration', '1')
     _publish(session, publisher, KILL_TICKS)
+    bag = tmp_path / 'killed'
+    # The kill comes once the open split has written a chunk out: killed right after a
+    # split began (a 1 s split ends every 1000 ticks), it has nothing to recover yet.  Once
+    # every message is in the recorder's queues, no split begins any more.
+    _acked(publisher.writers())
+    session.spin_until(lambda: any(next(salvage(f), None) for f in
+                                   (bag / PENDING_DIR).glob('*.mcap')),
+                       what='the open split to write a chunk out')
     recorder.kill()
     killed_at = time.time_ns()
     recorder.communicate(timeout=30)
-    bag = tmp_path / 'killed'
     closed, _ = _phases_and_counts(bag)
     assert closed and closed == [float(i) for i in range(len(closed))]
     recovered = subprocess.run([str(BIN / 'vcable_record'), '--recover', str(bag)],
