@@ -17,7 +17,9 @@ import time
 
 import numpy as np
 import pytest
+from rclpy.node import Node
 from std_srvs.srv import Trigger
+from trajectory_msgs.msg import JointTrajectory
 
 from support.ros import (
     BIN,
@@ -30,12 +32,13 @@ from support.ros import (
 from vcable_ros.contract import (
     CABLE_SETPOINTS,
     CHECK_MOBILITY,
+    NAMESPACE,
     PHASE,
     SETPOINTS,
     WINCH_SETPOINTS,
 )
 from vcable_ros.kinematics import CableModel, Geometry
-from vcable_ros.nodes.common import stamp_ns
+from vcable_ros.nodes.common import STREAM_QOS, stamp_ns
 from vcable_ros.params import Limits
 from vcable_ros.profiles import PhaseProfile
 from vcable_ros.stream import phase_at
@@ -64,19 +67,59 @@ def motion_finished(probe, profile):
         probe.phases[-1].points[0].time_from_start.nanosec * 1e-9 > profile.duration
 
 
-def check_cycle(session, probe, profile):
+def open_gate(session, probe):
+    """The last ellipse_phase subscriber the motion waits for (wait_for_subscribers), added
+    once the probe hears the phases and setpoints: the motion starts only then, and the
+    probe has it from its first phase (the writers' count alone may include the probe's
+    reader before that reader has matched them)."""
+    session.spin_until(lambda: probe.hears(PHASE, *SETPOINTS), timeout=20.0,
+                       what='the probe to hear the phases and setpoints')
+    gate = session.add(Node('gate', namespace=NAMESPACE, context=session.context))
+    gate.create_subscription(JointTrajectory, PHASE, lambda msg: None, STREAM_QOS)
+
+
+def reported_account(probe):
+    """ik_node's account as it reports it on /diagnostics (a node that runs on)."""
+    return lambda: probe.latest_diagnostic('ik_node')
+
+
+# vcable_bringup's summary line: ik_node's counts when the cycle is over.
+SUMMARY = re.compile(r'(?P<published>\d+) phases published, (?P<phases>\d+) received, '
+                     r'(?P<setpoints>\d+) setpoints sent, (?P<refused>\d+) refused '
+                     r'\((?P<each>[^)]*)\), (?P<holds>\d+) holds')
+
+
+def printed_account(bringup):
+    """ik_node's account as vcable_bringup prints it once the cycle is over, its stdout
+    read when it has exited (None until then): it may exit before ik_node has reported the
+    end of the motion on /diagnostics (once a second)."""
+    out = []
+
+    def account():
+        if not out and bringup.process.poll() is not None:
+            out.append(bringup.process.stdout.read())
+        found = SUMMARY.search(out[0]) if out else None
+        if found is None:
+            return None
+        counts = dict(item.split() for item in found['each'].split(', '))
+        return {**counts, **found.groupdict(), 'out': out[0]}
+    return account
+
+
+def check_cycle(session, probe, profile, account):
     session.spin_until(lambda: motion_finished(probe, profile), timeout=30.0,
                        what='the end of the motion')
-    # ik_node's own account (/diagnostics): every phase taken, every setpoint arrived.  On a
-    # loaded machine it may refuse a phase that reached it later than max_phase_age
-    # (stamp_age): it drops that one and serves on; nothing else may be refused.
+    # ik_node's own account (`account()`, its counts as strings, None until it gives one):
+    # every phase taken, every setpoint arrived.  On a loaded machine it may refuse a phase
+    # that reached it later than max_phase_age (stamp_age): it drops that one and serves
+    # on; nothing else may be refused.
 
     def ik_done():
-        report = probe.latest_diagnostic('ik_node') or {}
+        report = account() or {}
         return (report.get('phases') == str(len(probe.phases)) and all(
             len(probe.setpoints[t]) == int(report['setpoints']) for t in SETPOINTS))
-    session.spin_until(ik_done, timeout=15.0, what='a setpoint for every phase ik_node served')
-    report = probe.latest_diagnostic('ik_node')
+    session.spin_until(ik_done, timeout=30.0, what='a setpoint for every phase ik_node served')
+    report = account()
     late = int(report['stamp_age'])
     assert int(report['refused']) == late and report['holds'] == '0', report
     phases = probe.phases
@@ -128,7 +171,9 @@ def check_winches_follow(session, probe, expected):
 
 def test_full_cycle_with_nodes_in_separate_processes(session, fast_params, tmp_path):
     probe = session.add(Probe(session.context))
-    args = ('--params-file', str(fast_params))
+    # The motion waits for ik_node, this probe and the gate.
+    params = write_params(fast_params, {'trajectory_node': {'wait_for_subscribers': 3}})
+    args = ('--params-file', str(params))
     processes = [NodeProcess('ik_node', *args, log_dir=tmp_path),
                  NodeProcess('winch_sim_node', *args, '-r', '__node:=winch_sim_1',
                              log_dir=tmp_path),
@@ -139,8 +184,9 @@ def test_full_cycle_with_nodes_in_separate_processes(session, fast_params, tmp_p
             probe.count_subscribers(f'/vcable/winch_{i}/setpoint') >= 2 for i in (1, 2)),
             timeout=20.0, what='ik_node and both winches')
         processes.append(NodeProcess('trajectory_node', *args, log_dir=tmp_path))
+        open_gate(session, probe)
         profile = PhaseProfile(period=FAST['period'], ramp_time=FAST['ramp_time'])
-        expected = check_cycle(session, probe, profile)
+        expected = check_cycle(session, probe, profile, reported_account(probe))
         # Every phase the trajectory published arrived (bringup prints the same count).
         session.spin_until(lambda: (probe.latest_diagnostic('trajectory_node') or {}).get(
             'published') == str(len(probe.phases)), timeout=5.0,
@@ -155,19 +201,21 @@ def test_full_cycle_with_nodes_in_separate_processes(session, fast_params, tmp_p
 
 def test_full_cycle_in_one_process_through_bringup(session, fast_params, tmp_path):
     probe = session.add(Probe(session.context))
-    # The motion waits for ik_node, mobility_node and this probe.
-    params = write_params(fast_params, {'trajectory_node': {'wait_for_subscribers': 3}})
+    # The motion waits for ik_node, mobility_node, this probe and the gate.
+    params = write_params(fast_params, {'trajectory_node': {'wait_for_subscribers': 4}})
     bringup = NodeProcess('vcable_bringup', '--params-file', str(params), log_dir=tmp_path)
+    open_gate(session, probe)
     profile = PhaseProfile(period=FAST['period'], ramp_time=FAST['ramp_time'])
-    expected = check_cycle(session, probe, profile)
+    account = printed_account(bringup)
+    expected = check_cycle(session, probe, profile, account)
     check_winches_follow(session, probe, expected)
-    code = bringup.process.wait(timeout=30)
-    out = bringup.process.stdout.read()
     code, _, log = bringup.stop()
     assert code == 0, log
     assert 'Traceback' not in log
-    n = len(probe.phases)
-    assert f'{n} phases published, {n} received, {n} setpoints sent, 0 refused' in out
+    n, late = len(probe.phases), int(account()['stamp_age'])
+    out = account()['out']
+    assert f'{n} phases published, {n} received, {n - late} setpoints sent, {late} refused' \
+        in out
     peaks = dict(re.findall(r'^(cable_\d)\s+\d+\s+[\d.]+\.\.[\d.]+\s+([\d.]+)', out, re.M))
     for cable in (0, 1):
         assert float(peaks[f'cable_{cable + 1}']) == pytest.approx(

@@ -214,6 +214,7 @@ def test_watchdog_stops_by_a_deceleration_within_accel_max(graph):
         paced(probe, lambda: sent.add(motion.publish()[0]))
         session.executor.spin_once(timeout_sec=0.002)
     session.spin_until(lambda: ik.stream.state.value == 'held', what='the stop to end')
+    held_ns = ik.get_clock().now().nanoseconds
     wait_setpoints(session, probe, ik.counts['setpoints'])
     points = probe.setpoints[CABLE_SETPOINTS]
     # The stop follows the last phase served (a stall of this process longer than the
@@ -236,9 +237,11 @@ def test_watchdog_stops_by_a_deceleration_within_accel_max(graph):
     assert due[moving] - due[moving - 1] == 10_000_000
     assert_stream_kept(probe)
     assert ik.counts['holds'] == 1 and ik.stale
-    session.spin_until(lambda: (probe.latest_diagnostic('ik_node') or {}).get('input') == 'stale',
-                       timeout=5.0, what='/diagnostics to report stale input')
-    assert probe.latest_diagnostic('ik_node')['state'] == 'held'
+    # The first report once held (one from the stop, also stale, may still be in flight).
+    session.spin_until(lambda: probe.diagnostic_since('ik_node', held_ns), timeout=5.0,
+                       what='a report once held')
+    report = probe.diagnostic_since('ik_node', held_ns)
+    assert report['input'] == 'stale' and report['state'] == 'held'
 
 
 @pytest.mark.input_timeout(0.1)

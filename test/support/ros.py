@@ -29,6 +29,7 @@ from vcable_ros.contract import (
     SETPOINTS,
     STATES,
     WINCH_SETPOINTS,
+    resolve,
 )
 from vcable_ros.kinematics import CableModel, Geometry
 from vcable_ros.nodes.common import (
@@ -117,6 +118,16 @@ class Probe(Node):
         return (self.phase_pub.get_subscription_count() >= count and all(
             self.count_publishers(f'{self.get_namespace()}/{t}') >= 1 for t in SETPOINTS))
 
+    def hears(self, *names):
+        """Each of the probe's subscriptions to `names` has matched a publisher, on the
+        reader's side: a volatile reader that matches after a writer has matched it misses
+        what the writer sent in between (seen: a loaded test process heard only the last
+        0.3 s of a 2.5 s motion started on the writers' count of subscribers)."""
+        topics = {resolve(name, self.get_namespace()) for name in names}
+        subscriptions = [s for s in self.subscriptions if s.topic_name in topics]
+        return len(subscriptions) >= len(topics) and all(
+            s.get_publisher_count() >= 1 for s in subscriptions)
+
     def latest_diagnostic_status(self, node_name):
         """The node's latest DiagnosticStatus on its work (a managed node's lifecycle
         status aside: see lifecycle_status), or None."""
@@ -130,6 +141,17 @@ class Probe(Node):
         """The values of latest_diagnostic_status, as a dict."""
         status = self.latest_diagnostic_status(node_name)
         return None if status is None else {kv.key: kv.value for kv in status.values}
+
+    def diagnostic_since(self, node_name, since_ns):
+        """The values of the node's first status on its work published at or after
+        `since_ns` (its clock), as a dict, or None: the latest received may have been sent
+        before, and still be in flight when what it reports is over."""
+        for array in self.diagnostics:
+            if stamp_ns(array.header.stamp) >= since_ns:
+                for status in array.status:
+                    if status.name.startswith(f'{node_name}:') and not is_lifecycle(status):
+                        return {kv.key: kv.value for kv in status.values}
+        return None
 
 
 def is_lifecycle(status):

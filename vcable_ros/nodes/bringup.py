@@ -11,9 +11,11 @@ until `ros2 lifecycle set /vcable/ik_node configure`, then `activate`
 import argparse
 import json
 import sys
+import time
 
 import numpy as np
 import rclpy
+from rclpy.duration import Duration
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.utilities import remove_ros_args
@@ -179,6 +181,7 @@ def run(args=None):
             if spin_until(executor, stop, future.done, SERVICE_TIMEOUT):
                 report = json.loads(future.result().message)
         print(_summary(trajectory, ik, monitor, report), flush=True)
+        delivered(nodes, DRAIN_TIMEOUT)
         return 0
     except USER_ERRORS as error:
         print(f'vcable_bringup: error: {error}', file=sys.stderr)
@@ -188,6 +191,17 @@ def run(args=None):
         for node in nodes:
             node.destroy_node()
         rclpy.try_shutdown()
+
+
+def delivered(nodes, timeout):
+    """Wait, `timeout` s at most in all, until every reliable subscriber has acknowledged
+    what the nodes published: one in another process (a recorder, a test's probe) gets the
+    end of the cycle too, which would go with the process (no writer is left to resend a
+    sample it lost) if the nodes went at once.  Returns whether all was acknowledged."""
+    deadline = time.monotonic() + timeout
+    return all(publisher.wait_for_all_acked(Duration(
+        seconds=max(0.0, deadline - time.monotonic()))) for node in nodes
+        for publisher in node.publishers)
 
 
 def main(args=None):
