@@ -29,6 +29,8 @@ from support.disks import small_disk
 from support.package_files import BIN
 from vcable_ros.bag.cdr import decode_trajectory
 from vcable_ros.bag.reader import read_bag
+from vcable_ros.bag.storage import salvage
+from vcable_ros.bag.writer import PENDING_DIR
 from vcable_ros.contract import (
     CABLE_JOINTS,
     CABLE_SETPOINTS,
@@ -52,6 +54,23 @@ KILL_TICKS = 3_000
 MCAP_TICKS = 2_000
 
 
+def _acked(writers):
+    """Every message of `writers` acknowledged by the recorder's readers (reliable): it is
+    in their queues, the recorder's to take."""
+    assert all(w.wait_for_all_acked(Duration(seconds=30)) for w in writers)
+
+
+def _stop(recorder, writers):
+    """SIGINT `recorder` once its readers have acknowledged every message of `writers`:
+    what is still in flight at a SIGINT is no recorder's to keep (a SIGINT right after the
+    last message raced its delivery: 9999 of 10000).  Returns its stdout."""
+    _acked(writers)
+    recorder.send_signal(signal.SIGINT)
+    out, err = recorder.communicate(timeout=60)
+    assert recorder.returncode == 0, err
+    return out
+
+
 class LoadPublisher(Node):
     """Realistic messages on every contract topic; each carries its sequence number."""
 
@@ -71,8 +90,12 @@ class LoadPublisher(Node):
         self.sent[CONFIG] = 1
         self.sent_at = []          # wall time (ns) of tick n
 
+    def writers(self):
+        """Every publisher, the configuration's too."""
+        return [*self.pubs.values(), self.config_pub]
+
     def matched(self):
-        return all(p.get_subscription_count() >= 1 for p in self.pubs.values())
+        return all(w.get_subscription_count() >= 1 for w in self.writers())
 
     def tick(self, n):
         stamp = self.get_clock().now().to_msg()
@@ -146,12 +169,7 @@ def _start(session, tmp_path, name, *extra):
 def test_counts_under_load_equal_counts_published(tmp_path, session):
     recorder, publisher, _ = _start(session, tmp_path, 'load')
     _publish(session, publisher, LOAD_TICKS)
-    # The stop comes after the recorder's readers have every message (reliable: each
-    # acknowledged); what is still in flight at a SIGINT is no recorder's to keep.
-    assert all(p.wait_for_all_acked(Duration(seconds=30)) for p in publisher.pubs.values())
-    recorder.send_signal(signal.SIGINT)
-    out, err = recorder.communicate(timeout=60)
-    assert recorder.returncode == 0, err
+    out = _stop(recorder, publisher.writers())
     bag = tmp_path / 'load'
     with Reader(bag) as r:
         counts = {c.topic: c.msgcount for c in r.connections}
@@ -189,10 +207,17 @@ def test_sigkill_loses_at_most_the_last_second(tmp_path, session):
     second is missing."""
     recorder, publisher, _ = _start(session, tmp_path, 'killed', '--max-bag-duration', '1')
     _publish(session, publisher, KILL_TICKS)
+    bag = tmp_path / 'killed'
+    # The kill comes once the open split has written a chunk out: killed right after a
+    # split began (a 1 s split ends every 1000 ticks), it has nothing to recover yet.  Once
+    # every message is in the recorder's queues, no split begins any more.
+    _acked(publisher.writers())
+    session.spin_until(lambda: any(next(salvage(f), None) for f in
+                                   (bag / PENDING_DIR).glob('*.mcap')),
+                       what='the open split to write a chunk out')
     recorder.kill()
     killed_at = time.time_ns()
     recorder.communicate(timeout=30)
-    bag = tmp_path / 'killed'
     closed, _ = _phases_and_counts(bag)
     assert closed and closed == [float(i) for i in range(len(closed))]
     recovered = subprocess.run([str(BIN / 'vcable_record'), '--recover', str(bag)],
@@ -304,9 +329,7 @@ def test_use_sim_time_records_on_the_node_clock(tmp_path, session):
         sim.tick(with_phase=True)
         session.executor.spin_once(timeout_sec=0.0)
         time.sleep(max(0.0, start + sim.phases * sim.PERIOD_NS * 1e-9 - time.monotonic()))
-    recorder.send_signal(signal.SIGINT)
-    out, err = recorder.communicate(timeout=60)
-    assert recorder.returncode == 0, err
+    _stop(recorder, [sim.phase_pub])
     wall_to = time.time_ns()
     mcap, = bag.glob('*.mcap')
     with mcap.open('rb') as stream:
@@ -324,9 +347,7 @@ def test_a_recorded_bag_decodes_with_the_official_mcap_libraries(tmp_path, sessi
     the chunk, data-section and summary CRCs are there and hold."""
     recorder, publisher, _ = _start(session, tmp_path, 'bag')
     _publish(session, publisher, MCAP_TICKS)
-    recorder.send_signal(signal.SIGINT)
-    _, err = recorder.communicate(timeout=60)
-    assert recorder.returncode == 0, err
+    _stop(recorder, publisher.writers())
     files = list((tmp_path / 'bag').glob('*.mcap'))
     assert len(files) == 1
     raw = files[0].read_bytes()

@@ -20,7 +20,7 @@ from rclpy.parameter_client import AsyncParameterClient
 from std_msgs.msg import Bool
 
 from support.bags import rewrite
-from support.lifecycle import LifecycleClient
+from support.lifecycle import LifecycleClient, outcome
 from support.package_files import BIN
 from support.ros import Probe, RosSession, assert_stream_kept, is_lifecycle, setpoint_values
 from vcable_ros.bag.config import load_config
@@ -36,7 +36,7 @@ from vcable_ros.contract import (
     resolve,
 )
 from vcable_ros.kinematics import CableModel, Geometry
-from vcable_ros.nodes.common import LATCHED_QOS, make_executor, setpoint_of
+from vcable_ros.nodes.common import LATCHED_QOS, make_executor, setpoint_of, stamp_ns
 from vcable_ros.nodes.ik import STATE_STALE_AFTER, IkNode
 from vcable_ros.nodes.winch_sim import WinchSimNode
 from vcable_ros.stream import State
@@ -122,11 +122,15 @@ def sent(probe):
     return sum(len(probe.setpoints[t]) for t in SETPOINTS)
 
 
-def lifecycle_statuses(probe, after=0):
-    """ik_node's lifecycle statuses received, but the first `after`."""
-    statuses = [s for a in probe.diagnostics for s in a.status
+def refusal(session, probe, since_ns, before, following=0):
+    """ik_node's lifecycle status of a refused (or failed) transition requested from
+    `since_ns` on, with the `following` statuses after it (support.lifecycle.outcome)."""
+    def received():
+        return [(stamp_ns(a.header.stamp), s.level, {v.key: v.value for v in s.values}['state'],
+                 s) for a in probe.diagnostics for s in a.status
                 if is_lifecycle(s) and s.name.startswith('ik_node')]
-    return statuses[after:]
+    statuses = outcome(session, received, since_ns, before, following)
+    return statuses if following else statuses[0]
 
 
 def test_nothing_is_sent_before_activate(ros):
@@ -222,12 +226,10 @@ def refused_activate(session, probe, client, lengths, stale=False, **values):
         silenced(session, drivers)
         session.spin_until(lambda: max(ik._measured_at) < time.monotonic() - STATE_STALE_AFTER,
                            timeout=5.0, what='the lengths to go stale')
-    seen = len(lifecycle_statuses(probe, 0))
+    since = ik.get_clock().now().nanoseconds
     assert not client.set_state(name, 'activate')
     assert client.get_state(name) == 'inactive' and not ik.active
-    session.spin_until(lambda: len(lifecycle_statuses(probe, seen)) > 0,
-                       what='the refusal on /diagnostics')
-    status = lifecycle_statuses(probe, seen)[0]
+    status = refusal(session, probe, since, 'inactive')
     # The winches need an operator before anything can start.
     assert status.level == DiagnosticStatus.ERROR
     return ik, status
@@ -342,6 +344,7 @@ def test_a_stop_cut_short_in_deactivate_is_finished_before_the_release(ros):
     motion = tracking(session, probe, client, ik, name)
     session.spin_until(lambda: ik.counts['phases'] == motion.published, what='the phases')
     served = ik.counts['setpoints']
+    since = ik.get_clock().now().nanoseconds
     assert not client.set_state(name, 'deactivate')
     assert client.get_state(name) == 'unconfigured' and ik.stream is None
     count = ik.counts['setpoints']
@@ -351,10 +354,8 @@ def test_a_stop_cut_short_in_deactivate_is_finished_before_the_release(ros):
     assert len(stop) > 4 and not stop[0].at_rest and stop[-1].at_rest
     assert_stream_kept(probe)
     assert len(calls) == 2       # the stop taken over by a second paced stream
-    session.spin_until(lambda: any(s.message.endswith('released')
-                                   for s in lifecycle_statuses(probe)), what='the status')
-    assert next(s.message for s in lifecycle_statuses(probe) if s.message.endswith(
-        'released')) == 'deactivate failed: cut short on purpose; at rest, released'
+    _, processed = refusal(session, probe, since, 'active', following=1)
+    assert processed.message == 'deactivate failed: cut short on purpose; at rest, released'
 
 
 @pytest.mark.parametrize('values, reason', [
@@ -369,12 +370,10 @@ def test_configure_refuses_a_geometry_or_limits_that_cannot_work(ros, values, re
     # Unconfigured, rclpy's own descriptors alone judge a value: configure judges them all.
     result = ik.set_parameters([Parameter(k, value=v) for k, v in values.items()])
     assert all(r.successful for r in result), result
-    seen = len(lifecycle_statuses(probe, 0))
+    since = ik.get_clock().now().nanoseconds
     assert not client.set_state(name, 'configure')
     assert client.get_state(name) == 'unconfigured' and ik.stream is None
-    session.spin_until(lambda: len(lifecycle_statuses(probe, seen)) > 0,
-                       what='the refusal on /diagnostics')
-    message = lifecycle_statuses(probe, seen)[0].message
+    message = refusal(session, probe, since, 'unconfigured').message
     assert message.startswith('configure refused: ') and reason in message, message
 
 
