@@ -29,7 +29,7 @@ from support.disks import small_disk
 from support.package_files import BIN
 from vcable_ros.bag.cdr import decode_trajectory
 from vcable_ros.bag.reader import read_bag
-from vcable_ros.bag.storage import salvage
+from vcable_ros.bag.storage import UnfinishedMcap
 from vcable_ros.bag.writer import PENDING_DIR
 from vcable_ros.contract import (
     CABLE_JOINTS,
@@ -212,8 +212,8 @@ def test_sigkill_loses_at_most_the_last_second(tmp_path, session):
     # split began (a 1 s split ends every 1000 ticks), it has nothing to recover yet.  Once
     # every message is in the recorder's queues, no split begins any more.
     _acked(publisher.writers())
-    session.spin_until(lambda: any(next(salvage(f), None) for f in
-                                   (bag / PENDING_DIR).glob('*.mcap')),
+    session.spin_until(lambda: any(UnfinishedMcap(f).count
+                                   for f in (bag / PENDING_DIR).glob('*.mcap')),
                        what='the open split to write a chunk out')
     recorder.kill()
     killed_at = time.time_ns()
