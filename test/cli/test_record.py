@@ -30,7 +30,7 @@ from support.package_files import BIN
 from vcable_ros.bag.cdr import decode_trajectory
 from vcable_ros.bag.reader import read_bag
 from vcable_ros.bag.storage import UnfinishedMcap
-from vcable_ros.bag.writer import PENDING_DIR
+from vcable_ros.bag.writer import PENDING_DIR, SplitBag
 from vcable_ros.contract import (
     CABLE_JOINTS,
     CABLE_SETPOINTS,
@@ -208,13 +208,23 @@ def test_sigkill_loses_at_most_the_last_second(tmp_path, session):
     recorder, publisher, _ = _start(session, tmp_path, 'killed', '--max-bag-duration', '1')
     _publish(session, publisher, KILL_TICKS)
     bag = tmp_path / 'killed'
-    # The kill comes once the open split has written a chunk out: killed right after a
-    # split began (a 1 s split ends every 1000 ticks), it has nothing to recover yet.  Once
-    # every message is in the recorder's queues, no split begins any more.
+    # The kill comes once every phase sent is written out, the last ones in the open split:
+    # killed right after a split began (a 1 s split ends every 1000 ticks) it would have
+    # nothing to recover yet, and a split found with a chunk written out can still be
+    # closed by the backlog the recorder drains.  With every phase written (the open split
+    # read first, so a split closed meanwhile is counted twice, never missed), nothing is
+    # left to split the bag again.  What a kill loses of a split not written out is
+    # test/bag/test_writer.py's (a kill before each file operation).
     _acked(publisher.writers())
-    session.spin_until(lambda: any(UnfinishedMcap(f).count
-                                   for f in (bag / PENDING_DIR).glob('*.mcap')),
-                       what='the open split to write a chunk out')
+
+    def phases_written_out():
+        splits = map(UnfinishedMcap, (bag / PENDING_DIR).glob('*.mcap'))
+        open_split = sum(count for split in splits for topic, _, _, count in split.topics
+                         if topic.endswith(PHASE))
+        listed = sum(count for topic, count in SplitBag.reopen(bag).listed.items()
+                     if topic.endswith(PHASE))
+        return open_split > 0 and open_split + listed == publisher.sent[PHASE]
+    session.spin_until(phases_written_out, what='every phase written out')
     recorder.kill()
     killed_at = time.time_ns()
     recorder.communicate(timeout=30)
