@@ -14,12 +14,15 @@ DEFAULT_DOMAIN = 73
 
 def plan(quick):
     if quick:
-        return dict(runs=5, sizes=[10**3, 10**4], loop_n=2000, min_time=0.01, ticks=5000,
+        # Each path once, not figures: two runs (both orders of the latency loop), one
+        # graph rate (the bench line's 1 kHz), short bags, and an offline "hour" past one
+        # --max-bag-duration split fitted from two short runs.
+        return dict(runs=2, sizes=[10**3, 10**4], loop_n=2000, min_time=0.01, ticks=5000,
                     latency={250: 0.3, 1000: 0.3}, ladder=[1000, 2000], ladder_seconds=0.5,
-                    mobility_calls=5, engine_calls=2, graph={100: 1.5, 1000: 1.5},
-                    bags={'1 min': 6.0, '10 min': 12.0}, bag_runs=1, read_runs=1,
+                    mobility_calls=5, engine_calls=2, graph={1000: 1.5},
+                    bags={'1 min': 2.0, '10 min': 4.0}, bag_runs=1, read_runs=1,
                     recorder_rates=[1000], recorder_seconds=1.0, kill_seconds=1.5,
-                    recorder_runs=1, stream_fuzz=2000, long_durations=[30, 60],
+                    recorder_runs=1, stream_fuzz=2000, long_durations=[10, 20],
                     long_hour=120, parked_runs=0)
     return dict(runs=5, sizes=[10**3, 10**4, 10**5, 10**6, 10**7], loop_n=20000, min_time=0.3,
                 ticks=200000, latency={250: 3.0, 1000: 3.0},

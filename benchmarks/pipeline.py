@@ -80,17 +80,28 @@ def stderr_tail(process, lines=20):
     return ''.join(log.readlines()[-lines:])
 
 
-def stop_node(process, timeout=10.0):
-    """SIGINT, as a user would; the exit code (main_for exits 0 on SIGINT)."""
-    if process.poll() is None:
+def stop_nodes(processes, timeout=10.0):
+    """SIGINT to every process at once, as a user would, so their shutdowns overlap; their
+    exit codes in order (main_for exits 0 on SIGINT).  One still running `timeout` s after
+    the signal is killed."""
+    running = [p for p in processes if p.poll() is None]
+    for process in running:
         process.send_signal(2)
+    deadline = time.monotonic() + timeout
+    for process in running:
         try:
-            process.wait(timeout)
+            process.wait(max(0.0, deadline - time.monotonic()))
         except subprocess.TimeoutExpired:
             process.kill()
             process.wait()
-    process.log.close()
-    return process.returncode
+    for process in processes:
+        process.log.close()
+    return [process.returncode for process in processes]
+
+
+def stop_node(process, timeout=10.0):
+    """stop_nodes of one process: its exit code."""
+    return stop_nodes([process], timeout)[0]
 
 
 class Harness:
@@ -334,8 +345,7 @@ def bench_pipeline(env, runs, latency_plan, ladder, ladder_seconds, mobility_cal
         for kind, proc in procs.items():
             out['memory_kib'][f'{kind}_node' if kind != 'relay' else 'relay_node'] = \
                 vm_hwm_kib(proc.pid)
-        for kind, proc in procs.items():
-            out['exit'][kind] = stop_node(proc)
+        out['exit'].update(zip(procs, stop_nodes(list(procs.values()))))
         # Section 6: the graph's three nodes, each in its own process.
         for rate, seconds in graph_plan.items():
             out['graph'][rate] = bench_graph(harness, env, rate, seconds, out['exit'])
@@ -344,9 +354,8 @@ def bench_pipeline(env, runs, latency_plan, ladder, ladder_seconds, mobility_cal
                 f'trajectory_node {out["graph"][rate]["phases_per_cpu_s"]:.0f} phases/CPU-s')
     finally:
         harness.close()
-        for kind, proc in procs.items():
-            if kind not in out['exit']:
-                out['exit'][kind] = stop_node(proc)
+        left = [kind for kind in procs if kind not in out['exit']]
+        out['exit'].update(zip(left, stop_nodes([procs[kind] for kind in left])))
     return out
 
 
@@ -398,8 +407,8 @@ def bench_graph(harness, env, rate, seconds, exits, timeout=30.0):
         memory = {name: vm_hwm_kib(proc.pid) for name, proc in graph.items()}
     finally:
         harness.watch_cpu(None)
-        for name, proc in graph.items():
-            exits[f'{name} {rate:g} Hz'] = stop_node(proc)
+        exits.update(zip((f'{name} {rate:g} Hz' for name in graph),
+                         stop_nodes(list(graph.values()))))
     phases, cpu, span = last[0] - first[0], last[1] - first[1], last[2] - first[2]
     return {'seconds': wall, 'cpu_share': share, 'total_cpu': sum(share.values()),
             'phases': phases, 'phases_per_cpu_s': phases / cpu if cpu > 0 else math.nan,
