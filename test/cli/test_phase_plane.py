@@ -1,5 +1,7 @@
 """vcable_phase_plane (issue 24): its JSON, its figure, and one clear error line (exit 2) for
-bad input.  Run through its entry point (vcable_ros.entry), as the console script does."""
+bad input.  Run through its entry point (vcable_ros.entry), as the console script does, where
+the test is about that process (its JSON, its figure, an error line from it); in this process
+(main()) where it is about the logic behind it."""
 
 import json
 import math
@@ -23,8 +25,20 @@ def run(*args):
         capture_output=True, text=True, timeout=120, cwd=ROOT)
 
 
-def figures(*args):
-    result = run('--json', *args)
+def run_here(capsys, *args):
+    """main(args) in this process, as `run` gives it: its exit code and what it printed."""
+    from vcable_ros.cli import phase_plane
+
+    try:
+        code = phase_plane.main(list(args))
+    except SystemExit as exit:
+        code = exit.code
+    printed = capsys.readouterr()
+    return subprocess.CompletedProcess(args, code, printed.out, printed.err)
+
+
+def figures(*args, capsys=None):
+    result = run('--json', *args) if capsys is None else run_here(capsys, '--json', *args)
     assert result.returncode == 0, result.stderr
     assert 'Traceback' not in result.stderr
     return json.loads(result.stdout)
@@ -46,11 +60,11 @@ def test_the_json_of_the_default_geometry():
     assert 'reason' not in out
 
 
-def test_options_override_the_params_file(tmp_path):
+def test_options_override_the_params_file(tmp_path, capsys):
     params = tmp_path / 'p.yaml'
     params.write_text('/**:\n  ros__parameters:\n    preset: paper_eq20\n    accel_max: 2.0\n')
     out = figures('--params-file', str(params), '--orientation', 'rod', '--jerk-max', '50',
-                  '--speed-max', '0.4')
+                  '--speed-max', '0.4', capsys=capsys)
     assert (out['preset'], out['orientation']) == ('paper_eq20', 'rod')
     limits = Limits(speed_max=0.4, accel_max=2.0)
     plane = PhasePlane(CableModel(Geometry.from_preset('paper_eq20', orientation='rod')),
@@ -63,8 +77,8 @@ def test_options_override_the_params_file(tmp_path):
                            'reason': out['taut']['reason']}
 
 
-def test_a_cycle_that_leaves_the_length_limits_has_no_time_and_a_reason():
-    out = figures('--preset', 'paper_eq20')
+def test_a_cycle_that_leaves_the_length_limits_has_no_time_and_a_reason(capsys):
+    out = figures('--preset', 'paper_eq20', capsys=capsys)
     assert out['cycle_time'] == {'second_order': None, 'jerk_limited': None}
     assert 'length limits' in out['reason'] and 'rad' in out['reason']
     assert out['taut'] == {'feasible': False, 'empty_at': None, 'scale_needed': None}
@@ -93,8 +107,15 @@ def test_draws_a_png(tmp_path):
     (('--json', '--params-file', 'missing.yaml'), ('missing.yaml',)),
     (('--json', '--preset', 'nope'), ('--preset',)),
 ])
-def test_bad_input_is_one_error_line(args, words):
-    result = run(*args)
+def test_bad_input_is_one_error_line(args, words, capsys):
+    assert_one_error_line(run_here(capsys, *args), words)
+
+
+def test_bad_input_to_the_console_script_is_one_error_line():
+    assert_one_error_line(run('--json', '--jerk-max', '0'), ('--jerk-max',))
+
+
+def assert_one_error_line(result, words):
     assert result.returncode == 2
     errors = [line for line in result.stderr.splitlines() if line.startswith(f'{PROG}: error:')]
     assert len(errors) == 1 and 'Traceback' not in result.stderr, result.stderr
@@ -102,7 +123,7 @@ def test_bad_input_is_one_error_line(args, words):
     assert result.stdout == ''
 
 
-def test_unwritable_output_is_one_error_line(tmp_path):
-    result = run('-o', str(tmp_path / 'no' / 'such' / 'plane.png'))
+def test_unwritable_output_is_one_error_line(tmp_path, capsys):
+    result = run_here(capsys, '-o', str(tmp_path / 'no' / 'such' / 'plane.png'))
     assert result.returncode == 2 and 'Traceback' not in result.stderr, result.stderr
     assert 'cannot write' in result.stderr
