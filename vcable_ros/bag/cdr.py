@@ -2,7 +2,7 @@
 the rest by rosbags.
 
 `decode_trajectory` and `decode_state` are a few struct reads on the CDR bytes (measured
-~2.4x and ~6x faster than rosbags' deserialize_cdr); `decode_trajectory_rosbags` and
+~2.4x and ~8x faster than rosbags' deserialize_cdr); `decode_trajectory_rosbags` and
 `decode_state_rosbags` are the references they are cross-checked against (reader.py does
 so on each topic's first message).
 """
