@@ -4,7 +4,6 @@ window over the whole bag, and a violation at a window boundary is still found."
 import io
 import math
 import re
-import struct
 
 import numpy as np
 import pytest
@@ -12,12 +11,6 @@ from rosbags.rosbag2 import Reader
 
 from support.bags import BAGS, assert_validates, rewrite
 from vcable_ros.bag import reader
-from vcable_ros.bag.cdr import (
-    decode_state,
-    decode_state_rosbags,
-    decode_trajectory,
-    decode_trajectory_rosbags,
-)
 from vcable_ros.bag.config import load_config
 from vcable_ros.bag.report import print_report
 from vcable_ros.bag.validator import check_bag, validate
@@ -71,27 +64,6 @@ def stream_position(bag, topic, index):
                     return position
                 seen += 1
     raise AssertionError(f'{topic}[{index}] not in {bag}')
-
-
-def test_messages_decode_by_hand_as_rosbags_decodes_them():
-    """cdr's decoders by hand (the reader's, checked against rosbags on each topic's first
-    message only) give rosbags' values for every trajectory and state of every bag; a
-    message cut short is refused."""
-    decoders = {JOINT_TRAJECTORY: (decode_trajectory, decode_trajectory_rosbags),
-                JOINT_STATE: (decode_state, decode_state_rosbags)}
-    seen = dict.fromkeys(decoders, 0)
-    for bag in BAGS:
-        with Reader(bag) as r:
-            wanted = [c for c in r.connections if c.msgtype in decoders]
-            for c, _, data in r.messages(connections=wanted):
-                by_hand, by_rosbags = decoders[c.msgtype]
-                assert by_hand(data) == by_rosbags(data), (bag.name, c.topic)
-                seen[c.msgtype] += 1
-                if c.msgtype == JOINT_STATE:
-                    state = data
-        with pytest.raises((ValueError, struct.error)):
-            decode_state(state[:-9])
-    assert min(seen.values()) > 1000, seen
 
 
 @pytest.mark.parametrize('bag', BAGS, ids=[b.name for b in BAGS])

@@ -1,13 +1,13 @@
-"""The CDR bytes of the contract messages decoded: JointTrajectory and JointState by hand,
-the rest by rosbags.
+"""The CDR bytes of the contract messages decoded: JointTrajectory by hand, the rest by rosbags.
 
-`decode_trajectory` and `decode_state` are a few struct reads on the CDR bytes (measured
-~2.4x and ~8x faster than rosbags' deserialize_cdr); `decode_trajectory_rosbags` and
-`decode_state_rosbags` are the references they are cross-checked against (reader.py does
-so on each topic's first message).
+`decode_trajectory` is a few struct reads on the CDR bytes (measured ~2.4x faster than
+rosbags' deserialize_cdr); `decode_trajectory_rosbags` is the reference it is
+cross-checked against (reader.py does so on each topic's first message).
 """
 
 import struct
+
+import numpy as np
 
 from ..contract import JOINT_STATE, JOINT_TRAJECTORY, STRING
 
@@ -27,67 +27,49 @@ _U32 = struct.Struct('<I')
 _I32U32 = struct.Struct('<iI')
 
 
-class _Fields:
-    """The fields of a little-endian CDR message, read in order."""
-
-    BASE = 4          # XCDR1 aligns relative to the end of the encapsulation header
-
-    def __init__(self, data):
-        self.buf = memoryview(data)
-        if len(self.buf) < 4 or self.buf[1] != 1:
-            raise ValueError('not little-endian CDR')
-        self.pos = self.BASE
-
-    def _align(self, size):
-        self.pos += -(self.pos - self.BASE) % size
-
-    def time_ns(self):
-        """A builtin_interfaces Time or Duration, in ns."""
-        self._align(4)
-        sec, nanosec = _I32U32.unpack_from(self.buf, self.pos)
-        self.pos += 8
-        return sec * 1_000_000_000 + nanosec
-
-    def u32(self):
-        self._align(4)
-        value, = _U32.unpack_from(self.buf, self.pos)
-        self.pos += 4
-        return value
-
-    def string(self):
-        size = self.u32()
-        text = bytes(self.buf[self.pos:self.pos + size - 1]).decode()
-        self.pos += size
-        return text
-
-    def strings(self):
-        return [self.string() for _ in range(self.u32())]
-
-    def doubles(self):
-        size = self.u32()
-        if not size:
-            return ()
-        self._align(8)
-        values = struct.unpack_from(f'<{size}d', self.buf, self.pos)
-        self.pos += 8 * size
-        return values
-
-    def end(self):
-        if self.pos > len(self.buf):
-            raise ValueError('message shorter than its fields')
-
-
 def decode_trajectory(data):
     """(stamp_ns, joint_names, points) of a little-endian CDR JointTrajectory, where
     points is a list of (positions, velocities, accelerations, effort, from_start_ns)."""
-    fields = _Fields(data)
-    stamp = fields.time_ns()
-    fields.string()                                   # frame_id
-    names = fields.strings()
-    points = [(fields.doubles(), fields.doubles(), fields.doubles(), fields.doubles(),
-               fields.time_ns()) for _ in range(fields.u32())]
-    fields.end()
-    return stamp, names, points
+    buf = memoryview(data)
+    if len(buf) < 4 or buf[1] != 1:
+        raise ValueError('not little-endian CDR')
+    base = 4          # XCDR1 aligns relative to the end of the encapsulation header
+    sec, nanosec = _I32U32.unpack_from(buf, base)
+    pos = base + 8
+
+    def u32(pos):
+        pos += -(pos - base) % 4
+        return _U32.unpack_from(buf, pos)[0], pos + 4
+
+    def string(pos):
+        size, pos = u32(pos)
+        return bytes(buf[pos:pos + size - 1]).decode(), pos + size
+
+    _frame, pos = string(pos)
+    count, pos = u32(pos)
+    names = []
+    for _ in range(count):
+        name, pos = string(pos)
+        names.append(name)
+    npoints, pos = u32(pos)
+    points = []
+    for _ in range(npoints):
+        arrays = []
+        for _field in range(4):
+            size, pos = u32(pos)
+            if size:
+                pos += -(pos - base) % 8
+                arrays.append(struct.unpack_from(f'<{size}d', buf, pos))
+                pos += 8 * size
+            else:
+                arrays.append(())
+        pos += -(pos - base) % 4
+        fsec, fnsec = _I32U32.unpack_from(buf, pos)
+        pos += 8
+        points.append((*arrays, fsec * 1_000_000_000 + fnsec))
+    if pos > len(buf):
+        raise ValueError('message shorter than its fields')
+    return sec * 1_000_000_000 + nanosec, names, points
 
 
 def _stamp_ns(time):
@@ -104,22 +86,10 @@ def decode_trajectory_rosbags(data):
 
 
 def decode_state(data):
-    """(stamp_ns, names, positions, velocities) of a little-endian CDR JointState."""
-    fields = _Fields(data)
-    stamp = fields.time_ns()
-    fields.string()                                   # frame_id
-    names = fields.strings()
-    position, velocity = fields.doubles(), fields.doubles()
-    fields.doubles()                                  # effort: its length is checked
-    fields.end()
-    return stamp, names, position, velocity
-
-
-def decode_state_rosbags(data):
-    """What decode_state returns, by rosbags' deserializer."""
+    """(stamp_ns, names, positions, velocities) of a CDR JointState."""
     msg = typestore().deserialize_cdr(bytes(data), JOINT_STATE)
-    return (_stamp_ns(msg.header.stamp), list(msg.name), tuple(msg.position),
-            tuple(msg.velocity))
+    return (_stamp_ns(msg.header.stamp), list(msg.name), np.asarray(msg.position, float),
+            np.asarray(msg.velocity, float))
 
 
 def decode_string(data):

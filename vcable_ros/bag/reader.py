@@ -10,10 +10,10 @@ accelerations; per JointState topic stamps, positions and velocities.  The
 validator works window by window in bounded memory; `read_bag(path)` concatenates
 the windows into one Bag (the plot and the tests).
 
-JointTrajectory and JointState messages are decoded by hand (cdr.decode_trajectory,
-cdr.decode_state); the first message of each topic is cross-checked against the rosbags
-typestore, and a topic whose bytes do not decode the same falls back to it.  Anything
-wrong with the bag raises `BagError` with one line that says what.
+JointTrajectory messages are decoded by hand (cdr.decode_trajectory); the first
+message of each topic is cross-checked against the rosbags typestore, and a topic whose
+bytes do not decode the same falls back to it.  Anything wrong with the bag raises
+`BagError` with one line that says what.
 """
 
 import json
@@ -38,18 +38,8 @@ from ..contract import (
     TRANSITIONS,
     relative,
 )
-from .cdr import (
-    decode_state,
-    decode_state_rosbags,
-    decode_string,
-    decode_trajectory,
-    decode_trajectory_rosbags,
-)
+from .cdr import decode_state, decode_string, decode_trajectory, decode_trajectory_rosbags
 from .errors import BagError, one_line
-
-# kind: (the decoder by hand, the rosbags one it is checked against)
-_DECODERS = {JOINT_TRAJECTORY: (decode_trajectory, decode_trajectory_rosbags),
-             JOINT_STATE: (decode_state, decode_state_rosbags)}
 
 BATCH = 4096        # messages decoded into arrays at a time, per topic
 WINDOW = 65536      # messages (all topics) per window of BagStream.windows
@@ -130,7 +120,7 @@ class _Collector:
         self.pending = []              # (recv_ns, bytes)
         self.parts = []
         self.names = names
-        self.decode, self.reference = _DECODERS[kind]
+        self.decode = decode_trajectory
         self.checked = False
         self.problems = {}
         self.count = 0                 # messages decoded so far
@@ -151,13 +141,14 @@ class _Collector:
         self.count += len(self.pending)
         self.pending = []
 
-    def _check_fast_decoder(self, i, data):
+    def _check_fast_decoder(self, data):
         try:
-            fast = self.decode(data)
+            fast = decode_trajectory(data)
         except (ValueError, struct.error):
             fast = None
-        if fast != self._decoded(self.reference, i, data):
-            self.decode = self.reference
+        slow = decode_trajectory_rosbags(data)
+        if fast != slow:
+            self.decode = decode_trajectory_rosbags
         self.checked = True
 
     def _decoded(self, decode, i, data):
@@ -176,7 +167,7 @@ class _Collector:
         rows, ok = [], np.zeros(n, bool)
         for i, (recv_ns, data) in enumerate(self.pending):
             if not self.checked:
-                self._check_fast_decoder(i, data)
+                self._check_fast_decoder(data)
             recv[i] = recv_ns
             stamp[i], names, points = self._decoded(self.decode, i, data)
             if self.names is None:
@@ -208,18 +199,16 @@ class _Collector:
         rows = []
         for i, (recv_ns, data) in enumerate(self.pending):
             recv[i] = recv_ns
-            if not self.checked:
-                self._check_fast_decoder(i, data)
-            stamp[i], names, position, velocity = self._decoded(self.decode, i, data)
+            stamp[i], names, position, velocity = self._decoded(decode_state, i, data)
             if self.names is None:
                 self.names = tuple(names)
             k = len(self.names)
             if tuple(names) != self.names:
                 self.problems[self.count + i] = f'joint_names {names}'
                 position = velocity = ()
-            missing = (math.nan,) * k
-            rows.append((*(position if len(position) == k else missing),
-                         *(velocity if len(velocity) == k else missing)))
+            p = position if len(position) == k else np.full(k, np.nan)
+            v = velocity if len(velocity) == k else np.full(k, np.nan)
+            rows.append(np.concatenate((p, v)))
         values = np.array(rows, float).reshape(n, -1)
         return recv, stamp, values
 
