@@ -1,6 +1,7 @@
 """vcable_validate streams the bag in windows: any window size gives the report of one
 window over the whole bag, and a violation at a window boundary is still found."""
 
+import functools
 import io
 import math
 import re
@@ -36,11 +37,15 @@ def report_text(bag, **kw):
     return out.getvalue().split('\n', 1)[1]
 
 
+@functools.cache
 def _stream(bag):
+    """(topic, receive time) of the messages the validator reads, in its order (receive
+    time over the trajectory, state and config topics).  Cached: a bag, committed or a
+    doctored copy at its own path, is not written again once read."""
     with Reader(bag) as r:
         wanted = [c for c in r.connections if c.msgtype in (JOINT_TRAJECTORY, JOINT_STATE)
                   or c.topic.endswith('/' + CONFIG)]
-        return [(c.topic, t) for c, t, _ in r.messages(connections=wanted)]
+        return tuple((c.topic, t) for c, t, _ in r.messages(connections=wanted))
 
 
 def matching_window(bag, topic, index, horizon):
@@ -52,18 +57,11 @@ def matching_window(bag, topic, index, horizon):
 
 
 def stream_position(bag, topic, index):
-    """Where the index-th message of `topic` comes in the stream the validator reads
-    (receive-time order over the trajectory, state and config topics)."""
-    with Reader(bag) as r:
-        wanted = [c for c in r.connections if c.msgtype in (JOINT_TRAJECTORY, JOINT_STATE)
-                  or c.topic.endswith('/' + CONFIG)]
-        seen = 0
-        for position, (c, _, _) in enumerate(r.messages(connections=wanted)):
-            if c.topic.endswith('/' + topic):
-                if seen == index:
-                    return position
-                seen += 1
-    raise AssertionError(f'{topic}[{index}] not in {bag}')
+    """Where the index-th message of `topic` comes in the stream the validator reads."""
+    positions = [k for k, (name, _) in enumerate(_stream(bag)) if name.endswith('/' + topic)]
+    if index >= len(positions):
+        raise AssertionError(f'{topic}[{index}] not in {bag}')
+    return positions[index]
 
 
 @pytest.mark.parametrize('bag', BAGS, ids=[b.name for b in BAGS])
