@@ -47,9 +47,30 @@ def assert_validates(bag, out):
     assert f'FAIL: {total} violation(s)' in out, out
 
 
+class _OnDemand:
+    """A message as `edit` sees it: deserialised at its first attribute read or write, so
+    the messages an edit passes over are copied as recorded, not decoded and encoded."""
+
+    def __init__(self, data, msgtype):
+        object.__setattr__(self, '_raw', (data, msgtype))
+        object.__setattr__(self, '_msg', None)
+
+    def _decoded(self):
+        if self._msg is None:
+            object.__setattr__(self, '_msg', typestore().deserialize_cdr(*self._raw))
+        return self._msg
+
+    def __getattr__(self, name):
+        return getattr(self._decoded(), name)
+
+    def __setattr__(self, name, value):
+        setattr(self._decoded(), name, value)
+
+
 def rewrite(src, dst, edit=None, storage=StoragePlugin.MCAP, keep=None):
     """Copy a bag message by message; `edit(topic, index, msg)` may change a deserialised
-    message in place or return False to drop it."""
+    message in place or return False to drop it (a message it does not look at is copied
+    byte for byte)."""
     counts = {}
     with Reader(src) as bag, Writer(dst, version=9, storage_plugin=storage) as out:
         conns = {}
@@ -63,11 +84,12 @@ def rewrite(src, dst, edit=None, storage=StoragePlugin.MCAP, keep=None):
             index = counts.get(c.topic, 0)
             counts[c.topic] = index + 1
             if edit is not None:
-                msg = typestore().deserialize_cdr(bytes(data), c.msgtype)
+                msg = _OnDemand(bytes(data), c.msgtype)
                 result = edit(c.topic.split('/vcable/')[-1], index, msg)
                 if result is False:
                     continue
-                data = typestore().serialize_cdr(msg, c.msgtype)
+                if msg._msg is not None:
+                    data = typestore().serialize_cdr(msg._msg, c.msgtype)
             out.write(conns[c.id], timestamp, data)
     return dst
 
