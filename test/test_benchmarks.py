@@ -17,7 +17,7 @@ LINE = re.compile(r'bench: batch_msps=\S+ loop_ratio=\S+ tick_us=\S+ relay_ratio
 
 def test_quick_bench_prints_the_bench_line(tmp_path):
     env = dict(os.environ, ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST')
-    # ~45 s on a busy 2-core machine; the timeout only catches a hang, not a slow machine.
+    # ~50 s on a busy 2-core machine; the timeout only catches a hang, not a slow machine.
     done = subprocess.run(
         [sys.executable, '-m', 'benchmarks', '--quick', '--out', str(tmp_path / 'bench.md'),
          '--domain', env['ROS_DOMAIN_ID']],
