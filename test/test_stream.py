@@ -7,9 +7,7 @@ benchmarks.stream.curve_residuals: every point a pose (CableModel.phase_from_len
 a motion along the curve.
 """
 
-import gc
 import math
-from contextlib import contextmanager
 
 import numpy as np
 import pytest
@@ -496,17 +494,6 @@ def garbage_phases(rng, n):
         yield received[k], stamp, *phase, kind
 
 
-@contextmanager
-def collector_paused():
-    """No garbage collection in the block: a loop that keeps ~10^5 points (and makes no
-    garbage cycles) spends ~20 % of its time in collections that scan them again and again."""
-    gc.disable()
-    try:
-        yield
-    finally:
-        gc.enable()
-
-
 @pytest.mark.parametrize('fault_rejoin', ['manual', 'auto'])
 def test_fuzz_of_garbage_phases_raises_only_refusals_and_ends_serving(fault_rejoin):
     """10^5 phases at 400 Hz, half of them garbage in some field (issue 25: ik_node died
@@ -525,19 +512,17 @@ def test_fuzz_of_garbage_phases_raises_only_refusals_and_ends_serving(fault_rejo
             checker.push(point)
             points.append(point)
 
-    with collector_paused():
-        for received, stamp, *phase, kind in garbage_phases(np.random.default_rng(25),
-                                                            100_000):
-            try:
-                sent(stream.phase(received, stamp, *phase))
-            except Refusal as refusal:
-                refusals[refusal.kind] = refusals.get(refusal.kind, 0) + 1
-                assert kind in (None, refusal.kind), (phase, refusal.kind)
-            else:
-                assert kind is None, (phase, kind)
-            sent(stream.tick(received + GARBAGE_PERIOD_NS // 2))
-            if received % 100 < 2:      # `resume` at 2 % of the phases (the receipt's jitter)
-                stream.resume()
+    for received, stamp, *phase, kind in garbage_phases(np.random.default_rng(25), 100_000):
+        try:
+            sent(stream.phase(received, stamp, *phase))
+        except Refusal as refusal:
+            refusals[refusal.kind] = refusals.get(refusal.kind, 0) + 1
+            assert kind in (None, refusal.kind), (phase, refusal.kind)
+        else:
+            assert kind is None, (phase, kind)
+        sent(stream.tick(received + GARBAGE_PERIOD_NS // 2))
+        if received % 100 < 2:      # `resume` at 2 % of the phases (the receipt's jitter)
+            stream.resume()
     assert off_pose == 0 and checker.violations == []
     assert len(points) > 10_000 and stream.holds > 100
     assert refusals['non_finite'] > 10_000 and refusals['phase_range'] > 10_000
