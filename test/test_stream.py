@@ -295,6 +295,28 @@ def test_a_stall_stops_along_the_curve_from_one_period_after_the_last_point():
     assert independent_violations(points + more, LIMITS) == []
 
 
+@pytest.mark.parametrize('latency_ns', [0, 140_000_000])
+def test_a_stall_after_late_phases_still_stops_from_one_period_after_the_last_point(latency_ns):
+    """Phases that came late but valid (140 ms, within max_phase_age 0.15 s, the JTC
+    stand-in's) leave input_timeout (0.1 s) after the last of them past its point's due time
+    (stamp + lookahead 0.2 s): the stop begins once the last point is due within a period,
+    so its first point is still due one period after the last point, and sent before that
+    (it had been due a period after the late tick: the winch held a moving point)."""
+    stream = machine(max_phase_age=0.15)
+    points, _ = run(stream, profile_phases(SMOOTH, 5.0), latency_ns=latency_ns)
+    last = points[-1]
+    start_ns = T0 + 500 * PERIOD_NS
+    stop = []
+    for k in range(1, 60):
+        now = start_ns + k * PERIOD_NS + latency_ns
+        stop += [(now, point) for point in stream.tick(now)]
+    assert stream.state is State.HELD and stream.cause is Cause.STALL
+    assert stop[0][1].due_ns == last.due_ns + PERIOD_NS and stop[0][0] < stop[0][1].due_ns
+    assert all(b.due_ns - a.due_ns == PERIOD_NS for (_, a), (_, b) in zip(stop, stop[1:]))
+    assert stop[-1][1].at_rest
+    assert independent_violations(points + [p for _, p in stop], LIMITS) == []
+
+
 def test_a_stall_rejoins_by_itself_and_manual_stall_rejoin_waits_for_resume():
     phases = profile_phases(SMOOTH, 5.0)
     # The source stalls for 1 s while its trajectory goes on.

@@ -523,10 +523,16 @@ class SetpointStream:
         self.state = State.STOPPING if self.recent else State.HELD
 
     def _watch(self, now_ns):
-        """The watchdog: no valid phase for input_timeout while following one stops the
-        stream (at rest it only waits: not a fault)."""
+        """The watchdog: while following, no valid phase for input_timeout stops the stream
+        (at rest it only waits: not a fault), and so does, while moving, the last point
+        due within a stream period: the last valid phase may have come up to max_phase_age
+        after its stamp, so input_timeout after it can be past its point's due time (stamp
+        + lookahead), and a stop begun then would leave the winch holding a moving point; a
+        tick within a period of the due time still sends the stop's first point ahead of
+        its due time, one period after it."""
         if (self.state in (State.APPROACHING, State.TRACKING)
-                and now_ns - self._last_valid_ns > self.timeout_ns):
+                and (now_ns - self._last_valid_ns > self.timeout_ns
+                     or self.moving and self.recent[-1].due_ns - now_ns < self.period_ns)):
             if not self.moving:
                 self.state = State.WAITING
             else:
