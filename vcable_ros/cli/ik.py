@@ -9,10 +9,8 @@ from ..dynamics import TensionModel
 from ..kinematics import ORIENTATIONS, PRESETS, CableModel
 from ..params import (
     ParameterError,
-    defaults,
     dynamics_from,
     geometry_from,
-    load_params_file,
     profile_from,
     validate,
 )
@@ -69,15 +67,7 @@ def main(argv=None):
     if tension_options.given(args) and not args.tensions:
         parser.error(f'{", ".join(tension_options.given(args))} need --tensions')
     try:
-        if args.params_file:
-            ik_values = load_params_file(args.params_file, 'ik_node')
-            motion = load_params_file(args.params_file, 'trajectory_node')
-        else:
-            ik_values, motion = defaults('ik_node'), defaults('trajectory_node')
-        ik_values = tension_options.apply(args, ik_values)
-        for name in ('preset', 'orientation'):
-            if getattr(args, name) is not None:
-                ik_values[name] = getattr(args, name)
+        ik_values, motion = tension_options.node_values(args, ('preset', 'orientation'))
         for name in ('period', 'profile'):
             if getattr(args, name) is not None:
                 motion[name] = getattr(args, name)

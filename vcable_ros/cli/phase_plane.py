@@ -16,11 +16,9 @@ from ..dynamics import TensionModel
 from ..kinematics import ORIENTATIONS, PRESETS, CableModel
 from ..params import (
     ParameterError,
-    defaults,
     dynamics_from,
     geometry_from,
     limits_from,
-    load_params_file,
     validate,
 )
 from ..phase_plane import PhasePlane, taut_scale
@@ -83,15 +81,8 @@ def progress(message):
 
 def configuration(args):
     """(ik_node values, trajectory_node values, jerk_max) from the params file and options."""
-    if args.params_file:
-        ik_values = load_params_file(args.params_file, 'ik_node')
-        motion = load_params_file(args.params_file, 'trajectory_node')
-    else:
-        ik_values, motion = defaults('ik_node'), defaults('trajectory_node')
-    ik_values = tension_options.apply(args, ik_values)
-    for name in ('preset', 'orientation', *LIMIT_OPTIONS):
-        if getattr(args, name) is not None:
-            ik_values[name] = getattr(args, name)
+    ik_values, motion = tension_options.node_values(args, ('preset', 'orientation',
+                                                           *LIMIT_OPTIONS))
     ik_values = validate('ik_node', ik_values)
     for name in ('speed_max', 'accel_max'):
         if not ik_values[name] > 0:

@@ -16,10 +16,8 @@ from ..dynamics import TensionModel, same_sense_fraction
 from ..kinematics import ORIENTATIONS, PRESETS
 from ..params import (
     ParameterError,
-    defaults,
     dynamics_from,
     geometry_from,
-    load_params_file,
     validate,
 )
 from . import tension_options
@@ -137,13 +135,8 @@ def main(argv=None):
     if not (np.isfinite(low) and np.isfinite(high) and 0 < low < high):
         parser.error(f'--periods must be 0 < MIN < MAX, got {low:g} {high:g}')
     try:
-        if args.params_file:
-            ik_values = load_params_file(args.params_file, 'ik_node')
-            period = load_params_file(args.params_file, 'trajectory_node')['period']
-        else:
-            ik_values, period = defaults('ik_node'), defaults('trajectory_node')['period']
-        ik_values = validate('ik_node', tension_options.apply(args, ik_values))
-        draw(ik_values, period, (low, high), args.output)
+        ik_values, motion = tension_options.node_values(args)
+        draw(validate('ik_node', ik_values), motion['period'], (low, high), args.output)
     except ParameterError as error:
         parser.error(str(error))
     except OSError as error:

@@ -1,8 +1,10 @@
 """The cable-tension options every command shares (interfaces.md, "Tensions from the command
 line"): --mass, --inertia, --gravity=GX,GY, --tension-min, --tension-max, each overriding the
-ik_node parameter of the same name."""
+ik_node parameter of the same name; and the parameters an offline tool starts from."""
 
 import argparse
+
+from ..params import defaults, load_params_file
 
 # ik_node parameters with an option of their own: --tension-min sets tension_min.
 NAMES = ('mass', 'inertia', 'gravity', 'tension_min', 'tension_max')
@@ -46,3 +48,16 @@ def apply(args, values):
     """`values` (ik_node parameters) with the given options put in."""
     return {**values, **{name: getattr(args, name) for name in NAMES
                          if getattr(args, name) is not None}}
+
+
+def node_values(args, names=()):
+    """(ik_node values, trajectory_node values) an offline tool starts from: the sections of
+    `args.params_file`, else the defaults, with the tension options and the options `names`
+    (those given) put in the ik_node's; unchecked (params.validate)."""
+    if args.params_file:
+        ik_values = load_params_file(args.params_file, 'ik_node')
+        motion = load_params_file(args.params_file, 'trajectory_node')
+    else:
+        ik_values, motion = defaults('ik_node'), defaults('trajectory_node')
+    chosen = {name: getattr(args, name) for name in names if getattr(args, name) is not None}
+    return {**apply(args, ik_values), **chosen}, motion
