@@ -63,10 +63,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .curve_bounds import ACCEL_MARGIN
+from .curve_bounds import ACCEL_MARGIN, TWO_PI
 from .params import Limits
 
-TWO_PI = 2.0 * math.pi
 GRID = 2048
 LENGTH_ROUNDING = 1e-12      # m: a length on its limit to rounding is on it
 SCALE_MAX = 100.0            # the largest uniform scale of the winch limits a taut search tries
