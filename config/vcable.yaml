@@ -34,6 +34,7 @@
     length_max: 1.5
     speed_max: 0.5
     accel_max: 1.0
+    jerk_max: 5.0                 # m/s^3 between setpoints (ten times the default cycle's); .inf: off
     input_timeout: 0.1            # ten phase periods at 100 Hz
     lookahead: 0.2                # time_from_start: each point is the model at stamp + 0.2 s
     max_phase_age: 0.1            # older (or newer) phases are refused: no backlog replayed

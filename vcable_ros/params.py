@@ -30,6 +30,7 @@ class Spec:
     range: tuple = None        # (min, max) for numbers
     choices: tuple = None      # allowed strings or ints
     read_only: bool = False    # fixed at start-up (e.g. it names the node's topics)
+    infinite: bool = False     # a float that may be inf (the limit off)
 
 
 def _flat(points):
@@ -76,6 +77,9 @@ LIMITS = {
     'speed_max': Spec(0.5, 'largest cable speed a winch may be sent (m/s)', (0.0, 100.0)),
     'accel_max': Spec(1.0, 'largest cable acceleration a winch may be sent (m/s^2)',
                       (0.0, 1000.0)),
+    # 5 m/s^3: over ten times the default cycle's largest (0.43 m/s^3, paper_text tangent).
+    'jerk_max': Spec(5.0, 'largest change of cable acceleration per second between setpoints '
+                     '(m/s^3); .inf turns the limit off', (1e-3, math.inf), infinite=True),
     'input_timeout': Spec(0.1, 'seconds without a valid phase, while moving, before the IK node '
                           'holds (ten phase periods at 100 Hz)', (1e-3, 3600.0)),
 }
@@ -186,9 +190,10 @@ def check_value(name, spec, value):
         if isinstance(value, bool) or not isinstance(value, int):
             raise ParameterError(f'{name} must be an integer, got {value!r}')
     elif isinstance(default, float):
-        if (isinstance(value, bool) or not isinstance(value, (int, float))
-                or not math.isfinite(value)):
-            raise ParameterError(f'{name} must be a finite number, got {value!r}')
+        if (isinstance(value, bool) or not isinstance(value, (int, float)) or math.isnan(value)
+                or math.isinf(value) and not (spec.infinite and value > 0)):
+            either = ' or .inf' if spec.infinite else ''
+            raise ParameterError(f'{name} must be a finite number{either}, got {value!r}')
         value = float(value)
     if spec.choices is not None and value not in spec.choices:
         raise ParameterError(
@@ -231,6 +236,7 @@ class Limits:
     length_max: float = LIMITS['length_max'].default
     speed_max: float = LIMITS['speed_max'].default
     accel_max: float = LIMITS['accel_max'].default
+    jerk_max: float = LIMITS['jerk_max'].default
 
     def __post_init__(self):
         if not self.length_min < self.length_max:
@@ -263,7 +269,7 @@ class Limits:
 
 def limits_from(values):
     return Limits(*(float(values[k]) for k in ('length_min', 'length_max', 'speed_max',
-                                                'accel_max')))
+                                                'accel_max', 'jerk_max')))
 
 
 def stream_settings(values):

@@ -50,11 +50,13 @@ def test_the_json_of_the_default_geometry():
     assert (out['preset'], out['orientation']) == ('paper_text', 'tangent')
     assert set(out['cycle_time']) == {'second_order', 'jerk_limited'}
     assert set(out['taut']) >= {'feasible', 'empty_at', 'scale_needed'}
-    plane = PhasePlane(CableModel(Geometry()), Limits(), period=0.01)
-    assert out['cycle_time']['second_order'] == pytest.approx(plane.optimal_cycle().duration,
-                                                              rel=1e-12)
-    # No jerk limit by default: the jerk-limited time is the second-order one.
-    assert out['cycle_time']['jerk_limited'] == out['cycle_time']['second_order']
+    limits = Limits()
+    plane = PhasePlane(CableModel(Geometry()), limits, limits.jerk_max, period=0.01)
+    cycle = plane.optimal_cycle()
+    assert out['cycle_time']['second_order'] == pytest.approx(cycle.duration, rel=1e-12)
+    # The default jerk_max: the jerk-limited law, slower than the second-order optimum.
+    assert out['cycle_time']['jerk_limited'] == pytest.approx(plane.jerk_cycle(cycle), rel=1e-12)
+    assert out['cycle_time']['jerk_limited'] > out['cycle_time']['second_order']
     assert out['stop_rate_min'] == pytest.approx(plane.stop_rate_min(), rel=1e-12)
     assert out['taut']['feasible'] is False and 1 < out['taut']['scale_needed'] < 100
     assert 'reason' not in out

@@ -1,5 +1,7 @@
 """The configuration a bag is checked and drawn with: its vcable_config, or a params file."""
 
+import math
+
 from .. import params
 from ..dynamics import TensionModel
 from ..kinematics import CableModel, Geometry, GeometryError
@@ -14,7 +16,8 @@ class Config:
         self.values = values
         self.geometry = geometry
         self.model = CableModel(geometry)
-        self.limits = params.limits_from(values)
+        # A bag recorded before jerk_max existed was sent without a jerk limit.
+        self.limits = params.limits_from({'jerk_max': math.inf, **values})
         self.timeout = float(values['input_timeout'])
         # The timing contract: each setpoint is the model at stamp + lookahead (0 for a bag
         # recorded before it, when a setpoint was the model at its phase's stamp).
