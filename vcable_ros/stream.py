@@ -31,6 +31,9 @@ from .profiles import PHASE_MAX
 
 SPEED_SLACK = 1e-6          # m, interfaces.md
 POSITION_ROUNDING = 1e-12   # m: float64 lengths near 1 m are exact to 2e-16; the model to ~1e-14
+# m/s^2: a point's l′α̈ + l″α̇² is a sum of two terms of at most ~10 m/s^2, each exact to a few
+# ulp (2e-15): a thousandfold margin.
+ACCEL_ROUNDING = 1e-12
 
 
 class Refusal(Exception):
@@ -111,6 +114,21 @@ def step_violation(limits, previous, point, cables=None):
         if abs(accel) > limits.accel_max + tolerance:
             return (f'{name}: implied acceleration {accel:.4f} m/s^2 beyond accel_max '
                     f'{limits.accel_max} m/s^2')
+    return None
+
+
+def jerk_violation(limits, last, point, cables=None):
+    """Why `point`'s accelerations cannot follow `last`'s within jerk_max, or None: each
+    cable's commanded acceleration changes by at most jerk_max·Δt (+ the rounding of both)."""
+    dt = (point.due_ns - last.due_ns) * 1e-9
+    if math.isinf(limits.jerk_max) or dt <= 0.0:
+        return None
+    for cable, a, a_last in zip(cables or range(1, len(point.accels) + 1), point.accels,
+                                last.accels):
+        if abs(a - a_last) > limits.jerk_max * dt + 2.0 * ACCEL_ROUNDING:
+            return (f'cable_{cable}: acceleration changes by {a - a_last:+.6f} m/s^2 in '
+                    f'{dt * 1e3:.3f} ms, {abs(a - a_last) / dt:.4f} m/s^3 beyond jerk_max '
+                    f'{limits.jerk_max} m/s^3')
     return None
 
 
