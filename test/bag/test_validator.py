@@ -350,3 +350,25 @@ def test_phases_wrapped_by_whole_turns_validate_as_recorded(bag, tmp_path):
     wrapped = report_text(rewrite(bag, tmp_path / 'wrapped', wrap), window=WHOLE)
     assert counts(wrapped) == counts(report_text(bag, window=WHOLE))
     assert_validates(bag, wrapped)
+
+
+def test_a_jerk_step_at_a_window_boundary_is_found(tmp_path):
+    """The jerk check carries the last point across windows: a step into the point that
+    opens a window is found there, as in one window over the whole bag."""
+    k = len(reader.read_bag(DEFAULT).trajectories[CABLE_SETPOINTS]) // 2
+
+    def doctor(topic, index, msg):
+        if topic == CABLE_SETPOINTS and index >= k:
+            point = msg.points[0]
+            accelerations = point.accelerations.copy()
+            accelerations[0] += 0.1      # a step of 0.1 m/s^2: ~10 m/s^3 over a period
+            point.accelerations = accelerations
+
+    doctored = rewrite(DEFAULT, tmp_path / 'jerk_step', doctor)
+    jerk = {'overrides': {'jerk_max': 5.0}}
+    whole = report_text(doctored, window=WHOLE, **jerk)
+    (line,) = [x for x in whole.splitlines() if x.startswith('FAIL jerk: ')]
+    assert line.startswith(f'FAIL jerk: {CABLE_SETPOINTS}[{k}] (due '), whole
+    position = stream_position(DEFAULT, CABLE_SETPOINTS, k)
+    for window in (position, position + 1):
+        assert report_text(doctored, window=window, **jerk) == whole, window

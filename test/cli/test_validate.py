@@ -4,17 +4,27 @@ import re
 import shutil
 import subprocess
 
+import numpy as np
 import pytest
 from rosbags.rosbag2 import StoragePlugin
 
-from support.bags import BAGS, OFF_CURVE, assert_validates, rewrite
+from support.bags import BAGS, OFF_CURVE, assert_validates, jerk_rows, rewrite, setpoint_arrays
 from support.package_files import BIN, ROOT
+from vcable_ros import params
 from vcable_ros.bag import reader
 from vcable_ros.bag.config import load_config
 from vcable_ros.bag.replay import replay_ik
 from vcable_ros.bag.validator import validate
 from vcable_ros.cli import validate as validate_cli
-from vcable_ros.contract import CABLE_SETPOINTS, CONFIG, PHASE, STATES, WINCH_SETPOINTS, resolve
+from vcable_ros.contract import (
+    CABLE_SETPOINTS,
+    CONFIG,
+    PHASE,
+    SETPOINTS,
+    STATES,
+    WINCH_SETPOINTS,
+    resolve,
+)
 
 
 def run_validate(*args, capsys):
@@ -28,6 +38,17 @@ def test_recorded_bags_validate(bag, capsys):
     code, out, err = run_validate(bag, capsys=capsys)
     assert code == (1 if bag.name in OFF_CURVE else 0), out + err
     assert_validates(bag, out)
+    # The jerk check judges every setpoint by the run's jerk_max; a bag recorded before
+    # jerk_max existed says so rather than passing.
+    rows = jerk_rows(out)
+    assert set(rows) == set(SETPOINTS), out
+    recorded = reader.read_bag(bag)
+    if 'jerk_max' in recorded.config['parameters']:
+        assert all(rows[t][:2] == (len(recorded.trajectories[t]), 0) and rows[t][3] == 'ok'
+                   for t in SETPOINTS), out
+    else:
+        assert all(rows[t] == (0, 0, '', 'not checked: the bag has no jerk_max (give '
+                                         '--jerk-max)') for t in SETPOINTS), out
 
 
 def test_bags_are_what_they_claim():
@@ -173,13 +194,28 @@ def test_usage_errors_exit_2(tmp_path):
     assert code == 2 and 'Traceback' not in err and err.count('\n') == 1
 
 
+def _rows(out):
+    """The check table of a printed report, without the jerk rows."""
+    return [line for line in out.splitlines()
+            if line.endswith((' ok', ' FAIL')) and not line.startswith('jerk ')]
+
+
 def test_params_file_instead_of_recorded_config(capsys):
-    code, out, err = run_validate(ROOT / 'bags' / 'paper_eq20', '--params-file',
-                                  ROOT / 'bags' / 'paper_eq20.yaml', capsys=capsys)
+    eq20 = ROOT / 'bags' / 'paper_eq20'
+    code, out, err = run_validate(eq20, '--params-file', ROOT / 'bags' / 'paper_eq20.yaml',
+                                  capsys=capsys)
     assert 'configuration: params file' in out and 'paper_eq20 geometry' in out
-    # The run's params file gives the same configuration as the recorded vcable_config.
-    assert code == (1 if 'paper_eq20' in OFF_CURVE else 0), out + err
-    assert_validates(ROOT / 'bags' / 'paper_eq20', out)
+    # The run's params file gives the same configuration as the recorded vcable_config,
+    # and a jerk_max (the default where it gives none), which the jerk check judges by: a
+    # bag recorded before jerk_max has none of its own.
+    _, recorded, _ = run_validate(eq20, capsys=capsys)
+    assert _rows(out) == _rows(recorded), out + recorded
+    jerk_max = params.load_params_file(ROOT / 'bags' / 'paper_eq20.yaml', 'ik_node')['jerk_max']
+    assert f'jerk {jerk_max} m/s^3' in out
+    _, judged, _ = run_validate(eq20, '--jerk-max', str(jerk_max), capsys=capsys)
+    assert jerk_rows(out) == jerk_rows(judged) and all(
+        row[3] in ('ok', 'FAIL') for row in jerk_rows(out).values()), out
+    assert code == int(any(row[3] == 'FAIL' for row in jerk_rows(out).values())), out + err
     # The wrong configuration is caught: the default geometry explains none of the setpoints.
     code, out, _ = run_validate(ROOT / 'bags' / 'paper_eq20', '--params-file',
                                 ROOT / 'bags' / 'default.yaml', capsys=capsys)
@@ -287,3 +323,96 @@ def test_bad_tension_options_are_one_usage_error(args, words, capsys):
     code, out, err = run_validate(ROOT / 'bags' / 'default', *args, capsys=capsys)
     assert code == 2 and out == ''
     assert err.count('\n') == 1 and err.startswith('vcable_validate: error:') and words in err
+
+
+# -- jerk (issue 24, item 3) -------------------------------------------------------------
+
+def _jerk_figures(bag, topic, jerk_max):
+    """Independent of the validator: per setpoint of `topic` (but the first) whether its
+    acceleration changes by more than jerk_max·Δt on some cable, and |Δl̈|/(jerk_max·Δt)."""
+    due, accels = setpoint_arrays(bag, topic)
+    ratio = np.abs(np.diff(accels, axis=0)) / (jerk_max * np.diff(due) * 1e-9)[:, None]
+    # None within rounding of the bound: the count is the same for any rounding rule.
+    assert not (np.abs(ratio - 1) < 1e-6).any()
+    return ratio.max(axis=1) > 1, ratio
+
+
+def test_paper_eq20s_approach_chatters_beyond_the_default_jerk_max(capsys):
+    """The issue's headline: paper_eq20's rejoin approach flips a cable's acceleration
+    between ±0.95 m/s^2 every 10 ms.  With --jerk-max 5 the jerk check counts every such
+    step, on each topic, as the bag's own arrays do."""
+    eq20 = ROOT / 'bags' / 'paper_eq20'
+    code, out, _ = run_validate(eq20, '--jerk-max', '5', capsys=capsys)
+    assert code == 1 and 'jerk 5.0 m/s^3' in out
+    rows = jerk_rows(out)
+    for topic in SETPOINTS:
+        beyond, ratio = _jerk_figures(eq20, topic, 5.0)
+        checked, violations, worst, result = rows[topic]
+        assert (checked, violations, result) == (len(ratio) + 1, int(beyond.sum()), 'FAIL'), out
+        assert float(worst) == pytest.approx(ratio.max(), rel=5e-3), out
+        first = int(np.flatnonzero(beyond)[0]) + 1
+        assert f'FAIL jerk: {topic}[{first}] (due ' in out, out
+    # The square wave: hundreds of steps of ~1.9 m/s^2 in 10 ms, about 40 times jerk_max.
+    _, ratio = _jerk_figures(eq20, WINCH_SETPOINTS[1], 5.0)
+    assert rows[WINCH_SETPOINTS[1]][1] > 400 and np.percentile(ratio, 99) > 30
+    assert 'cable_2: acceleration changes by ' in out and 'beyond jerk_max 5.0 m/s^3' in out
+
+
+def _stepped(bag, tmp_path, k, scale, jerk_max=5.0):
+    """A copy of `bag` whose cable_2 acceleration on cable_setpoints changes by
+    scale·jerk_max·Δt into point k (in the direction it changes) and is shifted as much from
+    there on: one step, the steps after it as recorded."""
+    due, accels = setpoint_arrays(bag, CABLE_SETPOINTS)
+    change = accels[k, 1] - accels[k - 1, 1]
+    shift = np.copysign(scale * jerk_max * (due[k] - due[k - 1]) * 1e-9, change) - change
+
+    def step(topic, index, msg):
+        if topic == CABLE_SETPOINTS and index >= k:
+            point = msg.points[0]
+            accelerations = point.accelerations.copy()
+            accelerations[1] += shift
+            point.accelerations = accelerations
+
+    return rewrite(bag, tmp_path / f'step_{scale}', step)
+
+
+@pytest.mark.parametrize('scale', [1.01, 0.99])
+def test_one_acceleration_step_beyond_jerk_max_fails_there(scale, tmp_path, capsys):
+    """The default bag keeps jerk_max 5 m/s^3 with room (its worst step, as its arrays give
+    it); one step of 1.01·jerk_max·Δt fails the jerk check there and nowhere else, one of
+    0.99 passes it (the other checks see a doctored acceleration, theirs to report)."""
+    default = ROOT / 'bags' / 'default'
+    code, out, _ = run_validate(default, '--jerk-max', '5', capsys=capsys)
+    assert code == 0, out
+    for topic, (checked, violations, worst, result) in jerk_rows(out).items():
+        _, ratio = _jerk_figures(default, topic, 5.0)
+        assert (checked, violations, result) == (len(ratio) + 1, 0, 'ok')
+        assert float(worst) == pytest.approx(ratio.max(), rel=5e-3) and ratio.max() < 0.2
+    k = _middle(default, CABLE_SETPOINTS)
+    code, out, _ = run_validate(_stepped(default, tmp_path, k, scale), '--jerk-max', '5',
+                                capsys=capsys)
+    assert code == 1
+    rows = jerk_rows(out)
+    assert all(rows[t][1] == 0 and rows[t][3] == 'ok' for t in WINCH_SETPOINTS), out
+    if scale > 1:
+        assert rows[CABLE_SETPOINTS][1] == 1 and rows[CABLE_SETPOINTS][3] == 'FAIL', out
+        (line,) = [x for x in out.splitlines() if x.startswith('FAIL jerk: ')]
+        assert line.startswith(f'FAIL jerk: {CABLE_SETPOINTS}[{k}] (due '), line
+        assert 'cable_2: acceleration changes by ' in line and ' m/s^3 beyond jerk_max 5.0' in line
+        assert float(rows[CABLE_SETPOINTS][2]) == pytest.approx(1.01, abs=5e-3)
+    else:
+        assert rows[CABLE_SETPOINTS][1] == 0 and rows[CABLE_SETPOINTS][3] == 'ok', out
+        assert float(rows[CABLE_SETPOINTS][2]) == pytest.approx(0.99, abs=5e-3)
+
+
+def test_jerk_max_inf_is_no_check_and_bad_values_are_usage_errors(capsys):
+    code, out, _ = run_validate(ROOT / 'bags' / 'paper_eq20', '--jerk-max', 'inf',
+                                capsys=capsys)
+    assert code == 0 and 'jerk inf m/s^3' in out
+    assert {row[3] for row in jerk_rows(out).values()} == {'not checked: jerk_max is inf'}
+    for value, words in (('nan', 'jerk_max must be a finite number or .inf, got nan'),
+                         ('-1', 'jerk_max must be in [0.001, inf], got -1.0'),
+                         ('0', 'jerk_max must be in [0.001, inf], got 0.0')):
+        code, out, err = run_validate(ROOT / 'bags' / 'default', '--jerk-max', value,
+                                      capsys=capsys)
+        assert code == 2 and out == '' and err == f'vcable_validate: error: {words}\n', err

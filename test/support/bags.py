@@ -3,12 +3,14 @@
 import struct
 import zlib
 
+import numpy as np
 from mcap.reader import make_reader
 from mcap.records import Footer
 from mcap.stream_reader import StreamReader
 from rosbags.rosbag2 import Reader, StoragePlugin, Writer
 
 from vcable_ros.bag.cdr import typestore
+from vcable_ros.contract import resolve
 
 from .package_files import ROOT
 
@@ -45,6 +47,34 @@ def assert_validates(bag, out):
         (topic, kind) for topic in ON_CURVE_TOPICS for kind in failing}, out
     total = sum(off for _, off in kinds.values())
     assert f'FAIL: {total} violation(s)' in out, out
+
+
+def jerk_rows(out):
+    """{topic: (checked, violations, worst, result)} of the jerk rows of a printed report
+    (the result is `ok`, `FAIL` or `not checked: why`)."""
+    rows = {}
+    for line in out.splitlines():
+        if line.startswith('jerk ') and ' checked, ' not in line:
+            words = line.split(None, 4)
+            worst, result = (words[4].split(None, 1) if words[4][0].isdigit()
+                             else ('', words[4]))
+            rows[words[1]] = (int(words[2]), int(words[3]), worst, result.strip())
+    return rows
+
+
+def setpoint_arrays(bag, topic):
+    """(due times in ns, accelerations (n, joints)) of the setpoints of `topic` in `bag`, in
+    the order recorded: decoded by rosbags alone, not by the validator's reader."""
+    due, accels = [], []
+    with Reader(bag) as r:
+        wanted = [c for c in r.connections if c.topic == resolve(topic)]
+        for c, _, data in r.messages(connections=wanted):
+            msg = typestore().deserialize_cdr(bytes(data), c.msgtype)
+            point, stamp = msg.points[0], msg.header.stamp
+            due.append((stamp.sec + point.time_from_start.sec) * 1_000_000_000
+                       + stamp.nanosec + point.time_from_start.nanosec)
+            accels.append(point.accelerations)
+    return np.array(due, np.int64), np.array(accels, float)
 
 
 class _OnDemand:

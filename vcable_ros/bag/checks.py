@@ -13,13 +13,14 @@ import numpy as np
 from ..contract import WINCH_SETPOINTS
 from ..curve import curve_fit
 from ..curve_bounds import TWO_PI, CurveBounds
-from ..stream import Point, step_violation
+from ..stream import Point, jerk_violation, step_violation
 from .report import WINCH_PAIR
 from .rows import INT64_MAX, Rows
 from .violations import (
     BadApproach,
     ExtraSetpoints,
     HeldTooLong,
+    JerkBreak,
     MalformedSetpoint,
     MalformedState,
     MissingSetpoint,
@@ -105,6 +106,15 @@ class LimitsCheck:
                 setpoints.positions, setpoints.velocities, setpoints.accelerations))))
 
 
+def points_of(setpoints, rows):
+    """The stream Points of a window's setpoint rows `rows`, due at stamp + time_from_start."""
+    due = setpoints.stamp_ns[rows] + setpoints.from_start_ns[rows]
+    positions, velocities, accelerations = (x[rows] for x in (
+        setpoints.positions, setpoints.velocities, setpoints.accelerations))
+    return [Point(int(due[m]), tuple(positions[m]), tuple(velocities[m]),
+                  tuple(accelerations[m])) for m in range(len(rows))]
+
+
 class StreamCheck:
     """Consecutive setpoints, in the order they were sent, keep the stream rules between
     points (vcable_ros.stream.step_violation: speed and implied acceleration between points
@@ -116,20 +126,49 @@ class StreamCheck:
         self.cables = tuple(c + 1 for c in columns)
         self.recent = []
 
-    def feed(self, setpoints, rows):
-        """`rows`: the well-formed rows of the window's setpoints, in receive order."""
-        due = setpoints.stamp_ns[rows] + setpoints.from_start_ns[rows]
-        positions, velocities, accelerations = (x[rows] for x in (
-            setpoints.positions, setpoints.velocities, setpoints.accelerations))
-        for m in range(len(rows)):
-            point = Point(int(due[m]), tuple(positions[m]), tuple(velocities[m]),
-                          tuple(accelerations[m]))
+    def feed(self, points, indices):
+        """The Points of the window's well-formed setpoints in receive order, and their
+        row indices in the bag."""
+        for point, index in zip(points, indices):
             why = step_violation(self.limits, self.recent, point, self.cables)
             if why is not None:
-                index = setpoints.first + int(rows[m])
-                self.report.fail(StreamBreak(self.topic, index, int(due[m]), why), (index,))
+                self.report.fail(StreamBreak(self.topic, int(index), point.due_ns, why),
+                                 (int(index),))
             self.recent = [*self.recent[-1:], point]
-        self.report.checked('stream', self.topic, len(rows))
+        self.report.checked('stream', self.topic, len(points))
+
+
+class JerkCheck:
+    """Consecutive setpoints, in the order they were sent, change each cable's acceleration
+    by at most jerk_max·Δt (vcable_ros.stream.jerk_violation, the stream's own rule): in
+    stops, approaches, catch-ups and joins alike.  The worst figure is the largest
+    |Δl̈|/(jerk_max·Δt).  Carries the last point.  Without a finite jerk_max (a bag
+    recorded before it) nothing is judged: the row says why (`unchecked`)."""
+
+    def __init__(self, report, topic, columns, limits, unchecked=None):
+        self.report, self.topic, self.limits = report, topic, limits
+        self.cables = tuple(c + 1 for c in columns)
+        self.unchecked = unchecked
+        self.last = None
+
+    def feed(self, points, indices):
+        """As StreamCheck.feed."""
+        if self.unchecked is not None:      # the validator's finish says so in the row
+            return
+        worst = 0.0
+        for point, index in zip(points, indices):
+            last, self.last = self.last, point
+            if last is None:
+                continue
+            dt = (point.due_ns - last.due_ns) * 1e-9
+            if dt > 0.0:       # a point not later than the last is the stream check's
+                worst = max(worst, *(abs(a - a_last) / (self.limits.jerk_max * dt)
+                                     for a, a_last in zip(point.accels, last.accels)))
+            why = jerk_violation(self.limits, last, point, self.cables)
+            if why is not None:
+                self.report.fail(JerkBreak(self.topic, int(index), point.due_ns, why),
+                                 (int(index),))
+        self.report.checked('jerk', self.topic, len(points), worst)
 
 
 class RefusalsCheck:

@@ -18,6 +18,10 @@ class Config:
         self.model = CableModel(geometry)
         # A bag recorded before jerk_max existed was sent without a jerk limit.
         self.limits = params.limits_from({'jerk_max': math.inf, **values})
+        # Why the jerk check cannot judge the bag (None: it can): no limit to judge by.
+        self.jerk_unchecked = (None if math.isfinite(self.limits.jerk_max)
+                               else 'jerk_max is inf' if 'jerk_max' in values
+                               else 'the bag has no jerk_max (give --jerk-max)')
         self.timeout = float(values['input_timeout'])
         # The timing contract: each setpoint is the model at stamp + lookahead (0 for a bag
         # recorded before it, when a setpoint was the model at its phase's stamp).

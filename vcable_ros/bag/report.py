@@ -7,7 +7,7 @@ from ..contract import SETPOINTS, STATES
 
 # The checks in the order the report lists them (validator.py says what each checks).
 CHECKS = ('shape', 'refusals', 'one_per_phase', 'stamps', 'values', 'limits', 'on_curve',
-          'stream', 'stops', 'held', 'approaches', 'tracking', 'tensions')
+          'stream', 'jerk', 'stops', 'held', 'approaches', 'tracking', 'tensions')
 SHOW = 5             # violations shown per check and topic
 
 # The winch topics' points paired by due time (on_curve: a pose needs both lengths).
@@ -36,12 +36,18 @@ class Report:
         self.violations_kept = {}   # (check, topic) -> [(key, violation)], sorted, <= SHOW
         self.kinds = {}         # (check, topic, kind) -> [checked, violations, {quantity:
         #                         (value, key, where)}]: per kind of point, the largest values
+        self.unchecked = {}     # (check, topic) -> why it cannot be judged
 
     def checked(self, check, topic, count, worst=None):
         row = self.rows.setdefault((check, topic), [0, 0, None])
         row[0] += count
         if worst is not None:
             row[2] = worst if row[2] is None else max(row[2], worst)
+
+    def not_checked(self, check, topic, why):
+        """(check, topic) cannot be judged on this bag: its row says why rather than pass."""
+        self.rows.setdefault((check, topic), [0, 0, None])
+        self.unchecked[check, topic] = why
 
     def fail(self, violation, key=()):
         """One violation of `violation.check` on `violation.topic`."""
@@ -100,14 +106,18 @@ def print_report(report, summary, bag, config, elapsed, out=None):
     print(f'configuration: {config.source}: {config.values.get("preset", "?")} geometry, '
           f'{config.geometry.orientation}; limits length [{config.limits.length_min}, '
           f'{config.limits.length_max}] m, speed {config.limits.speed_max} m/s, accel '
-          f'{config.limits.accel_max} m/s^2, input_timeout {config.timeout} s', file=out)
+          f'{config.limits.accel_max} m/s^2, jerk {config.limits.jerk_max} m/s^3, input_timeout '
+          f'{config.timeout} s', file=out)
     print('phases: ' + ', '.join(f'{k} {v}' for k, v in summary.items()), file=out)
     print(f'{"check":14} {"topic":18} {"checked":>8} {"violations":>10}  {"worst":>10}  result',
           file=out)
     for (check, topic), (checked, violations, worst) in report.ordered_rows():
         worst_text = '' if worst is None else f'{worst:.3g}'
+        unchecked = report.unchecked.get((check, topic))
+        result = ('FAIL' if violations else 'ok' if unchecked is None
+                  else f'not checked: {unchecked}')
         print(f'{check:14} {topic:18} {checked:8d} {violations:10d}  {worst_text:>10}  '
-              f'{"FAIL" if violations else "ok"}', file=out)
+              f'{result}', file=out)
     for (check, topic, kind), (checked, violations, largest) in sorted(
             report.kinds.items(), key=lambda kv: (CHECKS.index(kv[0][0]),
                                                   _TOPIC_ORDER.get(kv[0][1], 99), kv[0][2])):

@@ -20,6 +20,10 @@ cable_setpoints, the checks of checks.py:
   stream         between consecutive setpoints (due at stamp + time_from_start) the step
                  within speed_max and the implied acceleration within accel_max
                  (vcable_ros.stream's rules): a winch following them never has to jump
+  jerk           between consecutive setpoints each cable's l̈ changes by at most
+                 jerk_max·Δt (vcable_ros.stream.jerk_violation), stops and approaches
+                 alike; the worst figure is the largest |Δl̈|/(jerk_max·Δt); not checked
+                 without a finite jerk_max (a bag recorded before it: give --jerk-max)
   stops          a setpoint matching no phase is a stop point: it has a cause (a
                  refusal that stops or a valid phase left unserved, stamped before the
                  stop, or no valid phase for input_timeout while moving), decelerates
@@ -56,6 +60,7 @@ from .checks import (
     REFUSED,
     STOP,
     TRACKING,
+    JerkCheck,
     LimitsCheck,
     OnCurveCheck,
     OnePerPhaseCheck,
@@ -69,6 +74,7 @@ from .checks import (
     TrackingCheck,
     ValuesCheck,
     WinchPairs,
+    points_of,
 )
 from .config import load_config, with_overrides
 from .errors import BagError
@@ -113,6 +119,7 @@ class SetpointTopic:
         self.stamps = StampsCheck(report, name)
         self.values = ValuesCheck(report, name, self.names, self.cols, tolerance)
         self.stream = StreamCheck(report, name, self.cols, config.limits)
+        self.jerk = JerkCheck(report, name, self.cols, config.limits, config.jerk_unchecked)
         # The winch topics' setpoints are checked on the curve in pairs (WinchPairs).
         self.on_curve = (OnCurveCheck(report, name, config.model, tolerance)
                          if name == CABLE_SETPOINTS else None)
@@ -257,7 +264,9 @@ class Validator:
         if not len(rows):
             return
         topic.limits.feed(setpoints, rows)
-        topic.stream.feed(setpoints, rows)
+        points = points_of(setpoints, rows)
+        topic.stream.feed(points, setpoints.first + rows)
+        topic.jerk.feed(points, setpoints.first + rows)
         recv = setpoints.recv_ns[rows]
         self.one_per_phase.recorded(topic.name, recv)
         topic.pending.add(j=setpoints.first + rows, recv=recv, stamp=setpoints.stamp_ns[rows],
@@ -420,6 +429,10 @@ class Validator:
             if topics[name].on_curve is not None:
                 report.checked('on_curve', name, 0)
             report.checked('stream', name, 0)
+            if self.config.jerk_unchecked is None:
+                report.checked('jerk', name, 0)
+            else:
+                report.not_checked('jerk', name, self.config.jerk_unchecked)
             stops = topics[name].stops
             report.checked('stops', name, stops.stops)
             report.checked('held', name, len(stops.held))

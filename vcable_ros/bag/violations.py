@@ -31,6 +31,19 @@ class StreamBreak:
 
 
 @dataclass(frozen=True)
+class JerkBreak:
+    check = 'jerk'
+    topic: str
+    index: int
+    due: int
+    reason: str
+
+    def __str__(self):
+        return (f'jerk: {self.topic}[{self.index}] (due {format_stamp(self.due)}): '
+                f'{self.reason}')
+
+
+@dataclass(frozen=True)
 class NotRecorded:
     check = 'shape'
     topic: str

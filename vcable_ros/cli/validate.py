@@ -26,9 +26,9 @@ def build_parser():
         prog='vcable_validate',
         description='Check a recorded vcable run: recompute every setpoint from the recorded '
                     'phases and the run\'s configuration, and check limits, stamps, refusals, '
-                    'that every setpoint is a pose moving along the curve, watchdog holds '
-                    'and winch tracking. Exit 0 if all pass, 1 on a violation, '
-                    '2 on an unreadable bag or a usage error.')
+                    'that every setpoint is a pose moving along the curve, the jerk between '
+                    'setpoints, watchdog holds and winch tracking. Exit 0 if all pass, 1 on '
+                    'a violation, 2 on an unreadable bag or a usage error.')
     parser.add_argument('bag', help='bag directory (rosbag2, mcap or sqlite3)')
     parser.add_argument('--params-file', help='the run\'s ROS 2 params file (ik_node section), '
                         'instead of the vcable_config recorded in the bag')
@@ -45,6 +45,10 @@ def build_parser():
     parser.add_argument('--window', type=int, default=WINDOW,
                         help='messages read and checked at a time (bounds the memory; '
                              'default %(default)d)')
+    parser.add_argument('--jerk-max', type=float, metavar='X',
+                        help='the jerk check\'s jerk_max (m/s^3 per cable, a number or inf: '
+                             'not checked) instead of the run\'s; a bag recorded before '
+                             'jerk_max existed has none, and its jerk check says so')
     tension_options.add_to(parser, (
         '--tensions', 'also check that every phase sent to the winches has a pair of taut '
         'cable tensions (docs/model.md section 6), with the run\'s dynamics parameters or '
@@ -65,9 +69,12 @@ def main(argv=None):
             if not (math.isfinite(value) and value >= 0):   # NaN would pass every check
                 raise UsageError(f'--{option.replace("_", "-")} {value}: give a finite '
                                  f'number >= 0')
+        overrides = tension_options.apply(args, {})
+        if args.jerk_max is not None:
+            overrides['jerk_max'] = args.jerk_max
         bag, config, report, summary = check_bag(
             args.bag, args.params_file, args.namespace, args.tolerance, args.state_tolerance,
-            args.timing_slack, args.window, overrides=tension_options.apply(args, {}),
+            args.timing_slack, args.window, overrides=overrides,
             tensions=args.tensions)
     except (BagError, UsageError) as error:
         print(f'vcable_validate: error: {error}', file=sys.stderr)
