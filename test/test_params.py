@@ -242,3 +242,25 @@ def test_a_double_array_as_rclpy_hands_it_over_is_accepted():
     checked = params.validate('ik_node', values)
     assert checked['anchors'] == [0.5, -0.5, 0.05, 0.0]
     assert params.geometry_from(checked).anchors == ((0.5, -0.5), (0.05, 0.0))
+
+
+def test_jerk_max_may_be_inf_the_other_numbers_not(tmp_path):
+    """jerk_max .inf turns the limit off: a params file's YAML .inf, or the float inf rclpy
+    hands over; NaN, -inf, a number below its range and a string are refused with the
+    reason.  A limit that cannot be off stays finite."""
+    spec = params.LIMITS['jerk_max']
+    assert params.check_value('jerk_max', spec, math.inf) == math.inf
+    path = write(tmp_path, '/vcable/ik_node:\n  ros__parameters:\n    jerk_max: .inf\n')
+    values = load_params_file(path, 'ik_node')
+    assert values['jerk_max'] == math.inf and params.limits_from(values).jerk_max == math.inf
+    assert params.defaults('ik_node')['jerk_max'] == Limits().jerk_max == 5.0
+    for value, reason in ((math.nan, 'jerk_max must be a finite number or .inf, got nan'),
+                          (-math.inf, 'jerk_max must be a finite number or .inf, got -inf'),
+                          (-1.0, 'jerk_max must be in [0.001, inf], got -1.0'),
+                          (0.0, 'jerk_max must be in [0.001, inf], got 0.0'),
+                          ('x', "jerk_max must be a finite number or .inf, got 'x'")):
+        with pytest.raises(ParameterError) as info:
+            params.check_value('jerk_max', spec, value)
+        assert str(info.value) == reason
+    with pytest.raises(ParameterError, match='speed_max must be a finite number, got inf'):
+        params.check_value('speed_max', params.LIMITS['speed_max'], math.inf)

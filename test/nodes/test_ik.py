@@ -2,6 +2,7 @@
 the hold and resume, parameter changes.  Every stream received is checked against the
 stream rules (support.ros.assert_stream_kept)."""
 
+import json
 import math
 
 import pytest
@@ -9,7 +10,7 @@ from diagnostic_msgs.msg import DiagnosticStatus
 from rclpy.parameter import Parameter
 from rclpy.parameter_client import AsyncParameterClient
 from sensor_msgs.msg import JointState
-from std_msgs.msg import Bool
+from std_msgs.msg import Bool, String
 from std_srvs.srv import Trigger
 
 from support.ros import (
@@ -20,8 +21,10 @@ from support.ros import (
     setpoint_values,
     stamp_msg,
 )
+from vcable_ros import params
 from vcable_ros.contract import (
     CABLE_SETPOINTS,
+    CONFIG,
     PHASE_JOINT,
     READY,
     RESUME,
@@ -433,7 +436,9 @@ def test_garbage_parameter_values_are_refused_with_a_reason_while_moving(graph):
             assert result.successful or result.reason, (name, proposal)
             finite = all(map(math.isfinite, proposal if isinstance(proposal, list)
                              else [proposal]))
-            assert finite or not result.successful, (name, proposal)
+            # A limit that may be off (jerk_max) takes +inf.
+            off = proposal == math.inf and params.NODE_SPECS['ik_node'][name].infinite
+            assert finite or off or not result.successful, (name, proposal)
     assert ik.parameters.values == values and ik.internal_errors == 0
     served = ik.counts['setpoints']
     while ik.counts['setpoints'] < served + 5:
@@ -442,3 +447,44 @@ def test_garbage_parameter_values_are_refused_with_a_reason_while_moving(graph):
     assert ik.stream.state.value == 'tracking'
     wait_setpoints(session, probe, ik.counts['setpoints'])
     assert_stream_kept(probe)
+
+
+def test_jerk_max_inf_from_a_params_file_and_by_a_change(tmp_path):
+    """jerk_max may be .inf (the limit off): from a params file at start-up (rcl's YAML
+    .inf) and by a parameter change, each carried by vcable_config; NaN, a non-positive
+    number and a string are refused with the reason, and change nothing."""
+    path = tmp_path / 'params.yaml'
+    path.write_text('/vcable/ik_node:\n  ros__parameters:\n    jerk_max: .inf\n')
+    session = RosSession()
+    try:
+        ik = activated(session, IkNode(context=session.context, cli_args=[
+            '--ros-args', '--params-file', str(path)], parameter_overrides=[
+            Parameter('require_measured', value=False)]))
+        probe = session.add(Probe(session.context))
+        configs = []
+        probe.create_subscription(String, CONFIG, lambda m: configs.append(json.loads(m.data)),
+                                  LATCHED_QOS)
+        session.spin_until(lambda: configs, what='vcable_config')
+        assert ik.parameters.values['jerk_max'] == math.inf == ik.stream.limits.jerk_max
+        assert configs[-1]['parameters']['jerk_max'] == math.inf
+        client = AsyncParameterClient(probe, 'ik_node')
+        session.spin_until(client.services_are_ready, what='parameter services')
+
+        def change(value):
+            future = client.set_parameters([Parameter('jerk_max', value=value)])
+            session.spin_until(future.done, what=f'set jerk_max {value!r}')
+            return future.result().results[0]
+
+        for value in (2.5, math.inf):
+            seen = len(configs)
+            assert change(value).successful, value
+            session.spin_until(lambda: len(configs) > seen, what='vcable_config again')
+            assert ik.parameters.values['jerk_max'] == value == ik.stream.limits.jerk_max
+            assert configs[-1]['parameters']['jerk_max'] == value
+        for value, reason in ((math.nan, 'out of range'), (-1.0, 'out of range'),
+                              (0.0, 'out of range'), ('x', 'type')):
+            result = change(value)
+            assert not result.successful and reason in result.reason, (value, result.reason)
+        assert ik.parameters.values['jerk_max'] == math.inf
+    finally:
+        session.close()
