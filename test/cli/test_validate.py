@@ -25,6 +25,7 @@ from vcable_ros.contract import (
     WINCH_SETPOINTS,
     resolve,
 )
+from vcable_ros.stream import ACCEL_ROUNDING
 
 
 def run_validate(*args, capsys):
@@ -329,32 +330,37 @@ def test_bad_tension_options_are_one_usage_error(args, words, capsys):
 
 def _jerk_figures(bag, topic, jerk_max):
     """Independent of the validator: per setpoint of `topic` (but the first) whether its
-    acceleration changes by more than jerk_max·Δt on some cable, and |Δl̈|/(jerk_max·Δt)."""
+    acceleration changes by more than jerk_max·Δt (+ the contract's rounding) on some
+    cable, and |Δl̈|/(jerk_max·Δt) per cable."""
     due, accels = setpoint_arrays(bag, topic)
-    ratio = np.abs(np.diff(accels, axis=0)) / (jerk_max * np.diff(due) * 1e-9)[:, None]
-    # None within rounding of the bound: the count is the same for any rounding rule.
-    assert not (np.abs(ratio - 1) < 1e-6).any()
-    return ratio.max(axis=1) > 1, ratio
+    dt = np.diff(due)[:, None] * 1e-9
+    change = np.abs(np.diff(accels, axis=0))
+    return (change > jerk_max * dt + 2 * ACCEL_ROUNDING).any(axis=1), change / (jerk_max * dt)
 
 
-def test_paper_eq20s_approach_chatters_beyond_the_default_jerk_max(capsys):
-    """The issue's headline: paper_eq20's rejoin approach flips a cable's acceleration
-    between ±0.95 m/s^2 every 10 ms.  With --jerk-max 5 the jerk check counts every such
-    step, on each topic, as the bag's own arrays do."""
+def test_the_jerk_check_counts_what_the_bags_arrays_count(capsys):
+    """paper_eq20 with --jerk-max 5: on each topic the jerk check fails exactly the points
+    the bag's own arrays break it at.  Recorded before jerk_max, its rejoin approach flips
+    cable 2's acceleration between ±0.95 m/s^2 every 10 ms (the issue's headline:
+    hundreds of steps of ~40·jerk_max·Δt); recorded since, it keeps it."""
     eq20 = ROOT / 'bags' / 'paper_eq20'
     code, out, _ = run_validate(eq20, '--jerk-max', '5', capsys=capsys)
-    assert code == 1 and 'jerk 5.0 m/s^3' in out
+    assert 'jerk 5.0 m/s^3' in out
     rows = jerk_rows(out)
     for topic in SETPOINTS:
         beyond, ratio = _jerk_figures(eq20, topic, 5.0)
         checked, violations, worst, result = rows[topic]
-        assert (checked, violations, result) == (len(ratio) + 1, int(beyond.sum()), 'FAIL'), out
+        assert (checked, violations) == (len(ratio) + 1, int(beyond.sum())), out
+        assert result == ('FAIL' if beyond.any() else 'ok'), out
         assert float(worst) == pytest.approx(ratio.max(), rel=5e-3), out
-        first = int(np.flatnonzero(beyond)[0]) + 1
-        assert f'FAIL jerk: {topic}[{first}] (due ' in out, out
-    # The square wave: hundreds of steps of ~1.9 m/s^2 in 10 ms, about 40 times jerk_max.
+        if beyond.any():
+            first = int(np.flatnonzero(beyond)[0]) + 1
+            assert f'FAIL jerk: {topic}[{first}] (due ' in out, out
+    if 'jerk_max' in reader.read_bag(eq20).config['parameters']:
+        assert code == 0 and 'FAIL jerk' not in out, out
+        return
     _, ratio = _jerk_figures(eq20, WINCH_SETPOINTS[1], 5.0)
-    assert rows[WINCH_SETPOINTS[1]][1] > 400 and np.percentile(ratio, 99) > 30
+    assert code == 1 and rows[WINCH_SETPOINTS[1]][1] > 400 and np.percentile(ratio, 99) > 30
     assert 'cable_2: acceleration changes by ' in out and 'beyond jerk_max 5.0 m/s^3' in out
 
 
