@@ -167,10 +167,11 @@ def test_the_jerk_limited_cycle_lies_between_the_second_order_one_and_a_slow_law
     _, loose = plane_of('paper_text', 'tangent', jerk_max=1000.0)
     _, tight = plane_of('paper_text', 'tangent', jerk_max=10.0)
     second = loose.optimal_cycle()
-    assert second.duration < loose.jerk_cycle(second) < tight.jerk_cycle(second)
-    assert loose.jerk_cycle(second) < 1.02 * second.duration
+    fast, slow = loose.jerk_cycle(second).duration, tight.jerk_cycle(second).duration
+    assert second.duration < fast < slow
+    assert fast < 1.02 * second.duration
     _, free = plane_of('paper_text', 'tangent')
-    assert free.jerk_cycle(second) == second.duration
+    assert free.jerk_cycle(second).duration == pytest.approx(second.duration, rel=1e-12)
 
 
 @pytest.mark.parametrize('preset, orientation', PAIRS)

@@ -210,7 +210,7 @@ def test_invalid_profiles_say_why(kwargs, words):
 
 def test_constant_ignores_ramp_time():
     assert PhaseProfile(profile='constant', ramp_time=0.0).duration == 20.0
-    assert set(PROFILES) == {'constant', 'smooth'}
+    assert set(PROFILES) == {'constant', 'smooth', 'optimal'}
 
 
 # Endless profiles at the extremes the parameters allow (start_phase ±100 rad, period

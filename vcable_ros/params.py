@@ -56,8 +56,13 @@ MOTION = {
     'period': Spec(20.0, 'seconds per ellipse cycle at cruise rate', (0.01, 3600.0)),
     'cycles': Spec(1, 'cycles to run, then rest; 0 runs until stopped', (0, 1000000)),
     'rate_hz': Spec(100.0, 'phase samples per second', (1.0, 10000.0)),
-    'profile': Spec('smooth', 'phase rate profile: constant, or smooth (ramps in and out)',
+    'profile': Spec('smooth', 'phase rate profile: constant, smooth (ramps in and out), or '
+                    'optimal (the fastest rest-to-rest cycle the winch limits allow)',
                     choices=PROFILES),
+    'time_scale': Spec(1.0, 'optimal profile: slows the fastest law uniformly, alpha(t/k)',
+                       (1.0, 1000.0)),
+    'taut': Spec(False, 'optimal profile: the law keeps both cables taut (the tension box of '
+                 'the dynamics parameters), or the profile is refused'),
     'ramp_time': Spec(2.0, 'smooth profile: seconds to ramp the rate in and out', (1e-3, 3600.0)),
     'start_phase': Spec(0.0, 'ellipse phase at the start (rad)', (-100.0, 100.0)),
     'direction': Spec(1, 'direction of travel: 1 or -1', choices=(1, -1)),
@@ -157,8 +162,15 @@ GRAPH_NODES = {'trajectory_node': 'trajectory_node', 'ik_node': 'ik_node',
                'winch_sim_2': 'winch_sim_node', 'markers_node': 'markers_node'}
 
 # The parameters each node declares.
+# What trajectory_node's optimal profile is planned in, from the same parameters as ik_node's
+# (config/vcable.yaml gives them in /**).
+PLANNING = {**GEOMETRY, **{k: LIMITS[k] for k in ('length_min', 'length_max', 'speed_max',
+                                                 'accel_max', 'jerk_max')},
+            'lookahead': STREAM['lookahead'],
+            **{k: DYNAMICS[k] for k in ('mass', 'inertia', 'gravity', 'tension_min',
+                                        'tension_max')}}
 NODE_SPECS = {
-    'trajectory_node': MOTION,
+    'trajectory_node': {**MOTION, **PLANNING},
     'ik_node': {**GEOMETRY, **LIMITS, **STREAM, **DYNAMICS, **LIFECYCLE},
     'mobility_node': {**GEOMETRY, 'start_phase': MOTION['start_phase'], **MOBILITY},
     'winch_sim_node': {**WINCH, 'start_phase': MOTION['start_phase']},
@@ -218,12 +230,21 @@ def geometry_from(values):
         raise ParameterError(str(error)) from None
 
 
-def profile_from(values):
-    """The PhaseProfile that parameter values describe."""
+def profile_from(values, progress=None):
+    """The PhaseProfile, or for `optimal` the OptimalProfile, that parameter values describe
+    (`progress(message)`: of a long computation, optimal.py)."""
     try:
-        return PhaseProfile(**{k: values[k] for k in
-                               ('period', 'cycles', 'profile', 'ramp_time', 'start_phase',
-                                'direction')})
+        if values['profile'] != 'optimal':
+            return PhaseProfile(**{k: values[k] for k in
+                                   ('period', 'cycles', 'profile', 'ramp_time', 'start_phase',
+                                    'direction')})
+        # (imported here: optimal.py builds on this module's Limits)
+        from .optimal import OptimalProfile
+        return OptimalProfile(
+            geometry_from(values), limits_from(values), 1.0 / values['rate_hz'],
+            values['lookahead'], **{k: values[k] for k in ('cycles', 'start_phase',
+                                                           'direction', 'time_scale', 'taut')},
+            dynamics=dynamics_from(values), progress=progress)
     except ProfileError as error:
         raise ParameterError(str(error)) from None
 
@@ -295,21 +316,22 @@ def dynamics_from(values):
         raise ParameterError(str(error)) from None
 
 
-def validate(node, values):
-    """Check a node's full set of values; raises ParameterError with the first reason."""
+def validate(node, values, progress=None):
+    """Check a node's full set of values; raises ParameterError with the first reason.
+    `progress(message)`: of a long check (trajectory_node's optimal profile)."""
     specs = NODE_SPECS[node]
     checked = {name: check_value(name, specs[name], values[name]) for name in specs}
-    if node == 'trajectory_node':
-        profile_from(checked)
-    if node in ('ik_node', 'mobility_node'):
+    if node in ('trajectory_node', 'ik_node', 'mobility_node'):
         geometry_from(checked)
-    if node == 'ik_node':
+    if node in ('trajectory_node', 'ik_node'):
         limits_from(checked)
-        if not checked['max_phase_age'] < checked['lookahead']:
-            raise ParameterError(f'max_phase_age ({checked["max_phase_age"]}) must be below '
-                                 f'lookahead ({checked["lookahead"]}): an accepted phase\'s '
-                                 f'point must still be ahead')
         dynamics_from(checked)
+    if node == 'trajectory_node':
+        profile_from(checked, progress)
+    if node == 'ik_node' and not checked['max_phase_age'] < checked['lookahead']:
+        raise ParameterError(f'max_phase_age ({checked["max_phase_age"]}) must be below '
+                             f'lookahead ({checked["lookahead"]}): an accepted phase\'s '
+                             f'point must still be ahead')
     return checked
 
 

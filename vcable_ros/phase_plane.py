@@ -493,40 +493,39 @@ class PhasePlane:
         decel = np.max((self.limits.accel_max * scale / steepest)[self.cell_ok])
         return 0.5 * decel * self.period ** 2
 
-    def jerk_cycle(self, cycle, windows=12, samples=20000):
-        """The duration of the fastest law found (an upper bound of the jerk-limited
-        optimum) from the second-order optimal `cycle`: its α̇(t) averaged over a window τ
-        (α̈ then changes at a bounded rate), then slowed by the least uniform time scale k
-        that meets speed, acceleration and jerk on `samples` instants (speeds scale 1/k,
-        accelerations 1/k², jerks 1/k³); the best of `windows` windows.  The second-order
-        duration where jerk_max is inf; None without a second-order law (or, with the
-        tension box, where no window's slowed law keeps both cables taut)."""
+    def jerk_cycle(self, cycle, windows=12, samples_per_cycle=20000):
+        """The fastest jerk-limited law found (its duration an upper bound of the jerk-limited
+        optimum) from the second-order optimal `cycle`, as a TimeLaw: the law's α̇(t) averaged
+        over a window τ in time (`TimeLaw.averaged`: α̈ continuous, α⃛ bounded), then slowed
+        by the least uniform time scale k that meets speed, acceleration and jerk (speeds
+        scale 1/k, accelerations 1/k², jerks 1/k³), checked on `samples_per_cycle` instants a
+        cycle, each bound taken robustly between them (`cell_change` of the sampled values,
+        as the tables do along the phase); the best of `windows` windows.  The second-order
+        law where jerk_max is inf; None without a second-order law (or, with the tension
+        box, where no window's slowed law keeps both cables taut)."""
         if cycle.duration is None:
             return None
+        law = TimeLaw.of_cycle(cycle)
         if math.isinf(self.jerk_max):
-            return cycle.duration
-        times, rates = cycle_times(cycle)
-        t = np.linspace(0.0, times[-1], samples)
-        rate = np.interp(t, times, rates)     # α̇ is linear in t within a cell (constant α̈)
-        dt = t[1] - t[0]
-        best = math.inf
-        direction = int(np.sign(cycle.phases[-1] - cycle.phases[0]))
-        for width in np.unique(np.geomspace(4, samples // 4, windows).astype(int)):
-            smooth = np.convolve(rate, np.full(width, 1.0 / width))   # keeps ∫α̇ dt
-            phase = cycle.phases[0] + direction * np.concatenate(
-                ([0.0], np.cumsum(0.5 * (smooth[1:] + smooth[:-1]) * dt)))
-            accel = np.gradient(smooth, dt)
-            _, speed, cable_accel = self.model.batch(phase, direction * smooth, direction * accel)
-            jerk = np.gradient(cable_accel, dt, axis=0)
-            k = max(1.0, np.abs(speed).max() / self.limits.speed_max,
-                    math.sqrt(np.abs(cable_accel).max() / self.limits.accel_max),
-                    np.cbrt(np.abs(jerk).max() / self.jerk_max))
+            return law
+        cycles = max(1, int(round(abs(cycle.phases[-1] - cycle.phases[0]) / TWO_PI)))
+        count = samples_per_cycle * cycles
+        best = None
+        for fraction in np.geomspace(4.0 / samples_per_cycle, 0.25, windows):
+            smooth = law.averaged(fraction * law.duration / cycles)
+            t = np.linspace(0.0, smooth.duration, count)
+            phase, rate, accel = smooth.batch(t)
+            _, speed, cable_accel = self.model.batch(phase, rate, accel)
+            k = max(1.0, _robust_max(speed) / self.limits.speed_max,
+                    math.sqrt(_robust_max(cable_accel) / self.limits.accel_max),
+                    np.cbrt(_jerk_bound(t, cable_accel, smooth.times) / self.jerk_max))
             # Gravity does not scale with time: the slowed law's tensions are checked anew.
             if self.tensions is not None and not self.tensions.batch(
-                    phase, direction * smooth / k, direction * accel / k ** 2).feasible.all():
+                    phase, rate / k, accel / k ** 2).feasible.all():
                 continue
-            best = min(best, k * dt * (len(smooth) - 1))
-        return best if math.isfinite(best) else None
+            if best is None or k * smooth.duration < best.duration:
+                best = smooth.scaled(k)
+        return best
 
     def _length_reason(self, index, cells, direction):
         bad = np.flatnonzero(~cells)
@@ -595,6 +594,101 @@ class JerkStop:
                 best = np.where(ok, np.minimum(best, peak * (ramp + peak / D + D / sigma)),
                                 best)
         return best, np.isfinite(best)
+
+
+def _robust_max(values):
+    """The largest |value| of samples along axis 0, each widened by cell_change: a bound
+    of the sampled function between the samples, up to third-order terms."""
+    return float((np.abs(values) + cell_change(values)).max())
+
+
+def _jerk_bound(t, accel, knots):
+    """A bound of |d accel/dt| over [t_0, t_-1], for an acceleration sampled at the instants
+    t that is continuous and smooth between the `knots` (its derivative jumps there): the
+    largest mean over an interval (accel's change over it), plus the largest change of that
+    mean between neighbouring intervals without a knot (how far the derivative moves within
+    one interval, to first order)."""
+    mean = np.diff(accel, axis=0) / np.diff(t)[:, None]
+    knotted = np.diff(np.searchsorted(knots, t, side='right')) > 0
+    smooth = ~(knotted[1:] | knotted[:-1])
+    drift = np.abs(np.diff(mean, axis=0))[smooth]
+    return float(np.abs(mean).max() + (drift.max() if drift.size else 0.0))
+
+
+@dataclass(frozen=True, eq=False)
+class TimeLaw:
+    """A phase law α(t), rest to rest over [0, duration]: constant phase jerk per segment
+    [times_j, times_j+1], so α, α̇, α̈ are exact at every t (closed form from the segment's
+    start).  `phases`, `rates`, `accels` (signed) at the segment starts and the end,
+    `jerks` per segment.  Before 0 and after the end: at rest at the first and last phase.
+    """
+
+    times: np.ndarray
+    phases: np.ndarray
+    rates: np.ndarray
+    accels: np.ndarray
+    jerks: np.ndarray
+
+    @property
+    def duration(self):
+        return float(self.times[-1])
+
+    @classmethod
+    def of_cycle(cls, cycle):
+        """The second-order law of a Cycle: constant α̈ per cell (α̈ of a cell of phase Δ
+        from rate v_0 to v_1: (v_1² − v_0²)/2Δ, in the direction of travel)."""
+        times, rates = cycle_times(cycle)
+        direction = float(np.sign(cycle.phases[-1] - cycle.phases[0]))
+        step = np.abs(np.diff(cycle.phases))
+        accels = direction * (rates[1:] ** 2 - rates[:-1] ** 2) / (2.0 * step)
+        return cls(times, np.asarray(cycle.phases, dtype=float), direction * rates,
+                   np.append(accels, 0.0), np.zeros(len(step)))
+
+    def _parts(self, t):
+        """(segment index, time into it, whether t is within the law), elementwise."""
+        t = np.asarray(t, dtype=float)
+        j = np.clip(np.searchsorted(self.times, t, side='right') - 1, 0, len(self.jerks) - 1)
+        return j, t - self.times[j], (t >= 0.0) & (t <= self.times[-1])
+
+    def batch(self, t):
+        """(α, α̇, α̈) arrays at the times t (s)."""
+        j, dt, inside = self._parts(t)
+        a, jerk = self.accels[j], self.jerks[j]
+        alpha = self.phases[j] + dt * (self.rates[j] + dt * (0.5 * a + dt * jerk / 6.0))
+        rate = self.rates[j] + dt * (a + 0.5 * dt * jerk)
+        accel = a + dt * jerk
+        before = np.asarray(t) < 0.0
+        alpha = np.where(inside, alpha, np.where(before, self.phases[0], self.phases[-1]))
+        return alpha, np.where(inside, rate, 0.0), np.where(inside, accel, 0.0)
+
+    def at(self, t):
+        """(α, α̇, α̈) at t (s), floats."""
+        return tuple(float(v) for v in self.batch(float(t)))
+
+    def scaled(self, k):
+        """The same path k times slower: α_k(t) = α(t/k)."""
+        return TimeLaw(self.times * k, self.phases, self.rates / k, self.accels / k ** 2,
+                       self.jerks / k ** 3)
+
+    def averaged(self, window):
+        """The law whose α̇ is this one's averaged over the past `window` s, α̇_τ(t) =
+        (1/τ)∫ α̇ over [t − τ, t]: so α̈_τ(t) = (α̇(t) − α̇(t − τ))/τ, continuous and
+        piecewise linear, and α⃛_τ piecewise constant between this law's knots and the
+        knots shifted by τ.  It covers the same phases (the integral of α̇ is kept), from
+        rest to rest, in duration + τ."""
+        knots = np.unique(np.concatenate((self.times, self.times + window)))
+        _, now, _ = self.batch(knots)
+        _, before, _ = self.batch(knots - window)
+        accels = (now - before) / window
+        accels[-1] = 0.0
+        h = np.diff(knots)
+        jerks = np.diff(accels) / h
+        # α̇ and α from rest by the segments' own closed form (α̈ linear in each).
+        rate_steps = h * (accels[:-1] + 0.5 * h * jerks)
+        rates = np.concatenate(([0.0], np.cumsum(rate_steps)))
+        phase_steps = h * (rates[:-1] + h * (0.5 * accels[:-1] + h * jerks / 6.0))
+        phases = self.phases[0] + np.concatenate(([0.0], np.cumsum(phase_steps)))
+        return TimeLaw(knots, phases, rates, accels, jerks)
 
 
 def cycle_times(cycle):
@@ -672,14 +766,32 @@ def _projection(a, b, c):
     return lo, hi
 
 
+def with_tensions(plane, tensions):
+    """The plane of the same model, limits, jerk_max, period and grid with the tension box
+    of `tensions` joining every pass."""
+    return PhasePlane(plane.model, plane.limits, plane.jerk_max, plane.period, tensions,
+                      plane.grid)
+
+
+def taut_refusal(taut_plane, cycle, cycle_args, progress=None):
+    """Why no taut law exists (`cycle`: taut_plane's optimal_cycle over `cycle_args`, without
+    a law): its reason, and the scale of the winch limits that would admit one (taut_scale;
+    `progress` as there)."""
+    scale = taut_scale(taut_plane, cycle_args, progress)
+    limits = 'the winch limits (speed_max, accel_max, jerk_max)'
+    return cycle.reason + (f'; no scale of {limits} up to x{SCALE_MAX:g} admits one'
+                           if scale is None else
+                           f'; {limits} x{scale:.4g} would admit a second-order one')
+
+
 def taut_scale(plane, cycle_args, progress=None):
     """The smallest uniform scale in [1/SCALE_MAX, SCALE_MAX] of speed_max, accel_max and
     jerk_max for which a taut law exists (bisection in log scale: feasibility only grows
-    with the scale), or None when none up to SCALE_MAX does.  `progress(scale)` before
+    with the scale), or None when none up to SCALE_MAX does.  `progress(message)` before
     each try."""
     def feasible(scale):
         if progress:
-            progress(scale)
+            progress(f'taut: trying the winch limits x{scale:.4g}')
         return plane.optimal_cycle(scale=scale, taut=True, **cycle_args).duration is not None
 
     if feasible(1.0):

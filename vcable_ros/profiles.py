@@ -26,7 +26,9 @@ from fractions import Fraction
 
 import numpy as np
 
-PROFILES = ('constant', 'smooth')
+# PhaseProfile's; `optimal` (optimal.py) needs the geometry and the limits.
+PHASE_PROFILES = ('constant', 'smooth')
+PROFILES = (*PHASE_PROFILES, 'optimal')
 TWO_PI = 2.0 * math.pi
 # An endless motion's α wraps every WRAP_TURNS turns: within 2π·64 = 402 rad of
 # start_phase (|start_phase| ≤ 100 rad: |α| < 2^9 rad, 8 times below PHASE_MAX's
@@ -67,8 +69,8 @@ class PhaseProfile:
         if int(self.cycles) != self.cycles or self.cycles < 0:
             raise ProfileError(f'cycles must be a whole number >= 0 (0 = until stopped), '
                                f'got {self.cycles!r}')
-        if self.profile not in PROFILES:
-            raise ProfileError(f'profile must be one of {", ".join(PROFILES)}, '
+        if self.profile not in PHASE_PROFILES:
+            raise ProfileError(f'profile must be one of {", ".join(PHASE_PROFILES)}, '
                                f'got {self.profile!r}')
         if self.direction not in (1, -1):
             raise ProfileError(f'direction must be 1 or -1, got {self.direction!r}')
@@ -127,6 +129,16 @@ class PhaseProfile:
         if cruise > self.wrap:       # (never for a finite motion: wrap is inf)
             t = Fraction(self.ramp) + cruise % Fraction(self.wrap)
         return self.at(float(t))
+
+    def sample_ns(self, elapsed_ns):
+        """What trajectory_node publishes `elapsed_ns` into the motion: at_ns (ik_node
+        extrapolates it over lookahead at its own α̈)."""
+        return self.at_ns(elapsed_ns)
+
+    @property
+    def start_rest(self):
+        """(α, α̇, α̈) at rest before the motion."""
+        return self.start_phase, 0.0, 0.0
 
     def batch(self, t):
         """(α, α̇, α̈) arrays for an array of times."""

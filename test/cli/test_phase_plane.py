@@ -55,7 +55,8 @@ def test_the_json_of_the_default_geometry():
     cycle = plane.optimal_cycle()
     assert out['cycle_time']['second_order'] == pytest.approx(cycle.duration, rel=1e-12)
     # The default jerk_max: the jerk-limited law, slower than the second-order optimum.
-    assert out['cycle_time']['jerk_limited'] == pytest.approx(plane.jerk_cycle(cycle), rel=1e-12)
+    assert out['cycle_time']['jerk_limited'] == pytest.approx(plane.jerk_cycle(cycle).duration,
+                                                              rel=1e-12)
     assert out['cycle_time']['jerk_limited'] > out['cycle_time']['second_order']
     assert out['stop_rate_min'] == pytest.approx(plane.stop_rate_min(), rel=1e-12)
     assert out['taut']['feasible'] is False and 1 < out['taut']['scale_needed'] < 100

@@ -14,7 +14,7 @@ from ..params import (
     profile_from,
     validate,
 )
-from ..profiles import PROFILES
+from ..profiles import PHASE_PROFILES
 from . import tension_options
 from .pipe import write_to_pipe
 
@@ -37,7 +37,7 @@ def build_parser():
     parser.add_argument('--samples', type=int, default=201, metavar='N',
                         help='rows, evenly spaced over the cycle, endpoints included '
                              '(default 201)')
-    parser.add_argument('--profile', choices=PROFILES, help='phase rate profile')
+    parser.add_argument('--profile', choices=PHASE_PROFILES, help='phase rate profile')
     tension_options.add_to(parser, (
         '--tensions', 'append ' + TENSION_HEADER + ': the taut tensions nearest the mid '
         'tensions (N, nan where none exists) and 1 or 0'))

@@ -21,7 +21,7 @@ from ..params import (
     limits_from,
     validate,
 )
-from ..phase_plane import PhasePlane, taut_scale
+from ..phase_plane import PhasePlane, taut_scale, with_tensions
 from ..profiles import PhaseProfile
 from . import tension_options
 
@@ -106,15 +106,16 @@ def analyse(ik_values, motion, jerk_max, taut):
     limits = limits_from(ik_values)
     tensions = TensionModel(geometry, dynamics_from(ik_values))
     period = 1.0 / ik_values['rate_hz']
-    plane = PhasePlane(model, limits, jerk_max, period, tensions if taut else None)
-    taut_plane = plane if taut else PhasePlane(model, limits, jerk_max, period, tensions)
+    plane = PhasePlane(model, limits, jerk_max, period)
+    taut_plane = with_tensions(plane, tensions)
+    plane = taut_plane if taut else plane
     cycle_args = dict(start_phase=motion['start_phase'], direction=motion['direction'],
                       cycles=motion['cycles'])
     cycle = plane.optimal_cycle(**cycle_args)
     verdict = taut_plane.optimal_cycle(**cycle_args) if not taut else cycle
     out = {'preset': ik_values['preset'], 'orientation': ik_values['orientation'],
            'cycle_time': {'second_order': cycle.duration,
-                          'jerk_limited': plane.jerk_cycle(cycle)},
+                          'jerk_limited': _duration(plane.jerk_cycle(cycle))},
            'stop_rate_min': plane.stop_rate_min(),
            'jerk_stop_rate_min': None if math.isinf(jerk_max) else plane.stop_rate_min(jerk=True),
            'old_stop_rate': math.sqrt(ACCEL_MARGIN * limits.accel_max
@@ -123,13 +124,16 @@ def analyse(ik_values, motion, jerk_max, taut):
         out['reason'] = cycle.reason
         out['taut'] = {'feasible': False, 'empty_at': None, 'scale_needed': None}
     else:
-        scale = taut_scale(taut_plane, cycle_args,
-                           lambda s: progress(f'taut: trying the winch limits x{s:.4g}'))
+        scale = taut_scale(taut_plane, cycle_args, progress)
         out['taut'] = {'feasible': verdict.duration is not None, 'empty_at': verdict.empty_at,
                        'scale_needed': scale}
         if verdict.reason:
             out['taut']['reason'] = verdict.reason
     return out, plane, taut_plane, cycle
+
+
+def _duration(law):
+    return None if law is None else law.duration
 
 
 def seconds(value):

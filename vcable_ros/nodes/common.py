@@ -83,6 +83,8 @@ class SchemaParameters:
     def __init__(self, node, schema, apply, check=None, load=True):
         self._node, self._schema, self._apply = node, schema, apply
         self._check_running = check
+        # A long validation (an optimal profile's taut search) says what it does.
+        self._progress = node.get_logger().info
         self._specs = params.NODE_SPECS[schema]
         for name, spec in self._specs.items():
             # A base class may have declared its own already (ManagedVcableNode: autostart).
@@ -97,7 +99,7 @@ class SchemaParameters:
     def load(self):
         """Validate the current values as a whole and apply them (ParameterError)."""
         self.values = params.validate(self._schema, {
-            n: self._node.get_parameter(n).value for n in self._specs})
+            n: self._node.get_parameter(n).value for n in self._specs}, self._progress)
         self._apply(self.values)
 
     def unload(self):
@@ -112,7 +114,7 @@ class SchemaParameters:
         if self.values is None:
             return SetParametersResult(successful=True)
         try:
-            values = params.validate(self._schema, self._proposed(parameters))
+            values = params.validate(self._schema, self._proposed(parameters), self._progress)
             if self._check_running is not None:
                 self._check_running(values)
         except params.ParameterError as error:
@@ -123,7 +125,7 @@ class SchemaParameters:
     def _changed(self, parameters):
         if self.values is None:
             return
-        self.values = params.validate(self._schema, self._proposed(parameters))
+        self.values = params.validate(self._schema, self._proposed(parameters), self._progress)
         self._apply(self.values)
 
 

@@ -11,8 +11,16 @@ node's stream state from its /diagnostics status (the `state` value of the
 'setpoints' status of this namespace; published every second by every IK node, so
 no service or extra topic is needed), and, when held, the resume service to call.
 Its own status is WARN once it has waited for ik_ready longer than ready_warn s.
+
+`profile: optimal` (optimal.py) plays the fastest rest-to-rest law the winch limits allow,
+planned from the same geometry, limits, lookahead, rate_hz and dynamics parameters as
+ik_node's (config/vcable.yaml gives them in /**): each sample is the law at its due time
+(stamp + lookahead) expanded back at constant α̈, so ik_node's extrapolation serves the law
+exactly.  A law that cannot be played (off the length limits, no taut law) is refused at
+configure with the reason.
 """
 
+import math
 import time
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
@@ -92,10 +100,20 @@ class TrajectoryNode(VcableNode):
             self._ready_since = None
             self._waiting_since = time.monotonic()
             self.done = False
-            self.get_logger().info(
-                f'{profile.profile} profile: {profile.cycles or "endless"} cycle(s) of '
-                f'{profile.period} s at {values["rate_hz"]} Hz' +
-                (f', {profile.duration:.3f} s in all' if profile.cycles else ''))
+            if profile.profile == 'optimal':
+                jerk = values['jerk_max']
+                self.get_logger().info(
+                    f'optimal profile: {profile.cycles} cycle(s) in {profile.duration:.3f} s '
+                    f'at {values["rate_hz"]} Hz (second order {profile.second_order:.3f} s' +
+                    (f', jerk-limited ({jerk:g} m/s^3) {profile.fastest:.3f} s'
+                     if math.isfinite(jerk) else '') +
+                    f', time_scale {profile.time_scale:g}' +
+                    (', taut' if profile.taut else '') + ')')
+            else:
+                self.get_logger().info(
+                    f'{profile.profile} profile: {profile.cycles or "endless"} cycle(s) of '
+                    f'{profile.period} s at {values["rate_hz"]} Hz' +
+                    (f', {profile.duration:.3f} s in all' if profile.cycles else ''))
         self._wait_for = values['wait_for_subscribers']
         self._start_delay = values['start_delay']
         self._wait_for_ready = values['wait_for_ready']
@@ -147,7 +165,7 @@ class TrajectoryNode(VcableNode):
                 return
             if self._wait_for_ready and not self.ik_ready:
                 # The start phase at rest, for the IK node to approach.
-                self._publish(now, 0.0, (self._profile.start_phase, 0.0, 0.0))
+                self._publish(now, 0.0, self._profile.start_rest)
                 self._waiting_for_ready()
                 return
             self._start_ns = now.nanoseconds
@@ -159,7 +177,7 @@ class TrajectoryNode(VcableNode):
         # and keeps its precision however long it runs.
         elapsed_ns = now.nanoseconds - self._start_ns
         t = elapsed_ns * 1e-9
-        alpha = self._publish(now, t, self._profile.at_ns(elapsed_ns))
+        alpha = self._publish(now, t, self._profile.sample_ns(elapsed_ns))
         if t > self._profile.duration:
             # That sample was the rest after the last cycle: the motion is over.
             self.destroy_timer(self._timer)
