@@ -2,8 +2,10 @@
 do not."""
 
 import math
+import subprocess
 import time
 
+import pytest
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rcl_interfaces.msg import Log
 from rclpy.node import Node
@@ -11,6 +13,7 @@ from rclpy.parameter import Parameter
 from rclpy.parameter_client import AsyncParameterClient
 from std_msgs.msg import Bool
 
+from support.package_files import BIN
 from support.ros import Probe
 from vcable_ros.contract import DIAGNOSTICS, LATCHED_QOS, NAMESPACE, READY, RESUME
 from vcable_ros.nodes.common import qos_profile, stamp_ns
@@ -217,3 +220,67 @@ def test_the_ik_nodes_own_status_is_read(session):
     session.spin_until(lambda: trajectory.ik_status is not None, what="ik_node's status")
     assert trajectory.ik_status[0] in {state.value for state in State}
     assert trajectory.ik_doing().startswith('ik_node is ')
+
+
+def test_the_optimal_profile_publishes_the_law_at_its_due_times(session):
+    """profile optimal (issue 24, item 4; limits raised so the law lasts about two seconds): each
+    phase is the law at its time_from_start plus lookahead expanded back at constant α̈, so
+    ik_node's extrapolation over lookahead gives the law there (test_optimal checks the
+    expansion); a change that leaves no law (a geometry off the length limits) is refused
+    with the phases named, and nothing changes."""
+    limits = dict(speed_max=2.0, accel_max=8.0, jerk_max=200.0)
+    trajectory = session.add(TrajectoryNode(context=session.context, parameter_overrides=[
+        Parameter('start_delay', value=0.0), Parameter('profile', value='optimal'),
+        Parameter('wait_for_ready', value=False),
+        *(Parameter(k, value=v) for k, v in limits.items())]))
+    probe = session.add(Probe(session.context))
+    listener = session.add(Listener(session.context))
+    client = AsyncParameterClient(probe, 'trajectory_node')
+    profile = trajectory._profile
+    assert profile.profile == 'optimal' and profile.duration < 3.0
+    session.spin_until(lambda: trajectory.done and client.services_are_ready() and
+                       len(probe.phases) >= trajectory.published,
+                       timeout=20.0, what='the optimal motion to end')
+    moving = 0
+    for msg in probe.phases:
+        point = msg.points[0]
+        duration = point.time_from_start
+        expected = profile.sample_ns(duration.sec * 10**9 + duration.nanosec)
+        received = (point.positions[0], point.velocities[0], point.accelerations[0])
+        # time_from_start to the nanosecond: within a nanosecond's change of the law.
+        assert received == pytest.approx(expected, abs=1e-8), duration
+        moving += point.velocities[0] != 0.0
+    assert moving > 50
+    assert probe.phases[-1].points[0].positions[0] == profile.law.phases[-1]
+
+    def change(name, value):
+        future = client.set_parameters([Parameter(name, value=value)])
+        session.spin_until(future.done, what=f'set {name}')
+        return future.result().results[0]
+
+    refused = change('preset', 'paper_eq20')
+    assert not refused.successful and 'length limits' in refused.reason, refused.reason
+    assert '0.000..0.368' in refused.reason
+    assert trajectory.parameters.values['preset'] == 'paper_text'
+    # At rest a new time_scale is a new profile: its line gives the durations.
+    assert change('time_scale', 2.0).successful
+    session.spin_until(lambda: any('optimal profile' in m.msg for m in listener.logs),
+                       what='the profile line')
+    line = next(m.msg for m in listener.logs if 'optimal profile' in m.msg)
+    assert (f'{2 * profile.duration:.3f} s' in line and
+            f'second order {profile.second_order:.3f} s' in line and 'time_scale 2' in line), line
+
+
+def test_an_optimal_profile_without_a_taut_law_is_refused_at_start_up():
+    """taut: true on the default geometry and limits: one error line with the phase where the
+    controllable set empties and the scale that would admit a taut law, exit code 2, after
+    the search's progress lines."""
+    result = subprocess.run(
+        [str(BIN / 'trajectory_node'), '--ros-args', '-r', f'__ns:=/{NAMESPACE}',
+         '-p', 'profile:=optimal', '-p', 'taut:=true'],
+        capture_output=True, text=True, timeout=60)
+    assert result.returncode == 2, result.stderr
+    errors = [line for line in result.stderr.splitlines() if 'error' in line]
+    assert len(errors) == 1 and 'empties at phase 5.510' in errors[0], result.stderr
+    assert 'x1.63 would admit' in errors[0] and 'Traceback' not in result.stderr
+    assert 'taut: trying the winch limits x' in result.stderr
