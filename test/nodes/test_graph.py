@@ -18,6 +18,7 @@ import time
 import numpy as np
 import pytest
 from rclpy.node import Node
+from rclpy.parameter import Parameter
 from std_srvs.srv import Trigger
 from trajectory_msgs.msg import JointTrajectory
 
@@ -25,6 +26,7 @@ from support.ros import (
     BIN,
     NodeProcess,
     Probe,
+    activated,
     assert_stream_kept,
     setpoint_values,
     write_params,
@@ -39,9 +41,11 @@ from vcable_ros.contract import (
 )
 from vcable_ros.kinematics import CableModel, Geometry
 from vcable_ros.nodes.common import STREAM_QOS, stamp_ns
+from vcable_ros.nodes.ik import REFUSALS, IkNode
+from vcable_ros.nodes.trajectory import TrajectoryNode
 from vcable_ros.params import Limits
 from vcable_ros.profiles import PhaseProfile
-from vcable_ros.stream import phase_at
+from vcable_ros.stream import State, phase_at
 
 FAST = {'period': 2.0, 'rate_hz': 200.0, 'ramp_time': 0.5}
 # A 2 s cycle moves the cables ten times faster than the paper's 20 s.
@@ -359,3 +363,53 @@ def test_stop_during_start_up_is_honoured(tmp_path, executable, sig, moment):
         raise AssertionError(f'{executable} kept running after {sig.name}') from None
     assert process.returncode == 0, err
     assert 'Traceback' not in err
+
+
+# The optimal profile through ik_node, in one process: limits raised so the law lasts about
+# two seconds, and timing windows for a phase that waits for the shared executor.
+OPTIMAL_LIMITS = {'speed_max': 2.0, 'accel_max': 8.0, 'jerk_max': 200.0}
+OPTIMAL_TIMING = {'lookahead': 2.0, 'max_phase_age': 1.9, 'input_timeout': 1.0}
+
+
+@pytest.mark.xfail(strict=True, reason='the stream on whole-cycle caps (curve_bounds) approaches '
+                   'the optimal law instead of joining it, and faults on a jump: it needs the '
+                   'stream on per-phase tables (issue 24, core); remove this mark with it')
+def test_the_optimal_profile_is_followed_exactly_through_ik_node(session):
+    """Issue 24, item 4: trajectory_node's optimal profile (its samples the law at their due
+    time expanded back, optimal.py) played through ik_node: 0 refusals, no hold, every
+    setpoint of the motion the model at the law at its due time to 1e-9 m (the first, at
+    rest, the start), every stream rule and limit kept."""
+    shared = [Parameter(k, value=v) for k, v in OPTIMAL_LIMITS.items()] + [
+        Parameter('lookahead', value=OPTIMAL_TIMING['lookahead'])]
+    ik = activated(session, IkNode(context=session.context, parameter_overrides=[
+        *shared, Parameter('max_phase_age', value=OPTIMAL_TIMING['max_phase_age']),
+        Parameter('input_timeout', value=OPTIMAL_TIMING['input_timeout']),
+        Parameter('require_measured', value=False)]))
+    probe = session.add(Probe(session.context))
+    session.spin_until(probe.matched, what='probe and ik_node to match')
+    trajectory = session.add(TrajectoryNode(context=session.context, parameter_overrides=[
+        *shared, Parameter('profile', value='optimal'), Parameter('start_delay', value=0.0),
+        Parameter('wait_for_subscribers', value=2)]))
+    profile = trajectory._profile
+    # (a hold sends no more: the test fails at once rather than on the timeout)
+    session.spin_until(lambda: ik.stream.state is State.HELD or trajectory.done and len(
+        probe.setpoints[CABLE_SETPOINTS]) >= trajectory.published, timeout=30.0,
+        what='the motion to be served')
+    refused = {k: ik.counts[k] for k in REFUSALS if ik.counts[k]}
+    assert not refused and ik.counts['holds'] == 0, (refused, ik.counts)
+    stamps = {stamp_ns(m.header.stamp): m.points[0].time_from_start for m in probe.phases}
+    setpoints = probe.setpoints[CABLE_SETPOINTS]
+    elapsed = np.array([(lambda d: d.sec + d.nanosec * 1e-9)(stamps[stamp_ns(m.header.stamp)])
+                        for m in setpoints])
+    moving = elapsed > 0.0
+    assert moving.sum() >= profile.duration * 90
+    # The law at each setpoint's due time; a sample of time_from_start t is due at t of the
+    # law (within the nanosecond time_from_start is rounded to, ~1e-9 rad at most).
+    law = np.where(moving[:, None], np.column_stack(profile.batch(elapsed)),
+                   profile.start_rest)
+    model = CableModel(Geometry())
+    expected = np.column_stack(model.batch(*law.T))
+    both = np.array([setpoint_values(m) for m in setpoints])
+    np.testing.assert_allclose(both[:, :2], expected[:, :2], rtol=0, atol=1e-9)
+    np.testing.assert_allclose(both[:, 2:], expected[:, 2:], rtol=0, atol=1e-8)
+    assert_stream_kept(probe, Limits(**OPTIMAL_LIMITS))
