@@ -28,6 +28,7 @@ BAGS = {
     'default': ('default.yaml', False),
     'paper_eq20': ('paper_eq20.yaml', False),
     'watchdog_fault': ('watchdog_fault.yaml', True),
+    'optimal': ('optimal.yaml', False),
 }
 
 
