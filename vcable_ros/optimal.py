@@ -66,7 +66,7 @@ class OptimalProfile:
     direction: int = 1
     time_scale: float = 1.0
     taut: bool = False
-    dynamics: Dynamics = Dynamics()
+    dynamics: Dynamics = None       # the tension box's, with taut (else unused: None)
     progress: object = field(default=None, compare=False, repr=False)
     profile = 'optimal'
 
@@ -81,6 +81,8 @@ class OptimalProfile:
         if not (math.isfinite(self.time_scale) and self.time_scale >= 1.0):
             raise ProfileError(f'time_scale must be at least 1 (it slows the optimal law), '
                                f'got {self.time_scale!r}')
+        if self.taut and self.dynamics is None:
+            raise ProfileError('taut needs the dynamics (mass, inertia, gravity, tensions)')
         key = (self.geometry, self.limits, self.stream_period, self.cycles, self.start_phase,
                self.direction, self.dynamics if self.taut else None)
         if key not in _CACHE:

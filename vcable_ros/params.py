@@ -244,7 +244,8 @@ def profile_from(values, progress=None):
             geometry_from(values), limits_from(values), 1.0 / values['rate_hz'],
             values['lookahead'], **{k: values[k] for k in ('cycles', 'start_phase',
                                                            'direction', 'time_scale', 'taut')},
-            dynamics=dynamics_from(values), progress=progress)
+            # (the dynamics only with taut: without, they change nothing of the law)
+            dynamics=dynamics_from(values) if values['taut'] else None, progress=progress)
     except ProfileError as error:
         raise ParameterError(str(error)) from None
 
