@@ -80,11 +80,13 @@ def test_time_scale_slows_the_law_uniformly():
                                                  abs=1e-12)
 
 
-def test_the_samples_extrapolate_to_the_law_at_their_due_time():
+@pytest.mark.parametrize('jerk_max', [Limits().jerk_max, math.inf])
+def test_the_samples_extrapolate_to_the_law_at_their_due_time(jerk_max):
     """ik_node's own extrapolation (stream.phase_at) of each sample over lookahead is the law
-    at the sample's due time, to 1e-12, on instants close to the law's knots (where α̈
-    changes fastest) and elsewhere; at rest before and after, the sample is the rest."""
-    profile = optimal()
+    at the sample's due time, to 1e-12, on instants just after the law's knots (where α̈
+    changes fastest, or, without a jerk limit, jumps) and elsewhere; at rest before and
+    after, the sample is the rest."""
+    profile = optimal(replace(Limits(), jerk_max=jerk_max))
     knots = profile.law.times
     t = np.concatenate((np.linspace(0.0, profile.duration, 501), knots[::40] + 1e-6))
     for elapsed in t:

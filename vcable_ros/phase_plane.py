@@ -40,10 +40,12 @@ conservative answers here, both exact statements about laws that exist:
   stop's own arc (a window widened until the arc fits it): every cable acceleration stays
   within accel_max and every jerk within jerk_max, for states whose cable accelerations
   are within ACCEL_MARGIN·accel_max.  Never above the second-order stop curve;
-- the jerk-limited cycle time: the fastest member of a family of feasible jerk-limited laws
-  (the optimal α̇(t) averaged over a window in time, then slowed by the least uniform time
-  scale that meets every bound, jerk included, on 20000 instants): an upper bound of the
-  jerk-limited optimum, the second-order time its lower bound.
+- the jerk-limited law (`jerk_cycle`, a TimeLaw): the fastest member of a family of
+  feasible jerk-limited laws (the optimal α̇(t) averaged over a window in time, exact in
+  closed form, then slowed by the least uniform time scale that meets every bound, jerk
+  included, on 20000 instants a cycle, each bound widened by its change between them): its
+  duration an upper bound of the jerk-limited optimum, the second-order time its lower
+  bound.
 
 A stop's last discrete step (a stream of `period`) runs past a continuous stop by at most
 ½ U period², U the largest phase deceleration at rest: the stop curve keeps that many
