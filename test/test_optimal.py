@@ -130,6 +130,5 @@ def test_the_node_values_give_the_profile_of_their_limits():
     values = params.validate('trajectory_node', trajectory_values(speed_max=0.3,
                                                                   lookahead=0.3))
     profile = params.profile_from(values)
-    assert profile == optimal(replace(Limits(), speed_max=0.3)).__class__(
-        Geometry(), replace(Limits(), speed_max=0.3), PERIOD, 0.3)
+    assert profile == OptimalProfile(Geometry(), replace(Limits(), speed_max=0.3), PERIOD, 0.3)
     assert profile.duration > optimal().duration
