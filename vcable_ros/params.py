@@ -289,6 +289,20 @@ class Limits:
         return None
 
 
+def json_values(values):
+    """Parameter values for JSON, which has no infinity: a limit that is off (inf) is null."""
+    return {name: None if isinstance(value, float) and math.isinf(value) else value
+            for name, value in values.items()}
+
+
+def values_from_json(values):
+    """json_values read back: null is inf where a limit may be off."""
+    infinite = {name for specs in NODE_SPECS.values() for name, spec in specs.items()
+                if spec.infinite}
+    return {name: math.inf if value is None and name in infinite else value
+            for name, value in values.items()}
+
+
 def limits_from(values):
     return Limits(*(float(values[k]) for k in ('length_min', 'length_max', 'speed_max',
                                                 'accel_max', 'jerk_max')))

@@ -466,7 +466,7 @@ def test_jerk_max_inf_from_a_params_file_and_by_a_change(tmp_path):
                                   LATCHED_QOS)
         session.spin_until(lambda: configs, what='vcable_config')
         assert ik.parameters.values['jerk_max'] == math.inf == ik.stream.limits.jerk_max
-        assert configs[-1]['parameters']['jerk_max'] == math.inf
+        assert configs[-1]['parameters']['jerk_max'] is None    # JSON has no inf: null
         client = AsyncParameterClient(probe, 'ik_node')
         session.spin_until(client.services_are_ready, what='parameter services')
 
@@ -480,7 +480,7 @@ def test_jerk_max_inf_from_a_params_file_and_by_a_change(tmp_path):
             assert change(value).successful, value
             session.spin_until(lambda: len(configs) > seen, what='vcable_config again')
             assert ik.parameters.values['jerk_max'] == value == ik.stream.limits.jerk_max
-            assert configs[-1]['parameters']['jerk_max'] == value
+            assert configs[-1]['parameters']['jerk_max'] == (None if math.isinf(value) else value)
         for value, reason in ((math.nan, 'out of range'), (-1.0, 'out of range'),
                               (0.0, 'out of range'), ('x', 'type')):
             result = change(value)

@@ -52,7 +52,7 @@ def load_config(bag, params_file=None):
         raise UsageError(f'{bag.path}: no vcable_config message in the bag; give the run\'s '
                          f'configuration with --params-file')
     try:
-        values = bag.config['parameters']
+        values = params.values_from_json(bag.config['parameters'])
         geometry = Geometry.from_dict(bag.config['geometry'])
         return Config(values, geometry, f'vcable_config of {bag.config.get("node", "?")}')
     except (KeyError, TypeError, ValueError, GeometryError, params.ParameterError) as error:

@@ -290,7 +290,8 @@ class IkNode(ManagedVcableNode):
             self.destroy_timer(self._timer)
         # One tick per stream period: the watchdog and the points of a stop.
         self._timer = self.create_timer(1.0 / values['rate_hz'], self.guarded(self._tick))
-        self._config_pub.publish(String(data=json.dumps(self.effective_config(values))))
+        self._config_pub.publish(String(data=json.dumps(self.effective_config(values),
+                                                        allow_nan=False)))
         self.get_logger().info(
             f'{values["preset"]} geometry, {values["orientation"]} orientation; limits '
             f'length [{values["length_min"]}, {values["length_max"]}] m, speed '
@@ -346,7 +347,7 @@ class IkNode(ManagedVcableNode):
 
     def effective_config(self, values):
         """What a bag needs to recompute every setpoint: parameters plus resolved geometry."""
-        return {'node': self.get_fully_qualified_name(), 'parameters': values,
+        return {'node': self.get_fully_qualified_name(), 'parameters': params.json_values(values),
                 'geometry': self._geometry.as_dict()}
 
     def _refuse(self, kind, reason):
