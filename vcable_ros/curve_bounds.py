@@ -14,6 +14,7 @@ wrong; the arc must also keep the lengths within their limits, which `CurveBound
 answers from a table of the cycle.
 """
 
+import dataclasses
 import math
 
 import numpy as np
@@ -22,9 +23,81 @@ from .params import Limits
 
 TWO_PI = 2.0 * math.pi
 GRID = 4096                 # phases of the cycle in the tables
-# Plan within this fraction of accel_max: the acceleration of a cable changes along one
-# step of constant α̈ by about 3 l″ α̇ α̈ Δt + l‴ α̇³ Δt, a few % of the limit at 100 Hz.
+# The fixed plan margin of the whole-cycle bounds (phase_plane's jerk stop assumes it of a
+# start state); the stream's own follows from its period (planning_limits).
 ACCEL_MARGIN = 0.95
+# The least fraction of accel_max the stream plans within; where a period is so long that
+# even this leaves too little room for the drift within a step, the rate is capped instead.
+MARGIN_MIN = 0.5
+BISECTIONS = 40
+
+
+def _drift(plane, accel, rates_squared):
+    """drift(m, X): the largest rate of change of a cable acceleration (m/s^3) within a step
+    of constant α̈ from a state with α̇² ≤ min(the stop curve, X) and α̈ within the interval
+    of m·accel, over the grid: 3|l″||α̇||α̈| + |l‴||α̇|³ with |α̈| ≤ min_i (m·accel +
+    |l_i″|α̇²)/|l_i′| (the steeper cable bounds it), each coefficient widened by its change
+    over the cell (phase_plane.cell_change)."""
+    from .phase_plane import cell_change  # phase_plane imports this module's constants
+    slope = np.maximum(np.abs(plane.d1) - plane.delta1, 1e-12)
+    curvature = np.abs(plane.d2) + plane.delta2
+    third = np.abs(plane.d3) + cell_change(plane.d3)
+
+    def drift(margin, cap=math.inf):
+        x = np.minimum(rates_squared, cap)[:, None]
+        accel_bound = np.min((margin * accel + curvature * x) / slope, axis=1, keepdims=True)
+        rate = np.sqrt(x)
+        return float(np.max(3.0 * curvature * rate * accel_bound + third * rate ** 3))
+    return drift
+
+
+def planning_limits(model, limits: Limits, period):
+    """The limits the stream plans within at stream period `period` (s): accel_max·m and,
+    where needed, a lower speed_max that caps the rate.
+
+    A point's l̈ is l′α̈ + l″α̇², and within the step after it, at constant α̈, it changes at
+    the rate d l̈/dt = 3 l″ α̇ α̈ + l‴ α̇³: by up to period·drift, drift the table maximum of
+    that over the states the stream may enter (under the stop curve of the full limits,
+    α̈ within the acceleration interval; `_drift`).  Every l̈ along the step then stays
+    within accel_max when the points are planned within m·accel_max with
+
+        m·accel_max + period·drift(m, X) ≤ accel_max,
+
+    so the implied acceleration of any three points (a weighted mean of l̈ over two steps)
+    keeps accel_max too.  m is the largest such m ≥ MARGIN_MIN with no rate cap (X = inf);
+    where none is (a long period), m = MARGIN_MIN and X the largest α̇² that keeps it, as a
+    speed_max low enough that α̇² ≤ X wherever the robust slope table allows it."""
+    from .phase_plane import PhasePlane
+    full = PhasePlane(model, limits, math.inf, period)
+    rates_squared = np.nan_to_num(np.fmax(full.stop_curve(1), full.stop_curve(-1)), nan=0.0)
+    drift = _drift(full, limits.accel_max, rates_squared)
+
+    def fits(margin, cap=math.inf):
+        return margin * limits.accel_max + period * drift(margin, cap) <= limits.accel_max
+
+    if fits(1.0):
+        return limits
+    if fits(MARGIN_MIN):
+        low, high = MARGIN_MIN, 1.0
+        for _ in range(BISECTIONS):
+            middle = 0.5 * (low + high)
+            low, high = (middle, high) if fits(middle) else (low, middle)
+        return dataclasses.replace(limits, accel_max=low * limits.accel_max)
+    low, high = 0.0, float(rates_squared.max())
+    for _ in range(BISECTIONS):
+        middle = 0.5 * (low + high)
+        low, high = (middle, high) if fits(MARGIN_MIN, middle) else (low, middle)
+    steepest = (np.abs(full.d1) + full.delta1).max(axis=1)
+    speed = min(limits.speed_max, math.sqrt(low) * float(steepest.min()))
+    return dataclasses.replace(limits, accel_max=MARGIN_MIN * limits.accel_max, speed_max=speed)
+
+
+def planning_plane(model, limits: Limits, period):
+    """The PhasePlane of the limits the stream plans within at stream period `period`
+    (planning_limits; jerk_max as given): every state under its stop curve is one the
+    stream accepts, so a law of this plane (its optimal cycle) is followed as it is."""
+    from .phase_plane import PhasePlane
+    return PhasePlane(model, planning_limits(model, limits, period), limits.jerk_max, period)
 
 
 class CurveBounds:
