@@ -454,10 +454,16 @@ def test_lower_limits_mid_motion_are_admitted_only_if_a_stop_is_possible():
     speed = max(abs(v) for v in points[-1].speeds)
     assert 'beyond speed_max' in stream.admits(Limits(speed_max=0.9 * speed))
     assert stream.admits(Limits(speed_max=1.1 * speed, accel_max=0.5)) is None
-    # An accel_max that holds the last point but not the centrifugal L2·α̇² of a stop at
-    # its speed (curve_bounds: the brake of that speed is zero).
-    assert max(abs(a) for a in points[-1].accels) < 0.05
-    assert 'no stop within them' in stream.admits(Limits(accel_max=0.05))
+    # Per phase, a stop needs less accel_max than the whole-cycle bound's 0.11 m/s^2
+    # (α̇²·L2/0.95): 0.05 lets it stop.
+    assert stream.admits(Limits(accel_max=0.05)) is None
+    # At 6.5 s the longer cable lengthens: a length_max that holds the last point but
+    # leaves it 0.1 mm, less than a stop at accel_max from its speed needs (v²/2a > 2 mm).
+    points, _ = run(stream, profile_phases(SMOOTH, 1.5, offset=5.0), start_ns=T0 + 5 * 10**9)
+    longer = max(range(2), key=lambda i: points[-1].lengths[i])
+    assert points[-1].speeds[longer] ** 2 / 2 > 2e-3
+    assert 'no stop within them' in stream.admits(
+        Limits(length_max=points[-1].lengths[longer] + 1e-4))
 
 
 def test_fuzz_ten_thousand_mixed_phases_keep_the_stream_on_the_curve_and_end_serving():

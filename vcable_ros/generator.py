@@ -11,7 +11,10 @@ picks it as the limits allow (curve_bounds.CurveBounds):
   target and its rate without chatter; the target's own α̈ is fed forward;
 - toward rest, by the strongest deceleration within the limits.
 
-Both keep |α̇| within the speed bound and never enter a state from which no stop exists.
+Both keep |α̇| within the speed bound and never enter a state from which no stop exists
+(CurveBounds.stoppable): toward the target, the step rides the stop curve, taking the
+largest α̈ toward the target whose end state is still stoppable (bisection between the
+wanted α̈ and the brake), so an approach at the boundary neither chatters nor overshoots.
 """
 
 import math
@@ -19,9 +22,7 @@ from dataclasses import dataclass
 
 from .curve_bounds import CurveBounds
 
-# A generated state keeps this much room to the length limits (m), so its stop, stepped in
-# floats, ends inside them; only the trajectory's own point may lie on a limit.
-GENERATED_ROOM = 1e-9
+BOUNDARY_STEPS = 10         # bisection steps of an α̈ that rides the stop curve
 
 
 @dataclass(frozen=True)
@@ -69,9 +70,13 @@ def end_state(command, accel, dt):
 
 def within_at_end(bounds, derivatives_at, command, accel, dt):
     """`accel`, narrowed so that the point it leads to is within the acceleration bounds
-    there too: l′ and l″ change along a step, and fastest where a cable is short."""
+    there too, as it is at the start: l′ and l″ change along a step, and fastest where a
+    cable is short (both ends within the plan is what curve_bounds.planning_limits'
+    margin assumes).  Unchanged where no α̈ keeps both."""
+    lo, hi = bounds.accel_interval(derivatives_at(command.alpha), command.rate)
     alpha, rate = end_state(command, accel, dt)
-    lo, hi = bounds.accel_interval(derivatives_at(alpha), rate)
+    end_lo, end_hi = bounds.accel_interval(derivatives_at(alpha), rate)
+    lo, hi = max(lo, end_lo), min(hi, end_hi)
     return min(max(accel, lo), hi) if lo <= hi else accel
 
 
@@ -84,7 +89,10 @@ def braking(bounds, derivatives_at, command, dt):
     lo, hi = bounds.accel_interval(derivatives_at(command.alpha), rate)
     strongest = lo if rate > 0.0 else hi
     if not (lo <= hi and strongest * rate < 0.0):
-        strongest = -math.copysign(bounds.brake(abs(rate)), rate)
+        # Outside the planning limits (a trajectory point joined within the full ones): the
+        # strongest deceleration they allow.
+        lo, hi = bounds.accel_interval(derivatives_at(command.alpha), rate, 1.0)
+        strongest = lo if rate > 0.0 else hi
     accel = max(strongest, -rate / dt) if rate > 0.0 else min(strongest, -rate / dt)
     if accel == -rate / dt:
         return accel        # at rest at the step's end: no acceleration is reported there
@@ -111,8 +119,22 @@ def toward(bounds: CurveBounds, derivatives_at, command, target, dt):
         rate = math.copysign(rate_max, command.rate + accel * dt)
         accel = min(max((rate - command.rate) / dt, lo), hi)
     accel = within_at_end(bounds, derivatives_at, command, accel, dt)
-    alpha, rate = end_state(command, accel, dt)
-    if not bounds.stoppable(alpha, rate, derivatives_at(alpha)[:2], derivatives_at,
-                            GENERATED_ROOM):
-        return braking(bounds, derivatives_at, command, dt)
-    return accel
+    if stoppable_after(bounds, command, accel, dt):
+        return accel
+    brake = braking(bounds, derivatives_at, command, dt)
+    if not stoppable_after(bounds, command, brake, dt):
+        return brake
+    # The largest α̈ between the brake and the wanted one whose end state can stop.
+    low, high = 0.0, 1.0
+    for _ in range(BOUNDARY_STEPS):
+        middle = 0.5 * (low + high)
+        if stoppable_after(bounds, command, brake + middle * (accel - brake), dt):
+            low = middle
+        else:
+            high = middle
+    return brake + low * (accel - brake)
+
+
+def stoppable_after(bounds, command, accel, dt):
+    """A stop exists from the end of a step of constant `accel` from `command`."""
+    return bounds.stoppable(*end_state(command, accel, dt))

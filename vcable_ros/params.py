@@ -285,6 +285,27 @@ def stream_settings(values):
 AT_REST = (*GEOMETRY, 'lookahead')
 
 
+def timing_violation(lookahead, max_age, timeout, period):
+    """Why the stream's timing cannot keep its points ahead, or None.
+
+    - max_phase_age < lookahead: an accepted phase's point (due at its stamp + lookahead)
+      is still ahead when it is served;
+    - input_timeout + period < lookahead: a stall of the input is seen, and the stop's
+      first point (one period after the last point) sent, before the last point is due.
+      max_phase_age need not be in the sum: phases late by up to it leave less than
+      input_timeout to their due time, but the watchdog also stops once the last point
+      sent is due within a period (SetpointStream._watch), so it is the timeout or that,
+      whichever comes first; this rule makes the timeout come first for phases on time."""
+    if not max_age < lookahead:
+        return (f'max_phase_age ({max_age}) must be below lookahead ({lookahead}): an '
+                f'accepted phase\'s point must still be ahead')
+    if not timeout + period < lookahead:
+        return (f'input_timeout + stream period ({timeout} + {period:g} s) must be below '
+                f'lookahead ({lookahead} s): a stall must be seen, and the stop begun, while '
+                f'the last point is still ahead')
+    return None
+
+
 def dynamics_from(values):
     """The Dynamics (mass, inertia, gravity, tension box) that parameter values describe."""
     try:
@@ -305,10 +326,10 @@ def validate(node, values):
         geometry_from(checked)
     if node == 'ik_node':
         limits_from(checked)
-        if not checked['max_phase_age'] < checked['lookahead']:
-            raise ParameterError(f'max_phase_age ({checked["max_phase_age"]}) must be below '
-                                 f'lookahead ({checked["lookahead"]}): an accepted phase\'s '
-                                 f'point must still be ahead')
+        why = timing_violation(checked['lookahead'], checked['max_phase_age'],
+                               checked['input_timeout'], 1.0 / checked['rate_hz'])
+        if why is not None:
+            raise ParameterError(why)
         dynamics_from(checked)
     return checked
 

@@ -21,12 +21,14 @@ rounding of each length, POSITION_ROUNDING, amplified by the divided difference.
 adapts messages and timers to it.
 """
 
+import dataclasses
 import enum
 import math
 from dataclasses import dataclass
 
-from .curve_bounds import ACCEL_MARGIN, TWO_PI, CurveBounds
+from .curve_bounds import TWO_PI, CurveBounds
 from .generator import Command, braking, toward
+from .params import ParameterError, timing_violation
 from .profiles import PHASE_MAX
 
 SPEED_SLACK = 1e-6          # m, interfaces.md
@@ -34,6 +36,9 @@ POSITION_ROUNDING = 1e-12   # m: float64 lengths near 1 m are exact to 2e-16; th
 # m/s^2: a point's l′α̈ + l″α̇² is a sum of two terms of at most ~10 m/s^2, each exact to a few
 # ulp (2e-15): a thousandfold margin.
 ACCEL_ROUNDING = 1e-12
+# Of accel_max: the acceleration a join may cost the step after it, where the command's rate
+# and the trajectory's differ (the next point's own rules are checked when it comes).
+JOIN_MISMATCH = 0.05
 
 
 class Refusal(Exception):
@@ -251,6 +256,11 @@ class SetpointStream:
 
     def configure(self, model, limits, *, lookahead, max_age, timeout, period, catchup_max,
                   pose_tolerance, require_measured, fault_rejoin, stall_rejoin):
+        """Raises params.ParameterError, changing nothing, for timing that cannot keep the
+        points ahead (params.timing_violation)."""
+        why = timing_violation(lookahead, max_age, timeout, period)
+        if why is not None:
+            raise ParameterError(why)
         moved = model.geometry != self.model.geometry
         if (moved or not hasattr(self, 'bounds') or limits != self.limits
                 or period != self.bounds.step):
@@ -305,8 +315,7 @@ class SetpointStream:
             if why is not None:
                 return f'{why} (the last setpoint)'
         bounds = CurveBounds(self.model, limits, self.bounds.step)
-        if not bounds.stoppable(self.command.alpha, self.command.rate, self.recent[-1].lengths,
-                                bounds.derivatives):
+        if not bounds.stoppable(self.command.alpha, self.command.rate):
             return (f'no stop within them from phase {self.command.alpha:.6f} rad at '
                     f'{self.command.rate:.6f} rad/s')
         return None
@@ -476,21 +485,21 @@ class SetpointStream:
         implied = 2.0 * (alpha_t - self.command.alpha - self.command.rate * dt) / dt ** 2
         # And the rate the stream then implies is the trajectory's own (as its points
         # imply it) so closely that its next point can follow too: the mismatch costs that
-        # step about l′·Δα̇/Δt, within the acceleration the plan leaves free; and within
+        # step about l′·Δα̇/Δt, within JOIN_MISMATCH; and within
         # the speed limit (the point's l̇ scaled to it).  A chord over a gap is no rate.
-        # A stop is sure from the implied rate, or from the point's own (the trajectory
-        # coming to rest on a length limit is its own stop).
+        # A stop is sure from the implied rate: the command keeps it, whatever rate the
+        # trajectory reports (a source coming to rest on a length limit at a rate the
+        # chord does not have would leave the command moving into the limit).
         implied_rate = (alpha_t - self.command.alpha) / dt + 0.5 * accel_t * dt
         scale = abs(implied_rate / reported_rate) if reported_rate else 1.0
+        steepest = max(abs(d) for d in self._derivatives_at(alpha_t)[2:4])
         return (abs(implied) <= self.bounds.phase_accel_max
-                and abs(implied_rate - rate_t) * self.bounds.l1
-                <= (1.0 - ACCEL_MARGIN) * self.limits.accel_max * dt
+                and abs(implied_rate - rate_t) * steepest
+                <= JOIN_MISMATCH * self.limits.accel_max * dt
                 and all(abs(v) * scale <= self.limits.speed_max for v in target.speeds)
                 and rule_violation(self.limits, self.recent, target) is None
                 and (target.at_rest    # the command comes to rest there: nothing to stop
-                     or any(self.bounds.stoppable(alpha_t, rate, target.lengths,
-                                                  self._derivatives_at)
-                            for rate in (implied_rate, reported_rate))))
+                     or self.bounds.stoppable(alpha_t, implied_rate)))
 
     def _derivatives_at(self, alpha):
         """bounds.derivatives, kept for the last two phases asked: a step asks at the
@@ -504,7 +513,10 @@ class SetpointStream:
 
     def _step(self, due_ns, accel, state):
         """Advance the command to `due_ns` at constant `accel` and send its point."""
-        command = self.command
+        return self._send(*self._advanced(self.command, due_ns, accel, state), state)
+
+    def _advanced(self, command, due_ns, accel, state):
+        """(point, command) of `command` advanced to `due_ns` at constant `accel`."""
         dt = (due_ns - command.due_ns) * 1e-9
         rate = command.rate + accel * dt
         if state is State.STOPPING and accel == -command.rate / dt:
@@ -513,7 +525,7 @@ class SetpointStream:
         if state is State.STOPPING and rate == 0.0:
             accel = 0.0     # at rest: the last point of a stop
         point = point_of(self._derivatives_at(alpha), due_ns, rate, accel)
-        return self._send(point, Command(due_ns, alpha, rate, accel), state)
+        return point, Command(due_ns, alpha, rate, accel)
 
     def _send(self, point, command, state):
         why = rule_violation(self.limits, self.recent, point)
@@ -560,17 +572,27 @@ class SetpointStream:
         self._watch(now_ns)
         if self.state is not State.STOPPING:
             return []
-        # One stream period after the last point; a tick that comes later than that (the
-        # process stalled for a lookahead) is due one period after now, so it is still
-        # ahead and the phases that come next (due a lookahead after their stamps) can
-        # follow it.
-        due = self.command.due_ns + self.period_ns
-        if due <= now_ns:
-            due = now_ns + self.period_ns
-        dt = (due - self.command.due_ns) * 1e-9
-        accel = braking(self.bounds, self._derivatives_at, self.command, dt)
+        # One stream period after the last point.  A tick that comes late (the process
+        # stalled) brakes as the ticks it missed would have, a period at a time, and sends
+        # the first point of that stop still ahead of now: the points sent are samples of
+        # one stop each of whose steps keeps the limits, so any two or three of them keep
+        # the stream rules (a divided difference is a mean of l̈ along the steps between).
+        # At rest before now, the rest point is due one period after now (at rest the
+        # command holds at any time), so the phases that come next can follow it.
+        command = self.command
+        while True:
+            due = command.due_ns + self.period_ns
+            accel = braking(self.bounds, self._derivatives_at, command, self.period_ns * 1e-9)
+            point, command = self._advanced(command, due, accel, State.STOPPING)
+            if due > now_ns:
+                break
+            if point.at_rest:
+                due = now_ns + self.period_ns
+                point = dataclasses.replace(point, due_ns=due)
+                command = Command(due, command.alpha, 0.0, 0.0)
+                break
         try:
-            return self._step(due, accel, State.STOPPING)
+            return self._send(point, command, State.STOPPING)
         except Refusal:
             # The guard caught a stop point (a bug, never seen in the fuzz): nothing more
             # is sent, the winches hold the last point.
