@@ -13,8 +13,9 @@ import numpy as np
 import pytest
 
 from benchmarks import stream as stream_bench
+from vcable_ros import params
 from vcable_ros.kinematics import CableModel, Geometry
-from vcable_ros.params import Limits
+from vcable_ros.params import Limits, ParameterError
 from vcable_ros.profiles import PhaseProfile
 from vcable_ros.stream import (
     PHASE_MAX,
@@ -588,3 +589,148 @@ def test_a_fault_of_the_node_stops_along_the_curve_and_holds_until_resume():
     waiting.fault()
     assert waiting.state is State.HELD and waiting.cause is Cause.FAULT
     assert run(waiting, profile_phases(SMOOTH, 0.5))[0] == []
+
+
+# -- issue 24, item 2: the sure stop's holes ------------------------------------------------
+
+def run_at(stream, phases, period_ns, start_ns=T0, stall_at=None, late_ns=0):
+    """Feed phases (α, α̇, α̈) one per period with a tick each period; from index
+    `stall_at` on no phase comes, and the ticks are `late_ns` late (the first one late by
+    that much, the others each a period after it).
+    Returns the points and the refusals."""
+    points, refusals = [], []
+    for k, phase in enumerate(phases):
+        now = start_ns + k * period_ns
+        if stall_at is not None and k >= stall_at:
+            points += stream.tick(now + late_ns + 1)
+            continue
+        try:
+            points += stream.phase(now + min(period_ns // 5, 2_000_000), now, *phase)
+        except Refusal as refusal:
+            refusals.append(refusal.kind)
+        points += stream.tick(now + period_ns // 2)
+    return points, refusals
+
+
+def quintic_phases(alpha0, alpha1, seconds, period_ns, rest=1.0):
+    """A rest-to-rest quintic from α0 to α1 over `seconds`, then `rest` s at α1."""
+    out = []
+    for k in range(int((seconds + rest) * 1e9 / period_ns)):
+        u = min(k * period_ns * 1e-9 / seconds, 1.0)
+        s = u ** 3 * (10 - 15 * u + 6 * u * u)
+        ds = 30 * u * u * (1 - u) ** 2 / seconds
+        dds = 60 * u * (1 - u) * (1 - 2 * u) / seconds ** 2
+        out.append((alpha0 + (alpha1 - alpha0) * s, (alpha1 - alpha0) * ds,
+                    (alpha1 - alpha0) * dds))
+    return out
+
+
+# Cable 2 lengthens over phases 2.5 .. 3.5, to 0.8768 m at 3.5: the longest on the way.
+ON_LIMIT = (2.5, 3.5)
+LIMIT_AT_END = Limits(length_max=float(MODEL.sample(ON_LIMIT[1], 0.0, 0.0)[1]))
+
+
+def test_a_source_coming_to_rest_on_length_max_is_followed_to_rest_by_it():
+    """A 1 kHz quintic rest-to-rest source that ends exactly on length_max: the join
+    requires a sure stop from the rate the command keeps, so the stream follows it while
+    one is, then rides the stop curve to rest next to the limit, no refusal and no hold
+    (it joined from the source's reported rate and then held: 'discontinuous', an implied
+    −7.8 m/s²).  Motion ends up to three cells of the stop table (2π/2048 each) before
+    the arc's end: the cell the limit lies in, one for a stop's last discrete step, and
+    the cell before it, whose far end allows only rest (about 1 mm of cable here)."""
+    lengths = MODEL.batch(np.linspace(*ON_LIMIT, 200), 0.0, 0.0)[0]
+    assert lengths.max() == pytest.approx(LIMIT_AT_END.length_max, abs=1e-15)
+    period_ns = 1_000_000
+    phases = quintic_phases(*ON_LIMIT, 3.0, period_ns, rest=0.5)
+    stream = stream_bench.machine(period_ns, limits=LIMIT_AT_END,
+                                  measured=MODEL.sample(ON_LIMIT[0], 0.0, 0.0)[:2])
+    points, refusals = run_at(stream, phases, period_ns)
+    assert refusals == [] and stream.holds == 0
+    assert independent_violations(points, LIMIT_AT_END) == []
+    assert points[-1].at_rest and stream.blocked is not None
+    assert 0.0 <= LIMIT_AT_END.length_max - points[-1].lengths[1] < 2e-3
+    assert abs(stream.command.alpha - ON_LIMIT[1]) < 3 * 2 * math.pi / 2048
+
+
+def test_a_late_first_stop_tick_brakes_within_the_length_limits():
+    """Stalls at each instant of the last second of that approach to length_max (100 Hz),
+    the first stop tick 0.27 s late: every stop keeps every rule and the length limits and
+    ends at rest, held, or waits at rest where the stream was at rest already (the late
+    tick braked over the whole late interval at one α̈: near the limit the guard caught
+    the point and the winch held a moving one, at 2.98 s and 2.99 s)."""
+    phases = quintic_phases(*ON_LIMIT, 3.0, PERIOD_NS, rest=0.0)
+    start = MODEL.sample(ON_LIMIT[0], 0.0, 0.0)[:2]
+    stopped = 0
+    for stall_at in range(200, 300):
+        stream = stream_bench.machine(PERIOD_NS, limits=LIMIT_AT_END, measured=start)
+        points, refusals = run_at(stream, phases + [None] * 40, PERIOD_NS,
+                                  stall_at=stall_at, late_ns=270_000_000)
+        assert refusals == [] and independent_violations(points, LIMIT_AT_END) == [], stall_at
+        assert points[-1].at_rest and (stream.state is State.HELD
+                                       and stream.cause is Cause.STALL
+                                       or stream.state is State.WAITING), stall_at
+        stopped += stream.state is State.HELD
+    assert stopped > 50
+
+
+@pytest.mark.parametrize('rate_hz, cycle, start', [(10, 8.5, 2.0), (5, 12.0, 3.0),
+                                                   (5, 20.0, 4.0), (1, 20.0, 1.0)])
+def test_a_constant_cycle_at_a_low_rate_keeps_the_rules_without_an_internal_fault(
+        rate_hz, cycle, start):
+    """The planning margin follows from the period: at 10 Hz the approach to a constant
+    8.5 s cycle from phase 2 (and at 5 Hz others) broke the stream's own guard
+    ('discontinuous': an internal acceleration beyond accel_max) with a fixed 0.95 of
+    accel_max.  Now every point keeps the rules (a source it cannot follow at 1 Hz runs
+    away from it: a jump, stopped within the rules), and at 10 Hz it tracks."""
+    period_ns = 10**9 // rate_hz
+    profile = PhaseProfile(period=cycle, cycles=1, profile='constant')
+    phases = [profile.at(k * period_ns * 1e-9) for k in range(int((cycle + 10) * rate_hz))]
+    stream = stream_bench.machine(period_ns, input_timeout=2 * period_ns * 1e-9,
+                                  lookahead=0.1 + 3.5 * period_ns * 1e-9,
+                                  measured=MODEL.sample(start, 0.0, 0.0)[:2])
+    points, refusals = run_at(stream, phases, period_ns)
+    assert 'discontinuous' not in refusals and set(refusals) <= {'jump'}
+    assert independent_violations(points, LIMITS) == []
+    if rate_hz == 10:
+        assert refusals == [] and stream.state is State.TRACKING and points[-1].at_rest
+
+
+@pytest.mark.parametrize('timing, why', [
+    ({'input_timeout': 0.5}, r'input_timeout \+ stream period \(0\.5 \+ 0\.01 s\) must be '
+                             r'below lookahead \(0\.2 s\)'),
+    ({'input_timeout': 0.19}, r'input_timeout \+ stream period'),
+    ({'max_phase_age': 0.2}, r'max_phase_age \(0\.2\) must be below lookahead')])
+def test_timing_that_cannot_keep_the_points_ahead_is_refused_at_configure(timing, why):
+    """input_timeout at or above lookahead was accepted, also while moving: the stop's only
+    point then went out already at rest, 0.31 s after the previous due time."""
+    with pytest.raises(ParameterError, match=why):
+        stream_bench.machine(PERIOD_NS, **timing)
+    with pytest.raises(ParameterError, match=why):
+        params.validate('ik_node', {**params.defaults('ik_node'), **timing})
+    stream = machine()
+    run(stream, profile_phases(SMOOTH, 3.0))
+    settings = params.stream_settings({**params.defaults('ik_node'), **timing})
+    with pytest.raises(ParameterError, match=why):
+        stream.configure(MODEL, LIMITS, **settings)
+    assert stream.timeout_ns == 100_000_000 and stream.max_age_ns == 100_000_000
+    # The defaults keep both rules.
+    params.validate('ik_node', params.defaults('ik_node'))
+
+
+def test_an_approach_at_the_stop_curve_rides_it_without_chatter():
+    """paper_eq20, default limits, fault_rejoin auto: the smooth cycle's refusals at
+    length_min stop the stream, and each rejoin approaches a trajectory faster than the
+    stream may go there.  The approach rides the sure-stop boundary: the cable
+    accelerations do not flip between full acceleration and full braking (bags/paper_eq20
+    had 466 flips of ±0.95 m/s² in 478 points)."""
+    model = CableModel(Geometry.from_preset('paper_eq20'))
+    stream = stream_bench.machine(PERIOD_NS, model=model, measured=model.sample(0.0, 0, 0)[:2],
+                                  fault_rejoin='auto')
+    points, refusals = run(stream, profile_phases(SMOOTH, 20.0))
+    assert 'limit' in refusals and stream.holds >= 1
+    checker = StreamChecker(LIMITS)
+    assert [checker.push(p) for p in points if checker.push(p)] == []
+    accels = np.array([p.accels for p in points])
+    big = np.abs(accels) > 0.5
+    flips = (big[1:] & big[:-1] & (np.sign(accels[1:]) != np.sign(accels[:-1]))).sum()
+    assert flips <= 4
