@@ -127,11 +127,12 @@ def test_within_the_planning_limits_every_step_keeps_the_limits_inside(preset, r
 def test_the_per_phase_stop_cap_is_above_the_whole_cycle_one():
     """paper_eq20: the whole-cycle L2 (8.15 m/rad², phases below length_min included) capped
     |α̇| at sqrt(0.95/L2) = 0.34 rad/s everywhere; per phase, away from the arcs' ends, the
-    stop table allows over 1 rad/s at every allowed phase."""
+    stop table allows about 1 rad/s at every allowed phase (its accel_max less the
+    planning margin and the brake reserve, 0.9 of the limit at 100 Hz)."""
     bounds = bounds_of('paper_eq20')
     old = math.sqrt(ACCEL_MARGIN * bounds.limits.accel_max / 8.146)
     assert old == pytest.approx(0.3415, abs=1e-3)
-    assert bounds.plane.stop_rate_min() > 3 * old
+    assert bounds.plane.stop_rate_min() > 2.5 * old
     # The table is the stop curve's: just above it no stop is sure, just below it one is.
     for alpha in np.linspace(0.0, 2 * math.pi, 41):
         for direction in (1, -1):

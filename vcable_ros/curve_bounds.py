@@ -31,6 +31,9 @@ ACCEL_MARGIN = 0.95
 # accel_max to plan within, the rate is capped instead.
 MARGIN_MIN = 0.1
 BISECTIONS = 40
+BRAKE_RESERVE = 10.0        # 1/s: see brake_reserve
+# rad/s: what the float steps α̇ + α̈Δt leave of a rate brought to rest (~1e-17): at rest.
+RATE_ROUNDING = 1e-12
 
 
 class _StepDrift:
@@ -120,12 +123,24 @@ def planning_limits(model, limits: Limits, period):
                                speed_max=max(speed, 0.0))
 
 
+def brake_reserve(period):
+    """The fraction of the planning accel_max the stop curve assumes: a stop's steps hold the
+    α̈ of their start for a period, while the braking the curve's law uses changes along
+    it, so the stream brakes within the planning limits, 1/(1 + BRAKE_RESERVE·period)
+    times stronger than the curve needs (an allowance sized by the property test,
+    test_stream_property, not derived)."""
+    return 1.0 / (1.0 + BRAKE_RESERVE * period)
+
+
 def planning_plane(model, limits: Limits, period):
-    """The PhasePlane of the limits the stream plans within at stream period `period`
-    (planning_limits; jerk_max as given): every state under its stop curve is one the
-    stream accepts, so a law of this plane (its optimal cycle) is followed as it is."""
-    from .phase_plane import PhasePlane
-    return PhasePlane(model, planning_limits(model, limits, period), limits.jerk_max, period)
+    """The PhasePlane of the limits the stream's stop curve and caps assume at stream period
+    `period`: planning_limits, its accel_max times brake_reserve (jerk_max as given).
+    Every state under its stop curve is one the stream accepts, so a law of this
+    plane (its optimal cycle) is followed as it is."""
+    from .phase_plane import PhasePlane  # phase_plane imports this module's constants
+    plan = planning_limits(model, limits, period)
+    return PhasePlane(model, dataclasses.replace(
+        plan, accel_max=plan.accel_max * brake_reserve(period)), limits.jerk_max, period)
 
 
 class CurveBounds:
@@ -143,7 +158,7 @@ class CurveBounds:
             if len(_TABLES) >= TABLES_KEPT:
                 del _TABLES[next(iter(_TABLES))]
             _TABLES[key] = _stop_tables(model, limits, step)
-        self.plan, self.plane, self._stop, self.l2 = _TABLES[key]
+        self.plan, self.plane, self._stop, self.l2, self._slope = _TABLES[key]
         self.margin = self.plan.accel_max / limits.accel_max if limits.accel_max > 0 else 1.0
         self.spacing = self.plane.spacing
         # Twice the largest |α̈| any feasible motion has at rest (where the steepest cable
@@ -159,10 +174,19 @@ class CurveBounds:
 
     def stop_rate(self, alpha, direction):
         """The largest |α̇| at α, travelling in `direction` (±1), from which a stop within
-        the planning limits exists (0 outside the length limits: only rest)."""
+        the planning limits exists (0 outside the length limits: only rest): α̇² under the
+        line, across α's cell, from the stop curve at the cell's start to the largest x a
+        law from there reaches at its end (`_stop_tables`)."""
         position = alpha / self.spacing
         cell = math.floor(position) if direction > 0 else math.ceil(position)
-        return self._stop[direction][cell % len(self._stop[direction])]
+        start, end = self._stop[direction]
+        k = cell % len(start)
+        through = abs(position - cell)
+        return math.sqrt(max(start[k] + through * (end[k] - start[k]), 0.0))
+
+    def slope_max(self, alpha):
+        """A bound of max_i |l_i′| over the cell of α (the table's, widened by its change)."""
+        return self._slope[math.floor(alpha / self.spacing) % len(self._slope)]
 
     def stoppable(self, alpha, rate, *_):
         """A stop from (α, α̇) exists within the planning limits and the length limits: α̇²
@@ -171,7 +195,7 @@ class CurveBounds:
         needed; the tables have them.)"""
         if rate == 0.0:
             return True
-        return abs(rate) <= self.stop_rate(alpha, 1 if rate > 0.0 else -1)
+        return abs(rate) <= self.stop_rate(alpha, 1 if rate > 0.0 else -1) + RATE_ROUNDING
 
     def accel_interval(self, derivatives, rate, margin=None):
         """[lo, hi] of α̈ at (α, α̇) for which every |l̈_i| ≤ accel_max·margin (lo > hi: none);
@@ -202,25 +226,31 @@ _TABLES = {}
 
 
 def _stop_tables(model, limits, step):
-    """(planning limits, planning plane, {direction: stop rate per cell}, L2) of one model,
-    limits and period.
+    """(planning limits, planning plane, {direction: stop rate per cell}, L2, max |l′| per
+    cell) of one model, limits and period.
 
     The stop curve S (phase_plane, a TOPP-RA backward pass) holds at the grid phases.  A
-    state inside a cell, at phase α between stage k and the next stage k' in the direction
-    of travel, with α̇² ≤ min(S_k, S_k', C_k) can stop: coasting (α̈ = 0) to stage k' keeps
-    every bound of the cell (its rows are robust over the whole cell and linear in x, so
-    they hold from any phase of it at x ≤ C_k, the largest x the cell admits at u = 0),
-    and reaches k' at α̇² ≤ S_k', from which a stop exists.  Linear interpolation of S
-    would need one law from S_k to S_k', which the pass does not promise."""
-    plane = planning_plane(model, limits, step)
+    state inside a cell, a fraction θ of the way from stage k to the next stage in the
+    direction of travel, can stop where α̇² ≤ (1 − θ)·S_k + θ·E_k, E_k the largest x at
+    the next stage that a law from S_k reaches (within the cell's bounds and under the next
+    stage's S): the law from S_k to E_k passes through that line, the cell's bounds are
+    robust over the whole cell and linear in x (so they hold from any phase of it on), and
+    the laws between it and rest (x = 0, u = 0) cover every x below it.  (Interpolating S_k
+    to S_k+1 would need a law between those two, which the pass does not promise.)"""
+    plan, plane = planning_limits(model, limits, step), planning_plane(model, limits, step)
+    two = 2.0 * plane.spacing
     tables = {}
     for direction in (1, -1):
         curve = np.nan_to_num(plane.stop_curve(direction, taut=False), nan=0.0)
         a, b, c = plane.rows(direction, taut=False)
+        # The cell's bounds at x = S_k, both ends (rows: a u + b x_k ≤ c): the largest u.
+        slack = c - b * curve[:, None]
         with np.errstate(divide='ignore', invalid='ignore'):
-            coast = np.where(b > 0, c / b, np.inf).min(axis=1)
-        coast = np.where((np.where(b <= 0, c, 0.0) < 0).any(axis=1), 0.0, coast)
-        x = np.minimum(np.minimum(curve, np.roll(curve, -direction)), coast)
-        tables[direction] = np.sqrt(np.maximum(x, 0.0)).tolist()
+            largest = np.where(a > 0, slack / a, np.inf).min(axis=1)
+        reach = np.minimum(np.roll(curve, -direction), curve + two * largest)
+        tables[direction] = (curve.tolist(),
+                             np.where(curve > 0.0, np.maximum(reach, 0.0), 0.0).tolist())
     d2 = np.abs(plane.d2) + plane.delta2
-    return plane.limits, plane, tables, float(d2.max())
+    slope = (np.abs(plane.d1) + plane.delta1).max(axis=1)
+    return (plan, plane, tables, float(d2.max()),
+            np.maximum(slope, np.roll(slope, -1)).tolist())

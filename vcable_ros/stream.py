@@ -488,18 +488,16 @@ class SetpointStream:
         # step about l′·Δα̇/Δt, within JOIN_MISMATCH; and within
         # the speed limit (the point's l̇ scaled to it).  A chord over a gap is no rate.
         # A stop is sure from the implied rate: the command keeps it, whatever rate the
-        # trajectory reports (a source coming to rest on a length limit at a rate the
-        # chord does not have would leave the command moving into the limit).
+        # trajectory reports, at rest or not (a source coming to rest on a length limit at
+        # a rate the chord does not have would leave the command moving into the limit).
         implied_rate = (alpha_t - self.command.alpha) / dt + 0.5 * accel_t * dt
         scale = abs(implied_rate / reported_rate) if reported_rate else 1.0
-        steepest = max(abs(d) for d in self._derivatives_at(alpha_t)[2:4])
         return (abs(implied) <= self.bounds.phase_accel_max
-                and abs(implied_rate - rate_t) * steepest
+                and abs(implied_rate - rate_t) * self.bounds.slope_max(alpha_t)
                 <= JOIN_MISMATCH * self.limits.accel_max * dt
                 and all(abs(v) * scale <= self.limits.speed_max for v in target.speeds)
                 and rule_violation(self.limits, self.recent, target) is None
-                and (target.at_rest    # the command comes to rest there: nothing to stop
-                     or self.bounds.stoppable(alpha_t, implied_rate)))
+                and self.bounds.stoppable(alpha_t, implied_rate))
 
     def _derivatives_at(self, alpha):
         """bounds.derivatives, kept for the last two phases asked: a step asks at the
