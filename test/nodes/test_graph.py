@@ -49,7 +49,7 @@ FAST_LIMITS = {'speed_max': 5.0, 'accel_max': 50.0}
 # Timing windows wide enough for a loaded test machine (the defaults refuse a phase 0.1 s late
 # and hold after 0.1 s without one): here every phase must be served.  A longer lookahead
 # would not do: extrapolated 0.5 s, this cycle's 0.5 s ramps break accel_max.
-WIDE_TIMING = {'lookahead': 0.3, 'max_phase_age': 0.28, 'input_timeout': 0.5}
+WIDE_TIMING = {'lookahead': 0.3, 'max_phase_age': 0.28, 'input_timeout': 0.28}
 FAST_WINCHES = {'speed_max': 5.0, 'accel_max': 500.0, 'rate_hz': 200.0}
 
 

@@ -33,6 +33,7 @@ from vcable_ros.curve import curve_fit
 from vcable_ros.kinematics import CableModel, Geometry
 from vcable_ros.nodes.common import LATCHED_QOS, STATE_QOS, stamp_ns, trajectory_msg
 from vcable_ros.nodes.ik import REFUSALS, IkNode
+from vcable_ros.params import NODE_SPECS
 from vcable_ros.stream import PHASE_MAX, phase_at
 
 RATE = 2 * math.pi / 20
@@ -47,7 +48,9 @@ LOOKAHEAD = 2.0
 def graph(request):
     """ik_node and a probe; the watchdog only fires in the tests that mark a short timeout."""
     marker = request.node.get_closest_marker('input_timeout')
-    timeout = marker.args[0] if marker else 60.0
+    # Without a mark the longest the timing rules allow (input_timeout + a stream period
+    # below the lookahead): only the tests that mark a short timeout see the watchdog.
+    timeout = marker.args[0] if marker else LOOKAHEAD - 0.02
     session = RosSession()
     ik = activated(session, IkNode(context=session.context, parameter_overrides=[
         Parameter('input_timeout', value=timeout), Parameter('lookahead', value=LOOKAHEAD),
@@ -230,15 +233,15 @@ def test_watchdog_stops_by_a_deceleration_within_accel_max(graph):
     speeds = [max(abs(v) for v in setpoint_values(m)[2:4]) for m in stop]
     assert len(stop) >= 3 and speeds[-1] == 0.0
     assert all(b <= a for a, b in zip(speeds, speeds[1:]))     # slowing down, never faster
-    # A stop along the curve takes at most rate/D(rate) at the phase deceleration every
-    # state below the stop curve has (curve_bounds.CurveBounds.brake), one point per
-    # stream period (10 ms), the first one period after the last point sent.  The rate is
-    # the command's at the last point sent (3·RATE is above the stop curve: the stream
-    # approaches it from below), read back from that point along the curve.
+    # A stop along the curve from the state of the last point sent, which lies under the
+    # stop table (curve_bounds.CurveBounds.stoppable: 3·RATE is above it at some phases,
+    # where the stream lags), one point per stream period (10 ms), the first one
+    # period after the last point sent.  The rate is the command's at the last point
+    # sent, read back from that point along the curve.
     values = setpoint_values(points[moving - 1])
-    rate = abs(curve_fit(ik.stream.model, values[0:2], values[2:4], values[4:6]).alpha_dot)
-    assert 0.0 < rate <= 3 * RATE and ik.stream.bounds.brake(rate) > 0.0
-    assert len(stop) <= rate / ik.stream.bounds.brake(rate) / 0.01 + 2
+    fit = curve_fit(ik.stream.model, values[0:2], values[2:4], values[4:6])
+    assert 0.0 < abs(fit.alpha_dot) <= 3 * RATE * (1 + 1e-12)
+    assert ik.stream.bounds.stoppable(fit.alpha, fit.alpha_dot)
     due = [stamp_ns(m.header.stamp) + stamp_ns(m.points[0].time_from_start) for m in points]
     assert due[moving] - due[moving - 1] == 10_000_000
     assert_stream_kept(probe)
@@ -433,7 +436,9 @@ def test_garbage_parameter_values_are_refused_with_a_reason_while_moving(graph):
             assert result.successful or result.reason, (name, proposal)
             finite = all(map(math.isfinite, proposal if isinstance(proposal, list)
                              else [proposal]))
-            assert finite or not result.successful, (name, proposal)
+            # A limit that may be off (jerk_max: .inf) admits +inf, and only that.
+            off = NODE_SPECS['ik_node'][name].infinite and proposal == math.inf
+            assert finite or off or not result.successful, (name, proposal)
     assert ik.parameters.values == values and ik.internal_errors == 0
     served = ik.counts['setpoints']
     while ik.counts['setpoints'] < served + 5:

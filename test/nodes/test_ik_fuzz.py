@@ -41,7 +41,7 @@ def test_ten_thousand_mixed_messages(session):
     rng = np.random.default_rng(10)
     ik = activated(session, IkNode(context=session.context, parameter_overrides=[
         Parameter('fault_rejoin', value='auto'), Parameter('require_measured', value=False),
-        Parameter('input_timeout', value=1.0),
+        Parameter('input_timeout', value=0.58),
         Parameter('max_phase_age', value=0.5), Parameter('lookahead', value=0.6)]))
     probe = session.add(Probe(session.context))
     session.spin_until(probe.matched, what='probe and ik_node')

@@ -32,7 +32,7 @@ def test_replayed_phases_give_the_reference_model_at_their_due_time(session, nam
     config = recorded.config['parameters']
     stamps = phases.stamp_ns - phases.stamp_ns[0]
     chosen = np.flatnonzero((stamps >= FROM * 1e9) & (stamps < (FROM + SECONDS) * 1e9))
-    wide = {'max_phase_age': 0.25, 'lookahead': 0.3, 'input_timeout': 1.0,
+    wide = {'max_phase_age': 0.25, 'lookahead': 0.3, 'input_timeout': 0.28,
             'require_measured': False}
     ik = activated(session, IkNode(context=session.context, parameter_overrides=[
         Parameter(k, value=v) for k, v in {**config, **wide}.items()

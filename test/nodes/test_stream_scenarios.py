@@ -39,7 +39,7 @@ from vcable_ros.nodes.winch_sim import WinchSimNode
 from vcable_ros.params import Limits
 from vcable_ros.profiles import PhaseProfile
 
-WIDE = {'lookahead': 0.3, 'max_phase_age': 0.25, 'input_timeout': 1.0}
+WIDE = {'lookahead': 0.3, 'max_phase_age': 0.25, 'input_timeout': 0.28}
 PROFILE = PhaseProfile(period=20.0, cycles=0, profile='smooth', ramp_time=2.0)
 MODEL = CableModel(Geometry())
 START = MODEL.sample(0.0, 0.0, 0.0)[0:2]     # the cable lengths at the trajectory's start

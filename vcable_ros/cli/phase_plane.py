@@ -11,7 +11,7 @@ from dataclasses import replace
 
 import numpy as np
 
-from ..curve_bounds import ACCEL_MARGIN, CurveBounds
+from ..curve_bounds import ACCEL_MARGIN, TWO_PI
 from ..dynamics import TensionModel
 from ..kinematics import ORIENTATIONS, PRESETS, CableModel
 from ..params import (
@@ -99,6 +99,14 @@ def configuration(args):
     return ik_values, motion, jerk
 
 
+def whole_cycle_curvature(model, grid=4096):
+    """The stream's former whole-cycle L2 (max |l″| over the cycle, widened by |l‴| over
+    half a cell), for comparison with the stop curve per phase."""
+    spacing = TWO_PI / grid
+    d2 = np.abs(model.batch(np.arange(grid) * spacing, 1.0, 0.0)[2]).max(axis=1)
+    return float(d2.max() + np.abs(np.diff(d2, append=d2[:1])).max() / 2)
+
+
 def analyse(ik_values, motion, jerk_max, taut):
     """The figures of --json, and the planes the figure draws."""
     geometry = geometry_from(ik_values)
@@ -118,7 +126,7 @@ def analyse(ik_values, motion, jerk_max, taut):
            'stop_rate_min': plane.stop_rate_min(),
            'jerk_stop_rate_min': None if math.isinf(jerk_max) else plane.stop_rate_min(jerk=True),
            'old_stop_rate': math.sqrt(ACCEL_MARGIN * limits.accel_max
-                                      / CurveBounds(model, limits).l2)}
+                                      / whole_cycle_curvature(model))}
     if cycle.off_lengths:
         out['reason'] = cycle.reason
         out['taut'] = {'feasible': False, 'empty_at': None, 'scale_needed': None}
