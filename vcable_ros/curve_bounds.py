@@ -137,10 +137,13 @@ def planning_plane(model, limits: Limits, period):
     `period`: planning_limits, its accel_max times brake_reserve (jerk_max as given).
     Every state under its stop curve is one the stream accepts, so a law of this
     plane (its optimal cycle) is followed as it is."""
+    return _plane_of(model, planning_limits(model, limits, period), limits.jerk_max, period)
+
+
+def _plane_of(model, plan, jerk_max, period):
     from .phase_plane import PhasePlane  # phase_plane imports this module's constants
-    plan = planning_limits(model, limits, period)
     return PhasePlane(model, dataclasses.replace(
-        plan, accel_max=plan.accel_max * brake_reserve(period)), limits.jerk_max, period)
+        plan, accel_max=plan.accel_max * brake_reserve(period)), jerk_max, period)
 
 
 class CurveBounds:
@@ -237,7 +240,8 @@ def _stop_tables(model, limits, step):
     robust over the whole cell and linear in x (so they hold from any phase of it on), and
     the laws between it and rest (x = 0, u = 0) cover every x below it.  (Interpolating S_k
     to S_k+1 would need a law between those two, which the pass does not promise.)"""
-    plan, plane = planning_limits(model, limits, step), planning_plane(model, limits, step)
+    plan = planning_limits(model, limits, step)
+    plane = _plane_of(model, plan, limits.jerk_max, step)
     two = 2.0 * plane.spacing
     tables = {}
     for direction in (1, -1):

@@ -39,7 +39,8 @@ from vcable_ros.nodes.winch_sim import WinchSimNode
 from vcable_ros.params import Limits
 from vcable_ros.profiles import PhaseProfile
 
-WIDE = {'lookahead': 0.3, 'max_phase_age': 0.25, 'input_timeout': 0.28}
+# input_timeout + a stream period below the lookahead (the timing rules).
+WIDE = {'lookahead': 0.6, 'max_phase_age': 0.25, 'input_timeout': 0.55}
 PROFILE = PhaseProfile(period=20.0, cycles=0, profile='smooth', ramp_time=2.0)
 MODEL = CableModel(Geometry())
 START = MODEL.sample(0.0, 0.0, 0.0)[0:2]     # the cable lengths at the trajectory's start
@@ -181,7 +182,9 @@ def test_one_phase_on_the_far_side_is_refused_and_the_node_stops(ros):
 
 def test_limits_lowered_mid_motion_stop_within_the_new_limits(ros):
     session, probe = ros
-    ik = ik_node(session)
+    # The source pauses while the change is judged (the new limits' stop tables are built,
+    # some 0.2 s, more on a loaded machine): a timeout the pause cannot reach.
+    ik = ik_node(session, lookahead=1.5, input_timeout=1.4)
     session.spin_until(probe.matched, what='probe and ik_node')
     source = PhaseSource(probe, offset=2.0)     # cruise starts: cable speeds rise
     source.run(session, lambda: ik.counts['setpoints'] > 30, what='tracking')
