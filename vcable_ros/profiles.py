@@ -41,8 +41,9 @@ WRAP_TURNS = 64
 # 1.4e-13 m of length, a seventh of the stream.POSITION_ROUNDING the acceleration rule
 # allows each length (4e-6 m/s² at 1 kHz), and a step from rest at 1 kHz (½α̈Δt², ~1e-6
 # rad) still has 22 bits.  Each doubling of the bound doubles the rounding: measured, at
-# |α| near 2^16 the worst implied acceleration at 1 kHz already leaves the 0.95·accel_max
-# the stream plans to.  A source that runs for hours keeps its phase within the bound by
+# |α| near 2^16 the worst implied acceleration at 1 kHz already leaves the margin of
+# accel_max the stream plans within (0.95 then; 0.9999 at 1 kHz now: curve_bounds).
+# A source that runs for hours keeps its phase within the bound by
 # whole turns (the stream takes a turn as the same pose, not a jump): an endless motion
 # here wraps every WRAP_TURNS turns, and a finite one must end within it (PhaseProfile).
 PHASE_MAX = 2.0 ** 12
