@@ -570,22 +570,24 @@ class SetpointStream:
         self._watch(now_ns)
         if self.state is not State.STOPPING:
             return []
-        # One stream period after the last point.  A tick that comes late (the process
-        # stalled) brakes as the ticks it missed would have, a period at a time, and sends
-        # the first point of that stop still ahead of now: the points sent are samples of
+        # One stream period after the last point.  A tick that comes late (that point is
+        # due already: the process stalled) brakes as the ticks it missed would have, a
+        # period at a time, and sends the first point of that stop due more than a period
+        # after now, so it is still ahead when it arrives: the points sent are samples of
         # one stop each of whose steps keeps the limits, so any two or three of them keep
         # the stream rules (a divided difference is a mean of l̈ along the steps between).
-        # At rest before now, the rest point is due one period after now (at rest the
+        # At rest before then, the rest point is due one period after now (at rest the
         # command holds at any time), so the phases that come next can follow it.
         command = self.command
+        ahead = now_ns if command.due_ns + self.period_ns > now_ns else now_ns + self.period_ns
         while True:
             due = command.due_ns + self.period_ns
             accel = braking(self.bounds, self._derivatives_at, command, self.period_ns * 1e-9)
             point, command = self._advanced(command, due, accel, State.STOPPING)
-            if due > now_ns:
+            if due > ahead:
                 break
             if point.at_rest:
-                due = now_ns + self.period_ns
+                due = max(due, now_ns + self.period_ns)
                 point = dataclasses.replace(point, due_ns=due)
                 command = Command(due, command.alpha, 0.0, 0.0)
                 break

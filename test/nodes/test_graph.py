@@ -57,7 +57,8 @@ FAST_WINCHES = {'speed_max': 5.0, 'accel_max': 500.0, 'rate_hz': 200.0}
 def fast_params(tmp_path):
     return write_params(tmp_path / 'fast.yaml', {
         'trajectory_node': {**FAST, 'wait_for_subscribers': 2},
-        'ik_node': {**FAST_LIMITS, **WIDE_TIMING},
+        # The stream's period that of the phases: the plan margin follows from it.
+        'ik_node': {**FAST_LIMITS, **WIDE_TIMING, 'rate_hz': FAST['rate_hz']},
         'winch_sim_1': FAST_WINCHES, 'winch_sim_2': FAST_WINCHES})
 
 
