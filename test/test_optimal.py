@@ -4,6 +4,7 @@ against every winch limit by finite differences on a fine time grid, time_scale,
 without a rest, the due-time samples, and the refusals."""
 
 import math
+import re
 from dataclasses import replace
 
 import numpy as np
@@ -11,6 +12,7 @@ import pytest
 
 from support import phase_plane_reference as ref
 from vcable_ros import params
+from vcable_ros.curve_bounds import planning_plane
 from vcable_ros.kinematics import CableModel, Geometry
 from vcable_ros.optimal import OptimalProfile, due_time_sample
 from vcable_ros.params import Limits
@@ -31,15 +33,21 @@ def trajectory_values(**values):
 
 @pytest.mark.parametrize('start_phase, direction', [(0.0, 1), (2.5, -1)])
 def test_without_a_jerk_limit_the_duration_is_the_second_order_optimum(start_phase, direction):
-    """Within 0.5 % of Bobrow's passes with exact bounds on a 4x finer grid, never below."""
+    """Within 0.5 % of Bobrow's passes with exact bounds on a 4x finer grid, never below, at
+    the limits the stream plans within (the law must keep a sure stop at every point, so it
+    leaves the stream's brake reserve: docs/phase_plane.md); and no faster than the optimum
+    at the winch limits themselves."""
     limits = Limits(jerk_max=math.inf)
+    model = CableModel(Geometry())
     profile = optimal(limits, start_phase=start_phase, direction=direction)
     start = profile.start_rest[0]
     assert start == pytest.approx(start_phase, abs=math.pi / GRID)
-    brute = ref.optimal_duration(CableModel(Geometry()), limits, start, direction, 4 * GRID)
+    plan = planning_plane(model, limits, PERIOD).limits
+    brute = ref.optimal_duration(model, plan, start, direction, 4 * GRID)
     # (the law's times are a running sum of the cells' times: rounding apart)
     assert profile.duration == pytest.approx(profile.second_order, rel=1e-12)
     assert brute <= profile.duration <= 1.005 * brute
+    assert ref.optimal_duration(model, limits, start, direction, 4 * GRID) < brute
 
 
 def test_the_jerk_limited_law_keeps_every_limit_and_does_not_rest_between_cycles():
@@ -108,13 +116,20 @@ def test_a_cycle_off_the_length_limits_is_refused_naming_the_phases():
 
 
 def test_a_taut_cycle_that_does_not_exist_is_refused_with_the_phase_and_the_scale():
-    """paper_text/tangent: the controllable set empties at 5.510 rad, and the winch limits
-    x1.63 admit a taut law (test_phase_plane's verdict); the search says what it tries."""
+    """paper_text/tangent: the controllable set empties near 5.51 rad, and the winch limits
+    x1.63 admit a taut law at the winch limits themselves (test_phase_plane's verdict); the
+    law played keeps the stream's plan, whose accel_max is a fraction f of the winch's, so
+    the scale it needs lies between 1.63 and 1.63/f (the bisection's 1e-3 apart); the search
+    says what it tries."""
     heard = []
     with pytest.raises(params.ParameterError) as refusal:
         params.validate('trajectory_node', trajectory_values(taut=True), heard.append)
     reason = str(refusal.value)
-    assert 'empties at phase 5.510' in reason and 'x1.63 would admit' in reason, reason
+    assert 'empties at phase 5.51' in reason, reason
+    scale = float(re.search(r'x([0-9.]+) would admit', reason).group(1))
+    limits = Limits()
+    fraction = planning_plane(CableModel(Geometry()), limits, PERIOD).limits.accel_max
+    assert 1.63 < scale <= 1.63 / (fraction / limits.accel_max) * 1.002, reason
     assert heard and all(m.startswith('taut: trying the winch limits x') for m in heard)
 
 

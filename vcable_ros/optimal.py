@@ -2,7 +2,7 @@
 allow (docs/phase_plane.md, "The optimal profile").
 
 The law is the phase plane's (phase_plane.py) of the limits the IK stream plans within
-(`planning_plane`), so the stream accepts every point of it: with jerk_max inf the
+(`curve_bounds.planning_plane`), so the stream accepts every point of it: with jerk_max inf the
 second-order optimum (constant α̈ per cell), else the jerk-limited law of
 PhasePlane.jerk_cycle; over `cycles` cycles without a stop between them, then slowed
 uniformly by `time_scale` (α(t/k)).  With `taut` the tension box of the dynamics joins the
@@ -20,10 +20,11 @@ rest continuously.  Nothing here imports rclpy.
 import math
 from dataclasses import dataclass, field
 
+from .curve_bounds import planning_plane
 from .dynamics import Dynamics, TensionModel
 from .kinematics import CableModel, Geometry
 from .params import Limits
-from .phase_plane import PhasePlane, taut_refusal, with_tensions
+from .phase_plane import taut_refusal, with_tensions
 from .profiles import ProfileError
 
 # The cycles a law is planned over at once: the passes and the jerk law's checks grow with
@@ -33,14 +34,6 @@ CYCLES_MAX = 20
 # and the node compares the profile it runs with the one proposed).
 CACHE_SIZE = 8
 _CACHE = {}
-
-
-def planning_plane(model, limits, period):
-    """The phase plane of the limits the IK stream plans within.
-
-    STAND-IN until `curve_bounds.planning_plane(model, limits, period)` (issue 24, the
-    stream on per-phase tables) lands: swap this body for that call at the merge."""
-    return PhasePlane(model, limits, limits.jerk_max, period)
 
 
 def due_time_sample(phase, lookahead):

@@ -372,9 +372,6 @@ OPTIMAL_LIMITS = {'speed_max': 2.0, 'accel_max': 8.0, 'jerk_max': 200.0}
 OPTIMAL_TIMING = {'lookahead': 2.0, 'max_phase_age': 1.9, 'input_timeout': 1.0}
 
 
-@pytest.mark.xfail(strict=True, reason='the stream on whole-cycle caps (curve_bounds) approaches '
-                   'the optimal law instead of joining it, and faults on a jump: it needs the '
-                   'stream on per-phase tables (issue 24, core); remove this mark with it')
 def test_the_optimal_profile_is_followed_exactly_through_ik_node(session):
     """Issue 24, item 4: trajectory_node's optimal profile (its samples the law at their due
     time expanded back, optimal.py) played through ik_node: 0 refusals, no hold, every
