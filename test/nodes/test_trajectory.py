@@ -15,6 +15,7 @@ from std_msgs.msg import Bool
 
 from support.package_files import BIN
 from support.ros import Probe
+from vcable_ros import params
 from vcable_ros.contract import DIAGNOSTICS, LATCHED_QOS, NAMESPACE, READY, RESUME
 from vcable_ros.nodes.common import qos_profile, stamp_ns
 from vcable_ros.nodes.health import status_name
@@ -274,13 +275,17 @@ def test_the_optimal_profile_publishes_the_law_at_its_due_times(session):
 def test_an_optimal_profile_without_a_taut_law_is_refused_at_start_up():
     """taut: true on the default geometry and limits: one error line with the phase where the
     controllable set empties and the scale that would admit a taut law, exit code 2, after
-    the search's progress lines."""
+    the search's progress lines: the reason params.validate gives the same values."""
+    with pytest.raises(params.ParameterError) as refusal:
+        params.validate('trajectory_node', {**params.defaults('trajectory_node'),
+                                            'profile': 'optimal', 'taut': True})
     result = subprocess.run(
         [str(BIN / 'trajectory_node'), '--ros-args', '-r', f'__ns:=/{NAMESPACE}',
          '-p', 'profile:=optimal', '-p', 'taut:=true'],
         capture_output=True, text=True, timeout=60)
     assert result.returncode == 2, result.stderr
     errors = [line for line in result.stderr.splitlines() if 'error' in line]
-    assert len(errors) == 1 and 'empties at phase 5.510' in errors[0], result.stderr
-    assert 'x1.63 would admit' in errors[0] and 'Traceback' not in result.stderr
+    assert len(errors) == 1 and str(refusal.value) in errors[0], result.stderr
+    assert 'empties at phase 5.51' in errors[0] and 'would admit' in errors[0]
+    assert 'Traceback' not in result.stderr
     assert 'taut: trying the winch limits x' in result.stderr
