@@ -222,50 +222,51 @@ class PhasePlane:
 
     def backward(self, index, direction, scale, taut, terminal, cyclic=False, open_ends=False,
                  margin=0):
-        """Controllable sets along the path through the table indices `index` (stage j's
-        cell runs to stage j + 1): the x at stage j from which a law reaches the set at the
-        next stage, and at the last stage `terminal` (lo, hi).  A forbidden cell (lengths)
-        leaves only rest there (or, with `open_ends`, the bound of the stage alone), and so
-        do the `margin` cells before it.  `cyclic`: the path is the whole cycle, swept
-        until the sets settle."""
-        static_lo, static_hi, rest_ok, by_hi, by_lo, flat_hi, flat_lo = self._pass_rows(
-            direction, scale, taut)
-        (hi_top, hi_bottom), (lo_top, lo_bottom) = by_hi, by_lo
+        """Controllable sets along the path through the table indices `index` (consecutive in
+        `direction`: stage j's cell runs to stage j + 1): the x at stage j from which a law
+        reaches the set at the next stage, and at the last stage `terminal` (lo, hi).  A
+        forbidden cell (lengths) leaves only rest there (or, with `open_ends`, the bound of
+        the stage alone), and so do the `margin` cells before it.  `cyclic`: the path is the
+        whole cycle, swept until the sets settle."""
+        stages, rest_ok = self._pass_rows(direction, scale, taut)
         n = len(index)
         lo, hi = [0.0] * n, [0.0] * n
         lo[-1], hi[-1] = terminal
         cells = self._cells(index, direction, margin).tolist()
         index = index.tolist()
-        for _ in range(SWEEPS if cyclic else 1):
-            previous = list(hi)
+        for sweep in range(SWEEPS if cyclic else 1):
+            previous_lo, previous_hi = list(lo), list(hi)
             for j in range(n - 2, -1, -1):
                 k = index[j]
                 if not cells[j]:
                     if open_ends:
-                        lo[j], hi[j] = static_lo[k], static_hi[k]
+                        bottom, top = stages[k][:2]
                     else:
-                        lo[j], hi[j] = (0.0, 0.0) if rest_ok[k] else (1.0, 0.0)
-                    continue
-                h, m = hi[j + 1], -lo[j + 1]
-                if h < -m or h < flat_hi[k] or -m > flat_lo[k]:
-                    lo[j], hi[j] = 1.0, 0.0
-                    continue
-                # Each bound: x ≤ r h + t (r > 0) or x ≥ r h + t (r < 0), h the next stage's
-                # hi (for u's bounds from below) or −lo (from above).
-                top, bottom = static_hi[k], static_lo[k]
-                for r, t in hi_top[k]:
-                    top = min(top, r * h + t)
-                for r, t in lo_top[k]:
-                    top = min(top, r * m + t)
-                for r, t in hi_bottom[k]:
-                    bottom = max(bottom, r * h + t)
-                for r, t in lo_bottom[k]:
-                    bottom = max(bottom, r * m + t)
+                        bottom, top = (0.0, 0.0) if rest_ok[k] else (1.0, 0.0)
+                else:
+                    h, m = hi[j + 1], -lo[j + 1]
+                    bottom, top, hi_top, lo_top, hi_bottom, lo_bottom, flat_hi, flat_lo = \
+                        stages[k]
+                    if h < -m or h < flat_hi or -m > flat_lo:
+                        bottom, top = 1.0, 0.0
+                    else:
+                        # Each bound: x ≤ r h + t (r > 0) or x ≥ r h + t (r < 0), h the next
+                        # stage's hi (for u's bounds from below) or −lo (from above).
+                        for r, t in hi_top:
+                            top = min(top, r * h + t)
+                        for r, t in lo_top:
+                            top = min(top, r * m + t)
+                        for r, t in hi_bottom:
+                            bottom = max(bottom, r * h + t)
+                        for r, t in lo_bottom:
+                            bottom = max(bottom, r * m + t)
+                if sweep and bottom == previous_lo[j] and top == previous_hi[j]:
+                    break     # the stages before it follow from it as in the last sweep
                 lo[j], hi[j] = bottom, top
             if not cyclic:
                 break
             lo[-1], hi[-1] = lo[0], hi[0]
-            if previous == hi:
+            if previous_hi == hi:
                 break
         else:
             if cyclic:
@@ -273,14 +274,17 @@ class PhasePlane:
         return Pass(np.array(lo), np.array(hi))
 
     def _pass_rows(self, direction, scale, taut):
-        """The backward pass's bounds per stage, as lists: the projection of the stage's own
-        bounds, whether rest keeps them, and its bounds on u paired with the next stage's set:
+        """The backward pass's bounds per table index k, as tuples (the projection lo, hi of
+        the stage's own bounds, then its bounds on u paired with the next stage's set, then
+        the bounds on the next stage's set alone), and whether rest keeps each stage's bounds:
         u ≥ (c − b x)/a (a < 0) with x + 2Δu ≤ hi gives x (1 − 2Δ b/a) ≤ hi − 2Δ c/a;
         u ≤ (c − b x)/a (a > 0) with x + 2Δu ≥ lo gives x (2Δ b/a − 1) ≤ 2Δ c/a − lo.
-        Each as (1/p, q/p) of x p ≤ q + h, split by the sign of p."""
+        Each as (1/p, q/p) of x p ≤ q + h, split by the sign of p, and only those that can
+        bind for a next stage's set within its own bounds (the next stage: k + direction)."""
         key = (direction, scale, taut)
         if key not in self._pass_cache:
-            a, b, c = self.rows(direction, scale, taut)
+            # The rows along axis 0 (as _envelope takes them).
+            a, b, c = (np.ascontiguousarray(v.T) for v in self.rows(direction, scale, taut))
             static_lo, static_hi = self.velocity_limit(direction, scale, taut)
             two = 2.0 * self.spacing
             with np.errstate(divide='ignore', invalid='ignore'):
@@ -288,20 +292,23 @@ class PhasePlane:
                 p = np.where(a == 0, np.nan, sign * (1.0 - two * b / a))
                 q = -sign * two * c / a
                 r, t = 1.0 / p, q / p
-            # The next stage's set lies within [0, span]: the largest finite x̄.
+            # The next stage's set lies within [0, its x̄] (the largest finite x̄ where that
+            # is infinite): a set the pass carries is within its stage's own bounds.
             span = float(np.max(np.where(np.isfinite(static_hi), static_hi, 0.0), initial=0.0))
+            reach = np.minimum(np.roll(static_hi, -direction), span)
             lists = []
-            for side, ends in ((a < 0, (0.0, span)), (a > 0, (-span, 0.0))):
+            for side, ends in ((a < 0, (0.0, reach)), (a > 0, (-reach, 0.0))):
                 for bound, sense in ((side & (p > 0), 1.0), (side & (p < 0), -1.0)):
                     lists.append(_envelope(r, t, bound, ends,
                                            static_hi if sense > 0 else static_lo, sense))
             # p = 0 (the far end's speed bound): 0 ≤ q + h, a bound on the next stage's set.
             flat = p == 0
-            flat_hi = np.where(flat & (a < 0), -q, -np.inf).max(axis=1)   # next hi ≥ it
-            flat_lo = np.where(flat & (a > 0), q, np.inf).min(axis=1)     # next lo ≤ it
-            self._pass_cache[key] = (static_lo.tolist(), static_hi.tolist(),
-                                     (c >= 0).all(axis=1).tolist(), lists[:2], lists[2:],
-                                     flat_hi.tolist(), flat_lo.tolist())
+            flat_hi = np.where(flat & (a < 0), -q, -np.inf).max(axis=0)   # next hi ≥ it
+            flat_lo = np.where(flat & (a > 0), q, np.inf).min(axis=0)     # next lo ≤ it
+            (hi_top, hi_bottom), (lo_top, lo_bottom) = lists[:2], lists[2:]
+            stages = list(zip(static_lo.tolist(), static_hi.tolist(), hi_top, lo_top,
+                              hi_bottom, lo_bottom, flat_hi.tolist(), flat_lo.tolist()))
+            self._pass_cache[key] = (stages, (c >= 0).all(axis=0).tolist())
         return self._pass_cache[key]
 
     def _cells(self, index, direction, margin=0):
@@ -344,7 +351,7 @@ class PhasePlane:
 
     def _rest(self, k, direction, scale, taut):
         """The set of rest at table index k: {0} where u = 0 keeps every bound, else empty."""
-        return (0.0, 0.0) if self._pass_rows(direction, scale, taut)[2][k] else (1.0, 0.0)
+        return (0.0, 0.0) if self._pass_rows(direction, scale, taut)[1][k] else (1.0, 0.0)
 
     def stop_rate_min(self, scale=1.0, taut=None, jerk=False):
         """The largest |α̇| from which a stop exists at every allowed phase in both
@@ -608,35 +615,35 @@ def cycle_times(cycle):
 
 def _envelope(r, t, valid, ends, static, sense):
     """Per stage, the bounds x ≤ r h + t (sense 1; x ≥ ... for sense −1) among the `valid`
-    rows that can bind for h within `ends`: a row another row tightens at both ends (so in
-    between), or that the stage's own bound `static` tightens there, is dropped.  Lists of
-    (r, t) pairs, one list per stage."""
+    rows that can bind for h within `ends` (rows along axis 0, stages along axis 1): a row
+    another row tightens at both ends (so in between), or that the stage's own bound
+    `static` tightens there, is dropped.  Lists of (r, t) pairs, one list per stage."""
     r, t, valid = _first(valid, r, t)
     with np.errstate(invalid='ignore'):
         value = [np.where(valid, sense * (r * h + t), np.inf) for h in ends]
-    static = sense * np.asarray(static)[:, None]
+    static = sense * np.asarray(static)
     keep = valid & ~((value[0] >= static) & (value[1] >= static))
-    order = np.arange(r.shape[1])
-    tighter = ((value[0][:, :, None] <= value[0][:, None, :])
-               & (value[1][:, :, None] <= value[1][:, None, :])
-               & ((value[0][:, :, None] < value[0][:, None, :])
-                  | (value[1][:, :, None] < value[1][:, None, :])
-                  | (order[:, None] < order[None, :])))
-    keep &= ~(tighter & keep[:, :, None]).any(axis=1)
-    rows, cols = np.nonzero(keep)
-    lists = [[] for _ in range(len(r))]
-    for k, rk, tk in zip(rows.tolist(), r[rows, cols].tolist(), t[rows, cols].tolist()):
-        lists[k].append((rk, tk))
-    return lists
+    order = np.arange(len(r))[:, None, None]
+    tighter = ((value[0][:, None] <= value[0][None, :])
+               & (value[1][:, None] <= value[1][None, :])
+               & ((value[0][:, None] < value[0][None, :])
+                  | (value[1][:, None] < value[1][None, :])
+                  | (order < order.transpose(1, 0, 2))))
+    keep &= ~(tighter & keep[:, None, :]).any(axis=0)
+    # Stage by stage, each stage's rows in order: sliced by the counts.
+    keep = keep.T
+    pairs = list(zip(r.T[keep].tolist(), t.T[keep].tolist()))
+    ends = np.cumsum(keep.sum(axis=1)).tolist()
+    return [pairs[start:end] for start, end in zip([0] + ends[:-1], ends)]
 
 
 def _first(mask, *rows):
-    """The rows (stages × K) with each stage's `mask` ones first, cut to the largest count
+    """The rows (K × stages) with each stage's `mask` ones first, cut to the largest count
     of a stage, and the mask so ordered: the pairwise work then runs on the rows that
     count."""
-    order = np.argsort(~mask, axis=1, kind='stable')[:, :max(int(mask.sum(axis=1).max()), 1)]
-    return (*(np.take_along_axis(v, order, 1) for v in rows),
-            np.take_along_axis(mask, order, 1))
+    order = np.argsort(~mask, axis=0, kind='stable')[:max(int(mask.sum(axis=0).max()), 1)]
+    return (*(np.take_along_axis(v, order, 0) for v in rows),
+            np.take_along_axis(mask, order, 0))
 
 
 def _quadratic_min(value, slope, k, h):
@@ -652,23 +659,27 @@ def _projection(a, b, c):
     """[lo, hi] of the x ≥ 0 with a u satisfying every row a u + b x ≤ c, per stage (rows
     along the last axis): the pairs of a lower (a < 0) and an upper (a > 0) bound of u, and
     the rows without u.  hi < lo where none."""
+    # The rows along axis 0 from here: numpy's inner loops run along the stages, not over
+    # a handful of rows each (3-4x the time).
+    a, b, c = (np.ascontiguousarray(v.T) for v in (a, b, c))
     # (c_j − b_j x)/a_j ≤ (c_k − b_k x)/a_k, times a_j a_k < 0: P x ≤ R.
     aj, bj, cj, lower = _first(a < 0, a, b, c)
     ak, bk, ck, upper = _first(a > 0, a, b, c)
-    aj, bj, cj = (v[:, :, None] for v in (aj, bj, cj))
-    ak, bk, ck = (v[:, None, :] for v in (ak, bk, ck))
-    pair = lower[:, :, None] & upper[:, None, :]
+    aj, bj, cj = (v[:, None] for v in (aj, bj, cj))
+    ak, bk, ck = (v[None, :] for v in (ak, bk, ck))
+    pair = lower[:, None] & upper[None, :]
     with np.errstate(invalid='ignore'):       # an infinite limit (c = inf) bounds nothing
         P = np.where(pair, bj * ak - bk * aj, 0.0)
         R = np.where(pair, cj * ak - ck * aj, math.inf)
     alone = a == 0
-    P = np.concatenate((P.reshape(len(a), -1), np.where(alone, b, 0.0)), 1)
-    R = np.concatenate((R.reshape(len(a), -1), np.where(alone, c, math.inf)), 1)
+    stages = a.shape[1]
+    P = np.concatenate((P.reshape(-1, stages), np.where(alone, b, 0.0)), 0)
+    R = np.concatenate((R.reshape(-1, stages), np.where(alone, c, math.inf)), 0)
     with np.errstate(divide='ignore', invalid='ignore'):
         bound = R / P
-    hi = np.where(P > 0, bound, math.inf).min(axis=1)
-    lo = np.maximum(np.where(P < 0, bound, 0.0).max(axis=1), 0.0)
-    hi = np.where((np.where(P == 0, R, 0.0) < 0).any(axis=1), -1.0, hi)
+    hi = np.where(P > 0, bound, math.inf).min(axis=0)
+    lo = np.maximum(np.where(P < 0, bound, 0.0).max(axis=0), 0.0)
+    hi = np.where((np.where(P == 0, R, 0.0) < 0).any(axis=0), -1.0, hi)
     return lo, hi
 
 
