@@ -252,14 +252,23 @@ class PhasePlane:
                     else:
                         # Each bound: x ≤ r h + t (r > 0) or x ≥ r h + t (r < 0), h the next
                         # stage's hi (for u's bounds from below) or −lo (from above).
+                        # (min and max as comparisons: no call per bound)
                         for r, t in hi_top:
-                            top = min(top, r * h + t)
+                            value = r * h + t
+                            if value < top:
+                                top = value
                         for r, t in lo_top:
-                            top = min(top, r * m + t)
+                            value = r * m + t
+                            if value < top:
+                                top = value
                         for r, t in hi_bottom:
-                            bottom = max(bottom, r * h + t)
+                            value = r * h + t
+                            if value > bottom:
+                                bottom = value
                         for r, t in lo_bottom:
-                            bottom = max(bottom, r * m + t)
+                            value = r * m + t
+                            if value > bottom:
+                                bottom = value
                 if sweep and bottom == previous_lo[j] and top == previous_hi[j]:
                     break     # the stages before it follow from it as in the last sweep
                 lo[j], hi[j] = bottom, top
@@ -413,23 +422,23 @@ class PhasePlane:
 
     # -- jerk ---------------------------------------------------------------------------
 
-    def _window_max(self, levels, direction, cells):
-        """Per grid phase k, the largest of a table over the phases k, k + direction, ...,
-        `cells` (array) steps on, cyclic: a sparse table's query (`levels`: _levels)."""
+    def _window_max(self, levels, direction, cells, k):
+        """At grid phases k (array), the largest of each table over the phases k,
+        k + direction, ..., `cells` (array, one per k) steps on, cyclic: a sparse table's
+        query (`levels`: _levels, tables along its first axis)."""
         cells = np.minimum(cells, self.grid - 1).astype(int)
         j = np.floor(np.log2(cells + 1)).astype(int)
-        k = np.arange(self.grid)
-        stack = np.stack(levels)
         other = (k + direction * (cells + 1 - (1 << j))) % self.grid
-        return np.maximum(stack[j, k], stack[j, other])
+        return np.maximum(levels[:, j, k], levels[:, j, other])
 
     def _levels(self, values, direction):
-        """Sparse table of `values`: level j holds the max over 2**j phases on from each."""
+        """Sparse tables of `values` (tables × grid): level j holds the max over 2**j
+        phases on from each; shape (tables, levels, grid)."""
         levels = [values]
         while (1 << len(levels)) <= self.grid:
             shift = 1 << (len(levels) - 1)
-            levels.append(np.maximum(levels[-1], np.roll(levels[-1], -direction * shift)))
-        return levels
+            levels.append(np.maximum(levels[-1], np.roll(levels[-1], -direction * shift, 1)))
+        return np.stack(levels, 1)
 
     def _room_ahead(self, direction):
         """Per grid phase, the phase to the end of its allowed arc in `direction` (inf on a
@@ -461,8 +470,8 @@ class PhasePlane:
         if key in self._stop:
             return self._stop[key]
         lim = self.limits
-        bounds = [self._levels((np.abs(v) + cell_change(v)).max(axis=1), direction)
-                  for v in (self.d1, self.d2, self.d3)]
+        bounds = self._levels(np.stack([(np.abs(v) + cell_change(v)).max(axis=1)
+                                        for v in (self.d1, self.d2, self.d3)]), direction)
         room = np.full(self.grid, np.inf) if open_ends else \
             self._room_ahead(direction) - self._last_step()
         stop = JerkStop(lim.accel_max, lim.speed_max, self.jerk_max, margin)
@@ -474,14 +483,21 @@ class PhasePlane:
             # The constants over the stop's arc: from the phase's own, widened until the
             # arc they give lies within the window they were taken over.
             cells = np.zeros(self.grid, dtype=int)
-            ok = np.zeros(self.grid, dtype=bool)
+            arc, exists = np.empty(self.grid), np.empty(self.grid, dtype=bool)
+            # A phase whose window stays gets the same arc again: only the others are
+            # computed anew.
+            at = np.arange(self.grid)
             for _ in range(WINDOW_STEPS):
-                L = [self._window_max(level, direction, cells) for level in bounds]
-                arc, exists = stop.arc(rate, U, *L)
+                arc[at], exists[at] = stop.arc(
+                    rate[at], U[at], *self._window_max(bounds, direction, cells[at], at))
                 need = np.where(np.isfinite(arc), np.ceil(arc / self.spacing), self.grid) + 1
                 ok = exists & (need <= cells) & (arc <= room)
-                cells = np.where(ok, cells, np.minimum(np.maximum(need, 2 * cells + 1),
+                wider = np.where(ok, cells, np.minimum(np.maximum(need, 2 * cells + 1),
                                                        self.grid - 1)).astype(int)
+                at = np.flatnonzero(wider != cells)
+                if not len(at):
+                    break
+                cells = wider
             low, high = np.where(ok, rate, low), np.where(ok, high, rate)
         # A jerk-limited stop is a stop: both curves are sound, so is the lower of the two
         # (their discretisations of an arc's end differ).
@@ -577,30 +593,31 @@ class JerkStop:
         """(the stop's phase arc, whether the stop keeps every bound), elementwise: the
         shortest over braking decelerations D of BRAKE_FRACTIONS of the largest (a milder
         brake needs a shorter ramp, so less drift)."""
-        best = np.full(r.shape, np.inf)
-        for fraction in BRAKE_FRACTIONS:
-            peak = r.copy()
-            ok = np.zeros(r.shape, dtype=bool)
-            for _ in range(steps):
-                with np.errstate(divide='ignore', invalid='ignore', over='ignore'):
-                    # An infinite peak (no stop at an earlier step) gives NaN: not valid.
-                    D = fraction * (self.accel - L2 * peak ** 2) / L1
-                    sigma = (self.jerk - 3.0 * L2 * peak * np.maximum(U, D)
-                             - L3 * peak ** 3) / L1
-                    valid = (D > 0) & (sigma > 0)
-                    new_peak = np.where(valid, r + U ** 2 / (2.0 * sigma), np.inf)
-                ok = valid & (new_peak <= peak)
-                # A little above the new estimate: the iteration nears its fixed point from
-                # below (σ falls as r_p grows), so the next step can confirm it.
-                peak = np.where(ok, peak, new_peak * 1.01)
+        # Every fraction at once, one per row.
+        fraction = np.array(BRAKE_FRACTIONS)[:, None]
+        peak = np.repeat(r[None], len(BRAKE_FRACTIONS), 0)
+        for _ in range(steps):
             with np.errstate(divide='ignore', invalid='ignore', over='ignore'):
-                ramp = (U + D) / sigma
-                arc_in = peak * ramp
-                drift = (L2 * arc_in * np.maximum(U, D) + L3 * arc_in * peak ** 2
-                         + L2 * (peak ** 2 - r ** 2))
-                ok &= (drift <= (1.0 - self.margin) * self.accel) & (L1 * peak <= self.speed)
-                best = np.where(ok, np.minimum(best, peak * (ramp + peak / D + D / sigma)),
-                                best)
+                # An infinite peak (no stop at an earlier step) gives NaN: not valid.
+                D = fraction * (self.accel - L2 * peak ** 2) / L1
+                sigma = (self.jerk - 3.0 * L2 * peak * np.maximum(U, D) - L3 * peak ** 3) / L1
+                valid = (D > 0) & (sigma > 0)
+                new_peak = np.where(valid, r + U ** 2 / (2.0 * sigma), np.inf)
+            ok = valid & (new_peak <= peak)
+            # A confirmed peak stays (the same D and σ at every later step), and so does an
+            # infinite one (never valid): once every peak is one or the other, done.
+            if (ok | np.isinf(peak)).all():
+                break
+            # A little above the new estimate: the iteration nears its fixed point from
+            # below (σ falls as r_p grows), so the next step can confirm it.
+            peak = np.where(ok, peak, new_peak * 1.01)
+        with np.errstate(divide='ignore', invalid='ignore', over='ignore'):
+            ramp = (U + D) / sigma
+            arc_in = peak * ramp
+            drift = (L2 * arc_in * np.maximum(U, D) + L3 * arc_in * peak ** 2
+                     + L2 * (peak ** 2 - r ** 2))
+            ok &= (drift <= (1.0 - self.margin) * self.accel) & (L1 * peak <= self.speed)
+            best = np.where(ok, peak * (ramp + peak / D + D / sigma), np.inf).min(axis=0)
         return best, np.isfinite(best)
 
 
@@ -618,6 +635,8 @@ def _envelope(r, t, valid, ends, static, sense):
     rows that can bind for h within `ends` (rows along axis 0, stages along axis 1): a row
     another row tightens at both ends (so in between), or that the stage's own bound
     `static` tightens there, is dropped.  Lists of (r, t) pairs, one list per stage."""
+    if not valid.any():
+        return [()] * valid.shape[1]
     r, t, valid = _first(valid, r, t)
     with np.errstate(invalid='ignore'):
         value = [np.where(valid, sense * (r * h + t), np.inf) for h in ends]
@@ -665,22 +684,25 @@ def _projection(a, b, c):
     # (c_j − b_j x)/a_j ≤ (c_k − b_k x)/a_k, times a_j a_k < 0: P x ≤ R.
     aj, bj, cj, lower = _first(a < 0, a, b, c)
     ak, bk, ck, upper = _first(a > 0, a, b, c)
-    aj, bj, cj = (v[:, None] for v in (aj, bj, cj))
-    ak, bk, ck = (v[None, :] for v in (ak, bk, ck))
-    pair = lower[:, None] & upper[None, :]
-    with np.errstate(invalid='ignore'):       # an infinite limit (c = inf) bounds nothing
-        P = np.where(pair, bj * ak - bk * aj, 0.0)
-        R = np.where(pair, cj * ak - ck * aj, math.inf)
-    alone = a == 0
+    # A row that is not one of the pair gives NaN: neither P > 0, P < 0 nor P = 0.
+    aj, bj, cj = (v[:, None] for v in (np.where(lower, aj, math.nan), bj, cj))
+    ak, bk, ck = (v[None, :] for v in (np.where(upper, ak, math.nan), bk, ck))
     stages = a.shape[1]
-    P = np.concatenate((P.reshape(-1, stages), np.where(alone, b, 0.0)), 0)
-    R = np.concatenate((R.reshape(-1, stages), np.where(alone, c, math.inf)), 0)
+    with np.errstate(invalid='ignore'):       # an infinite limit (c = inf) bounds nothing
+        P = (bj * ak - bk * aj).reshape(-1, stages)
+        R = (cj * ak - ck * aj).reshape(-1, stages)
+    # The rows without u: b x ≤ c.
+    alone = a == 0
+    P_alone, R_alone = np.where(alone, b, 0.0), np.where(alone, c, math.inf)
     with np.errstate(divide='ignore', invalid='ignore'):
-        bound = R / P
-    hi = np.where(P > 0, bound, math.inf).min(axis=0)
-    lo = np.maximum(np.where(P < 0, bound, 0.0).max(axis=0), 0.0)
-    hi = np.where((np.where(P == 0, R, 0.0) < 0).any(axis=0), -1.0, hi)
-    return lo, hi
+        bound, bound_alone = R / P, R_alone / P_alone
+    hi = np.minimum(np.where(P > 0, bound, math.inf).min(axis=0),
+                    np.where(P_alone > 0, bound_alone, math.inf).min(axis=0))
+    lo = np.maximum(np.maximum(np.where(P < 0, bound, 0.0).max(axis=0),
+                               np.where(P_alone < 0, bound_alone, 0.0).max(axis=0)), 0.0)
+    with np.errstate(invalid='ignore'):
+        none = ((P == 0) & (R < 0)).any(axis=0) | ((P_alone == 0) & (R_alone < 0)).any(axis=0)
+    return lo, np.where(none, -1.0, hi)
 
 
 def taut_scale(plane, cycle_args, progress=None):
