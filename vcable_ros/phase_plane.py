@@ -637,11 +637,14 @@ def _envelope(r, t, valid, ends, static, sense):
     `static` tightens there, is dropped.  Lists of (r, t) pairs, one list per stage."""
     if not valid.any():
         return [()] * valid.shape[1]
-    r, t, valid = _first(valid, r, t)
     with np.errstate(invalid='ignore'):
         value = [np.where(valid, sense * (r * h + t), np.inf) for h in ends]
     static = sense * np.asarray(static)
     keep = valid & ~((value[0] >= static) & (value[1] >= static))
+    if not keep.any():
+        return [()] * valid.shape[1]
+    # Only a row that is kept can tighten another: the pairwise work runs on those alone.
+    r, t, *value, keep = _first(keep, r, t, *value)
     order = np.arange(len(r))[:, None, None]
     tighter = ((value[0][:, None] <= value[0][None, :])
                & (value[1][:, None] <= value[1][None, :])
@@ -661,8 +664,8 @@ def _first(mask, *rows):
     of a stage, and the mask so ordered: the pairwise work then runs on the rows that
     count."""
     order = np.argsort(~mask, axis=0, kind='stable')[:max(int(mask.sum(axis=0).max()), 1)]
-    return (*(np.take_along_axis(v, order, 0) for v in rows),
-            np.take_along_axis(mask, order, 0))
+    stages = np.arange(mask.shape[1])
+    return (*(v[order, stages] for v in rows), mask[order, stages])
 
 
 def _quadratic_min(value, slope, k, h):
