@@ -3,6 +3,7 @@
 import math
 import os
 import platform
+import re
 import subprocess
 from importlib import metadata
 
@@ -133,13 +134,47 @@ def _reference_row(results):
 
 
 def figures(results):
-    """The numbers of the bench line, and a few more for the verdicts."""
-    batch = _reference_row(results)
-    pipe = results['pipeline']
+    """The numbers of the bench line, and a few more for the verdicts, of the sections in
+    `results` (a run of some sections has the figures of those)."""
+    f = {}
+    if 'batch' in results:
+        batch = _reference_row(results)
+        f.update(batch_msps=batch['rate'].median / 1e6, batch_n=batch['n'],
+                 loop_ratio=batch['rate'].median / results['batch']['loop_rate'].median)
+    if 'tick' in results:
+        f['tick_us'] = results['tick']['tick_us'].median
+    if 'pipeline' in results:
+        f.update(_pipeline_figures(results['pipeline']))
+    if 'engine' in results:
+        f['mobility_ms'] = max(v['engine_ms'].median for v in results['engine'].values())
+    if 'bag' in results:
+        bags = results['bag']['bags']
+        longest = list(bags.values())[-1] if bags else {}
+        rate = longest.get('validate_rate')
+        rss = [b['validate_maxrss'].median for b in bags.values()
+               if b.get('validate_maxrss') is not None and len(b['validate_maxrss'])]
+        f.update(validate_kmsgs=rate.median / 1e3 if rate is not None and len(rate) else
+                 math.nan, rss_growth=(rss[-1] / rss[0]) if len(rss) >= 2 else math.nan)
+    if 'recorder' in results:
+        f.update(recorder_lost_1khz=next((r.get('lost', -1) for r in results['recorder']['ladder']
+                                          if r.get('rate') == 1000), -1),
+                 recorder_kill_s=results['recorder']['kill_lost_s'].max)
+    if 'long_recording' in results:
+        long = results['long_recording']
+        f.update(long_minutes=long['hour'] / 60,
+                 long_files=tuple(long[p]['splits_before_stop'] for p in ('before', 'now')),
+                 long_stop_s=tuple(long[p]['stop_s'] for p in ('before', 'now')))
+    if 'tables' in results:
+        rows = results['tables']['rows']
+        f.update(tables_ms=max(r['tables_ms'].median for r in rows.values()),
+                 jerk_tables_ms=max(r['jerk_ms'].median for r in rows.values()))
+    return f
+
+
+def _pipeline_figures(pipe):
     lat = pipe['latency'].get(1000, {})
     lat250 = pipe['latency'].get(250, {})
     ladder = pipe['ladder']
-    graph = pipe['graph']
 
     def ratio(per, key):
         return per['ik'][key].median / per['relay'][key].median if per else math.nan
@@ -153,17 +188,7 @@ def figures(results):
         return max(ok) if ok else 0
 
     first = [s for s in ladder['ik'] if s['rate_hz'] == 1000]
-    engine = max(v['engine_ms'].median for v in results['engine'].values())
-    bags = results['bag']['bags']
-    longest = list(bags.values())[-1] if bags else {}
-    rate = longest.get('validate_rate')
-    rss = [b['validate_maxrss'].median for b in bags.values()
-           if b.get('validate_maxrss') is not None and len(b['validate_maxrss'])]
     return {
-        'batch_msps': batch['rate'].median / 1e6,
-        'batch_n': batch['n'],
-        'loop_ratio': batch['rate'].median / results['batch']['loop_rate'].median,
-        'tick_us': results['tick']['tick_us'].median,
         'relay_ratio_p50': ratio(lat, 'p50'),
         'relay_ratio_p50_250': ratio(lat250, 'p50'),
         'cpu_ratio': cpu(lat, 'ik') / cpu(lat, 'relay'),
@@ -174,37 +199,192 @@ def figures(results):
         'cpu_us_250': cpu(lat250, 'ik'),
         'relay_cpu_us_250': cpu(lat250, 'relay'),
         'relay_holds_1khz': bool(lat) and lat['relay']['lost'].max == 0,
-        'graph_cpu': {rate: g['total_cpu'] for rate, g in graph.items()},
-        'trajectory_phases_per_cpu_s': {rate: g['phases_per_cpu_s'] for rate, g in graph.items()},
+        'graph_cpu_1khz': pipe['graph'][1000]['total_cpu'] if 1000 in pipe['graph'] else
+        math.nan,
         'p99_us': lat['ik']['p99'].median if lat else math.nan,
         'relay_p99_us': lat['relay']['p99'].median if lat else math.nan,
         'loss_1khz': first[0]['lost'] if first else -1,
         'max_rate_hz': max_rate('ik'),
         'relay_max_rate_hz': max_rate('relay'),
-        'mobility_ms': engine,
         'rtt_ms': pipe['mobility_rtt_ms'].median,
-        'validate_kmsgs': rate.median / 1e3 if rate is not None and len(rate) else math.nan,
-        'rss_growth': (rss[-1] / rss[0]) if len(rss) >= 2 else math.nan,
-        'recorder_lost_1khz': next((r.get('lost', -1) for r in results['recorder']['ladder']
-                                    if r.get('rate') == 1000), -1),
-        'recorder_kill_s': results['recorder']['kill_lost_s'].max,
-        'long_minutes': results['long_recording']['hour'] / 60,
-        'long_files': tuple(results['long_recording'][p]['splits_before_stop']
-                            for p in ('before', 'now')),
-        'long_stop_s': tuple(results['long_recording'][p]['stop_s'] for p in ('before', 'now')),
     }
 
 
-def bench_line(results):
+# The bench line's fields in order, with their formats.
+LINE_FIELDS = (('batch_msps', '.2f'), ('loop_ratio', '.1f'), ('tick_us', '.2f'),
+               ('relay_ratio_p50', '.2f'), ('relay_ratio_p50_250', '.2f'), ('cpu_ratio', '.2f'),
+               ('p99_us', '.0f'), ('loss_1khz', ''), ('max_rate_hz', '.0f'),
+               ('relay_max_rate_hz', '.0f'), ('graph_cpu_1khz', '.2f'), ('mobility_ms', '.2f'),
+               ('validate_kmsgs', '.1f'))
+
+
+def bench_line(results, previous=''):
+    """`bench: key=value ...`; a field of a section not in `results` keeps its value in the
+    `previous` line (nan without one)."""
     f = figures(results)
-    return (f'bench: batch_msps={f["batch_msps"]:.2f} loop_ratio={f["loop_ratio"]:.1f} '
-            f'tick_us={f["tick_us"]:.2f} relay_ratio_p50={f["relay_ratio_p50"]:.2f} '
-            f'relay_ratio_p50_250={f["relay_ratio_p50_250"]:.2f} '
-            f'cpu_ratio={f["cpu_ratio"]:.2f} p99_us={f["p99_us"]:.0f} '
-            f'loss_1khz={f["loss_1khz"]} max_rate_hz={f["max_rate_hz"]:.0f} '
-            f'relay_max_rate_hz={f["relay_max_rate_hz"]:.0f} '
-            f'graph_cpu_1khz={f["graph_cpu"].get(1000, math.nan):.2f} '
-            f'mobility_ms={f["mobility_ms"]:.2f} validate_kmsgs={f["validate_kmsgs"]:.1f}')
+    kept = dict(field.split('=', 1) for field in previous.split()[1:])
+    return 'bench: ' + ' '.join(
+        f'{key}={format(f[key], spec) if key in f else kept.get(key, "nan")}'
+        for key, spec in LINE_FIELDS)
+
+
+# The sections a run has, in the order of the summary's rows: what --only names.
+SECTIONS = ('batch', 'tick', 'tables', 'pipeline', 'engine', 'bag', 'recorder',
+            'long_recording', 'stream', 'parked')
+# The page's blocks in order, each named by its section (and a part after the dot).
+BLOCKS = ('batch', 'tick', 'pipeline', 'engine', 'pipeline.rtt', 'bag', 'pipeline.graph',
+          'pipeline.memory', 'recorder', 'stream', 'long_recording', 'parked', 'tables')
+TAG = re.compile(r'<!-- (bench: )?([\w.]+) -->')
+ONLY_LINE = '- Re-run alone since: '
+
+
+def summary_rows(results, f):
+    """(section, figure, measured, target, met or None) of the sections in `results`."""
+    p = results['plan']
+    rows = []
+    if 'batch' in results:
+        rows.append(('batch', f'batch IK at N = {f["batch_n"]:g}',
+                     f'{f["batch_msps"]:.2f} M samples/s', '≥ 10 M/s', f['batch_msps'] >= 10))
+    if 'tick' in results:
+        rows.append(('tick', 'one tick (sample + limit check)', f'{f["tick_us"]:.2f} µs',
+                     '≤ 3 µs', f['tick_us'] <= 3))
+    if 'tables' in results:
+        rows += [('tables', 'phase-plane tables on the default grid (PhasePlane + stop_curve '
+                  'both ways), slowest preset and orientation', f'{f["tables_ms"]:.1f} ms',
+                  '≤ 50 ms', f['tables_ms'] <= 50),
+                 ('tables', '(reported) jerk stop curve both ways, slowest preset and '
+                  'orientation', f'{f["jerk_tables_ms"]:.0f} ms', '—', None)]
+    if 'pipeline' in results:
+        rows += [
+            ('pipeline', 'IK CPU per phase / relay\'s at 1 kHz', f'{f["cpu_ratio"]:.2f} '
+             f'({f["cpu_us"]:.0f} vs {f["relay_cpu_us"]:.0f} µs)', '≤ 0.5',
+             f['cpu_ratio'] <= 0.5),
+            ('pipeline', 'IK CPU per phase / relay\'s at 250 Hz', f'{f["cpu_ratio_250"]:.2f} '
+             f'({f["cpu_us_250"]:.0f} vs {f["relay_cpu_us_250"]:.0f} µs)', '≤ 0.6',
+             f['cpu_ratio_250'] <= 0.6),
+            ('pipeline', 'IK CPU per phase / the same relay\'s on the EventsExecutor',
+             f'{f["cpu_us"] / f["relay_events_cpu_us"]:.2f} ({f["cpu_us"]:.0f} vs '
+             f'{f["relay_events_cpu_us"]:.0f} µs)', '—', None),
+            ('pipeline', 'IK p50 / relay p50 at 250 Hz', f'{f["relay_ratio_p50_250"]:.2f}',
+             '≤ 1.0', f['relay_ratio_p50_250'] <= 1.0),
+            ('pipeline', 'IK p50 / relay p50 at 1 kHz' + (
+                '' if f['relay_holds_1khz'] else ' (the relay lost phases: no target)'),
+             f'{f["relay_ratio_p50"]:.2f}', '≤ 1.0',
+             f['relay_ratio_p50'] <= 1.0 or not f['relay_holds_1khz']),
+            ('pipeline', 'IK p99 at 1 kHz', f'{f["p99_us"]:.0f} µs (relay '
+             f'{f["relay_p99_us"]:.0f} µs)', '< 1000 µs', f['p99_us'] < 1000),
+            ('pipeline', 'IK lost at 1 kHz over the ladder run', f'{f["loss_1khz"]}', '0',
+             f['loss_1khz'] == 0),
+            ('pipeline', 'IK highest zero-loss rate', f'{f["max_rate_hz"]:.0f} Hz'
+             + (' (the ladder\'s top)' if f['max_rate_hz'] == p['ladder'][-1] else '') +
+             f' (relay {f["relay_max_rate_hz"]:.0f} Hz)', '≥ 1.5 × the relay\'s',
+             f['max_rate_hz'] >= 1.5 * f['relay_max_rate_hz']),
+            ('pipeline', 'check_mobility round trip', f'{f["rtt_ms"]:.2f} ms', '< 20 ms',
+             f['rtt_ms'] < 20)]
+    if 'engine' in results:
+        rows.append(('engine', 'mobility engine (slower of hybrid, 6-UPS)',
+                     f'{f["mobility_ms"]:.2f} ms', '< 5 ms', f['mobility_ms'] < 5))
+    if 'bag' in results:
+        rows += [('bag', 'bag validation, 10-minute bag', f'{f["validate_kmsgs"]:.1f} k msg/s',
+                  '≥ 50 k msg/s', f['validate_kmsgs'] >= 50),
+                 ('bag', 'validator peak RSS, 10-min / 1-min bag', f'{f["rss_growth"]:.2f}',
+                  'flat (≤ 1.25)', f['rss_growth'] <= 1.25)]
+    if 'recorder' in results:
+        rows += [('recorder', 'vcable_record lossless at 1 kHz on every contract topic',
+                  f'{f["recorder_lost_1khz"]} lost', '0', f['recorder_lost_1khz'] == 0),
+                 ('recorder', 'vcable_record SIGKILL loss at 1 kHz (worst run)',
+                  f'{f["recorder_kill_s"]:.2f} s', '≤ 1 s', f['recorder_kill_s'] <= 1.0)]
+    if 'long_recording' in results:
+        rows.append(('long_recording', f'(reported) a {f["long_minutes"]:g}-minute 100 Hz '
+                     'recording: split files, seconds to stop, before (extrapolated) → now',
+                     f'{f["long_files"][0]:.0f} → {f["long_files"][1]} files, '
+                     f'{f["long_stop_s"][0]:.1f} → {f["long_stop_s"][1]:.2f} s', '—', None))
+    if 'stream' in results:
+        s = results['stream']
+        rows.append(('stream', f'stream fuzz ({s["phases"]:,} phases): violations, largest '
+                     'distance from the curve', f'{s["violations"]}, '
+                     f'{s["curve_residual"]:.2g} m', '0, ≤ 1e-9 m',
+                     s['violations'] == 0 and s['curve_residual'] <= 1e-9))
+    if 'parked' in results:
+        runs = results['parked']
+        rows.append(('parked', 'parked starts 2 rad from the start, complete and valid',
+                     f'{sum(r["complete"] for r in runs)} of {len(runs)}', 'all',
+                     all(r['complete'] for r in runs) if runs else None))
+    return rows
+
+
+def summary(results, f):
+    """The summary table's lines, each row tagged with its section (merge reads the tags)."""
+    return ['| figure | measured | target | verdict |', '|---|---|---|---|',
+            *(f'| {name} <!-- {section} --> | {value} | {target} | {_met(ok)} |'
+              for section, name, value, target, ok in summary_rows(results, f))]
+
+
+def block_lines(block, results):
+    """The lines of one block of the page (BLOCKS), its tag first."""
+    render = {'batch': _section_batch, 'tick': _section_tick, 'pipeline': _section_pipeline,
+              'engine': _section_mobility, 'pipeline.rtt': _section_mobility_rtt,
+              'bag': _section_bag, 'pipeline.graph': _section_graph,
+              'pipeline.memory': _section_memory, 'recorder': _section_recorder,
+              'stream': lambda r: section_stream(r['stream']),
+              'long_recording': _section_long_recording,
+              'parked': lambda r: section_parked(r['parked']), 'tables': _section_tables}
+    return [f'<!-- bench: {block} -->', *render[block](results)]
+
+
+def check_mergeable(page):
+    """ValueError unless `page` is one markdown() or merge() wrote (its summary and tags)."""
+    lines = page.splitlines()
+    if '## Summary: targets' not in lines or not any(TAG.fullmatch(x) for x in lines):
+        raise ValueError('it has no summary and tagged sections to merge into')
+
+
+def merge(page, results, command):
+    """The page of a run of some sections (`results`): `page`, as markdown() or merge() wrote
+    it, with those sections' summary rows, blocks and bench-line fields replaced, and a line
+    in its head saying what was re-run by `command` (replacing the lines of earlier runs of
+    no other sections).  ValueError when `page` has no tags to merge by."""
+    check_mergeable(page)
+    lines = page.splitlines()
+    run = [s for s in SECTIONS if s in results]
+    top = lines.index('## Summary: targets')
+    head = []
+    for text in lines[:top]:
+        if text.startswith('bench: '):
+            text = bench_line(results, text)
+        if text.startswith(ONLY_LINE) and set(text.split('`')[1].split()[-1].split(',')) <= \
+                set(run):
+            continue
+        head.append(text)
+    m = results['machine']
+    at = next(i for i, text in enumerate(head) if text.startswith('- Whole run'))
+    head.insert(at + 1, f'{ONLY_LINE}`{command}` on commit {m["commit"]}, load before '
+                f'{_load(results["load_before"])}, after {_load(results["load_after"])}, '
+                f'{results["elapsed_s"]:.0f} s.')
+    rows, blocks, current = {}, {}, None
+    end = lines.index('## Findings and changes') if '## Findings and changes' in lines \
+        else len(lines)
+    for text in lines[top + 1:end]:
+        tag = TAG.search(text)
+        if text.startswith('| ') and tag and not tag.group(1):
+            rows.setdefault(tag.group(2), []).append(text)
+        elif tag and tag.group(1) and TAG.fullmatch(text):
+            current = tag.group(2)
+            blocks[current] = [text]
+        elif current is not None:
+            blocks[current].append(text)
+    fresh = summary(results, figures(results))
+    table = fresh[:2]
+    for section in SECTIONS:
+        table += ([r for r in fresh[2:] if f'<!-- {section} -->' in r] if section in run
+                  else rows.get(section, []))
+    out = [*head, '## Summary: targets', '', *table, '']
+    for block in BLOCKS:
+        if block.split('.')[0] in run:
+            out.extend(block_lines(block, results))
+        else:
+            out.extend(blocks.get(block, []))
+    return '\n'.join(out + lines[end:]) + '\n'
 
 
 def _met(ok):
@@ -237,70 +417,11 @@ def markdown(results, line):
       '`ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST` and a private `ROS_DOMAIN_ID`.\n')
 
     w('## Summary: targets\n')
-    w('| figure | measured | target | verdict |')
-    w('|---|---|---|---|')
-    rows = [
-        (f'batch IK at N = {f["batch_n"]:g}', f'{f["batch_msps"]:.2f} M samples/s', '≥ 10 M/s',
-         f['batch_msps'] >= 10),
-        ('one tick (sample + limit check)', f'{f["tick_us"]:.2f} µs', '≤ 3 µs', f['tick_us'] <= 3),
-        ('IK CPU per phase / relay\'s at 1 kHz', f'{f["cpu_ratio"]:.2f} ({f["cpu_us"]:.0f} vs '
-         f'{f["relay_cpu_us"]:.0f} µs)', '≤ 0.6', f['cpu_ratio'] <= 0.6),
-        ('(reported) IK CPU per phase / relay\'s at 250 Hz',
-         f'{f["cpu_ratio_250"]:.2f} ({f["cpu_us_250"]:.0f} vs {f["relay_cpu_us_250"]:.0f} µs)',
-         '—', None),
-        ('IK CPU per phase / the same relay\'s on the EventsExecutor',
-         f'{f["cpu_us"] / f["relay_events_cpu_us"]:.2f} ({f["cpu_us"]:.0f} vs '
-         f'{f["relay_events_cpu_us"]:.0f} µs)', '—', None),
-        ('IK p50 / relay p50 at 250 Hz', f'{f["relay_ratio_p50_250"]:.2f}', '≤ 1.0',
-         f['relay_ratio_p50_250'] <= 1.0),
-        ('IK p50 / relay p50 at 1 kHz' + ('' if f['relay_holds_1khz'] else
-                                           ' (the relay lost phases: no target)'),
-         f'{f["relay_ratio_p50"]:.2f}', '≤ 1.0',
-         f['relay_ratio_p50'] <= 1.0 or not f['relay_holds_1khz']),
-        ('IK p99 at 1 kHz', f'{f["p99_us"]:.0f} µs (relay {f["relay_p99_us"]:.0f} µs)',
-         '< 1000 µs', f['p99_us'] < 1000),
-        ('IK lost at 1 kHz over the ladder run', f'{f["loss_1khz"]}', '0', f['loss_1khz'] == 0),
-        ('IK highest zero-loss rate', f'{f["max_rate_hz"]:.0f} Hz'
-         + (' (the ladder\'s top)' if f['max_rate_hz'] == p['ladder'][-1] else '') + ' (relay '
-         f'{f["relay_max_rate_hz"]:.0f} Hz)', '≥ 1.5 × the relay\'s',
-         f['max_rate_hz'] >= 1.5 * f['relay_max_rate_hz']),
-        ('mobility engine (slower of hybrid, 6-UPS)', f'{f["mobility_ms"]:.2f} ms', '< 5 ms',
-         f['mobility_ms'] < 5),
-        ('check_mobility round trip', f'{f["rtt_ms"]:.2f} ms', '< 20 ms', f['rtt_ms'] < 20),
-        ('bag validation, 10-minute bag', f'{f["validate_kmsgs"]:.1f} k msg/s', '≥ 50 k msg/s',
-         f['validate_kmsgs'] >= 50),
-        ('validator peak RSS, 10-min / 1-min bag', f'{f["rss_growth"]:.2f}', 'flat (≤ 1.25)',
-         f['rss_growth'] <= 1.25),
-        ('vcable_record lossless at 1 kHz on every contract topic',
-         f'{f["recorder_lost_1khz"]} lost', '0', f['recorder_lost_1khz'] == 0),
-        ('vcable_record SIGKILL loss at 1 kHz (worst run)', f'{f["recorder_kill_s"]:.2f} s',
-         '≤ 1 s', f['recorder_kill_s'] <= 1.0),
-        (f'(reported) a {f["long_minutes"]:g}-minute 100 Hz recording: split files, seconds to '
-         'stop, before (extrapolated) → now', f'{f["long_files"][0]:.0f} → '
-         f'{f["long_files"][1]} files, '
-         f'{f["long_stop_s"][0]:.1f} → {f["long_stop_s"][1]:.2f} s', '—', None),
-        (f'stream fuzz ({results["stream"]["phases"]:,} phases): violations, largest distance '
-         'from the curve', f'{results["stream"]["violations"]}, '
-         f'{results["stream"]["curve_residual"]:.2g} m', '0, ≤ 1e-9 m',
-         results['stream']['violations'] == 0 and results['stream']['curve_residual'] <= 1e-9),
-        ('parked starts 2 rad from the start, complete and valid',
-         f'{sum(r["complete"] for r in results["parked"])} of {len(results["parked"])}',
-         'all', all(r['complete'] for r in results['parked']) if results['parked'] else None),
-    ]
-    for name, value, target, ok in rows:
-        w(f'| {name} | {value} | {target} | {_met(ok)} |')
+    out.extend(summary(results, f))
     w('')
-    out.extend(_section_batch(results))
-    out.extend(_section_tick(results))
-    out.extend(_section_pipeline(results))
-    out.extend(_section_mobility(results))
-    out.extend(_section_bag(results))
-    out.extend(_section_graph(results))
-    out.extend(_section_memory(results))
-    out.extend(_section_recorder(results))
-    out.extend(section_stream(results['stream']))
-    out.extend(_section_long_recording(results))
-    out.extend(section_parked(results['parked']))
+    for block in BLOCKS:
+        if block.split('.')[0] in results:
+            out.extend(block_lines(block, results))
     notes = results.get('notes')
     if notes:
         w('## Findings and changes\n')
@@ -489,10 +610,14 @@ def _section_mobility(results):
     for name, r in results['engine'].items():
         out.append(f'| {name} | {r["dof"]} ({r["motion"]}) | {r["engine_ms"].fmt(".3g")} | '
                    f'{r["load_ms"].fmt(".3g")} |')
-    pipe = results['pipeline']
-    out += ['', f'check_mobility round trip: {pipe["mobility_rtt_ms"].fmt(".3g", "ms")} '
-            f'(each value one call), success {pipe["mobility_success"]}.\n']
+    out.append('')
     return out
+
+
+def _section_mobility_rtt(results):
+    pipe = results['pipeline']
+    return [f'check_mobility round trip: {pipe["mobility_rtt_ms"].fmt(".3g", "ms")} '
+            f'(each value one call), success {pipe["mobility_success"]}.\n']
 
 
 def _section_bag(results):
@@ -630,4 +755,20 @@ def _section_long_recording(results):
             out.append(f'| {policy} | {seconds / 60:.3g} | {r["splits_before_stop"]} | '
                        f'{r["mb"]:.1f} | {r["metadata_mb"]:.2f} | {r["fsyncs"]} | '
                        f'{r["write_cpu_s"]:.1f} | {r["write_s"]:.1f} | {r["stop_s"]:.2f} |')
+    return out + ['']
+
+
+def _section_tables(results):
+    t = results['tables']
+    out = ['## 12. The phase-plane tables (issue 24)\n',
+           '`benchmarks/tables.py`: what a stream builds per geometry, limits and period: '
+           f'`PhasePlane(model, limits, jerk_max, period)` on the default grid ({t["grid"]} '
+           f'phases; jerk_max {t["jerk_max"]:g} m/s³, period {t["period"]:g} s) and '
+           '`stop_curve` both ways, each run on a fresh plane; and the jerk stop curve both '
+           'ways (cruising) on a plane whose second-order tables are built. Wall time in this '
+           'process, the default limits.\n',
+           '| preset | orientation | tables ms | jerk stop curve ms |', '|---|---|---|---|']
+    for (preset, orientation), r in t['rows'].items():
+        out.append(f'| {preset} | {orientation} | {r["tables_ms"].fmt(".3g")} | '
+                   f'{r["jerk_ms"].fmt(".3g")} |')
     return out + ['']
