@@ -67,6 +67,33 @@ NOTES = """\
   timeout does not return on a timer callback (spin_until always passes one), a
   subscription callback taking the message info raises SystemError (the recorder keeps
   the default executor), and guard conditions are refused.
+- **The phase-plane tables (section 12, issue 24), what was changed.**  Measured here
+  before the change: `PhasePlane` + `stop_curve` both ways 36-42 ms quiet (42-56 ms beside
+  other work), the jerk stop curve 140-200 ms a direction.  Where it went: the backward
+  pass (a Python loop over 2048 stages, swept twice round the cycle, with 4-8 bounds a
+  stage kept by a pruning against the whole cycle's largest x̄), the projection and the
+  pruning (pairwise work on stages × rows arrays: numpy's inner loop over 8-11 rows, so
+  its per-loop overhead, not the arithmetic), and the jerk stop curve's 144 calls of
+  `JerkStop.arc` (24 bisection steps x 6 window widenings, each 5 brake fractions x 6
+  fixed-point steps of ~25 ufuncs on 2048 phases).  Now: the pairwise work on rows x
+  stages; the bounds pruned against the next stage's own x̄ (a set the pass carries
+  lies within it); the second sweep ends at the first stage whose set is the first
+  sweep's; min and max as comparisons; the brake fractions in one array, the fixed-point
+  steps ended once every peak is confirmed or infinite, and a window recomputed only
+  where it widened.  Every table equals the former code's bit for bit (both presets x
+  orientations, taut or not, both directions, open ends or not, two sets of limits:
+  888 arrays compared).  The backward pass stays a Python loop: its recursion is
+  sequential, and composing each stage's min/max of affine maps in closed form would
+  round differently.
+- **ik_node's tick timer.**  rclpy's EventsExecutor (7.1.5) serves a timer of the ROS
+  clock for ~60 us more CPU a tick than one of the system clock (measured in one process:
+  ~11 against ~4.5 ms a second at 100 Hz; an empty callback costs ~30-40 us a tick on the
+  system clock, mostly its timer thread and the hand-over); `ik_node`'s 100 Hz tick was
+  ~25 ms/s of an idle node's ~28.  Its tick timer now runs on the system clock unless
+  `use_sim_time` is set.  What is left beyond the relay on the same executor is ik_node's
+  own work per phase (~20 us of stream logic and ~10 us of message adaptation, measured
+  in one process), the rest of a phase's CPU being the middleware's (receive, three
+  writes), the same for both.
 - **Bag validation** streams the bag in windows of at most 65 536 messages (receive
   order) with the checks' state carried between windows, so its peak memory does not
   grow with the bag; each validation runs in its own subprocess and reports its own
@@ -384,7 +411,9 @@ def merge(page, results, command):
             out.extend(block_lines(block, results))
         else:
             out.extend(blocks.get(block, []))
-    return '\n'.join(out + lines[end:]) + '\n'
+    notes = results.get('notes')
+    tail = ['## Findings and changes\n', notes] if notes else lines[end:]
+    return '\n'.join(out + tail) + '\n'
 
 
 def _met(ok):
