@@ -45,3 +45,45 @@ def test_parked_starts_park_the_winches_at_the_pose_two_radians_from_the_start(t
             'initial_length'] == length
     trajectory = params.load_params_file(path, 'trajectory_node')
     assert trajectory['cycles'] == 1 and trajectory.get('start_phase', 0.0) == 0.0
+
+
+def test_a_partial_run_replaces_its_sections_and_keeps_the_others():
+    """--only's merge into docs/benchmarks.md (a page a full run wrote, tagged): the tables
+    section's rows and block come from the new results, every other row and block and the
+    bench line stay as they were, and the head names the partial run."""
+    from benchmarks import report
+    from benchmarks.stats import Runs
+
+    page = (ROOT / 'docs' / 'benchmarks.md').read_text(encoding='utf-8')
+    rows = {('paper_text', 'tangent'): {'tables_ms': Runs([12.5, 12.0, 13.0]),
+                                        'jerk_ms': Runs([61.0])},
+            ('paper_eq20', 'rod'): {'tables_ms': Runs([70.0]), 'jerk_ms': Runs([80.0])}}
+    results = {'tables': {'rows': rows, 'grid': 2048, 'period': 0.01, 'jerk_max': 5.0,
+                          'runs': 3},
+               'plan': {}, 'machine': {'commit': 'abc1234'}, 'load_before': (1.0, 1.0, 1.0),
+               'load_after': (2.0, 2.0, 2.0), 'elapsed_s': 3.0, 'notes': report.NOTES}
+    merged = report.merge(page, results, 'python -m benchmarks --only tables')
+    old, new = page.splitlines(), merged.splitlines()
+    tagged = [line for line in new if '<!-- tables -->' in line]
+    assert len(tagged) == 2 and '| 70.0 ms | ≤ 50 ms | **missed** |' in tagged[0]
+    assert '| paper_text | tangent | 12.5 (12–13) ×3 | 61 (61–61) ×1 |' in new
+    assert any(line.startswith('- Re-run alone since: `python -m benchmarks --only tables` on '
+                               'commit abc1234') for line in new)
+    # Everything of the other sections as it was, in the same order.
+
+    def others(lines):
+        start = lines.index('## Summary: targets')
+        end = lines.index('## Findings and changes')
+        block = []
+        for line in lines[start:end]:
+            if line == '<!-- bench: tables -->':
+                block = [line]
+            elif block and line.startswith('<!-- bench: '):
+                block = []
+            if not block and '<!-- tables -->' not in line:
+                yield line
+    assert list(others(new)) == list(others(old))
+    assert [line for line in new if line.startswith('bench: ')] == \
+        [line for line in old if line.startswith('bench: ')]
+    # Merged again with the same results: nothing changes (the earlier line is replaced).
+    assert report.merge(merged, results, 'python -m benchmarks --only tables') == merged
