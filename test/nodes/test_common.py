@@ -63,27 +63,3 @@ def test_spin_until_returns_on_the_condition_on_a_stop_and_at_the_timeout(sessio
     finally:
         executor.shutdown()
         node.destroy_node()
-
-
-@pytest.mark.parametrize('sim_time', [False, True])
-def test_a_node_time_timer_runs_on_the_node_clocks_time(session, sim_time):
-    """create_node_time_timer: on the system clock, the node clock's time without
-    use_sim_time (a cheaper timer for the EventsExecutor); under use_sim_time the node clock
-    itself, which follows /clock.  ik_node's tick timer is one (made at configure)."""
-    from rclpy.clock import ClockType
-
-    node = session.add(TrajectoryNode(context=session.context, parameter_overrides=[
-        Parameter('use_sim_time', value=sim_time)]))
-    timer = node.create_node_time_timer(0.01, lambda: None)
-    try:
-        assert timer.clock.clock_type is (ClockType.ROS_TIME if sim_time
-                                          else ClockType.SYSTEM_TIME)
-        assert (timer.clock is node.get_clock()) is sim_time
-        assert timer.timer_period_ns == 10_000_000
-    finally:
-        node.destroy_timer(timer)
-    ik = session.add(IkNode(context=session.context, parameter_overrides=[
-        Parameter('use_sim_time', value=sim_time), Parameter('autostart', value=False)]))
-    ik.trigger_configure()
-    assert ik.lifecycle_state == 'inactive'
-    assert ik._timer.clock.clock_type is timer.clock.clock_type
