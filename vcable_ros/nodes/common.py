@@ -17,7 +17,6 @@ from rcl_interfaces.msg import (
     ParameterDescriptor,
     SetParametersResult,
 )
-from rclpy.clock import Clock, ClockType
 from rclpy.exceptions import InvalidParameterTypeException, InvalidParameterValueException
 from rclpy.experimental import EventsExecutor
 from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
@@ -207,17 +206,6 @@ class VcableNode(Node):
         self.last_internal_error = ''
         self._traced = set()           # callbacks whose traceback has been logged
         self.create_timer(self.DIAGNOSTICS_PERIOD, self.guarded(self.diagnose))
-
-    def create_node_time_timer(self, period, callback):
-        """A timer of `period` s on the node clock's time: under use_sim_time the node clock
-        itself (it follows /clock), else the system clock, which is then the node clock's
-        time (ROS time without an override) and which rclpy's EventsExecutor serves for some
-        60 us less a tick (measured at 100 Hz: ~4.5 against ~11 ms of CPU a second).  The
-        clock is chosen when the timer is made: a node that makes it at configure follows a
-        later change of use_sim_time from its next configure."""
-        if self.get_parameter('use_sim_time').value:
-            return self.create_timer(period, callback)
-        return self.create_timer(period, callback, clock=Clock(clock_type=ClockType.SYSTEM_TIME))
 
     def guarded(self, callback, name=None, answer=None):
         """`callback` as it is registered with rclpy (a subscription, timer, service or

@@ -289,8 +289,7 @@ class IkNode(ManagedVcableNode):
         if self._timer is not None:
             self.destroy_timer(self._timer)
         # One tick per stream period: the watchdog and the points of a stop.
-        self._timer = self.create_node_time_timer(1.0 / values['rate_hz'],
-                                                  self.guarded(self._tick))
+        self._timer = self.create_timer(1.0 / values['rate_hz'], self.guarded(self._tick))
         self._config_pub.publish(String(data=json.dumps(self.effective_config(values))))
         self.get_logger().info(
             f'{values["preset"]} geometry, {values["orientation"]} orientation; limits '
