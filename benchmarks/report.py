@@ -85,15 +85,18 @@ NOTES = """\
   888 arrays compared).  The backward pass stays a Python loop: its recursion is
   sequential, and composing each stage's min/max of affine maps in closed form would
   round differently.
-- **ik_node's tick timer.**  rclpy's EventsExecutor (7.1.5) serves a timer of the ROS
-  clock for ~60 us more CPU a tick than one of the system clock (measured in one process:
-  ~11 against ~4.5 ms a second at 100 Hz; an empty callback costs ~30-40 us a tick on the
-  system clock, mostly its timer thread and the hand-over); `ik_node`'s 100 Hz tick was
-  ~25 ms/s of an idle node's ~28.  Its tick timer now runs on the system clock unless
-  `use_sim_time` is set.  What is left beyond the relay on the same executor is ik_node's
-  own work per phase (~20 us of stream logic and ~10 us of message adaptation, measured
-  in one process), the rest of a phase's CPU being the middleware's (receive, three
-  writes), the same for both.
+- **ik_node beyond the relay, where it goes (issue 24, item 8).**  Measured in one
+  process: the phase callback ~30 us (the stream ~20 us ROS-free, its message adaptation
+  ~10: unpack ~1, the node clock ~2, three packed writes ~2 each, the rest counters and
+  the state shown), the rest of a phase's CPU the middleware's (receive, three writes),
+  the same for the relay.  The tick (one per stream period) costs an idle ik_node ~30 ms
+  of CPU a second at rate_hz 100 against ~7 at 10 Hz, ~230 us a tick of which its
+  callback is ~5: rclpy's EventsExecutor serving a timer (an empty one costs 30-130 us a
+  tick, the more in a process with more entities).  At 250 Hz phases that is ~90 us a
+  phase, most of the gap to relay_events.  Tried and not kept: the tick timer on the
+  system clock (cheaper for a plain node in one process, no difference in ik_node's
+  process, side by side) and a precomputed signature on guarded callbacks (the executor
+  inspects a timer callback's signature at each call: 16 -> 2 us, lost in the noise).
 - **Bag validation** streams the bag in windows of at most 65 536 messages (receive
   order) with the checks' state carried between windows, so its peak memory does not
   grow with the bag; each validation runs in its own subprocess and reports its own
