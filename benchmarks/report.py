@@ -372,19 +372,21 @@ def check_mergeable(page):
 def merge(page, results, command):
     """The page of a run of some sections (`results`): `page`, as markdown() or merge() wrote
     it, with those sections' summary rows, blocks and bench-line fields replaced, and a line
-    in its head saying what was re-run by `command` (replacing the lines of earlier runs of
-    no other sections).  ValueError when `page` has no tags to merge by."""
+    in its head saying what was re-run by `command` (the lines of earlier runs whose sections
+    have all been re-run since are dropped).  ValueError when `page` has no tags to merge by."""
     check_mergeable(page)
     lines = page.splitlines()
     run = [s for s in SECTIONS if s in results]
     top = lines.index('## Summary: targets')
-    head = []
+    head, covered = [], set(run)
     for text in lines[:top]:
         if text.startswith('bench: '):
             text = bench_line(results, text)
-        if text.startswith(ONLY_LINE) and set(text.split('`')[1].split()[-1].split(',')) <= \
-                set(run):
-            continue
+        if text.startswith(ONLY_LINE):     # newest first: dropped once later runs cover it
+            sections = set(text.split('`')[1].split()[-1].split(','))
+            if sections <= covered:
+                continue
+            covered |= sections
         head.append(text)
     m = results['machine']
     at = next(i for i, text in enumerate(head) if text.startswith('- Whole run'))

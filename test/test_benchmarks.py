@@ -67,8 +67,15 @@ def test_a_partial_run_replaces_its_sections_and_keeps_the_others():
     tagged = [line for line in new if '<!-- tables -->' in line]
     assert len(tagged) == 2 and '| 70.0 ms | ≤ 50 ms | **missed** |' in tagged[0]
     assert '| paper_text | tangent | 12.5 (12–13) ×3 | 61 (61–61) ×1 |' in new
-    assert any(line.startswith('- Re-run alone since: `python -m benchmarks --only tables` on '
-                               'commit abc1234') for line in new)
+    # The head names this run first; an earlier run whose sections have all been re-run
+    # since (this one's and the newer ones') is no longer named.
+    runs = [line.split('`')[1].split()[-1] for line in new if line.startswith(report.ONLY_LINE)]
+    assert runs[0] == 'tables' and 'commit abc1234' in next(
+        line for line in new if line.startswith(report.ONLY_LINE))
+    covered = set()
+    for sections in runs:
+        assert not set(sections.split(',')) <= covered, runs
+        covered |= set(sections.split(','))
     # Everything of the other sections as it was, in the same order.
 
     def others(lines):
