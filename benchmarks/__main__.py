@@ -34,7 +34,7 @@ def plan(quick):
                 bags={'1 min': 60.0, '10 min': 600.0}, bag_runs=5, read_runs=3,
                 recorder_rates=[1000, 2000, 3000, 4000, 6000, 8000], recorder_seconds=10.0,
                 kill_seconds=3.0, recorder_runs=3, stream_fuzz=10**5,
-                long_durations=[120, 240, 480], long_hour=3600, parked_runs=20, table_runs=5)
+                long_durations=[120, 240, 480], long_hour=3600, parked_runs=20, table_runs=15)
 
 
 def main(argv=None):
