@@ -224,50 +224,60 @@ class PhasePlane:
 
     def backward(self, index, direction, scale, taut, terminal, cyclic=False, open_ends=False,
                  margin=0):
-        """Controllable sets along the path through the table indices `index` (stage j's
-        cell runs to stage j + 1): the x at stage j from which a law reaches the set at the
-        next stage, and at the last stage `terminal` (lo, hi).  A forbidden cell (lengths)
-        leaves only rest there (or, with `open_ends`, the bound of the stage alone), and so
-        do the `margin` cells before it.  `cyclic`: the path is the whole cycle, swept
-        until the sets settle."""
-        static_lo, static_hi, rest_ok, by_hi, by_lo, flat_hi, flat_lo = self._pass_rows(
-            direction, scale, taut)
-        (hi_top, hi_bottom), (lo_top, lo_bottom) = by_hi, by_lo
+        """Controllable sets along the path through the table indices `index` (consecutive in
+        `direction`: stage j's cell runs to stage j + 1): the x at stage j from which a law
+        reaches the set at the next stage, and at the last stage `terminal` (lo, hi).  A
+        forbidden cell (lengths) leaves only rest there (or, with `open_ends`, the bound of
+        the stage alone), and so do the `margin` cells before it.  `cyclic`: the path is the
+        whole cycle, swept until the sets settle."""
+        stages, rest_ok = self._pass_rows(direction, scale, taut)
         n = len(index)
         lo, hi = [0.0] * n, [0.0] * n
         lo[-1], hi[-1] = terminal
         cells = self._cells(index, direction, margin).tolist()
         index = index.tolist()
-        for _ in range(SWEEPS if cyclic else 1):
-            previous = list(hi)
+        for sweep in range(SWEEPS if cyclic else 1):
+            previous_lo, previous_hi = list(lo), list(hi)
             for j in range(n - 2, -1, -1):
                 k = index[j]
                 if not cells[j]:
                     if open_ends:
-                        lo[j], hi[j] = static_lo[k], static_hi[k]
+                        bottom, top = stages[k][:2]
                     else:
-                        lo[j], hi[j] = (0.0, 0.0) if rest_ok[k] else (1.0, 0.0)
-                    continue
-                h, m = hi[j + 1], -lo[j + 1]
-                if h < -m or h < flat_hi[k] or -m > flat_lo[k]:
-                    lo[j], hi[j] = 1.0, 0.0
-                    continue
-                # Each bound: x ≤ r h + t (r > 0) or x ≥ r h + t (r < 0), h the next stage's
-                # hi (for u's bounds from below) or −lo (from above).
-                top, bottom = static_hi[k], static_lo[k]
-                for r, t in hi_top[k]:
-                    top = min(top, r * h + t)
-                for r, t in lo_top[k]:
-                    top = min(top, r * m + t)
-                for r, t in hi_bottom[k]:
-                    bottom = max(bottom, r * h + t)
-                for r, t in lo_bottom[k]:
-                    bottom = max(bottom, r * m + t)
+                        bottom, top = (0.0, 0.0) if rest_ok[k] else (1.0, 0.0)
+                else:
+                    h, m = hi[j + 1], -lo[j + 1]
+                    bottom, top, hi_top, lo_top, hi_bottom, lo_bottom, flat_hi, flat_lo = \
+                        stages[k]
+                    if h < -m or h < flat_hi or -m > flat_lo:
+                        bottom, top = 1.0, 0.0
+                    else:
+                        # Each bound: x ≤ r h + t (r > 0) or x ≥ r h + t (r < 0), h the next
+                        # stage's hi (for u's bounds from below) or −lo (from above).
+                        # (min and max as comparisons: no call per bound)
+                        for r, t in hi_top:
+                            value = r * h + t
+                            if value < top:
+                                top = value
+                        for r, t in lo_top:
+                            value = r * m + t
+                            if value < top:
+                                top = value
+                        for r, t in hi_bottom:
+                            value = r * h + t
+                            if value > bottom:
+                                bottom = value
+                        for r, t in lo_bottom:
+                            value = r * m + t
+                            if value > bottom:
+                                bottom = value
+                if sweep and bottom == previous_lo[j] and top == previous_hi[j]:
+                    break     # the stages before it follow from it as in the last sweep
                 lo[j], hi[j] = bottom, top
             if not cyclic:
                 break
             lo[-1], hi[-1] = lo[0], hi[0]
-            if previous == hi:
+            if previous_hi == hi:
                 break
         else:
             if cyclic:
@@ -275,14 +285,17 @@ class PhasePlane:
         return Pass(np.array(lo), np.array(hi))
 
     def _pass_rows(self, direction, scale, taut):
-        """The backward pass's bounds per stage, as lists: the projection of the stage's own
-        bounds, whether rest keeps them, and its bounds on u paired with the next stage's set:
+        """The backward pass's bounds per table index k, as tuples (the projection lo, hi of
+        the stage's own bounds, then its bounds on u paired with the next stage's set, then
+        the bounds on the next stage's set alone), and whether rest keeps each stage's bounds:
         u ≥ (c − b x)/a (a < 0) with x + 2Δu ≤ hi gives x (1 − 2Δ b/a) ≤ hi − 2Δ c/a;
         u ≤ (c − b x)/a (a > 0) with x + 2Δu ≥ lo gives x (2Δ b/a − 1) ≤ 2Δ c/a − lo.
-        Each as (1/p, q/p) of x p ≤ q + h, split by the sign of p."""
+        Each as (1/p, q/p) of x p ≤ q + h, split by the sign of p, and only those that can
+        bind for a next stage's set within its own bounds (the next stage: k + direction)."""
         key = (direction, scale, taut)
         if key not in self._pass_cache:
-            a, b, c = self.rows(direction, scale, taut)
+            # The rows along axis 0 (as _envelope takes them).
+            a, b, c = (np.ascontiguousarray(v.T) for v in self.rows(direction, scale, taut))
             static_lo, static_hi = self.velocity_limit(direction, scale, taut)
             two = 2.0 * self.spacing
             with np.errstate(divide='ignore', invalid='ignore'):
@@ -290,20 +303,23 @@ class PhasePlane:
                 p = np.where(a == 0, np.nan, sign * (1.0 - two * b / a))
                 q = -sign * two * c / a
                 r, t = 1.0 / p, q / p
-            # The next stage's set lies within [0, span]: the largest finite x̄.
+            # The next stage's set lies within [0, its x̄] (the largest finite x̄ where that
+            # is infinite): a set the pass carries is within its stage's own bounds.
             span = float(np.max(np.where(np.isfinite(static_hi), static_hi, 0.0), initial=0.0))
+            reach = np.minimum(np.roll(static_hi, -direction), span)
             lists = []
-            for side, ends in ((a < 0, (0.0, span)), (a > 0, (-span, 0.0))):
+            for side, ends in ((a < 0, (0.0, reach)), (a > 0, (-reach, 0.0))):
                 for bound, sense in ((side & (p > 0), 1.0), (side & (p < 0), -1.0)):
                     lists.append(_envelope(r, t, bound, ends,
                                            static_hi if sense > 0 else static_lo, sense))
             # p = 0 (the far end's speed bound): 0 ≤ q + h, a bound on the next stage's set.
             flat = p == 0
-            flat_hi = np.where(flat & (a < 0), -q, -np.inf).max(axis=1)   # next hi ≥ it
-            flat_lo = np.where(flat & (a > 0), q, np.inf).min(axis=1)     # next lo ≤ it
-            self._pass_cache[key] = (static_lo.tolist(), static_hi.tolist(),
-                                     (c >= 0).all(axis=1).tolist(), lists[:2], lists[2:],
-                                     flat_hi.tolist(), flat_lo.tolist())
+            flat_hi = np.where(flat & (a < 0), -q, -np.inf).max(axis=0)   # next hi ≥ it
+            flat_lo = np.where(flat & (a > 0), q, np.inf).min(axis=0)     # next lo ≤ it
+            (hi_top, hi_bottom), (lo_top, lo_bottom) = lists[:2], lists[2:]
+            stages = list(zip(static_lo.tolist(), static_hi.tolist(), hi_top, lo_top,
+                              hi_bottom, lo_bottom, flat_hi.tolist(), flat_lo.tolist()))
+            self._pass_cache[key] = (stages, (c >= 0).all(axis=0).tolist())
         return self._pass_cache[key]
 
     def _cells(self, index, direction, margin=0):
@@ -346,7 +362,7 @@ class PhasePlane:
 
     def _rest(self, k, direction, scale, taut):
         """The set of rest at table index k: {0} where u = 0 keeps every bound, else empty."""
-        return (0.0, 0.0) if self._pass_rows(direction, scale, taut)[2][k] else (1.0, 0.0)
+        return (0.0, 0.0) if self._pass_rows(direction, scale, taut)[1][k] else (1.0, 0.0)
 
     def stop_rate_min(self, scale=1.0, taut=None, jerk=False):
         """The largest |α̇| from which a stop exists at every allowed phase in both
@@ -408,23 +424,23 @@ class PhasePlane:
 
     # -- jerk ---------------------------------------------------------------------------
 
-    def _window_max(self, levels, direction, cells):
-        """Per grid phase k, the largest of a table over the phases k, k + direction, ...,
-        `cells` (array) steps on, cyclic: a sparse table's query (`levels`: _levels)."""
+    def _window_max(self, levels, direction, cells, k):
+        """At grid phases k (array), the largest of each table over the phases k,
+        k + direction, ..., `cells` (array, one per k) steps on, cyclic: a sparse table's
+        query (`levels`: _levels, tables along its first axis)."""
         cells = np.minimum(cells, self.grid - 1).astype(int)
         j = np.floor(np.log2(cells + 1)).astype(int)
-        k = np.arange(self.grid)
-        stack = np.stack(levels)
         other = (k + direction * (cells + 1 - (1 << j))) % self.grid
-        return np.maximum(stack[j, k], stack[j, other])
+        return np.maximum(levels[:, j, k], levels[:, j, other])
 
     def _levels(self, values, direction):
-        """Sparse table of `values`: level j holds the max over 2**j phases on from each."""
+        """Sparse tables of `values` (tables × grid): level j holds the max over 2**j
+        phases on from each; shape (tables, levels, grid)."""
         levels = [values]
         while (1 << len(levels)) <= self.grid:
             shift = 1 << (len(levels) - 1)
-            levels.append(np.maximum(levels[-1], np.roll(levels[-1], -direction * shift)))
-        return levels
+            levels.append(np.maximum(levels[-1], np.roll(levels[-1], -direction * shift, 1)))
+        return np.stack(levels, 1)
 
     def _room_ahead(self, direction):
         """Per grid phase, the phase to the end of its allowed arc in `direction` (inf on a
@@ -456,8 +472,8 @@ class PhasePlane:
         if key in self._stop:
             return self._stop[key]
         lim = self.limits
-        bounds = [self._levels((np.abs(v) + cell_change(v)).max(axis=1), direction)
-                  for v in (self.d1, self.d2, self.d3)]
+        bounds = self._levels(np.stack([(np.abs(v) + cell_change(v)).max(axis=1)
+                                        for v in (self.d1, self.d2, self.d3)]), direction)
         room = np.full(self.grid, np.inf) if open_ends else \
             self._room_ahead(direction) - self._last_step()
         stop = JerkStop(lim.accel_max, lim.speed_max, self.jerk_max, margin)
@@ -469,14 +485,21 @@ class PhasePlane:
             # The constants over the stop's arc: from the phase's own, widened until the
             # arc they give lies within the window they were taken over.
             cells = np.zeros(self.grid, dtype=int)
-            ok = np.zeros(self.grid, dtype=bool)
+            arc, exists = np.empty(self.grid), np.empty(self.grid, dtype=bool)
+            # A phase whose window stays gets the same arc again: only the others are
+            # computed anew.
+            at = np.arange(self.grid)
             for _ in range(WINDOW_STEPS):
-                L = [self._window_max(level, direction, cells) for level in bounds]
-                arc, exists = stop.arc(rate, U, *L)
+                arc[at], exists[at] = stop.arc(
+                    rate[at], U[at], *self._window_max(bounds, direction, cells[at], at))
                 need = np.where(np.isfinite(arc), np.ceil(arc / self.spacing), self.grid) + 1
                 ok = exists & (need <= cells) & (arc <= room)
-                cells = np.where(ok, cells, np.minimum(np.maximum(need, 2 * cells + 1),
+                wider = np.where(ok, cells, np.minimum(np.maximum(need, 2 * cells + 1),
                                                        self.grid - 1)).astype(int)
+                at = np.flatnonzero(wider != cells)
+                if not len(at):
+                    break
+                cells = wider
             low, high = np.where(ok, rate, low), np.where(ok, high, rate)
         # A jerk-limited stop is a stop: both curves are sound, so is the lower of the two
         # (their discretisations of an arc's end differ).
@@ -571,30 +594,31 @@ class JerkStop:
         """(the stop's phase arc, whether the stop keeps every bound), elementwise: the
         shortest over braking decelerations D of BRAKE_FRACTIONS of the largest (a milder
         brake needs a shorter ramp, so less drift)."""
-        best = np.full(r.shape, np.inf)
-        for fraction in BRAKE_FRACTIONS:
-            peak = r.copy()
-            ok = np.zeros(r.shape, dtype=bool)
-            for _ in range(steps):
-                with np.errstate(divide='ignore', invalid='ignore', over='ignore'):
-                    # An infinite peak (no stop at an earlier step) gives NaN: not valid.
-                    D = fraction * (self.accel - L2 * peak ** 2) / L1
-                    sigma = (self.jerk - 3.0 * L2 * peak * np.maximum(U, D)
-                             - L3 * peak ** 3) / L1
-                    valid = (D > 0) & (sigma > 0)
-                    new_peak = np.where(valid, r + U ** 2 / (2.0 * sigma), np.inf)
-                ok = valid & (new_peak <= peak)
-                # A little above the new estimate: the iteration nears its fixed point from
-                # below (σ falls as r_p grows), so the next step can confirm it.
-                peak = np.where(ok, peak, new_peak * 1.01)
+        # Every fraction at once, one per row.
+        fraction = np.array(BRAKE_FRACTIONS)[:, None]
+        peak = np.repeat(r[None], len(BRAKE_FRACTIONS), 0)
+        for _ in range(steps):
             with np.errstate(divide='ignore', invalid='ignore', over='ignore'):
-                ramp = (U + D) / sigma
-                arc_in = peak * ramp
-                drift = (L2 * arc_in * np.maximum(U, D) + L3 * arc_in * peak ** 2
-                         + L2 * (peak ** 2 - r ** 2))
-                ok &= (drift <= (1.0 - self.margin) * self.accel) & (L1 * peak <= self.speed)
-                best = np.where(ok, np.minimum(best, peak * (ramp + peak / D + D / sigma)),
-                                best)
+                # An infinite peak (no stop at an earlier step) gives NaN: not valid.
+                D = fraction * (self.accel - L2 * peak ** 2) / L1
+                sigma = (self.jerk - 3.0 * L2 * peak * np.maximum(U, D) - L3 * peak ** 3) / L1
+                valid = (D > 0) & (sigma > 0)
+                new_peak = np.where(valid, r + U ** 2 / (2.0 * sigma), np.inf)
+            ok = valid & (new_peak <= peak)
+            # A confirmed peak stays (the same D and σ at every later step), and so does an
+            # infinite one (never valid): once every peak is one or the other, done.
+            if (ok | np.isinf(peak)).all():
+                break
+            # A little above the new estimate: the iteration nears its fixed point from
+            # below (σ falls as r_p grows), so the next step can confirm it.
+            peak = np.where(ok, peak, new_peak * 1.01)
+        with np.errstate(divide='ignore', invalid='ignore', over='ignore'):
+            ramp = (U + D) / sigma
+            arc_in = peak * ramp
+            drift = (L2 * arc_in * np.maximum(U, D) + L3 * arc_in * peak ** 2
+                     + L2 * (peak ** 2 - r ** 2))
+            ok &= (drift <= (1.0 - self.margin) * self.accel) & (L1 * peak <= self.speed)
+            best = np.where(ok, peak * (ramp + peak / D + D / sigma), np.inf).min(axis=0)
         return best, np.isfinite(best)
 
 
@@ -704,35 +728,40 @@ def cycle_times(cycle):
 
 def _envelope(r, t, valid, ends, static, sense):
     """Per stage, the bounds x ≤ r h + t (sense 1; x ≥ ... for sense −1) among the `valid`
-    rows that can bind for h within `ends`: a row another row tightens at both ends (so in
-    between), or that the stage's own bound `static` tightens there, is dropped.  Lists of
-    (r, t) pairs, one list per stage."""
-    r, t, valid = _first(valid, r, t)
+    rows that can bind for h within `ends` (rows along axis 0, stages along axis 1): a row
+    another row tightens at both ends (so in between), or that the stage's own bound
+    `static` tightens there, is dropped.  Lists of (r, t) pairs, one list per stage."""
+    if not valid.any():
+        return [()] * valid.shape[1]
     with np.errstate(invalid='ignore'):
         value = [np.where(valid, sense * (r * h + t), np.inf) for h in ends]
-    static = sense * np.asarray(static)[:, None]
+    static = sense * np.asarray(static)
     keep = valid & ~((value[0] >= static) & (value[1] >= static))
-    order = np.arange(r.shape[1])
-    tighter = ((value[0][:, :, None] <= value[0][:, None, :])
-               & (value[1][:, :, None] <= value[1][:, None, :])
-               & ((value[0][:, :, None] < value[0][:, None, :])
-                  | (value[1][:, :, None] < value[1][:, None, :])
-                  | (order[:, None] < order[None, :])))
-    keep &= ~(tighter & keep[:, :, None]).any(axis=1)
-    rows, cols = np.nonzero(keep)
-    lists = [[] for _ in range(len(r))]
-    for k, rk, tk in zip(rows.tolist(), r[rows, cols].tolist(), t[rows, cols].tolist()):
-        lists[k].append((rk, tk))
-    return lists
+    if not keep.any():
+        return [()] * valid.shape[1]
+    # Only a row that is kept can tighten another: the pairwise work runs on those alone.
+    r, t, *value, keep = _first(keep, r, t, *value)
+    order = np.arange(len(r))[:, None, None]
+    tighter = ((value[0][:, None] <= value[0][None, :])
+               & (value[1][:, None] <= value[1][None, :])
+               & ((value[0][:, None] < value[0][None, :])
+                  | (value[1][:, None] < value[1][None, :])
+                  | (order < order.transpose(1, 0, 2))))
+    keep &= ~(tighter & keep[:, None, :]).any(axis=0)
+    # Stage by stage, each stage's rows in order: sliced by the counts.
+    keep = keep.T
+    pairs = list(zip(r.T[keep].tolist(), t.T[keep].tolist()))
+    ends = np.cumsum(keep.sum(axis=1)).tolist()
+    return [pairs[start:end] for start, end in zip([0] + ends[:-1], ends)]
 
 
 def _first(mask, *rows):
-    """The rows (stages × K) with each stage's `mask` ones first, cut to the largest count
+    """The rows (K × stages) with each stage's `mask` ones first, cut to the largest count
     of a stage, and the mask so ordered: the pairwise work then runs on the rows that
     count."""
-    order = np.argsort(~mask, axis=1, kind='stable')[:, :max(int(mask.sum(axis=1).max()), 1)]
-    return (*(np.take_along_axis(v, order, 1) for v in rows),
-            np.take_along_axis(mask, order, 1))
+    order = np.argsort(~mask, axis=0, kind='stable')[:max(int(mask.sum(axis=0).max()), 1)]
+    stages = np.arange(mask.shape[1])
+    return (*(v[order, stages] for v in rows), mask[order, stages])
 
 
 def _quadratic_min(value, slope, k, h):
@@ -748,24 +777,31 @@ def _projection(a, b, c):
     """[lo, hi] of the x ≥ 0 with a u satisfying every row a u + b x ≤ c, per stage (rows
     along the last axis): the pairs of a lower (a < 0) and an upper (a > 0) bound of u, and
     the rows without u.  hi < lo where none."""
+    # The rows along axis 0 from here: numpy's inner loops run along the stages, not over
+    # a handful of rows each (3-4x the time).
+    a, b, c = (np.ascontiguousarray(v.T) for v in (a, b, c))
     # (c_j − b_j x)/a_j ≤ (c_k − b_k x)/a_k, times a_j a_k < 0: P x ≤ R.
     aj, bj, cj, lower = _first(a < 0, a, b, c)
     ak, bk, ck, upper = _first(a > 0, a, b, c)
-    aj, bj, cj = (v[:, :, None] for v in (aj, bj, cj))
-    ak, bk, ck = (v[:, None, :] for v in (ak, bk, ck))
-    pair = lower[:, :, None] & upper[:, None, :]
+    # A row that is not one of the pair gives NaN: neither P > 0, P < 0 nor P = 0.
+    aj, bj, cj = (v[:, None] for v in (np.where(lower, aj, math.nan), bj, cj))
+    ak, bk, ck = (v[None, :] for v in (np.where(upper, ak, math.nan), bk, ck))
+    stages = a.shape[1]
     with np.errstate(invalid='ignore'):       # an infinite limit (c = inf) bounds nothing
-        P = np.where(pair, bj * ak - bk * aj, 0.0)
-        R = np.where(pair, cj * ak - ck * aj, math.inf)
+        P = (bj * ak - bk * aj).reshape(-1, stages)
+        R = (cj * ak - ck * aj).reshape(-1, stages)
+    # The rows without u: b x ≤ c.
     alone = a == 0
-    P = np.concatenate((P.reshape(len(a), -1), np.where(alone, b, 0.0)), 1)
-    R = np.concatenate((R.reshape(len(a), -1), np.where(alone, c, math.inf)), 1)
+    P_alone, R_alone = np.where(alone, b, 0.0), np.where(alone, c, math.inf)
     with np.errstate(divide='ignore', invalid='ignore'):
-        bound = R / P
-    hi = np.where(P > 0, bound, math.inf).min(axis=1)
-    lo = np.maximum(np.where(P < 0, bound, 0.0).max(axis=1), 0.0)
-    hi = np.where((np.where(P == 0, R, 0.0) < 0).any(axis=1), -1.0, hi)
-    return lo, hi
+        bound, bound_alone = R / P, R_alone / P_alone
+    hi = np.minimum(np.where(P > 0, bound, math.inf).min(axis=0),
+                    np.where(P_alone > 0, bound_alone, math.inf).min(axis=0))
+    lo = np.maximum(np.maximum(np.where(P < 0, bound, 0.0).max(axis=0),
+                               np.where(P_alone < 0, bound_alone, 0.0).max(axis=0)), 0.0)
+    with np.errstate(invalid='ignore'):
+        none = ((P == 0) & (R < 0)).any(axis=0) | ((P_alone == 0) & (R_alone < 0)).any(axis=0)
+    return lo, np.where(none, -1.0, hi)
 
 
 def with_tensions(plane, tensions):
