@@ -146,7 +146,8 @@ def test_the_per_phase_stop_cap_is_above_the_whole_cycle_one():
 def test_the_planning_margin_follows_from_the_period(preset):
     values = {**params.defaults('ik_node'), 'preset': preset}
     model = CableModel(params.geometry_from(values))
-    margins = [planning_limits(model, Limits(), 1.0 / hz).accel_max for hz in (1, 10, 100, 1e4)]
+    margins = [planning_limits(model, Limits(), 1.0 / hz).limits.accel_max
+               for hz in (1, 10, 100, 1e4)]
     assert margins == sorted(margins) and margins[-1] > 0.9999 and margins[2] > 0.98
     assert 0.3 < margins[1] < 0.8 and margins[0] <= 0.1
 

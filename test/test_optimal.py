@@ -16,7 +16,7 @@ from vcable_ros.curve_bounds import planning_plane
 from vcable_ros.kinematics import CableModel, Geometry
 from vcable_ros.optimal import OptimalProfile, due_time_sample
 from vcable_ros.params import Limits
-from vcable_ros.phase_plane import GRID
+from vcable_ros.phase_plane import GRID, PhasePlane
 from vcable_ros.stream import phase_at
 
 LOOKAHEAD = 0.2
@@ -147,3 +147,18 @@ def test_the_node_values_give_the_profile_of_their_limits():
     profile = params.profile_from(values)
     assert profile == OptimalProfile(Geometry(), replace(Limits(), speed_max=0.3), PERIOD, 0.3)
     assert profile.duration > optimal().duration
+
+
+def test_the_rod_orientation_has_an_optimal_cycle():
+    """paper_text/rod starts at α = 0, where both l′ vanish: the plan caps |α̈| there
+    (curve_bounds.Plan), and the law is finite, slower than the optimum at the winch limits
+    (which knows no such cap), and keeps the cap."""
+    limits = Limits(jerk_max=math.inf)
+    geometry = Geometry.from_preset('paper_text', orientation='rod')
+    profile = optimal(limits, geometry)
+    plan = planning_plane(CableModel(geometry), limits, PERIOD)
+    assert math.isfinite(plan.phase_accel_max)
+    full = PhasePlane(CableModel(geometry), limits, math.inf, PERIOD).optimal_cycle().duration
+    assert full < profile.duration < math.inf
+    t = np.linspace(0.0, profile.duration, 20001)
+    assert np.abs(profile.law.batch(t)[2]).max() <= plan.phase_accel_max * (1 + 1e-12)

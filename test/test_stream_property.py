@@ -1,8 +1,9 @@
 """Issue 24, item 2's proof: the sure stop of the setpoint stream, as a seeded property test.
 
-Over both presets (tangent) and stream rates from 1 Hz to 1 kHz, sources that stall, tick
-late, come to rest on a length limit, reverse, jump within catchup_max and change their α̈
-in steps (a high jerk), more than 10⁵ phases in all:
+Over both presets (tangent; and paper_text's rod, whose l′ both vanish at α = 0) and stream
+rates from 1 Hz to 1 kHz, sources that stall, tick late, come to rest on a length limit,
+reverse, jump within catchup_max and change their α̈ in steps (a high jerk), more than 10⁵
+phases in all:
 
 - every point the stream sends keeps every rule (StreamChecker: pointwise, speed, implied
   acceleration);
@@ -107,10 +108,12 @@ def stop_from(stream, now_ns, limits):
     return len(points)
 
 
-@pytest.mark.parametrize('preset', ['paper_text', 'paper_eq20'])
-def test_every_point_keeps_the_rules_and_every_state_has_a_sure_stop(preset):
-    rng = np.random.default_rng([SEED, len(preset)])
-    model = CableModel(Geometry.from_preset(preset))
+@pytest.mark.parametrize('preset, orientation', [('paper_text', 'tangent'),
+                                                  ('paper_eq20', 'tangent'),
+                                                  ('paper_text', 'rod')])
+def test_every_point_keeps_the_rules_and_every_state_has_a_sure_stop(preset, orientation):
+    rng = np.random.default_rng([SEED, len(preset), len(orientation)])
+    model = CableModel(Geometry.from_preset(preset, orientation=orientation))
     phases_fed = stops = 0
     for run in range(len(RATES_HZ) * 2):
         rate_hz = RATES_HZ[run % len(RATES_HZ)]
@@ -124,7 +127,11 @@ def test_every_point_keeps_the_rules_and_every_state_has_a_sure_stop(preset):
         start = (math.inf,)
         while not all(limits.length_min < x < limits.length_max for x in start):
             start = model.sample(float(rng.uniform(0, 2 * math.pi)), 0.0, 0.0)[:2]
-        stream = stream_bench.machine(period_ns, limits=limits, model=model, measured=start,
+        # The rod's lengths are those of ±α (its cable curve is symmetric): no measured
+        # lengths tell its pose, so its stream starts at the first phase's model.
+        rod = orientation == 'rod'
+        stream = stream_bench.machine(period_ns, limits=limits, model=model,
+                                      measured=None if rod else start, require_measured=not rod,
                                       fault_rejoin='auto', **timing(period))
         bounds = stream.bounds
         checker = StreamChecker(limits)
@@ -148,6 +155,8 @@ def test_every_point_keeps_the_rules_and_every_state_has_a_sure_stop(preset):
             command = stream.command
             if command is not None:
                 assert bounds.stoppable(command.alpha, command.rate), (preset, rate_hz, k)
+                # (the rod's plan caps |α̈| where both l′ vanish: Plan)
+                assert abs(command.accel) <= bounds.phase_accel_cap, (preset, rate_hz, k)
                 if (stream.moving and now >= next_stop_ns
                         and stream.state is not State.HELD):
                     stops += 1

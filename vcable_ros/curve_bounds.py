@@ -30,6 +30,10 @@ ACCEL_MARGIN = 0.95
 # Where a period is so long that the drift within a step leaves less than this fraction of
 # accel_max to plan within, the rate is capped instead.
 MARGIN_MIN = 0.1
+# The margin an |α̈| cap keeps where the drift is of α̈ itself (Plan), and the floor of that
+# cap, as a fraction of the α̈ the steepest phase of the cycle has at accel_max.
+MARGIN_GOAL = 0.95
+ACCEL_FLOOR = 0.5
 BISECTIONS = 40
 BRAKE_RESERVE = 10.0        # 1/s: see brake_reserve
 # rad/s: what the float steps α̇ + α̈Δt leave of a rate brought to rest (~1e-17): at rest.
@@ -39,7 +43,7 @@ RATE_ROUNDING = 1e-12
 class _StepDrift:
     """How far a cable's l̇ and l̈ can stray inside one step of constant α̈ from the line
     between their values at the step's ends, over the states the stream may enter (α̇²
-    under the stop curve of the full limits, capped at X; α̈ within the acceleration
+    under the maximum-velocity curve of the full limits, capped at X; α̈ within the acceleration
     interval of m·accel_max; at the phases of the cells the length limits allow).  Along
     the step g = l̈ = l′α̈ + l″α̇² has
 
@@ -60,11 +64,12 @@ class _StepDrift:
         self.accel, self.rates_squared = accel, rates_squared
         self.allowed = plane.cell_ok | np.roll(plane.cell_ok, 1)   # a phase of an allowed cell
 
-    def rates(self, margin, cap=math.inf):
-        """(max |g′|, max |g″|) over the table (m/s^3, m/s^4)."""
+    def rates(self, margin, cap=math.inf, accel_cap=math.inf):
+        """(max |g′|, max |g″|) over the table (m/s^3, m/s^4), α̇² capped at `cap` and |α̈|
+        at `accel_cap`."""
         x = np.minimum(self.rates_squared, cap)[:, None]
-        alpha_ddot = np.min((margin * self.accel + self.d2 * x) / self.slope, axis=1,
-                            keepdims=True)
+        alpha_ddot = np.minimum(np.min((margin * self.accel + self.d2 * x) / self.slope, axis=1,
+                                       keepdims=True), accel_cap)
         rate = np.sqrt(x)
         first = 3.0 * self.d2 * rate * alpha_ddot + self.d3 * rate ** 3
         second = (3.0 * self.d2 * alpha_ddot ** 2 + 6.0 * self.d3 * x * alpha_ddot
@@ -73,9 +78,30 @@ class _StepDrift:
                 float(second[self.allowed].max(initial=0.0)))
 
 
+@dataclasses.dataclass(frozen=True)
+class Plan:
+    """What the stream plans within: the planning limits, and a cap of |α̈| (rad/s², inf:
+    none) where the drift inside a step is of α̈ itself (a phase where every l′ vanishes:
+    the `rod` orientation at rest at α = 0, where any α̈ keeps l̈ = l″α̇² but bends l̈ along
+    the step by 3 l″ α̈²)."""
+
+    limits: Limits
+    phase_accel_max: float = math.inf
+
+
+def _largest(fits, low, high, geometric=False):
+    """The largest value in [low, high] that `fits` (which holds at low, fails at high),
+    to BISECTIONS halvings (of the ratio, if `geometric`)."""
+    for _ in range(BISECTIONS):
+        middle = math.sqrt(low * high) if geometric else 0.5 * (low + high)
+        low, high = (middle, high) if fits(middle) else (low, middle)
+    return low
+
+
 def planning_limits(model, limits: Limits, period):
-    """The limits the stream plans within at stream period `period` (s): accel_max·m, a
-    speed_max less the drift of l̇, and where needed a lower speed_max that caps the rate.
+    """The Plan of the stream at stream period `period` (s): accel_max·m, a speed_max less
+    the drift of l̇, where needed a cap of |α̈|, and where needed a lower speed_max that caps
+    the rate.
 
     Every step of the stream holds α̈ constant and has both its ends within the planning
     limits (the α̈ is chosen within the acceleration interval at its start and at its end,
@@ -84,43 +110,57 @@ def planning_limits(model, limits: Limits, period):
     The implied acceleration of three points is a mean of l̈ over two steps, and a step's
     chord a mean of l̇, so the rules hold when
 
-        m·accel_max + period²/8·max|g″|(m, X) ≤ accel_max,
-        speed_plan = speed_max − period²/8·max|g′|(m, X).
+        m·accel_max + period²/8·max|g″|(m, X, A) ≤ accel_max,
+        speed_plan = speed_max − period²/8·max|g′|(m, X, A).
 
-    m is the largest such m (bisection) with no rate cap (X = inf); where it is below
-    MARGIN_MIN (a long period), m = MARGIN_MIN with X the largest α̇² that keeps it (as a
-    speed_max low enough that α̇² ≤ X wherever the robust slope table allows it)."""
+    m is the largest such m (bisection) with no cap, down to MARGIN_MIN.  Where none is
+    (a phase where every l′ vanishes lets α̈, and so its drift, grow without bound; or a long
+    period): m = MARGIN_GOAL with A the largest |α̈| cap that keeps it; where even a cap at
+    ACCEL_FLOOR·accel_max/max|l′| (below which it would bind at every phase) leaves m below
+    MARGIN_GOAL, that cap and the largest m down to MARGIN_MIN; below that, m = MARGIN_MIN
+    with X the largest α̇² that keeps it (as a speed_max low enough that α̇² ≤ X wherever
+    the robust slope table allows it)."""
     from .phase_plane import PhasePlane  # phase_plane imports this module's constants
     full = PhasePlane(model, limits, math.inf, period)
-    rates_squared = np.nan_to_num(np.fmax(full.stop_curve(1), full.stop_curve(-1)), nan=0.0)
+    # Every state the stream enters is under the maximum-velocity curve of the full limits
+    # (its stop curve lies below it).
+    rates_squared = np.nan_to_num(np.fmax(full.velocity_limit(1)[1], full.velocity_limit(-1)[1]),
+                                  nan=0.0, posinf=0.0)
     drift = _StepDrift(full, limits.accel_max, rates_squared)
     reach = period * period / 8.0
 
-    def fits(margin, cap=math.inf):
-        return (margin * limits.accel_max + reach * drift.rates(margin, cap)[1]
+    def fits(margin, cap=math.inf, accel_cap=math.inf):
+        return (margin * limits.accel_max + reach * drift.rates(margin, cap, accel_cap)[1]
                 <= limits.accel_max)
 
-    cap = math.inf
+    cap, accel_cap = math.inf, math.inf
     if fits(1.0):
         margin = 1.0
     elif fits(MARGIN_MIN):
-        low, high = MARGIN_MIN, 1.0
-        for _ in range(BISECTIONS):
-            middle = 0.5 * (low + high)
-            low, high = (middle, high) if fits(middle) else (low, middle)
-        margin = low
+        margin = _largest(fits, MARGIN_MIN, 1.0)
     else:
-        margin, low, high = MARGIN_MIN, 0.0, float(rates_squared.max())
-        for _ in range(BISECTIONS):
-            middle = 0.5 * (low + high)
-            low, high = (middle, high) if fits(MARGIN_MIN, middle) else (low, middle)
-        cap = low
-    speed = limits.speed_max - reach * drift.rates(margin, cap)[0]
+        # The drift is of α̈ itself (a phase where the l′ vanish), or the period is long.
+        steepest = (np.abs(full.d1) + full.delta1).max(axis=1)
+        floor = ACCEL_FLOOR * limits.accel_max / float(steepest.max())
+        if fits(MARGIN_GOAL, accel_cap=floor):
+            margin = MARGIN_GOAL
+            top = float(np.max((limits.accel_max + drift.d2 * drift.rates_squared[:, None])
+                               / drift.slope))
+            accel_cap = _largest(lambda a: fits(MARGIN_GOAL, accel_cap=a), floor, top,
+                                 geometric=True)
+        elif fits(MARGIN_MIN, accel_cap=floor):
+            accel_cap = floor
+            margin = _largest(lambda m: fits(m, accel_cap=floor), MARGIN_MIN, MARGIN_GOAL)
+        else:
+            margin, accel_cap = MARGIN_MIN, floor
+            cap = _largest(lambda x: fits(MARGIN_MIN, x, floor), 0.0,
+                           float(rates_squared.max()))
+    speed = limits.speed_max - reach * drift.rates(margin, cap, accel_cap)[0]
     if math.isfinite(cap):
         steepest = (np.abs(full.d1) + full.delta1).max(axis=1)
         speed = min(speed, math.sqrt(cap) * float(steepest.min()))
-    return dataclasses.replace(limits, accel_max=margin * limits.accel_max,
-                               speed_max=max(speed, 0.0))
+    return Plan(dataclasses.replace(limits, accel_max=margin * limits.accel_max,
+                                    speed_max=max(speed, 0.0)), accel_cap)
 
 
 def brake_reserve(period):
@@ -143,7 +183,8 @@ def planning_plane(model, limits: Limits, period):
 def _plane_of(model, plan, jerk_max, period):
     from .phase_plane import PhasePlane  # phase_plane imports this module's constants
     return PhasePlane(model, dataclasses.replace(
-        plan, accel_max=plan.accel_max * brake_reserve(period)), jerk_max, period)
+        plan.limits, accel_max=plan.limits.accel_max * brake_reserve(period)), jerk_max, period,
+        phase_accel_max=plan.phase_accel_max)
 
 
 class CurveBounds:
@@ -161,15 +202,18 @@ class CurveBounds:
             if len(_TABLES) >= TABLES_KEPT:
                 del _TABLES[next(iter(_TABLES))]
             _TABLES[key] = _stop_tables(model, limits, step)
-        self.plan, self.plane, self._stop, self.l2, self._slope = _TABLES[key]
+        plan, self.plane, self._stop, self.l2, self._slope = _TABLES[key]
+        self.plan, self.phase_accel_cap = plan.limits, plan.phase_accel_max
         self.margin = self.plan.accel_max / limits.accel_max if limits.accel_max > 0 else 1.0
         self.spacing = self.plane.spacing
         # Twice the largest |α̈| any feasible motion has at rest (where the steepest cable
         # is least steep): a phase that needs more between two points is another branch of
-        # the curve (the same lengths, another pose) or a jump, never a motion.
+        # the curve (the same lengths, another pose) or a jump, never a motion; and no
+        # more than the plan's cap, beyond which a motion is approached, not joined.
         steepest = np.abs(self.plane.d1).max(axis=1)
-        self.phase_accel_max = 2.0 * limits.accel_max / max(float(steepest.min()),
-                                                           float(steepest.max()) * 1e-3)
+        self.phase_accel_max = min(2.0 * limits.accel_max / max(float(steepest.min()),
+                                                               float(steepest.max()) * 1e-3),
+                                   self.phase_accel_cap)
 
     def derivatives(self, alpha):
         """(l1, l2, l1′, l2′, l1″, l2″) at phase α."""
@@ -201,11 +245,11 @@ class CurveBounds:
         return abs(rate) <= self.stop_rate(alpha, 1 if rate > 0.0 else -1) + RATE_ROUNDING
 
     def accel_interval(self, derivatives, rate, margin=None):
-        """[lo, hi] of α̈ at (α, α̇) for which every |l̈_i| ≤ accel_max·margin (lo > hi: none);
-        by default the planning margin."""
+        """[lo, hi] of α̈ at (α, α̇) for which every |l̈_i| ≤ accel_max·margin (lo > hi: none),
+        by default the planning margin, within the plan's |α̈| cap."""
         _, _, *d = derivatives
         bound = self.limits.accel_max * (self.margin if margin is None else margin)
-        lo, hi = -math.inf, math.inf
+        lo, hi = -self.phase_accel_cap, self.phase_accel_cap
         for d1, d2 in ((d[0], d[2]), (d[1], d[3])):
             centrifugal = d2 * rate * rate
             if d1 == 0.0:

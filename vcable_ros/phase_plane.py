@@ -117,10 +117,12 @@ class PhasePlane:
     """
 
     def __init__(self, model, limits: Limits, jerk_max=math.inf, period=0.01, tensions=None,
-                 grid=GRID):
+                 grid=GRID, phase_accel_max=math.inf):
         if not (jerk_max > 0):
             raise ValueError(f'jerk_max must be positive (inf: no jerk limit), got {jerk_max!r}')
         self.model, self.limits, self.jerk_max, self.period = model, limits, jerk_max, period
+        # |α̈| ≤ phase_accel_max (rad/s²), a bound of the stream's plan (curve_bounds.Plan).
+        self.phase_accel_max = phase_accel_max
         self.tensions, self.grid = tensions, grid
         self.spacing = TWO_PI / grid
         self.phases = np.arange(grid) * self.spacing
@@ -181,6 +183,11 @@ class PhasePlane:
         a.append(np.zeros(self.grid))
         b.append(steepest ** 2)
         c.append(np.full(self.grid, speed ** 2))
+        if math.isfinite(self.phase_accel_max):
+            for sign in (1.0, -1.0):
+                a.append(np.full(self.grid, sign))
+                b.append(np.zeros(self.grid))
+                c.append(np.full(self.grid, self.phase_accel_max * scale))
         if taut:
             M, half_dM, Q0, F_lo, F_hi = self.taut_terms.T
             dM, dhalf, dQ0, dF_lo, dF_hi = self.taut_delta.T
@@ -511,12 +518,14 @@ class PhasePlane:
         """The phase the last discrete step of a stop can run past a continuous one: at
         constant α̈ to rest from the rate it had one period before, ½ U period², U the
         largest phase deceleration at rest on the allowed cells (accel_max over the steeper
-        cable's |l′|); 0 on a cycle without forbidden cells (no end to run past)."""
+        cable's |l′|, within phase_accel_max); 0 on a cycle without forbidden cells (no end to
+        run past); at most the whole cycle (where every l′ vanishes, U has no other bound)."""
         if self.cell_ok.all() or not self.cell_ok.any():
             return 0.0
         steepest = np.maximum(np.abs(self.d1).max(axis=1), 1e-12)
-        decel = np.max((self.limits.accel_max * scale / steepest)[self.cell_ok])
-        return 0.5 * decel * self.period ** 2
+        decel = min(np.max((self.limits.accel_max * scale / steepest)[self.cell_ok]),
+                    self.phase_accel_max * scale)
+        return min(0.5 * decel * self.period ** 2, TWO_PI)
 
     def jerk_cycle(self, cycle, windows=12, samples_per_cycle=20000):
         """The fastest jerk-limited law found (its duration an upper bound of the jerk-limited

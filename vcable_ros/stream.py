@@ -435,8 +435,13 @@ class SetpointStream:
         alpha_t, rate_t, accel_t = target_phase
         if self.command is None:    # no lengths to start from: the first point is the model
             self._bound = self.catchup_max
-            return self._send(target, Command(target.due_ns, alpha_t, rate_t, accel_t),
-                              State.TRACKING)
+            if (self.bounds.stoppable(alpha_t, rate_t)
+                    and abs(accel_t) <= self.bounds.phase_accel_cap):
+                return self._send(target, Command(target.due_ns, alpha_t, rate_t, accel_t),
+                                  State.TRACKING)
+            # Moving faster than a sure stop allows: its pose at rest, then an approach.
+            return self._send(point_of(self._derivatives_at(alpha_t), target.due_ns, 0.0, 0.0),
+                              Command(target.due_ns, alpha_t, 0.0, 0.0), State.APPROACHING)
         followed = (alpha_t, self._trajectory_rate(target.due_ns, *target_phase), accel_t)
         self.command = self._unwrapped(self.command, alpha_t)
         error = abs(self.command.alpha - alpha_t)
