@@ -196,7 +196,8 @@ def figures(results):
                  long_stop_s=tuple(long[p]['stop_s'] for p in ('before', 'now')))
     if 'tables' in results:
         rows = results['tables']['rows']
-        f.update(tables_ms=max(r['tables_ms'].median for r in rows.values()),
+        f.update(stream_tables_ms=max(r['stream_ms'].median for r in rows.values()),
+                 tables_ms=max(r['tables_ms'].median for r in rows.values()),
                  jerk_tables_ms=max(r['jerk_ms'].median for r in rows.values()))
     return f
 
@@ -279,9 +280,11 @@ def summary_rows(results, f):
         rows.append(('tick', 'one tick (sample + limit check)', f'{f["tick_us"]:.2f} µs',
                      '≤ 3 µs', f['tick_us'] <= 3))
     if 'tables' in results:
-        rows += [('tables', 'phase-plane tables on the default grid (PhasePlane + stop_curve '
-                  'both ways), slowest preset and orientation', f'{f["tables_ms"]:.1f} ms',
-                  '≤ 50 ms', f['tables_ms'] <= 50),
+        rows += [('tables', "the stream's tables on the default grid (CurveBounds: planning "
+                  'limits, planning plane, stop tables), slowest preset and orientation',
+                  f'{f["stream_tables_ms"]:.1f} ms', '≤ 50 ms', f['stream_tables_ms'] <= 50),
+                 ('tables', '(reported) a bare PhasePlane + stop_curve both ways, slowest '
+                  'preset and orientation', f'{f["tables_ms"]:.1f} ms', '—', None),
                  ('tables', '(reported) jerk stop curve both ways, slowest preset and '
                   'orientation', f'{f["jerk_tables_ms"]:.0f} ms', '—', None)]
     if 'pipeline' in results:
@@ -795,14 +798,16 @@ def _section_long_recording(results):
 def _section_tables(results):
     t = results['tables']
     out = ['## 12. The phase-plane tables (issue 24)\n',
-           '`benchmarks/tables.py`: what a stream builds per geometry, limits and period: '
-           f'`PhasePlane(model, limits, jerk_max, period)` on the default grid ({t["grid"]} '
-           f'phases; jerk_max {t["jerk_max"]:g} m/s³, period {t["period"]:g} s) and '
-           '`stop_curve` both ways, each run on a fresh plane; and the jerk stop curve both '
-           'ways (cruising) on a plane whose second-order tables are built. Wall time in this '
-           'process, the default limits.\n',
-           '| preset | orientation | tables ms | jerk stop curve ms |', '|---|---|---|---|']
+           '`benchmarks/tables.py`: what a stream builds per geometry, limits and period '
+           '(`CurveBounds`: the planning limits, the planning plane and its stop tables, '
+           f'nothing cached; the default grid, {t["grid"]} phases; jerk_max '
+           f'{t["jerk_max"]:g} m/s³, period {t["period"]:g} s); a bare '
+           '`PhasePlane(model, limits, jerk_max, period)` with `stop_curve` both ways, each run '
+           'on a fresh plane; and the jerk stop curve both ways (cruising) on a plane whose '
+           'second-order tables are built. Wall time in this process, the default limits.\n',
+           '| preset | orientation | stream tables ms | plane + stop curves ms | '
+           'jerk stop curve ms |', '|---|---|---|---|---|']
     for (preset, orientation), r in t['rows'].items():
-        out.append(f'| {preset} | {orientation} | {r["tables_ms"].fmt(".3g")} | '
-                   f'{r["jerk_ms"].fmt(".3g")} |')
+        out.append(f'| {preset} | {orientation} | {r["stream_ms"].fmt(".3g")} | '
+                   f'{r["tables_ms"].fmt(".3g")} | {r["jerk_ms"].fmt(".3g")} |')
     return out + ['']

@@ -1,14 +1,16 @@
 """Section 12: the phase-plane tables a stream builds per (model, limits, period) (no ROS).
 
-`PhasePlane(model, limits, jerk_max, period)` on the default grid and both directions of
-its stop curve, each run on a fresh plane (nothing cached), for every preset and
-orientation at the default limits and the default stream period; and, reported, the jerk
-stop curve both ways (cruising, jerk_max at its default) on a plane whose second-order
-tables are built.
+What `CurveBounds` builds (curve_bounds._stop_tables, its cache bypassed: the planning
+limits, the planning plane and its stop tables per direction), for every preset and
+orientation at the default limits and the default stream period; and, reported, a bare
+`PhasePlane(model, limits, jerk_max, period)` with both directions of its stop curve, and
+the jerk stop curve both ways (cruising, jerk_max at its default) on a plane whose
+second-order tables are built.
 """
 
 import time
 
+from vcable_ros.curve_bounds import _stop_tables
 from vcable_ros.kinematics import PRESETS, CableModel, Geometry
 from vcable_ros.params import Limits, defaults
 from vcable_ros.phase_plane import GRID, PhasePlane
@@ -25,7 +27,7 @@ def _timed(fn):
 
 
 def bench_tables(runs):
-    """{(preset, orientation): {'tables_ms': Runs, 'jerk_ms': Runs}} and the settings."""
+    """{(preset, orientation): {'stream_ms', 'tables_ms', 'jerk_ms': Runs}} and the settings."""
     limits = Limits()
     period = 1.0 / defaults('ik_node')['rate_hz']
     rows = {}
@@ -40,12 +42,15 @@ def bench_tables(runs):
                 return plane
 
             tables()       # warm-up
+            stream_ms = Runs(_timed(lambda: _stop_tables(model, limits, period))
+                             for _ in range(runs))
             tables_ms = Runs(_timed(tables) for _ in range(runs))
             jerk_ms = []
             for _ in range(runs):
                 plane = tables()     # the jerk stop curve on a plane whose tables are built
                 jerk_ms.append(_timed(lambda: (plane.jerk_stop_curve(1),
                                                plane.jerk_stop_curve(-1))))
-            rows[(preset, orientation)] = {'tables_ms': tables_ms, 'jerk_ms': Runs(jerk_ms)}
+            rows[(preset, orientation)] = {'stream_ms': stream_ms, 'tables_ms': tables_ms,
+                                           'jerk_ms': Runs(jerk_ms)}
     return {'rows': rows, 'grid': GRID, 'period': period, 'jerk_max': limits.jerk_max,
             'runs': runs}

@@ -55,9 +55,11 @@ def test_a_partial_run_replaces_its_sections_and_keeps_the_others():
     from benchmarks.stats import Runs
 
     page = (ROOT / 'docs' / 'benchmarks.md').read_text(encoding='utf-8')
-    rows = {('paper_text', 'tangent'): {'tables_ms': Runs([12.5, 12.0, 13.0]),
+    rows = {('paper_text', 'tangent'): {'stream_ms': Runs([30.5, 30.0, 31.0]),
+                                        'tables_ms': Runs([12.5, 12.0, 13.0]),
                                         'jerk_ms': Runs([61.0])},
-            ('paper_eq20', 'rod'): {'tables_ms': Runs([70.0]), 'jerk_ms': Runs([80.0])}}
+            ('paper_eq20', 'rod'): {'stream_ms': Runs([70.0]), 'tables_ms': Runs([20.0]),
+                                    'jerk_ms': Runs([80.0])}}
     results = {'tables': {'rows': rows, 'grid': 2048, 'period': 0.01, 'jerk_max': 5.0,
                           'runs': 3},
                'plan': {}, 'machine': {'commit': 'abc1234'}, 'load_before': (1.0, 1.0, 1.0),
@@ -65,8 +67,8 @@ def test_a_partial_run_replaces_its_sections_and_keeps_the_others():
     merged = report.merge(page, results, 'python -m benchmarks --only tables')
     old, new = page.splitlines(), merged.splitlines()
     tagged = [line for line in new if '<!-- tables -->' in line]
-    assert len(tagged) == 2 and '| 70.0 ms | ≤ 50 ms | **missed** |' in tagged[0]
-    assert '| paper_text | tangent | 12.5 (12–13) ×3 | 61 (61–61) ×1 |' in new
+    assert len(tagged) == 3 and '| 70.0 ms | ≤ 50 ms | **missed** |' in tagged[0]
+    assert '| paper_text | tangent | 30.5 (30–31) ×3 | 12.5 (12–13) ×3 | 61 (61–61) ×1 |' in new
     # The head names this run first; an earlier run whose sections have all been re-run
     # since (this one's and the newer ones') is no longer named.
     runs = [line.split('`')[1].split()[-1] for line in new if line.startswith(report.ONLY_LINE)]
