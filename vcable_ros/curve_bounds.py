@@ -34,7 +34,7 @@ MARGIN_MIN = 0.1
 # cap, as a fraction of the α̈ the steepest phase of the cycle has at accel_max.
 MARGIN_GOAL = 0.95
 ACCEL_FLOOR = 0.5
-BISECTIONS = 40
+BISECTIONS = 24            # halvings: a margin to 6e-8, an |α̈| cap (in ratio) to ~2e-6 of itself
 BRAKE_RESERVE = 10.0        # 1/s: see brake_reserve
 # rad/s: what the float steps α̇ + α̈Δt leave of a rate brought to rest (~1e-17): at rest.
 RATE_ROUNDING = 1e-12
