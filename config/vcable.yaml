@@ -21,7 +21,7 @@
     length_max: 1.5
     speed_max: 0.5
     accel_max: 1.0
-    jerk_max: 5.0                 # m/s^3 between setpoints (ten times the default cycle's); .inf: off
+    jerk_max: .inf                # m/s^3 between setpoints; ik_node keeps none yet (refuses a finite one)
     lookahead: 0.2                # time_from_start: each point is the model at stamp + 0.2 s
     # Cable tensions (docs/model.md 6): platform dynamics and the taut-tension box, for
     # ik_node's tension_check and the optimal profile's taut.

@@ -51,13 +51,13 @@ def test_without_a_jerk_limit_the_duration_is_the_second_order_optimum(start_pha
 
 
 def test_the_jerk_limited_law_keeps_every_limit_and_does_not_rest_between_cycles():
-    """Two cycles backwards from 1 rad at the default limits (jerk_max 5 m/s^3): on a time grid
+    """Two cycles backwards from 1 rad at the default limits and jerk_max 5 m/s^3: on a time grid
     40 times finer than the law's own check, α̇ and α̈ are the derivatives of α and α̇ (to the
     trapezoid's error), the lengths stay within their limits, the speeds and accelerations
     (the model's, from α̇ and α̈) and the jerk (the change of the cable acceleration over each
     step: its mean, so never above its largest value) within the winch limits; α̇ never
     vanishes between the start and the end, and the phase covers exactly two turns."""
-    limits = Limits()
+    limits = Limits(jerk_max=5.0)
     profile = optimal(limits, cycles=2, start_phase=1.0, direction=-1)
     law = profile.law
     assert profile.duration > profile.second_order

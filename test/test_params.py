@@ -253,7 +253,10 @@ def test_jerk_max_may_be_inf_the_other_numbers_not(tmp_path):
     path = write(tmp_path, '/vcable/ik_node:\n  ros__parameters:\n    jerk_max: .inf\n')
     values = load_params_file(path, 'ik_node')
     assert values['jerk_max'] == math.inf and params.limits_from(values).jerk_max == math.inf
-    assert params.defaults('ik_node')['jerk_max'] == Limits().jerk_max == 5.0
+    assert params.defaults('ik_node')['jerk_max'] == Limits().jerk_max == math.inf
+    # ik_node keeps no jerk limit yet: a finite one is refused for it, with the reason.
+    with pytest.raises(ParameterError, match='the stream keeps no jerk limit yet'):
+        params.validate('ik_node', {**params.defaults('ik_node'), 'jerk_max': 5.0})
     for value, reason in ((math.nan, 'jerk_max must be a finite number or .inf, got nan'),
                           (-math.inf, 'jerk_max must be a finite number or .inf, got -inf'),
                           (-1.0, 'jerk_max must be in [0.001, inf], got -1.0'),

@@ -68,13 +68,14 @@ def test_ctrl_c_while_waiting_for_the_graph_stops_every_process(stand_ins, monke
 def test_every_bags_params_file_loads_for_its_nodes(name):
     """Each bag's params file gives every node of the graph valid values (what record_graph
     reads first: trajectory_node's profile); bags/optimal plays profile optimal in the limits
-    and lookahead ik_node keeps, the default ones."""
+    and lookahead ik_node keeps, the default ones, its law jerk-limited at 5 m/s³ (ik_node
+    keeps no jerk limit yet: .inf)."""
     path = ROOT / 'bags' / record_all.BAGS[name][0]
     values = {node: params.load_params_file(path, schema, node)
               for node, schema in params.GRAPH_NODES.items()}
     profile = params.profile_from(values['trajectory_node'])
     if name == 'optimal':
         assert profile.profile == 'optimal' and profile.duration < 20.0
-        assert params.limits_from(values['trajectory_node']) == params.limits_from(
-            values['ik_node']) == params.Limits()
+        assert params.limits_from(values['trajectory_node']) == params.Limits(jerk_max=5.0)
+        assert params.limits_from(values['ik_node']) == params.Limits()
         assert profile.lookahead == values['ik_node']['lookahead']

@@ -82,9 +82,13 @@ LIMITS = {
     'speed_max': Spec(0.5, 'largest cable speed a winch may be sent (m/s)', (0.0, 100.0)),
     'accel_max': Spec(1.0, 'largest cable acceleration a winch may be sent (m/s^2)',
                       (0.0, 1000.0)),
-    # 5 m/s^3: over ten times the default cycle's largest (0.43 m/s^3, paper_text tangent).
-    'jerk_max': Spec(5.0, 'largest change of cable acceleration per second between setpoints '
-                     '(m/s^3); .inf turns the limit off', (1e-3, math.inf), infinite=True),
+    # .inf: ik_node's stream keeps no jerk limit yet (issue 24 item 3) and refuses a finite
+    # one; the offline tools and trajectory_node's optimal law take one (5 m/s^3 is over ten
+    # times the default cycle's largest, 0.43 m/s^3).
+    'jerk_max': Spec(math.inf, 'largest change of cable acceleration per second between '
+                     'setpoints (m/s^3); .inf: no limit. ik_node keeps none yet and refuses a '
+                     'finite value; trajectory_node\'s optimal profile and the offline tools '
+                     'take one', (1e-3, math.inf), infinite=True),
     'input_timeout': Spec(0.1, 'seconds without a valid phase, while moving, before the IK node '
                           'holds (ten phase periods at 100 Hz)', (1e-3, 3600.0)),
 }
@@ -369,6 +373,11 @@ def validate(node, values, progress=None):
                                checked['input_timeout'], 1.0 / checked['rate_hz'])
         if why is not None:
             raise ParameterError(why)
+        if math.isfinite(checked['jerk_max']):
+            raise ParameterError(f'jerk_max {checked["jerk_max"]:g}: the stream keeps no jerk '
+                                 f'limit yet, so ik_node takes only .inf (a finite one is for '
+                                 f'trajectory_node\'s optimal profile and the offline tools: '
+                                 f'set it in their sections)')
     return checked
 
 

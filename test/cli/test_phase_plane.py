@@ -54,10 +54,10 @@ def test_the_json_of_the_default_geometry():
     plane = PhasePlane(CableModel(Geometry()), limits, limits.jerk_max, period=0.01)
     cycle = plane.optimal_cycle()
     assert out['cycle_time']['second_order'] == pytest.approx(cycle.duration, rel=1e-12)
-    # The default jerk_max: the jerk-limited law, slower than the second-order optimum.
-    assert out['cycle_time']['jerk_limited'] == pytest.approx(plane.jerk_cycle(cycle).duration,
+    # No jerk limit by default (ik_node keeps none yet): the jerk-limited time is the
+    # second-order one.
+    assert out['cycle_time']['jerk_limited'] == pytest.approx(out['cycle_time']['second_order'],
                                                               rel=1e-12)
-    assert out['cycle_time']['jerk_limited'] > out['cycle_time']['second_order']
     assert out['stop_rate_min'] == pytest.approx(plane.stop_rate_min(), rel=1e-12)
     assert out['taut']['feasible'] is False and 1 < out['taut']['scale_needed'] < 100
     assert 'reason' not in out

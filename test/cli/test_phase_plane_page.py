@@ -10,11 +10,11 @@ import pytest
 
 from support.package_files import ROOT
 from vcable_ros.cli import phase_plane
-from vcable_ros.params import Limits
 
 SECTION = '## 9. The phase plane, per preset'
 ROWS = [('paper_text', 'tangent'), ('paper_text', 'rod'), ('paper_eq20', 'tangent'),
         ('paper_eq20', 'rod')]
+JERK_MAX = 5.0      # m/s³, given to the tool (its default, ik_node's, is .inf)
 GRAVITY = {'gravity (0, 0)': '0,0', 'gravity (0, −9.81)': '0,-9.81'}
 
 
@@ -37,9 +37,9 @@ def tables():
 
 
 def printed(capsys, preset, orientation, gravity):
-    """The JSON the tool prints for the row, at the default limits."""
+    """The JSON the tool prints for the row, at the default limits and JERK_MAX."""
     assert phase_plane.main(['--json', '--preset', preset, '--orientation', orientation,
-                             f'--gravity={gravity}']) == 0
+                             f'--gravity={gravity}', f'--jerk-max={JERK_MAX:g}']) == 0
     return json.loads(capsys.readouterr().out)
 
 
@@ -66,8 +66,8 @@ def test_the_tables_are_the_rows_of_both_presets_and_orientations():
     cycle, taut = tables()
     for table in (cycle, taut):
         assert [tuple(row[0].split(' / ')) for row in table[1:]] == ROWS
-    # The jerk-limited column is at the default jerk_max, which the tool runs with.
-    assert cycle[0][2] == f'jerk-limited, jerk_max {Limits().jerk_max:g} m/s³'
+    # The jerk-limited column is at the page's jerk_max, which the tool runs with.
+    assert cycle[0][2] == f'jerk-limited, jerk_max {JERK_MAX:g} m/s³'
     assert taut[0][1:] == list(GRAVITY)
 
 

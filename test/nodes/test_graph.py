@@ -367,8 +367,11 @@ def test_stop_during_start_up_is_honoured(tmp_path, executable, sig, moment):
 
 
 # The optimal profile through ik_node, in one process: limits raised so the law lasts about
-# two seconds, and timing windows for a phase that waits for the shared executor.
-OPTIMAL_LIMITS = {'speed_max': 2.0, 'accel_max': 8.0, 'jerk_max': 200.0}
+# two seconds, and timing windows for a phase that waits for the shared executor.  The law
+# is jerk-limited (trajectory_node's jerk_max: its α̈ continuous); ik_node keeps no jerk
+# limit yet (.inf).
+OPTIMAL_LIMITS = {'speed_max': 2.0, 'accel_max': 8.0}
+OPTIMAL_JERK = 200.0
 OPTIMAL_TIMING = {'lookahead': 2.0, 'max_phase_age': 1.9, 'input_timeout': 1.0}
 
 
@@ -386,7 +389,8 @@ def test_the_optimal_profile_is_followed_exactly_through_ik_node(session):
     probe = session.add(Probe(session.context))
     session.spin_until(probe.matched, what='probe and ik_node to match')
     trajectory = session.add(TrajectoryNode(context=session.context, parameter_overrides=[
-        *shared, Parameter('profile', value='optimal'), Parameter('start_delay', value=0.0),
+        *shared, Parameter('jerk_max', value=OPTIMAL_JERK), Parameter('profile', value='optimal'),
+        Parameter('start_delay', value=0.0),
         Parameter('wait_for_subscribers', value=2)]))
     profile = trajectory._profile
     # (a hold sends no more: the test fails at once rather than on the timeout)

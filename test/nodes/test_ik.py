@@ -453,8 +453,9 @@ def test_garbage_parameter_values_are_refused_with_a_reason_while_moving(graph):
 
 def test_jerk_max_inf_from_a_params_file_and_by_a_change(tmp_path):
     """jerk_max may be .inf (the limit off): from a params file at start-up (rcl's YAML
-    .inf) and by a parameter change, each carried by vcable_config; NaN, a non-positive
-    number and a string are refused with the reason, and change nothing."""
+    .inf) and by a parameter change, carried by vcable_config; a finite one (the stream keeps
+    no jerk limit yet), NaN, a non-positive number and a string are refused with the reason,
+    and change nothing."""
     path = tmp_path / 'params.yaml'
     path.write_text('/vcable/ik_node:\n  ros__parameters:\n    jerk_max: .inf\n')
     session = RosSession()
@@ -477,14 +478,10 @@ def test_jerk_max_inf_from_a_params_file_and_by_a_change(tmp_path):
             session.spin_until(future.done, what=f'set jerk_max {value!r}')
             return future.result().results[0]
 
-        for value in (2.5, math.inf):
-            seen = len(configs)
-            assert change(value).successful, value
-            session.spin_until(lambda: len(configs) > seen, what='vcable_config again')
-            assert ik.parameters.values['jerk_max'] == value == ik.stream.limits.jerk_max
-            assert configs[-1]['parameters']['jerk_max'] == (None if math.isinf(value) else value)
-        for value, reason in ((math.nan, 'out of range'), (-1.0, 'out of range'),
-                              (0.0, 'out of range'), ('x', 'type')):
+        assert change(math.inf).successful
+        # The stream keeps no jerk limit yet: a finite one is refused, not ignored.
+        for value, reason in ((2.5, 'keeps no jerk limit yet'), (math.nan, 'out of range'),
+                              (-1.0, 'out of range'), (0.0, 'out of range'), ('x', 'type')):
             result = change(value)
             assert not result.successful and reason in result.reason, (value, result.reason)
         assert ik.parameters.values['jerk_max'] == math.inf

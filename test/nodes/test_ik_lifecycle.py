@@ -45,7 +45,8 @@ MODEL = CableModel(Geometry())
 RATE = 2 * math.pi / 20      # rad/s: the default cruise
 # Timing windows for one process shared by the node, the winches and the probe (as in
 # test_ik.py): a phase waits for the executor, and for a transition it runs.
-WIDE = {'lookahead': 2.0, 'max_phase_age': 1.9, 'input_timeout': 60.0, 'autostart': False}
+# input_timeout + the stream period below lookahead (params.timing_violation).
+WIDE = {'lookahead': 2.0, 'max_phase_age': 1.9, 'input_timeout': 1.9, 'autostart': False}
 # Each test's node a name of its own (test_lifecycle.py: a client of a node gone away was
 # seen to wait for a service of a new one of the same name).
 SERIAL = itertools.count()
