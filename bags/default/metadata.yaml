@@ -4,10 +4,10 @@ rosbag2_bagfile_information:
   relative_file_paths:
   - default_0.mcap
   duration:
-    nanoseconds: 27612988867
+    nanoseconds: 29224875157
   starting_time:
-    nanoseconds_since_epoch: 1797477205715426937
-  message_count: 14962
+    nanoseconds_since_epoch: 1798198522315842913
+  message_count: 15318
   topics_with_message_count:
   - topic_metadata:
       name: /vcable/ellipse_phase
@@ -118,7 +118,7 @@ rosbag2_bagfile_information:
           nsec: 854775807
         avoid_ros_namespace_conventions: false
       type_description_hash: RIHS01_a13ee3a330e346c9d87b5aa18d24e11690752bd33a0350f11c5882bc9179260e
-    message_count: 2763
+    message_count: 2938
   - topic_metadata:
       name: /vcable/winch_2/state
       type: sensor_msgs/msg/JointState
@@ -140,7 +140,7 @@ rosbag2_bagfile_information:
           nsec: 854775807
         avoid_ros_namespace_conventions: false
       type_description_hash: RIHS01_a13ee3a330e346c9d87b5aa18d24e11690752bd33a0350f11c5882bc9179260e
-    message_count: 2763
+    message_count: 2938
   - topic_metadata:
       name: /vcable/vcable_config
       type: std_msgs/msg/String
@@ -229,7 +229,7 @@ rosbag2_bagfile_information:
           nsec: 854775807
         avoid_ros_namespace_conventions: false
       type_description_hash: RIHS01_5a8a36efb05fb25070fa0fb3810290c0e6cd4862b54a8fb975a1ee8dc55a333e
-    message_count: 161
+    message_count: 168
   - topic_metadata:
       name: /vcable/markers
       type: visualization_msgs/msg/MarkerArray
@@ -251,15 +251,15 @@ rosbag2_bagfile_information:
           nsec: 854775807
         avoid_ros_namespace_conventions: false
       type_description_hash: RIHS01_86cb8800b6fb05b5eff1abd7a56f62a5641d3ae9a1c29e78e67e704f1d067dcf
-    message_count: 458
+    message_count: 457
   compression_format: ''
   compression_mode: ''
   files:
   - path: default_0.mcap
     starting_time:
-      nanoseconds_since_epoch: 1797477205715426937
+      nanoseconds_since_epoch: 1798198522315842913
     duration:
-      nanoseconds: 27612988867
-    message_count: 14962
+      nanoseconds: 29224875157
+    message_count: 15318
   custom_data: null
   ros_distro: jazzy

@@ -4,10 +4,10 @@ rosbag2_bagfile_information:
   relative_file_paths:
   - watchdog_fault_0.mcap
   duration:
-    nanoseconds: 11993316988
+    nanoseconds: 14456461413
   starting_time:
-    nanoseconds_since_epoch: 1797477267497555338
-  message_count: 5028
+    nanoseconds_since_epoch: 1798198585438771245
+  message_count: 5715
   topics_with_message_count:
   - topic_metadata:
       name: /vcable/ellipse_phase
@@ -30,7 +30,7 @@ rosbag2_bagfile_information:
           nsec: 854775807
         avoid_ros_namespace_conventions: false
       type_description_hash: RIHS01_179b33eba59d676f6d967ac71fe35e7ca2f64b2f3928f4a018cec115e213796e
-    message_count: 709
+    message_count: 708
   - topic_metadata:
       name: /vcable/winch_1/setpoint
       type: trajectory_msgs/msg/JointTrajectory
@@ -52,7 +52,7 @@ rosbag2_bagfile_information:
           nsec: 854775807
         avoid_ros_namespace_conventions: false
       type_description_hash: RIHS01_179b33eba59d676f6d967ac71fe35e7ca2f64b2f3928f4a018cec115e213796e
-    message_count: 720
+    message_count: 719
   - topic_metadata:
       name: /vcable/winch_2/setpoint
       type: trajectory_msgs/msg/JointTrajectory
@@ -74,7 +74,7 @@ rosbag2_bagfile_information:
           nsec: 854775807
         avoid_ros_namespace_conventions: false
       type_description_hash: RIHS01_179b33eba59d676f6d967ac71fe35e7ca2f64b2f3928f4a018cec115e213796e
-    message_count: 720
+    message_count: 719
   - topic_metadata:
       name: /vcable/cable_setpoints
       type: trajectory_msgs/msg/JointTrajectory
@@ -96,7 +96,7 @@ rosbag2_bagfile_information:
           nsec: 854775807
         avoid_ros_namespace_conventions: false
       type_description_hash: RIHS01_179b33eba59d676f6d967ac71fe35e7ca2f64b2f3928f4a018cec115e213796e
-    message_count: 720
+    message_count: 719
   - topic_metadata:
       name: /vcable/winch_1/state
       type: sensor_msgs/msg/JointState
@@ -118,7 +118,7 @@ rosbag2_bagfile_information:
           nsec: 854775807
         avoid_ros_namespace_conventions: false
       type_description_hash: RIHS01_a13ee3a330e346c9d87b5aa18d24e11690752bd33a0350f11c5882bc9179260e
-    message_count: 966
+    message_count: 1461
   - topic_metadata:
       name: /vcable/winch_2/state
       type: sensor_msgs/msg/JointState
@@ -140,7 +140,7 @@ rosbag2_bagfile_information:
           nsec: 854775807
         avoid_ros_namespace_conventions: false
       type_description_hash: RIHS01_a13ee3a330e346c9d87b5aa18d24e11690752bd33a0350f11c5882bc9179260e
-    message_count: 967
+    message_count: 1152
   - topic_metadata:
       name: /vcable/vcable_config
       type: std_msgs/msg/String
@@ -199,7 +199,7 @@ rosbag2_bagfile_information:
           nsec: 854775807
         avoid_ros_namespace_conventions: false
       type_description_hash: RIHS01_5a8a36efb05fb25070fa0fb3810290c0e6cd4862b54a8fb975a1ee8dc55a333e
-    message_count: 64
+    message_count: 74
   - topic_metadata:
       name: /vcable/markers
       type: visualization_msgs/msg/MarkerArray
@@ -221,15 +221,15 @@ rosbag2_bagfile_information:
           nsec: 854775807
         avoid_ros_namespace_conventions: false
       type_description_hash: RIHS01_86cb8800b6fb05b5eff1abd7a56f62a5641d3ae9a1c29e78e67e704f1d067dcf
-    message_count: 161
+    message_count: 162
   compression_format: ''
   compression_mode: ''
   files:
   - path: watchdog_fault_0.mcap
     starting_time:
-      nanoseconds_since_epoch: 1797477267497555338
+      nanoseconds_since_epoch: 1798198585438771245
     duration:
-      nanoseconds: 11993316988
-    message_count: 5028
+      nanoseconds: 14456461413
+    message_count: 5715
   custom_data: null
   ros_distro: jazzy

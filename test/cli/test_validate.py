@@ -39,12 +39,16 @@ def test_recorded_bags_validate(bag, capsys):
     code, out, err = run_validate(bag, capsys=capsys)
     assert code == (1 if bag.name in OFF_CURVE else 0), out + err
     assert_validates(bag, out)
-    # The jerk check judges every setpoint by the run's jerk_max; a bag recorded before
-    # jerk_max existed says so rather than passing.
+    # The jerk check judges every setpoint by the run's jerk_max; a run without one (ik_node
+    # keeps no jerk limit yet: .inf, null in vcable_config), or a bag recorded before
+    # jerk_max existed, says so rather than passing.
     rows = jerk_rows(out)
     assert set(rows) == set(SETPOINTS), out
     recorded = reader.read_bag(bag)
-    if 'jerk_max' in recorded.config['parameters']:
+    jerk_max = recorded.config['parameters'].get('jerk_max', 'none')
+    if jerk_max is None:
+        assert all(rows[t] == (0, 0, '', 'not checked: jerk_max is inf') for t in SETPOINTS), out
+    elif jerk_max != 'none':
         assert all(rows[t][:2] == (len(recorded.trajectories[t]), 0) and rows[t][3] == 'ok'
                    for t in SETPOINTS), out
     else:
@@ -215,7 +219,8 @@ def test_params_file_instead_of_recorded_config(capsys):
     assert f'jerk {jerk_max} m/s^3' in out
     _, judged, _ = run_validate(eq20, '--jerk-max', str(jerk_max), capsys=capsys)
     assert jerk_rows(out) == jerk_rows(judged) and all(
-        row[3] in ('ok', 'FAIL') for row in jerk_rows(out).values()), out
+        row[3] in ('ok', 'FAIL', 'not checked: jerk_max is inf')
+        for row in jerk_rows(out).values()), out
     assert code == int(any(row[3] == 'FAIL' for row in jerk_rows(out).values())), out + err
     # The wrong configuration is caught: the default geometry explains none of the setpoints.
     code, out, _ = run_validate(ROOT / 'bags' / 'paper_eq20', '--params-file',
@@ -284,12 +289,16 @@ def test_bad_numeric_options_are_usage_errors(args, capsys):
 # -- --tensions (issue 13) --------------------------------------------------------------
 
 def _slack_phases(bag_path, **dynamics):
-    """The recorded phases without a taut pair of tensions, from the core directly."""
+    """The recorded phases without a taut pair of tensions, from the core directly: each at
+    its due time, a lookahead after its stamp (stream.phase_at), as the IK node sends it."""
     from vcable_ros.dynamics import Dynamics, TensionModel
     from vcable_ros.kinematics import Geometry
-    phases = reader.read_bag(bag_path).trajectories[PHASE]
-    out = TensionModel(Geometry(), Dynamics(**dynamics)).batch(
-        phases.positions[:, 0], phases.velocities[:, 0], phases.accelerations[:, 0])
+    from vcable_ros.stream import phase_at
+    bag = reader.read_bag(bag_path)
+    phases = bag.trajectories[PHASE]
+    due = phase_at(phases.positions[:, 0], phases.velocities[:, 0], phases.accelerations[:, 0],
+                   bag.config['parameters']['lookahead'])
+    out = TensionModel(Geometry(), Dynamics(**dynamics)).batch(*due)
     return int((~out.feasible).sum()), int(out.feasible.size)
 
 
@@ -340,9 +349,9 @@ def _jerk_figures(bag, topic, jerk_max):
 
 def test_the_jerk_check_counts_what_the_bags_arrays_count(capsys):
     """paper_eq20 with --jerk-max 5: on each topic the jerk check fails exactly the points
-    the bag's own arrays break it at.  Recorded before jerk_max, its rejoin approach flips
-    cable 2's acceleration between ±0.95 m/s^2 every 10 ms (the issue's headline:
-    hundreds of steps of ~40·jerk_max·Δt); recorded since, it keeps it."""
+    the bag's own arrays break it at.  Recorded by a stream that keeps a finite jerk_max,
+    it passes; recorded without one (ik_node keeps none yet: jerk_max null), its stops and
+    approaches step the acceleration, and the check says where."""
     eq20 = ROOT / 'bags' / 'paper_eq20'
     code, out, _ = run_validate(eq20, '--jerk-max', '5', capsys=capsys)
     assert 'jerk 5.0 m/s^3' in out
@@ -356,12 +365,11 @@ def test_the_jerk_check_counts_what_the_bags_arrays_count(capsys):
         if beyond.any():
             first = int(np.flatnonzero(beyond)[0]) + 1
             assert f'FAIL jerk: {topic}[{first}] (due ' in out, out
-    if 'jerk_max' in reader.read_bag(eq20).config['parameters']:
+    if reader.read_bag(eq20).config['parameters'].get('jerk_max') is not None:
         assert code == 0 and 'FAIL jerk' not in out, out
         return
-    _, ratio = _jerk_figures(eq20, WINCH_SETPOINTS[1], 5.0)
-    assert code == 1 and rows[WINCH_SETPOINTS[1]][1] > 400 and np.percentile(ratio, 99) > 30
-    assert 'cable_2: acceleration changes by ' in out and 'beyond jerk_max 5.0 m/s^3' in out
+    assert code == 1 and rows[WINCH_SETPOINTS[1]][1] > 0
+    assert 'acceleration changes by ' in out and 'beyond jerk_max 5.0 m/s^3' in out
 
 
 def _stepped(bag, tmp_path, k, scale, jerk_max=5.0):
