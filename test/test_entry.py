@@ -26,12 +26,12 @@ def test_unknown_option_is_one_clear_error(executable):
 
 def test_ik_node_help_lists_every_parameter_with_its_default_and_range():
     """jerk_max among them, whose range is open above (.inf turns it off)."""
-    from vcable_ros.params import NODE_SPECS
+    from vcable_ros.params import LIMITS, NODE_SPECS
     result = subprocess.run([str(BIN / 'ik_node'), '--help'], capture_output=True, text=True,
                             timeout=60)
     assert result.returncode == 0, result.stderr
     listed = [line.split(' (default ')[0].strip() for line in result.stdout.splitlines()
               if ' (default ' in line]
     assert listed == list(NODE_SPECS['ik_node'])
-    assert ('  jerk_max (default 5.0; 0.001 .. inf): largest change of cable acceleration per '
-            'second between setpoints (m/s^3); .inf turns the limit off') in result.stdout
+    assert (f'  jerk_max (default inf; 0.001 .. inf): {LIMITS["jerk_max"].description}'
+            in result.stdout)

@@ -11,6 +11,7 @@ import numpy as np
 import pytest
 
 from support import phase_plane_reference as ref
+from vcable_ros import optimal as optimal_module
 from vcable_ros import params
 from vcable_ros.curve_bounds import planning_plane
 from vcable_ros.kinematics import CableModel, Geometry
@@ -122,6 +123,7 @@ def test_a_taut_cycle_that_does_not_exist_is_refused_with_the_phase_and_the_scal
     the scale it needs lies between 1.63 and 1.63/f (the bisection's 1e-3 apart); the search
     says what it tries."""
     heard = []
+    optimal_module._CACHE.clear()   # the search runs (and says so) only for a law not cached
     with pytest.raises(params.ParameterError) as refusal:
         params.validate('trajectory_node', trajectory_values(taut=True), heard.append)
     reason = str(refusal.value)

@@ -14,6 +14,7 @@ from rclpy.parameter import Parameter
 from support.package_files import ROOT
 from support.reference_model import cables
 from support.ros import Probe, activated, assert_stream_kept, setpoint_values
+from vcable_ros import params
 from vcable_ros.bag import reader
 from vcable_ros.contract import CABLE_SETPOINTS, PHASE
 from vcable_ros.nodes.common import stamp_ns
@@ -29,7 +30,7 @@ FROM = 5.0            # s into the recording: the cruise
 def test_replayed_phases_give_the_reference_model_at_their_due_time(session, name):
     recorded = reader.read_bag(ROOT / 'bags' / name)
     phases = recorded.trajectories[PHASE]
-    config = recorded.config['parameters']
+    config = params.values_from_json(recorded.config['parameters'])
     stamps = phases.stamp_ns - phases.stamp_ns[0]
     chosen = np.flatnonzero((stamps >= FROM * 1e9) & (stamps < (FROM + SECONDS) * 1e9))
     wide = {'max_phase_age': 0.25, 'lookahead': 0.3, 'input_timeout': 0.28,

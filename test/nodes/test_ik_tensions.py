@@ -19,13 +19,15 @@ from vcable_ros.nodes.ik import IkNode
 from vcable_ros.stream import phase_at
 
 RATE = 2 * math.pi / 20
-LOOKAHEAD = 0.2
+LOOKAHEAD = 2.0     # s: past input_timeout + a period (params.timing_violation)
 TENSIONS = TensionModel(Geometry(), Dynamics())
 # The default geometry at the default rate: taut tensions exist up to about α = 0.46 and
 # not from there to about 0.94 (J_1 J_2 > 0, docs/model.md section 6).  The motion starts
 # 0.8 s of phases before the slack stretch and runs until the node has served what a test
 # needs of it, within MOTION_TIMEOUT.
-START, SLACK_END = 0.20, 0.94
+SLACK_END = 0.94
+# (the first phase due where a 0.2 s lookahead from 0.20 rad would put it)
+START = 0.20 + RATE * (0.2 - LOOKAHEAD)
 MOTION_TIMEOUT = 10.0      # s
 
 
@@ -33,7 +35,9 @@ MOTION_TIMEOUT = 10.0      # s
 def graph(request, session):
     check = request.node.get_closest_marker('tension_check').args[0]
     ik = activated(session, IkNode(context=session.context, parameter_overrides=[
-        Parameter('input_timeout', value=60.0), Parameter('tension_check', value=check),
+        # (a stall of the test process is no stall: timing within params.timing_violation)
+        Parameter('lookahead', value=LOOKAHEAD), Parameter('max_phase_age', value=1.9),
+        Parameter('input_timeout', value=1.9), Parameter('tension_check', value=check),
         Parameter('require_measured', value=False)]))
     probe = session.add(Probe(session.context))
     session.spin_until(probe.matched, what='probe and ik_node to match')
