@@ -328,7 +328,10 @@ def test_a_stop_is_commanded_without_a_velocity_step_and_ends_at_rest(tmp_path, 
     assert len(stop) >= 3, stop
     period_ns = int(1e9 / rate_hz)
     due = [m[1] + m[2] for m in live]
-    assert all(b - a == period_ns for a, b in zip(due[first_stop - 1:], due[first_stop:]))
+    # One stream period apart; after a late tick (this process stalled) the points already
+    # due are skipped, so the next is later (docs/stream.md, "A late tick"), never sooner.
+    gaps = [b - a for a, b in zip(due[first_stop - 1:], due[first_stop:])]
+    assert all(gap >= period_ns for gap in gaps), gaps
     last = live[-1]
     assert all(v == 0.0 for v in last[4]) and all(a == 0.0 for a in last[5])
     model = CableModel(Geometry())
