@@ -128,6 +128,7 @@ def planning_limits(model, limits: Limits, period):
                                   nan=0.0, posinf=0.0)
     drift = _StepDrift(full, limits.accel_max, rates_squared)
     reach = period * period / 8.0
+    steepest = full.steepest
 
     def fits(margin, cap=math.inf, accel_cap=math.inf):
         return (margin * limits.accel_max + reach * drift.rates(margin, cap, accel_cap)[1]
@@ -140,7 +141,6 @@ def planning_limits(model, limits: Limits, period):
         margin = _largest(fits, MARGIN_MIN, 1.0)
     else:
         # The drift is of α̈ itself (a phase where the l′ vanish), or the period is long.
-        steepest = (np.abs(full.d1) + full.delta1).max(axis=1)
         floor = ACCEL_FLOOR * limits.accel_max / float(steepest.max())
         if fits(MARGIN_GOAL, accel_cap=floor):
             margin = MARGIN_GOAL
@@ -157,7 +157,6 @@ def planning_limits(model, limits: Limits, period):
                            float(rates_squared.max()))
     speed = limits.speed_max - reach * drift.rates(margin, cap, accel_cap)[0]
     if math.isfinite(cap):
-        steepest = (np.abs(full.d1) + full.delta1).max(axis=1)
         speed = min(speed, math.sqrt(cap) * float(steepest.min()))
     return Plan(dataclasses.replace(limits, accel_max=margin * limits.accel_max,
                                     speed_max=max(speed, 0.0)), accel_cap)
@@ -235,11 +234,9 @@ class CurveBounds:
         """A bound of max_i |l_i′| over the cell of α (the table's, widened by its change)."""
         return self._slope[math.floor(alpha / self.spacing) % len(self._slope)]
 
-    def stoppable(self, alpha, rate, *_):
+    def stoppable(self, alpha, rate):
         """A stop from (α, α̇) exists within the planning limits and the length limits: α̇²
-        under the stop table of the cell of α in the direction of travel (`_stop_tables`).
-        (bag/checks still passes the lengths and the derivatives the whole-cycle bound
-        needed; the tables have them.)"""
+        under the stop table of the cell of α in the direction of travel (`_stop_tables`)."""
         if rate == 0.0:
             return True
         return abs(rate) <= self.stop_rate(alpha, 1 if rate > 0.0 else -1) + RATE_ROUNDING
@@ -299,6 +296,6 @@ def _stop_tables(model, limits, step):
         tables[direction] = (curve.tolist(),
                              np.where(curve > 0.0, np.maximum(reach, 0.0), 0.0).tolist())
     d2 = np.abs(plane.d2) + plane.delta2
-    slope = (np.abs(plane.d1) + plane.delta1).max(axis=1)
+    slope = plane.steepest
     return (plan, plane, tables, float(d2.max()),
             np.maximum(slope, np.roll(slope, -1)).tolist())

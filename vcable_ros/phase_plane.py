@@ -130,6 +130,8 @@ class PhasePlane:
         self.lengths, self.d1, self.d2 = lengths, d1, d2
         self.d3 = (np.roll(d2, -1, 0) - np.roll(d2, 1, 0)) / (2.0 * self.spacing)
         self.delta1, self.delta2 = cell_change(d1), cell_change(d2)
+        # max_i |l_i′| over the cells either side of each grid phase (robust, as the rows).
+        self.steepest = (np.abs(d1) + self.delta1).max(axis=1)
         self.cell_ok = self._cells_within_lengths()
         if tensions is not None:
             rest = tensions.batch(self.phases, 0.0, 0.0)
@@ -179,9 +181,8 @@ class PhasePlane:
             for sign in (1.0, -1.0):
                 robust(sign * d1, sign * d2, np.full(self.grid, accel),
                        self.delta1[:, i], self.delta2[:, i], 0.0)
-        steepest = (np.abs(self.d1) + self.delta1).max(axis=1)
         a.append(np.zeros(self.grid))
-        b.append(steepest ** 2)
+        b.append(self.steepest ** 2)
         c.append(np.full(self.grid, speed ** 2))
         if math.isfinite(self.phase_accel_max):
             for sign in (1.0, -1.0):

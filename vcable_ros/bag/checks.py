@@ -611,8 +611,7 @@ class StopsCheck:
         alpha_last += TWO_PI * round((alpha - alpha_last) / TWO_PI)
         dt = (model.due_ns - self.last.due_ns) * 1e-9
         rate = (alpha - alpha_last) / dt + 0.5 * accel * dt
-        return (None if self.bounds.stoppable(alpha, rate, model.lengths, self.bounds.derivatives)
-                else 'no stop sure from it')
+        return None if self.bounds.stoppable(alpha, rate) else 'no stop sure from it'
 
     def _at_start(self, point):
         """An approach may start here: at rest at the pose of the winch lengths measured
